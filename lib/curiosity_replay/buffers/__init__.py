@@ -1,0 +1,112 @@
+"""Replay buffers for task-agnostic continual RL (paper §2; SPEC §3.1-3.9).
+
+Build one by name with :func:`make_buffer`::
+
+    buf = make_buffer("hrbts", capacity=20_000, obs_dim=3, act_dim=1, seed=0, n=600, k=8000, m=1.5)
+    buf.add(obs, action, reward, next_obs, terminated, task=0, step=t, curiosity=c)
+    batch = buf.sample(512)        # Batch(obs, action, reward, next_obs, terminated)
+    buf.composition(exclude_fifo=True)   # {task id: share}
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from curiosity_replay.buffers.base import ReplayBuffer, largest_remainder_split
+from curiosity_replay.buffers.fifo import FIFOBuffer
+from curiosity_replay.buffers.hybrid import (
+    CuriousTaskSeparatedBuffer,
+    HybridBuffer,
+    HybridCuriousBuffer,
+    HybridReservoirBuffer,
+    OracleTaskSeparatedBuffer,
+    TaskSeparatedBuffer,
+)
+from curiosity_replay.buffers.mtr import KAPLANIS, MultiTimescaleBuffer
+from curiosity_replay.buffers.storage import Batch, Transitions
+
+#: Every buffer name ``make_buffer`` accepts, in the paper's order, then the variants.
+BUFFER_NAMES = ("fifo", "hrb", "mtr", "hrbts", "hcb", "hcb_ts", "oracle")
+#: The five buffers the paper compares.
+PAPER_BUFFERS = ("fifo", "hrb", "mtr", "hrbts", "hcb")
+MTR_VARIANTS = {"default": {"n_sub": 3, "beta": 0.5}, "kaplanis": KAPLANIS}
+
+
+def make_buffer(
+    name: str,
+    capacity: int,
+    obs_dim: int,
+    act_dim: int,
+    seed: int,
+    fifo_frac: float = 0.05,
+    n_sub: int | None = None,
+    beta: float | None = None,
+    n: int | None = None,
+    k: int | None = None,
+    m: float | None = None,
+    *,
+    no_waste: bool = True,
+    mtr_variant: str = "default",
+    oracle_boundaries: list[int] | None = None,
+    record_trace: bool = False,
+) -> ReplayBuffer:
+    """Build the buffer called ``name`` (one of :data:`BUFFER_NAMES`).
+
+    Args:
+        name: ``fifo``, ``hrb``, ``mtr``, ``hrbts``, ``hcb``, ``hcb_ts`` or ``oracle``.
+        capacity: total budget N (front + long-term part for the hybrids).
+        obs_dim, act_dim: transition sizes S and A.
+        seed: seed of the buffer's own numpy Generator.
+        fifo_frac: front fraction of the hybrids, of the capacity and of each batch (paper §3.4: 0.05).
+        n_sub, beta: MTR sub-buffers and promotion probability (default 3 and 0.5; SPEC §2 o).
+        n, k, m: SNR detector window, quiet-count threshold and factor (hrbts, hcb_ts; paper Table 2).
+        no_waste: MTR overflow store on (the authors' default).
+        mtr_variant: ``default`` (3, 0.5) or ``kaplanis`` (20, 0.85); explicit n_sub / beta win.
+        oracle_boundaries: ``oracle`` only: force boundaries at these step indices instead of the
+            true task changes.
+        record_trace: hrbts / hcb_ts: keep the detector's per-offer trace (Fig. 2).
+
+    Parameters a buffer does not use are ignored, so one parameter set can build every buffer.
+
+    Raises:
+        ValueError: unknown name or an invalid parameter, with the allowed values.
+    """
+    if name not in BUFFER_NAMES:
+        raise ValueError(f"unknown buffer name {name!r}; allowed: {', '.join(BUFFER_NAMES)}")
+    if name == "fifo":
+        return FIFOBuffer(capacity, obs_dim, act_dim, seed)
+    if name == "mtr":
+        if mtr_variant not in MTR_VARIANTS:
+            raise ValueError(f"unknown mtr_variant {mtr_variant!r}; allowed: {', '.join(MTR_VARIANTS)}")
+        preset: dict[str, Any] = MTR_VARIANTS[mtr_variant]
+        return MultiTimescaleBuffer(capacity, obs_dim, act_dim, seed,
+                                    n_sub=preset["n_sub"] if n_sub is None else n_sub,
+                                    beta=preset["beta"] if beta is None else beta, no_waste=no_waste)
+    if name == "hrb":
+        return HybridReservoirBuffer(capacity, obs_dim, act_dim, seed, fifo_frac)
+    if name == "hcb":
+        return HybridCuriousBuffer(capacity, obs_dim, act_dim, seed, fifo_frac)
+    if name == "oracle":
+        return OracleTaskSeparatedBuffer(capacity, obs_dim, act_dim, seed, fifo_frac,
+                                         oracle_boundaries=oracle_boundaries)
+    cls = TaskSeparatedBuffer if name == "hrbts" else CuriousTaskSeparatedBuffer
+    return cls(capacity, obs_dim, act_dim, seed, fifo_frac, n=n, k=k, m=m, record_trace=record_trace)
+
+
+__all__ = [
+    "BUFFER_NAMES",
+    "PAPER_BUFFERS",
+    "Batch",
+    "CuriousTaskSeparatedBuffer",
+    "FIFOBuffer",
+    "HybridBuffer",
+    "HybridCuriousBuffer",
+    "HybridReservoirBuffer",
+    "MultiTimescaleBuffer",
+    "OracleTaskSeparatedBuffer",
+    "ReplayBuffer",
+    "TaskSeparatedBuffer",
+    "Transitions",
+    "largest_remainder_split",
+    "make_buffer",
+]

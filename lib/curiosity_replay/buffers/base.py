@@ -1,0 +1,240 @@
+"""The face every replay buffer shares, and the helpers the policies use.
+
+A buffer = one :class:`~curiosity_replay.buffers.storage.Storage` + a policy that decides which slots
+survive. Subclasses implement ``_add_row``, ``_sample_slots``, ``part_slots`` and the policy part of the
+state; everything users touch (validation, ``add``, ``sample``, ``composition``, ``state_dict``) lives
+here so that every buffer behaves the same at its edges (DESIGN.md, "Every buffer has the same face").
+"""
+
+from __future__ import annotations
+
+import copy
+import numbers
+from typing import Any, ClassVar
+
+import numpy as np
+
+from curiosity_replay.buffers.storage import Batch, Row, Storage, Transitions, make_row, make_transitions
+
+
+def check_int(name: str, value: Any, minimum: int) -> int:
+    """``value`` as an int >= ``minimum``, else a ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
+    return int(value)
+
+
+def largest_remainder_split(total: int, sizes: np.ndarray) -> np.ndarray:
+    """Split ``total`` draws over parts proportionally to ``sizes`` (SPEC §3.3, largest remainder).
+
+    Each part gets floor(total·n_j/n); the leftover draws go one each to the parts with the largest
+    fractional parts, ties to the lower index. Integer arithmetic only, so the result is exact.
+
+    Shape:
+        sizes: (P,) non-negative ints with a positive sum -> (P,) ints summing to ``total``
+    """
+    sizes = np.asarray(sizes, np.int64)
+    n = int(sizes.sum())
+    scaled = total * sizes
+    draws = scaled // n
+    remainder = scaled % n
+    left = total - int(draws.sum())
+    if left:
+        # Stable sort on -remainder keeps the lower index first among equal remainders.
+        order = np.argsort(-remainder, kind="stable")
+        draws[order[:left]] += 1
+    return draws
+
+
+class ReplayBuffer:
+    """Base class of every buffer: validation, the shared face, composition and state.
+
+    Args:
+        capacity: the budget N of stored transitions.
+        obs_dim: observation size S.
+        act_dim: action size A.
+        seed: seed of the buffer's own ``numpy.random.Generator`` (keys, coins, batch indices).
+        n_slots: storage slots the policy needs (usually ``capacity``).
+    """
+
+    kind: ClassVar[str] = "base"
+    #: whether ``add`` must be given a finite curiosity value (the policy reads it).
+    needs_curiosity: ClassVar[bool] = False
+
+    def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, n_slots: int | None = None) -> None:
+        self._capacity = check_int("capacity", capacity, 1)
+        self.obs_dim = check_int("obs_dim", obs_dim, 1)
+        self.act_dim = check_int("act_dim", act_dim, 1)
+        self.seed = check_int("seed", seed, 0)
+        self.storage = Storage(self._capacity if n_slots is None else n_slots, self.obs_dim, self.act_dim)
+        self.rng = np.random.default_rng(self.seed)
+        # Internal arrival counter: the order in which transitions were added. Used as the tie-breaker
+        # among equal keys, so no policy needs to read the hidden ``step`` field.
+        self.arrival = np.zeros(self.storage.capacity, np.int64)
+        self.n_added = 0
+
+    # ----------------------------------------------------------------------------------------- face
+    @property
+    def capacity(self) -> int:
+        """The budget asked for (a policy's rounding may use a few slots less, e.g. MTR)."""
+        return self._capacity
+
+    def __len__(self) -> int:
+        raise NotImplementedError
+
+    def config(self) -> dict[str, Any]:
+        """The construction parameters; ``load_state_dict`` requires them to match."""
+        return {"capacity": self._capacity, "obs_dim": self.obs_dim, "act_dim": self.act_dim}
+
+    def add(
+        self,
+        obs: Any,
+        action: Any,
+        reward: Any,
+        next_obs: Any,
+        terminated: Any,
+        *,
+        task: Any,
+        step: Any,
+        curiosity: Any = None,
+        param: Any = None,
+    ) -> None:
+        """Add one transition (obs shape (S,)) or a batch of k (obs shape (k, S)), in order.
+
+        ``task`` (ground-truth task id) and ``step`` (global env step) are stored for analysis only;
+        no policy reads them, except the ``oracle`` buffer, which reads ``task``. ``curiosity`` is the
+        per-transition curiosity (SPEC §3.5), required by the curiosity-driven buffers.
+
+        Raises:
+            ValueError: a field with the wrong shape, dtype or a non-finite value, or missing curiosity.
+                Nothing is stored when it raises.
+        """
+        if self.needs_curiosity and curiosity is None:
+            raise ValueError(
+                f"buffer {self.kind!r} orders or splits its data by curiosity: pass curiosity=<per-transition "
+                "value> to add() (buffers that need none: 'fifo', 'hrb', 'mtr', 'oracle')"
+            )
+        if np.ndim(obs) == 1:  # one transition: the per-env-step hot path
+            self._add_row(make_row(self.obs_dim, self.act_dim, obs, action, reward, next_obs, terminated,
+                                   task, step, curiosity, param))
+            return
+        self._add(make_transitions(self.obs_dim, self.act_dim, obs, action, reward, next_obs, terminated,
+                                   task=task, step=step, curiosity=curiosity, param=param))
+
+    def _add(self, tr: Transitions) -> None:
+        for i in range(len(tr)):
+            self._add_row(tr.row(i))
+
+    def _add_row(self, row: Row) -> None:
+        raise NotImplementedError
+
+    def _new_slot(self, row: Row) -> int:
+        """Take a free slot, write ``row`` into it and stamp its arrival."""
+        slot = self.storage.take_slot()
+        self.storage.write(slot, row)
+        self.arrival[slot] = self.n_added
+        self.n_added += 1
+        return slot
+
+    def sample(self, batch_size: int) -> Batch:
+        """A batch of exactly ``batch_size`` rows, drawn uniformly with replacement inside each part.
+
+        Raises:
+            ValueError: ``batch_size`` < 1 or larger than the number of stored transitions.
+        """
+        batch_size = check_int("batch_size", batch_size, 1)
+        if batch_size > len(self):
+            raise ValueError(
+                f"batch_size {batch_size} is larger than the {len(self)} transitions stored; "
+                f"sample at most len(buffer) rows (wait until the buffer holds >= batch_size)"
+            )
+        return self.storage.gather(self._sample_slots(batch_size))
+
+    def _sample_slots(self, batch_size: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def part_slots(self) -> dict[str, np.ndarray]:
+        """Slots of every part, by part name (e.g. ``fifo``, ``reservoir``, ``sub0``, ``residual``)."""
+        raise NotImplementedError
+
+    def fifo_parts(self) -> tuple[str, ...]:
+        """Names of the parts that ``composition(exclude_fifo=True)`` leaves out (the hybrid front)."""
+        return ()
+
+    def composition(self, exclude_fifo: bool = False) -> dict[int, float]:
+        """Share of stored transitions per ground-truth task id (paper Figs. 10, 11, 15, 16, 18, 19).
+
+        Args:
+            exclude_fifo: leave out the 5 % front FIFO of the hybrid buffers, as the authors' plots do.
+                Buffers without a front (``fifo``, ``mtr``) report the whole buffer either way.
+
+        Returns:
+            ``{task id: share}`` over the tasks present, shares summing to 1; ``{}`` when empty.
+        """
+        counts = self.composition_counts(exclude_fifo)
+        total = sum(counts.values())
+        return {task: count / total for task, count in counts.items()} if total else {}
+
+    def composition_counts(self, exclude_fifo: bool = False) -> dict[int, int]:
+        """Number of stored transitions per ground-truth task id (see :meth:`composition`)."""
+        skip = set(self.fifo_parts()) if exclude_fifo else set()
+        parts = [slots for name, slots in self.part_slots().items() if name not in skip]
+        slots = np.concatenate(parts) if parts else np.zeros(0, np.int64)
+        tasks, counts = np.unique(self.storage.task[slots], return_counts=True)
+        return {int(t): int(c) for t, c in zip(tasks, counts)}
+
+    def composition_by_part(self) -> dict[str, dict[int, int]]:
+        """Counts per task id inside each part (SPEC §5.1 item 3)."""
+        out = {}
+        for name, slots in self.part_slots().items():
+            tasks, counts = np.unique(self.storage.task[slots], return_counts=True)
+            out[name] = {int(t): int(c) for t, c in zip(tasks, counts)}
+        return out
+
+    # ---------------------------------------------------------------------------------------- state
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue bit-identically: config, storage, RNG and policy state."""
+        return {
+            "kind": self.kind,
+            "config": self.config(),
+            "storage": self.storage.state_dict(),
+            "rng": copy.deepcopy(self.rng.bit_generator.state),
+            "arrival": self.arrival.copy(),
+            "n_added": self.n_added,
+            "policy": self._policy_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a :meth:`state_dict` of a buffer of the same kind and configuration.
+
+        Raises:
+            ValueError: the state comes from another buffer kind or configuration; the buffer is untouched.
+        """
+        if not isinstance(state, dict) or "kind" not in state or "config" not in state:
+            raise ValueError("state_dict must be a dict produced by ReplayBuffer.state_dict()")
+        if state["kind"] != self.kind:
+            raise ValueError(
+                f"state_dict is from a {state['kind']!r} buffer but this buffer is {self.kind!r}; "
+                f"build the buffer with make_buffer({state['kind']!r}, ...) to load it"
+            )
+        if state["config"] != self.config():
+            diff = {k: (v, self.config().get(k)) for k, v in state["config"].items() if self.config().get(k) != v}
+            raise ValueError(
+                f"state_dict configuration differs from this {self.kind!r} buffer's "
+                f"(saved, here): {diff}; build the buffer with the saved parameters"
+            )
+        self.storage.load_state_dict(state["storage"])
+        self.rng.bit_generator.state = copy.deepcopy(state["rng"])
+        self.arrival[...] = state["arrival"]
+        self.n_added = int(state["n_added"])
+        self._load_policy_state(state["policy"])
+
+    def _policy_state(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def _load_policy_state(self, state: dict[str, Any]) -> None:
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        params = ", ".join(f"{k}={v!r}" for k, v in self.config().items())
+        return f"{type(self).__name__}({params}, seed={self.seed}, len={len(self)})"

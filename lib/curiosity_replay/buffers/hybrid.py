@@ -1,0 +1,193 @@
+"""The hybrid flow-through front (SPEC §3.3, §2 p) and the four buffers built on it.
+
+Every transition enters a FIFO front of C_f = N·fifo_frac slots; the front's eviction is offered to
+the long-term part of C_r = N − C_f slots. A batch takes B·fifo_frac rows from the front and the rest
+from the long-term part; while the long-term part holds fewer than its share, the front fills the gap.
+
+- HRB   (``hrb``):    long-term part = uniform-key reservoir (paper §1.1)
+- HCB   (``hcb``):    long-term part = curiosity-key reservoir, no detector (paper §2.3; SPEC §3.9)
+- HRBTS (``hrbts``):  task-separated uniform reservoir split by the SNR detector (paper §2.2)
+- hcb_ts:             task-separated curiosity reservoir split by the detector (the authors' "HCB"; §2 a)
+- oracle:             HRBTS whose boundaries are the true task changes
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+
+from curiosity_replay.buffers.base import ReplayBuffer, check_int
+from curiosity_replay.buffers.fifo import SlotRing
+from curiosity_replay.buffers.reservoir import KeyedReservoir, KeyPolicy
+from curiosity_replay.buffers.storage import Row
+from curiosity_replay.buffers.task_separated import (
+    BoundarySource,
+    DetectorBoundaries,
+    StepBoundaries,
+    TaskChangeBoundaries,
+    TaskSeparatedReservoir,
+)
+from curiosity_replay.detector import SNRDetector
+
+
+def fifo_fraction(fifo_frac: Any) -> Fraction:
+    """``fifo_frac`` as an exact fraction in (0, 1), so that 0.05·20 000 is exactly 1 000 (SPEC §3.0)."""
+    if isinstance(fifo_frac, bool) or not isinstance(fifo_frac, (int, float)) or not 0.0 < fifo_frac < 1.0:
+        raise ValueError(f"fifo_frac must be a number strictly between 0 and 1 (paper: 0.05); got {fifo_frac!r}")
+    return Fraction(fifo_frac).limit_denominator(1_000_000)
+
+
+class HybridBuffer(ReplayBuffer):
+    """A C_f FIFO front flowing into a long-term part; see the module docstring for the variants."""
+
+    kind = "hybrid"
+
+    def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, fifo_frac: float = 0.05) -> None:
+        self.fifo_frac = fifo_frac
+        frac = fifo_fraction(fifo_frac)
+        capacity = check_int("capacity", capacity, 1)
+        self.front_capacity = capacity * frac.numerator // frac.denominator
+        self.long_capacity = capacity - self.front_capacity
+        if self.front_capacity < 1 or self.long_capacity < 1:
+            raise ValueError(
+                f"capacity {capacity} with fifo_frac={fifo_frac} leaves a front of {self.front_capacity} and a "
+                f"long-term part of {self.long_capacity} slots; both need >= 1 (raise capacity)"
+            )
+        self._frac = frac
+        super().__init__(capacity, obs_dim, act_dim, seed)
+        self.front = SlotRing(self.front_capacity)
+        self.long = self._make_long_part()
+
+    def _make_long_part(self) -> KeyedReservoir | TaskSeparatedReservoir:
+        raise NotImplementedError
+
+    def config(self) -> dict[str, Any]:
+        return {**super().config(), "fifo_frac": self.fifo_frac}
+
+    def __len__(self) -> int:
+        return self.front.size + self.long.size
+
+    def _add_row(self, row: Row) -> None:
+        if self.front.size == self.front_capacity:
+            # The long-term part frees whatever leaves, so a slot is always free for the new row.
+            self.long.offer(self.front.pop_oldest())
+        self.front.push(self._new_slot(row))
+
+    def _sample_slots(self, batch_size: int) -> np.ndarray:
+        from_front = batch_size * self._frac.numerator // self._frac.denominator
+        from_long = min(batch_size - from_front, self.long.size)
+        from_front = batch_size - from_long
+        front = self.front.sample(from_front, self.rng)
+        if not from_long:
+            return front
+        return np.concatenate([front, self.long.sample(from_long, self.rng)])
+
+    def fifo_parts(self) -> tuple[str, ...]:
+        return ("fifo",)
+
+    def part_slots(self) -> dict[str, np.ndarray]:
+        return {"fifo": self.front.ordered(), **self.long.part_slots()}
+
+    def _policy_state(self) -> dict[str, Any]:
+        return {"front": self.front.state_dict(), "long": self.long.state_dict()}
+
+    def _load_policy_state(self, state: dict[str, Any]) -> None:
+        self.front.load_state_dict(state["front"])
+        self.long.load_state_dict(state["long"])
+
+
+class HybridReservoirBuffer(HybridBuffer):
+    """HRB: front + uniform-key reservoir, i.e. a uniform sample of everything that left the front."""
+
+    kind = "hrb"
+    key_kind = "uniform"
+
+    def _make_long_part(self) -> KeyedReservoir:
+        return KeyedReservoir(self.long_capacity, KeyPolicy(self.key_kind, self.storage, self.rng),
+                              self.arrival, self.storage.free_slot, self.storage.capacity)
+
+
+class HybridCuriousBuffer(HybridReservoirBuffer):
+    """HCB (paper version): front + reservoir keeping the C_r most curious transitions offered."""
+
+    kind = "hcb"
+    key_kind = "curiosity"
+    needs_curiosity = True
+
+
+class TaskSeparatedBuffer(HybridBuffer):
+    """HRBTS: front + task-separated uniform reservoir split at SNR-detected boundaries.
+
+    Args:
+        n, k, m: the detector's window, quiet-count threshold and SNR factor (paper Table 2).
+        record_trace: keep the detector's per-offer trace (paper Fig. 2).
+    """
+
+    kind = "hrbts"
+    key_kind = "uniform"
+    needs_curiosity = True
+
+    def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, fifo_frac: float = 0.05, *,
+                 n: int | None = None, k: int | None = None, m: float | None = None,
+                 record_trace: bool = False) -> None:
+        if n is None or k is None or m is None:
+            raise ValueError(
+                f"buffer {self.kind!r} needs the detector parameters n, k and m (paper Table 2, e.g. "
+                f"Pendulum n=600, k=8000, m=1.5); got n={n!r}, k={k!r}, m={m!r}"
+            )
+        self.detector = SNRDetector(n, k, m, record_trace=record_trace)
+        super().__init__(capacity, obs_dim, act_dim, seed, fifo_frac)
+
+    def config(self) -> dict[str, Any]:
+        d = self.detector
+        return {**super().config(), "n": d.n, "k": d.k, "m": d.m}
+
+    def _boundary_source(self) -> BoundarySource:
+        return DetectorBoundaries(self.storage, self.detector)
+
+    def _make_long_part(self) -> TaskSeparatedReservoir:
+        return TaskSeparatedReservoir(self.long_capacity, KeyPolicy(self.key_kind, self.storage, self.rng),
+                                      self._boundary_source(), self.storage, self.arrival,
+                                      self.storage.free_slot, self.storage.capacity)
+
+    @property
+    def boundaries(self) -> list[tuple[int, int, int]]:
+        """(offer index, step of the triggering transition, number of sub-reservoirs after it)."""
+        return list(self.long.boundary_log)  # type: ignore[union-attr]
+
+
+class CuriousTaskSeparatedBuffer(TaskSeparatedBuffer):
+    """hcb_ts: the authors' "HCB" preset, the task-separated reservoir keyed by curiosity (SPEC §2 a)."""
+
+    kind = "hcb_ts"
+    key_kind = "curiosity"
+
+
+class OracleTaskSeparatedBuffer(TaskSeparatedBuffer):
+    """oracle: HRBTS told the true task changes (or forced ``oracle_boundaries`` step indices).
+
+    The only buffer that reads the hidden ``task`` field (or ``step``, with ``oracle_boundaries``) for a
+    decision; it needs no curiosity and runs no detector.
+    """
+
+    kind = "oracle"
+    needs_curiosity = False
+
+    def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, fifo_frac: float = 0.05, *,
+                 oracle_boundaries: list[int] | None = None) -> None:
+        if oracle_boundaries is not None:
+            steps = list(oracle_boundaries)
+            if not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0 for s in steps):
+                raise ValueError(f"oracle_boundaries must be a list of step indices >= 0; got {oracle_boundaries!r}")
+        self.oracle_boundaries = None if oracle_boundaries is None else sorted(int(s) for s in oracle_boundaries)
+        HybridBuffer.__init__(self, capacity, obs_dim, act_dim, seed, fifo_frac)
+
+    def config(self) -> dict[str, Any]:
+        return {**HybridBuffer.config(self), "oracle_boundaries": self.oracle_boundaries}
+
+    def _boundary_source(self) -> BoundarySource:
+        if self.oracle_boundaries is None:
+            return TaskChangeBoundaries(self.storage)
+        return StepBoundaries(self.storage, self.oracle_boundaries)

@@ -1,0 +1,323 @@
+"""Preallocated struct-of-arrays storage shared by every replay buffer.
+
+Every buffer owns exactly one :class:`Storage`. Policies (FIFO ring, keyed reservoir, MTR cascade,
+task-separated reservoir) never copy rows between parts: they hand slot indices around, and sampling is
+one vectorised gather (DESIGN.md, "Buffers: one storage, small policies"; SPEC §3.1).
+
+Besides the five learning fields, each row carries fields no policy may read for decisions
+(SPEC §3.0, §2 t): the ground-truth ``task`` id, the global ``step`` (used only as the arrival
+tie-breaker), and the environment ``param``. ``curiosity`` is read only by the curiosity-driven policies.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+#: One validated transition in storage order (obs, action, reward, next_obs, terminated, curiosity,
+#: task, step, param), as the policies pass it to :meth:`Storage.write`.
+Row = tuple[np.ndarray, np.ndarray, float, np.ndarray, bool, float, int, int, float]
+
+#: dtype of every stored field, in storage order.
+FIELD_DTYPES: dict[str, type[np.generic]] = {
+    "obs": np.float32,
+    "action": np.float32,
+    "reward": np.float32,
+    "next_obs": np.float32,
+    "terminated": np.bool_,
+    "curiosity": np.float64,
+    "task": np.int16,
+    "step": np.int64,
+    "param": np.float32,
+}
+
+
+@dataclass(frozen=True)
+class Batch:
+    """A training batch, as every buffer's ``sample`` returns it.
+
+    Shape:
+        obs, next_obs: (B, obs_dim) float32
+        action: (B, act_dim) float32, the executed environment action
+        reward: (B,) float32
+        terminated: (B,) bool; 1 means no bootstrap (SPEC §2 g)
+    """
+
+    obs: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    next_obs: np.ndarray
+    terminated: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.reward.shape[0])
+
+
+@dataclass(frozen=True)
+class Transitions:
+    """k validated transitions on their way into a buffer (all fields of :data:`FIELD_DTYPES`).
+
+    Shape:
+        obs, next_obs: (k, obs_dim); action: (k, act_dim); every other field: (k,)
+    """
+
+    obs: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    next_obs: np.ndarray
+    terminated: np.ndarray
+    curiosity: np.ndarray
+    task: np.ndarray
+    step: np.ndarray
+    param: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.step.shape[0])
+
+    def row(self, i: int) -> Row:
+        return (self.obs[i], self.action[i], float(self.reward[i]), self.next_obs[i], bool(self.terminated[i]),
+                float(self.curiosity[i]), int(self.task[i]), int(self.step[i]), float(self.param[i]))
+
+
+def _vector(name: str, value: Any, dim: int) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        raise ValueError(f"{name} has dtype {arr.dtype}; expected a real numeric array (integer or floating point)")
+    if arr.shape != (dim,):
+        raise ValueError(f"{name} has shape {arr.shape}; expected ({dim},) for one transition")
+    out = arr.astype(np.float32)
+    # One float64 sum is NaN/inf iff some element is (or overflowed float32): cheaper than isfinite().all().
+    if not math.isfinite(float(out.sum(dtype=np.float64))):
+        raise ValueError(f"{name} holds NaN or inf (or values beyond float32); every stored value must be finite")
+    return out
+
+
+def _scalar(name: str, value: Any, kind: str) -> Any:
+    """A Python scalar of ``kind`` ('real', 'int' or 'bool') from a Python/numpy scalar or 0-d array."""
+    if isinstance(value, np.ndarray):
+        if value.ndim != 0:
+            raise ValueError(f"{name} has shape {value.shape}; expected a scalar for one transition")
+        value = value[()]
+    if kind == "bool":
+        if isinstance(value, (bool, np.bool_)) or (isinstance(value, numbers.Integral) and value in (0, 1)):
+            return bool(value)
+        raise ValueError(f"terminated must be a bool (or 0/1); got {value!r}")
+    if kind == "int":
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+            if not (isinstance(value, numbers.Real) and float(value).is_integer()):
+                raise ValueError(f"{name} must be an integer; got {value!r}")
+        return int(value)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a real number; got {value!r} ({type(value).__name__})")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ValueError(f"{name} is {out}; it must be finite" +
+                         (" (pass curiosity=None if it was not computed)" if name == "curiosity" else ""))
+    return out
+
+
+_TASK_MAX = int(np.iinfo(np.int16).max)
+
+
+def make_row(obs_dim: int, act_dim: int, obs: Any, action: Any, reward: Any, next_obs: Any, terminated: Any,
+             task: Any, step: Any, curiosity: Any, param: Any) -> Row:
+    """Validate one transition (obs of shape (obs_dim,)) cheaply: this is the per-env-step hot path.
+
+    Raises:
+        ValueError: as :func:`make_transitions`.
+    """
+    task_i = _scalar("task", task, "int")
+    if not 0 <= task_i <= _TASK_MAX:
+        raise ValueError(f"task must be an integer id in [0, {_TASK_MAX}]; got {task_i}")
+    step_i = _scalar("step", step, "int")
+    if step_i < 0:
+        raise ValueError(f"step must be >= 0 (the global env step index); got {step_i}")
+    return (
+        _vector("obs", obs, obs_dim),
+        _vector("action", action, act_dim),
+        _scalar("reward", reward, "real"),
+        _vector("next_obs", next_obs, obs_dim),
+        _scalar("terminated", terminated, "bool"),
+        math.nan if curiosity is None else _scalar("curiosity", curiosity, "real"),
+        task_i,
+        step_i,
+        math.nan if param is None else float(_scalar("param", param, "real")),
+    )
+
+
+def _as_numeric(name: str, value: Any, allow_bool: bool = False) -> np.ndarray:
+    arr = np.asarray(value)
+    kind = arr.dtype.kind
+    allowed = "biuf" if allow_bool else "iuf"
+    if kind not in allowed:
+        raise ValueError(
+            f"{name} has dtype {arr.dtype}; expected a real numeric array "
+            f"({'bool, ' if allow_bool else ''}integer or floating point)"
+        )
+    return arr
+
+
+def make_transitions(
+    obs_dim: int,
+    act_dim: int,
+    obs: Any,
+    action: Any,
+    reward: Any,
+    next_obs: Any,
+    terminated: Any,
+    *,
+    task: Any,
+    step: Any,
+    curiosity: Any = None,
+    param: Any = None,
+) -> Transitions:
+    """Validate one transition or a batch of them and convert to storage dtypes.
+
+    A single transition has ``obs`` of shape (obs_dim,) and scalar ``reward``; a batch of k has
+    ``obs`` of shape (k, obs_dim) and every per-transition field of shape (k,) (scalars broadcast).
+
+    Raises:
+        ValueError: naming the field, its shape or dtype, and what was expected. Nothing is stored.
+    """
+    obs_arr = _as_numeric("obs", obs)
+    single = obs_arr.ndim == 1
+    if obs_arr.ndim not in (1, 2) or obs_arr.shape[-1] != obs_dim:
+        raise ValueError(
+            f"obs has shape {obs_arr.shape}; expected ({obs_dim},) for one transition "
+            f"or (k, {obs_dim}) for a batch of k"
+        )
+    k = 1 if single else obs_arr.shape[0]
+    if k == 0:
+        raise ValueError("obs holds 0 transitions; add at least one")
+
+    def rows(name: str, value: Any, dim: int) -> np.ndarray:
+        arr = _as_numeric(name, value)
+        expected = (dim,) if single else (k, dim)
+        if arr.shape != expected:
+            raise ValueError(f"{name} has shape {arr.shape}; expected {expected} to match obs {obs_arr.shape}")
+        return arr.reshape(k, dim)
+
+    def per_row(name: str, value: Any, allow_bool: bool = False) -> np.ndarray:
+        arr = _as_numeric(name, value, allow_bool=allow_bool)
+        if arr.ndim == 0:
+            return np.broadcast_to(arr, (k,))
+        if arr.shape != (k,):
+            expected = "a scalar" if single else f"a scalar or shape ({k},)"
+            raise ValueError(f"{name} has shape {arr.shape}; expected {expected} to match obs {obs_arr.shape}")
+        return arr
+
+    action_arr = rows("action", action, act_dim)
+    next_obs_arr = rows("next_obs", next_obs, obs_dim)
+    reward_arr = per_row("reward", reward)
+    term_arr = per_row("terminated", terminated, allow_bool=True)
+    if term_arr.dtype.kind != "b" and not np.isin(term_arr, (0, 1)).all():
+        raise ValueError("terminated must be boolean (or 0/1); got other values")
+    task_arr = per_row("task", task)
+    step_arr = per_row("step", step)
+    for name, arr in (("task", task_arr), ("step", step_arr)):
+        if arr.dtype.kind == "f" and not np.array_equal(arr, np.round(arr)):
+            raise ValueError(f"{name} must hold integers; got {arr!r}")
+    if (step_arr < 0).any():
+        raise ValueError("step must be >= 0 (the global env step index)")
+    info = np.iinfo(np.int16)
+    if (task_arr < 0).any() or (task_arr > info.max).any():
+        raise ValueError(f"task must be an integer id in [0, {info.max}]; got {task_arr!r}")
+    if curiosity is None:
+        cur_arr = np.full(k, np.nan)
+    else:
+        cur_arr = per_row("curiosity", curiosity)
+        if not np.isfinite(cur_arr).all():
+            raise ValueError("curiosity must be finite; got NaN or inf (pass curiosity=None if it was not computed)")
+    param_arr = np.full(k, np.nan) if param is None else per_row("param", param)
+    for name, arr in (("obs", obs_arr), ("action", action_arr), ("next_obs", next_obs_arr), ("reward", reward_arr)):
+        if not np.isfinite(arr).all():
+            raise ValueError(f"{name} holds NaN or inf; every stored value must be finite")
+    return Transitions(
+        obs=obs_arr.reshape(k, obs_dim).astype(np.float32),
+        action=action_arr.astype(np.float32),
+        reward=reward_arr.astype(np.float32),
+        next_obs=next_obs_arr.astype(np.float32),
+        terminated=term_arr.astype(np.bool_),
+        curiosity=cur_arr.astype(np.float64),
+        task=task_arr.astype(np.int16),
+        step=step_arr.astype(np.int64),
+        param=param_arr.astype(np.float32),
+    )
+
+
+class Storage:
+    """Struct-of-arrays over ``capacity`` slots with a stack of free slots.
+
+    Policies call :meth:`take_slot` for an arriving transition and :meth:`free_slot` when they drop
+    one. Slots are handed out lowest first, so a buffer that never drops anything fills 0, 1, 2, ...
+
+    Shape:
+        obs, next_obs: (capacity, obs_dim); action: (capacity, act_dim); other fields: (capacity,)
+    """
+
+    def __init__(self, capacity: int, obs_dim: int, act_dim: int) -> None:
+        self.capacity = capacity
+        self.obs_dim = obs_dim
+        self.act_dim = act_dim
+        self.obs = np.zeros((capacity, obs_dim), np.float32)
+        self.action = np.zeros((capacity, act_dim), np.float32)
+        self.reward = np.zeros(capacity, np.float32)
+        self.next_obs = np.zeros((capacity, obs_dim), np.float32)
+        self.terminated = np.zeros(capacity, np.bool_)
+        self.curiosity = np.full(capacity, np.nan, np.float64)
+        self.task = np.zeros(capacity, np.int16)
+        self.step = np.zeros(capacity, np.int64)
+        self.param = np.full(capacity, np.nan, np.float32)
+        # Free slots as a stack; the top (end) is the lowest index so fills are contiguous.
+        self._free: list[int] = list(range(capacity - 1, -1, -1))
+
+    @property
+    def n_free(self) -> int:
+        return len(self._free)
+
+    def take_slot(self) -> int:
+        return self._free.pop()
+
+    def free_slot(self, slot: int) -> None:
+        self._free.append(slot)
+
+    def write(self, slot: int, row: Row) -> None:
+        """Write one validated transition into ``slot``."""
+        (self.obs[slot], self.action[slot], self.reward[slot], self.next_obs[slot], self.terminated[slot],
+         self.curiosity[slot], self.task[slot], self.step[slot], self.param[slot]) = row
+
+    def write_many(self, slots: np.ndarray, tr: Transitions) -> None:
+        """Write all rows of ``tr`` into distinct ``slots`` (shape (k,)) in one gather-scatter."""
+        for name in FIELD_DTYPES:
+            getattr(self, name)[slots] = getattr(tr, name)
+
+    def gather(self, slots: np.ndarray) -> Batch:
+        """The training batch at ``slots`` (shape (B,), any order, repeats allowed)."""
+        return Batch(
+            obs=self.obs[slots],
+            action=self.action[slots],
+            reward=self.reward[slots],
+            next_obs=self.next_obs[slots],
+            terminated=self.terminated[slots],
+        )
+
+    def state_dict(self) -> dict[str, Any]:
+        state: dict[str, Any] = {name: getattr(self, name).copy() for name in FIELD_DTYPES}
+        state["free"] = np.asarray(self._free, np.int64)
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        for name in FIELD_DTYPES:
+            current = getattr(self, name)
+            value = np.asarray(state[name])
+            if value.shape != current.shape:
+                raise ValueError(
+                    f"state_dict field {name!r} has shape {value.shape}; this buffer needs {current.shape} "
+                    "(same capacity, obs_dim and act_dim as the saved buffer)"
+                )
+            current[...] = value
+        self._free = [int(s) for s in state["free"]]

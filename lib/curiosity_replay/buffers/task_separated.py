@@ -1,0 +1,197 @@
+"""Task-separated reservoir: the long-term part of HRBTS, hcb_ts and the oracle (SPEC §3.8, paper §2.2.2).
+
+Sub-reservoirs R_1..R_T are keyed min-heaps over slots of the buffer's one storage; only the newest,
+R_T, receives data. At a boundary, T grows, cap = C_r // T, and every older sub-reservoir hands
+exactly its lowest-(key, arrival) surplus over cap into the residual pool P (nothing is lost; paper
+Fig. 3). P stays sampleable and gives up its oldest item on every accepted insert into R_T.
+
+Boundaries come from a :class:`BoundarySource`: the curiosity-SNR detector (HRBTS, hcb_ts), the true
+task changes (the ``oracle`` buffer, the only policy that reads the hidden ``task`` field), or a fixed
+list of step indices (``oracle_boundaries``, a test and ablation hook).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from curiosity_replay.buffers.base import largest_remainder_split
+from curiosity_replay.buffers.reservoir import KeyPolicy, SlotHeap
+from curiosity_replay.buffers.storage import Storage
+from curiosity_replay.detector import SNRDetector
+
+
+class BoundarySource:
+    """Decides, for each offered slot, whether a new task starts with it."""
+
+    def is_boundary(self, slot: int) -> bool:
+        raise NotImplementedError
+
+    def state_dict(self) -> dict[str, Any]:
+        return {}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        pass
+
+
+class DetectorBoundaries(BoundarySource):
+    """The SNR detector fed with the offered transition's curiosity (SPEC §2 e: a lag of C_f steps)."""
+
+    def __init__(self, storage: Storage, detector: SNRDetector) -> None:
+        self.storage = storage
+        self.detector = detector
+
+    def is_boundary(self, slot: int) -> bool:
+        return self.detector.update(float(self.storage.curiosity[slot]))
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"detector": self.detector.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.detector.load_state_dict(state["detector"])
+
+
+class TaskChangeBoundaries(BoundarySource):
+    """Oracle: a boundary whenever the offered transition's true task differs from the previous one's."""
+
+    def __init__(self, storage: Storage) -> None:
+        self.storage = storage
+        self.last_task = -1
+
+    def is_boundary(self, slot: int) -> bool:
+        task = int(self.storage.task[slot])
+        fire = self.last_task >= 0 and task != self.last_task
+        self.last_task = task
+        return fire
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"last_task": self.last_task}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.last_task = int(state["last_task"])
+
+
+class StepBoundaries(BoundarySource):
+    """Forced boundaries at the offered transitions whose ``step`` is listed (SPEC §3.8 hook)."""
+
+    def __init__(self, storage: Storage, steps: list[int]) -> None:
+        self.storage = storage
+        self.steps = frozenset(int(s) for s in steps)
+
+    def is_boundary(self, slot: int) -> bool:
+        return int(self.storage.step[slot]) in self.steps
+
+
+class TaskSeparatedReservoir:
+    """Sub-reservoirs split at detected boundaries plus a residual pool (SPEC §3.8).
+
+    Args:
+        capacity: C_r, the long-term budget shared by all sub-reservoirs and the residual.
+        key: uniform keys (HRBTS, oracle) or curiosity keys (hcb_ts).
+        boundaries: what opens a new sub-reservoir.
+        storage: the buffer's storage (its ``step`` field is read only to log boundaries).
+        arrival: the buffer's arrival stamp per slot (tie-breaker and residual order).
+        free: hands a slot that left back to the storage.
+        n_slots: size of the buffer's storage (for the shared slot -> member position map).
+    """
+
+    def __init__(self, capacity: int, key: KeyPolicy, boundaries: BoundarySource, storage: Storage,
+                 arrival: np.ndarray, free: Callable[[int], None], n_slots: int) -> None:
+        self.capacity = capacity
+        self.storage = storage
+        self.key = key
+        self.boundaries = boundaries
+        self.arrival = arrival
+        self.free = free
+        self.position = np.zeros(n_slots, np.int64)
+        self.subs: list[SlotHeap] = [SlotHeap(capacity, self.position)]
+        self.cap = capacity
+        self.residual = np.zeros(0, np.int64)  # slots ordered by arrival, oldest first
+        self.residual_head = 0
+        self.n_offered = 0
+        #: one row per boundary: (offer index, step of the triggering transition, new T)
+        self.boundary_log: list[tuple[int, int, int]] = []
+
+    @property
+    def residual_size(self) -> int:
+        return len(self.residual) - self.residual_head
+
+    @property
+    def size(self) -> int:
+        return sum(h.size for h in self.subs) + self.residual_size
+
+    def offer(self, slot: int) -> bool:
+        """Offer the transition in ``slot`` (it just left the front FIFO); return whether it was kept."""
+        if self.boundaries.is_boundary(slot):
+            self._boundary(slot)
+        self.n_offered += 1
+        key = self.key(slot)
+        newest = self.subs[-1]
+        grow = newest.size < self.cap
+        # Strict: equal keys are rejected. cap is 0 only when there are more sub-reservoirs than C_r slots.
+        if not grow and (self.cap == 0 or not key > newest.min_key()):
+            self.free(slot)
+            return False
+        if self.residual_size:
+            self.free(int(self.residual[self.residual_head]))
+            self.residual_head += 1
+        arrival = int(self.arrival[slot])
+        if grow:
+            newest.push(key, arrival, slot)
+        else:
+            self.free(newest.replace_min(key, arrival, slot))
+        return True
+
+    def _boundary(self, slot: int) -> None:
+        """Open R_{T+1}: each older sub-reservoir moves its lowest-priority surplus into the residual."""
+        n_subs = len(self.subs) + 1
+        self.cap = self.capacity // n_subs
+        moved = [self.residual[self.residual_head:]]
+        for heap in self.subs:
+            surplus = max(0, heap.size - self.cap)
+            moved.append(np.array([heap.pop_min() for _ in range(surplus)], np.int64))
+        pool = np.concatenate(moved)
+        self.residual = pool[np.argsort(self.arrival[pool], kind="stable")]
+        self.residual_head = 0
+        self.subs.append(SlotHeap(max(self.cap, 1), self.position))
+        self.boundary_log.append((self.n_offered, int(self.storage.step[slot]), n_subs))
+
+    def part_sizes(self) -> np.ndarray:
+        return np.array([h.size for h in self.subs] + [self.residual_size], np.int64)
+
+    def sample(self, k: int, rng: np.random.Generator) -> np.ndarray:
+        """Split ``k`` over [R_1, ..., R_T, P] by largest remainder on sizes; uniform inside each."""
+        draws = largest_remainder_split(k, self.part_sizes())
+        out = []
+        for heap, d in zip(self.subs, draws[:-1]):
+            if d:
+                out.append(heap.sample(int(d), rng))
+        if draws[-1]:
+            out.append(self.residual[self.residual_head + rng.integers(0, self.residual_size, int(draws[-1]))])
+        return np.concatenate(out)
+
+    def part_slots(self) -> dict[str, np.ndarray]:
+        parts = {f"sub{j}": h.occupied() for j, h in enumerate(self.subs)}
+        parts["residual"] = self.residual[self.residual_head:].copy()
+        return parts
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "subs": [h.state_dict() for h in self.subs],
+            "cap": self.cap,
+            "residual": self.residual[self.residual_head:].copy(),
+            "n_offered": self.n_offered,
+            "boundary_log": np.asarray(self.boundary_log, np.int64).reshape(-1, 3),
+            "boundaries": self.boundaries.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.subs = [SlotHeap.from_state(h, self.position) for h in state["subs"]]
+        self.cap = int(state["cap"])
+        self.residual = np.asarray(state["residual"], np.int64).copy()
+        self.residual_head = 0
+        self.n_offered = int(state["n_offered"])
+        self.boundary_log = [tuple(int(v) for v in row) for row in state["boundary_log"]]  # type: ignore[misc]
+        self.boundaries.load_state_dict(state["boundaries"])
