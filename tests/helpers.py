@@ -50,3 +50,8 @@ def stored_indices(buf: ReplayBuffer, part: str | None = None) -> np.ndarray:
 def pendulum_task(idx: np.ndarray) -> np.ndarray:
     """Task ids of the Pendulum prolonged schedule (paper Table 2): change points 20 000 and 120 000."""
     return np.searchsorted([20_000, 120_000], idx, side="right")
+
+
+def random_curiosity(idx: np.ndarray) -> np.ndarray:
+    """A fixed pseudo-random, distinct value per index (keys never tie)."""
+    return (np.sin(idx * 12.9898) * 43758.5453) % 1.0 + idx * 1e-12

@@ -6,7 +6,7 @@ import copy
 
 import numpy as np
 import pytest
-from helpers import push_stream, stored_indices
+from helpers import push_stream, random_curiosity, stored_indices
 from scipy import stats
 
 from curiosity_replay.buffers import BUFFER_NAMES, largest_remainder_split, make_buffer
@@ -17,11 +17,6 @@ DETECTOR = dict(n=20, k=50, m=1.5)
 def build(name: str, capacity: int = 200, seed: int = 0, **kw):
     params = {**DETECTOR, **kw} if name in ("hrbts", "hcb_ts") else kw
     return make_buffer(name, capacity, obs_dim=3, act_dim=2, seed=seed, **params)
-
-
-def random_curiosity(idx: np.ndarray) -> np.ndarray:
-    # A fixed pseudo-random but distinct value per index, so keys never tie.
-    return (np.sin(idx * 12.9898) * 43758.5453) % 1.0 + idx * 1e-12
 
 
 # ------------------------------------------------------------------------------------ largest remainder
