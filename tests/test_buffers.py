@@ -52,7 +52,7 @@ def test_fifo_batch_and_single_adds_give_the_same_state():
     push_stream(single, 0, 300)
     push_stream(batched, 0, 300, chunk=50)
     a, b = single.state_dict(), batched.state_dict()
-    for name in ("obs", "step", "task", "reward", "terminated"):
+    for name in ("rows", "step", "task", "curiosity"):
         np.testing.assert_array_equal(a["storage"][name], b["storage"][name])
     np.testing.assert_array_equal(single.sample(64).obs, batched.sample(64).obs)
 

@@ -18,9 +18,11 @@ from typing import Any
 
 import numpy as np
 
-#: One validated transition in storage order (obs, action, reward, next_obs, terminated, curiosity,
-#: task, step, param), as the policies pass it to :meth:`Storage.write`.
-Row = tuple[np.ndarray, np.ndarray, float, np.ndarray, bool, float, int, int, float]
+#: One validated transition as the policies pass it to :meth:`Storage.write`: the packed float32 learning
+#: row (obs | action | reward | next_obs | terminated), then curiosity, task, step and param.
+Row = tuple[np.ndarray, float, int, int, float]
+
+LEARNING_FIELDS = ("obs", "action", "reward", "next_obs", "terminated")
 
 #: dtype of every stored field, in storage order.
 FIELD_DTYPES: dict[str, type[np.generic]] = {
@@ -79,8 +81,9 @@ class Transitions:
         return int(self.step.shape[0])
 
     def row(self, i: int) -> Row:
-        return (self.obs[i], self.action[i], float(self.reward[i]), self.next_obs[i], bool(self.terminated[i]),
-                float(self.curiosity[i]), int(self.task[i]), int(self.step[i]), float(self.param[i]))
+        packed = np.concatenate([self.obs[i], self.action[i], self.reward[i : i + 1], self.next_obs[i],
+                                 self.terminated[i : i + 1]]).astype(np.float32)
+        return (packed, float(self.curiosity[i]), int(self.task[i]), int(self.step[i]), float(self.param[i]))
 
 
 def _vector(name: str, value: Any, dim: int) -> np.ndarray:
@@ -89,11 +92,7 @@ def _vector(name: str, value: Any, dim: int) -> np.ndarray:
         raise ValueError(f"{name} has dtype {arr.dtype}; expected a real numeric array (integer or floating point)")
     if arr.shape != (dim,):
         raise ValueError(f"{name} has shape {arr.shape}; expected ({dim},) for one transition")
-    out = arr.astype(np.float32)
-    # One float64 sum is NaN/inf iff some element is (or overflowed float32): cheaper than isfinite().all().
-    if not math.isfinite(float(out.sum(dtype=np.float64))):
-        raise ValueError(f"{name} holds NaN or inf (or values beyond float32); every stored value must be finite")
-    return out
+    return arr
 
 
 def _scalar(name: str, value: Any, kind: str) -> Any:
@@ -136,12 +135,21 @@ def make_row(obs_dim: int, act_dim: int, obs: Any, action: Any, reward: Any, nex
     step_i = _scalar("step", step, "int")
     if step_i < 0:
         raise ValueError(f"step must be >= 0 (the global env step index); got {step_i}")
+    s, a = obs_dim, act_dim
+    packed = np.empty(2 * s + a + 2, np.float32)
+    packed[:s] = _vector("obs", obs, s)
+    packed[s : s + a] = _vector("action", action, a)
+    packed[s + a] = _scalar("reward", reward, "real")
+    packed[s + a + 1 : 2 * s + a + 1] = _vector("next_obs", next_obs, s)
+    packed[-1] = _scalar("terminated", terminated, "bool")
+    # One float64 sum is NaN/inf iff some element is (or overflowed float32): cheaper than isfinite().all().
+    if not math.isfinite(float(packed.sum(dtype=np.float64))):
+        for name, part in (("obs", packed[:s]), ("action", packed[s : s + a]), ("reward", packed[s + a : s + a + 1]),
+                           ("next_obs", packed[s + a + 1 : 2 * s + a + 1])):
+            if not np.isfinite(part).all():
+                raise ValueError(f"{name} holds NaN or inf (or values beyond float32); every stored value must be finite")
     return (
-        _vector("obs", obs, obs_dim),
-        _vector("action", action, act_dim),
-        _scalar("reward", reward, "real"),
-        _vector("next_obs", next_obs, obs_dim),
-        _scalar("terminated", terminated, "bool"),
+        packed,
         math.nan if curiosity is None else _scalar("curiosity", curiosity, "real"),
         task_i,
         step_i,
@@ -250,12 +258,19 @@ def make_transitions(
 
 
 class Storage:
-    """Struct-of-arrays over ``capacity`` slots with a stack of free slots.
+    """Preallocated storage over ``capacity`` slots with a stack of free slots.
+
+    The five learning fields of a slot live side by side in one float32 row of ``rows``
+    (obs | action | reward | next_obs | terminated), so a batch is one gather of B contiguous rows:
+    random sampling touches ~3 cache lines per transition instead of one per field. ``obs``,
+    ``action``, ``reward``, ``next_obs`` and ``terminated`` are column views into ``rows``. The
+    analysis fields (``curiosity``, ``task``, ``step``, ``param``) are separate arrays.
 
     Policies call :meth:`take_slot` for an arriving transition and :meth:`free_slot` when they drop
     one. Slots are handed out lowest first, so a buffer that never drops anything fills 0, 1, 2, ...
 
     Shape:
+        rows: (capacity, 2·obs_dim + act_dim + 2) float32
         obs, next_obs: (capacity, obs_dim); action: (capacity, act_dim); other fields: (capacity,)
     """
 
@@ -263,11 +278,13 @@ class Storage:
         self.capacity = capacity
         self.obs_dim = obs_dim
         self.act_dim = act_dim
-        self.obs = np.zeros((capacity, obs_dim), np.float32)
-        self.action = np.zeros((capacity, act_dim), np.float32)
-        self.reward = np.zeros(capacity, np.float32)
-        self.next_obs = np.zeros((capacity, obs_dim), np.float32)
-        self.terminated = np.zeros(capacity, np.bool_)
+        s, a = obs_dim, act_dim
+        self.rows = np.zeros((capacity, 2 * s + a + 2), np.float32)
+        self.obs = self.rows[:, :s]
+        self.action = self.rows[:, s : s + a]
+        self.reward = self.rows[:, s + a]
+        self.next_obs = self.rows[:, s + a + 1 : 2 * s + a + 1]
+        self.terminated = self.rows[:, 2 * s + a + 1]  # 0.0 / 1.0
         self.curiosity = np.full(capacity, np.nan, np.float64)
         self.task = np.zeros(capacity, np.int16)
         self.step = np.zeros(capacity, np.int64)
@@ -287,8 +304,7 @@ class Storage:
 
     def write(self, slot: int, row: Row) -> None:
         """Write one validated transition into ``slot``."""
-        (self.obs[slot], self.action[slot], self.reward[slot], self.next_obs[slot], self.terminated[slot],
-         self.curiosity[slot], self.task[slot], self.step[slot], self.param[slot]) = row
+        self.rows[slot], self.curiosity[slot], self.task[slot], self.step[slot], self.param[slot] = row
 
     def write_many(self, slots: np.ndarray, tr: Transitions) -> None:
         """Write all rows of ``tr`` into distinct ``slots`` (shape (k,)) in one gather-scatter."""
@@ -297,21 +313,25 @@ class Storage:
 
     def gather(self, slots: np.ndarray) -> Batch:
         """The training batch at ``slots`` (shape (B,), any order, repeats allowed)."""
+        got = self.rows.take(slots, axis=0)
+        s, a = self.obs_dim, self.act_dim
         return Batch(
-            obs=self.obs[slots],
-            action=self.action[slots],
-            reward=self.reward[slots],
-            next_obs=self.next_obs[slots],
-            terminated=self.terminated[slots],
+            obs=np.ascontiguousarray(got[:, :s]),
+            action=np.ascontiguousarray(got[:, s : s + a]),
+            reward=np.ascontiguousarray(got[:, s + a]),
+            next_obs=np.ascontiguousarray(got[:, s + a + 1 : 2 * s + a + 1]),
+            terminated=got[:, 2 * s + a + 1] != 0.0,
         )
 
+    _STATE_FIELDS = ("rows", "curiosity", "task", "step", "param")
+
     def state_dict(self) -> dict[str, Any]:
-        state: dict[str, Any] = {name: getattr(self, name).copy() for name in FIELD_DTYPES}
+        state: dict[str, Any] = {name: getattr(self, name).copy() for name in self._STATE_FIELDS}
         state["free"] = np.asarray(self._free, np.int64)
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        for name in FIELD_DTYPES:
+        for name in self._STATE_FIELDS:
             current = getattr(self, name)
             value = np.asarray(state[name])
             if value.shape != current.shape:
