@@ -239,6 +239,11 @@ def test_hrbts_detector_opens_a_sub_reservoir_at_a_curiosity_burst():
     assert [step for _, step, _ in buf.boundaries] == [3003]
     assert len(buf.long.subs) == 2
     assert buf.detector.boundaries == [3003]
+    trace = buf.detector_trace()
+    assert len(trace["step"]) == 6000 - 20 and trace["step"][3003] == 3003 and trace["env_time"][3003] == 3023
+    assert np.flatnonzero(trace["boundary"]).tolist() == [3003]
+    with pytest.raises(ValueError, match="record_trace=False"):
+        make_buffer("hrbts", 400, 3, 2, seed=0, n=20, k=500, m=1.5).detector_trace()
 
 
 def test_hcb_ts_keys_by_curiosity_inside_each_sub_reservoir():

@@ -148,9 +148,25 @@ class TaskSeparatedBuffer(HybridBuffer):
         return DetectorBoundaries(self.storage, self.detector)
 
     def _make_long_part(self) -> TaskSeparatedReservoir:
-        return TaskSeparatedReservoir(self.long_capacity, KeyPolicy(self.key_kind, self.storage, self.rng),
+        long = TaskSeparatedReservoir(self.long_capacity, KeyPolicy(self.key_kind, self.storage, self.rng),
                                       self._boundary_source(), self.storage, self.arrival,
                                       self.storage.free_slot, self.storage.capacity)
+        if getattr(self, "detector", None) is not None and self.detector.record_trace:
+            long.offered_steps = []
+        return long
+
+    def detector_trace(self) -> dict[str, np.ndarray]:
+        """The detector's per-offer trace (paper Fig. 2; SPEC §5.1 item 4) with the offered transition's
+        ``step`` and the env time at which the buffer acts on it (``step`` + C_f, SPEC §2 e).
+
+        Raises:
+            ValueError: the buffer was built without ``record_trace=True``.
+        """
+        if not self.detector.record_trace:
+            raise ValueError(f"buffer {self.kind!r} was built with record_trace=False; pass record_trace=True")
+        trace = self.detector.trace()
+        steps = np.asarray(self.long.offered_steps, np.int64)  # type: ignore[union-attr]
+        return {**trace, "step": steps, "env_time": steps + self.front_capacity}
 
     @property
     def boundaries(self) -> list[tuple[int, int, int]]:

@@ -113,6 +113,8 @@ class TaskSeparatedReservoir:
         self.n_offered = 0
         #: one row per boundary: (offer index, step of the triggering transition, new T)
         self.boundary_log: list[tuple[int, int, int]] = []
+        #: the ``step`` of every offered transition, kept only when a trace is recorded (Fig. 2's x axis)
+        self.offered_steps: list[int] | None = None
 
     @property
     def residual_size(self) -> int:
@@ -124,6 +126,8 @@ class TaskSeparatedReservoir:
 
     def offer(self, slot: int) -> bool:
         """Offer the transition in ``slot`` (it just left the front FIFO); return whether it was kept."""
+        if self.offered_steps is not None:
+            self.offered_steps.append(int(self.storage.step[slot]))
         if self.boundaries.is_boundary(slot):
             self._boundary(slot)
         self.n_offered += 1
@@ -185,6 +189,7 @@ class TaskSeparatedReservoir:
             "n_offered": self.n_offered,
             "boundary_log": np.asarray(self.boundary_log, np.int64).reshape(-1, 3),
             "boundaries": self.boundaries.state_dict(),
+            "offered_steps": None if self.offered_steps is None else np.asarray(self.offered_steps, np.int64),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -195,3 +200,5 @@ class TaskSeparatedReservoir:
         self.n_offered = int(state["n_offered"])
         self.boundary_log = [tuple(int(v) for v in row) for row in state["boundary_log"]]  # type: ignore[misc]
         self.boundaries.load_state_dict(state["boundaries"])
+        steps = state["offered_steps"]
+        self.offered_steps = None if steps is None else [int(v) for v in steps]
