@@ -1,0 +1,106 @@
+"""The results store: stable ids, atomic writes, corruption detection, tidy loading, no overwrites."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from curiosity_replay.results import CorruptResultsError, ResultsStore, provenance, run_id
+
+CONFIG = {"env": "pendulum", "setting": "prolonged", "total_steps": 150_000, "detector": {"n": 600, "k": 8000}}
+
+
+def meta(buffer="hrb", seed=0):
+    return {"env": "pendulum", "setting": "prolonged", "buffer": buffer, "seed": seed, "profile": "smoke",
+            "config_hash": "abc", "wall_time_s": 1.5, "config": CONFIG}
+
+
+def eval_table(seed):
+    rng = np.random.default_rng(seed)
+    return pd.DataFrame({"step": np.repeat([0, 2000], 3), "eval_task": [0, 1, 2] * 2,
+                         "return_mean": rng.normal(-800, 50, 6)})
+
+
+def test_run_id_is_stable_across_processes_and_sensitive_to_every_part():
+    rid = run_id(CONFIG, "hrb", 0)
+    code = ("from curiosity_replay.results import run_id; "
+            f"print(run_id({CONFIG!r}, 'hrb', 0))")
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert rid == other and len(rid) == 16
+    assert run_id(dict(reversed(list(CONFIG.items()))), "hrb", 0) == rid  # key order does not matter
+    assert run_id(CONFIG, "hrb", 1) != rid
+    assert run_id(CONFIG, "fifo", 0) != rid
+    assert run_id({**CONFIG, "total_steps": 150_001}, "hrb", 0) != rid
+
+
+def test_save_load_and_tidy_frames(tmp_path):
+    store = ResultsStore(tmp_path)
+    for buffer in ("hrb", "fifo"):
+        for seed in (0, 1):
+            rid = run_id(CONFIG, buffer, seed)
+            store.save(rid, meta(buffer, seed), {"eval": eval_table(seed)})
+    index = store.index()
+    assert len(index) == 4 and set(index["buffer"]) == {"hrb", "fifo"}
+    frame = store.load_table("eval", buffer="hrb")
+    assert len(frame) == 12 and list(frame.columns[:6]) == ["run_id", "env", "setting", "buffer", "seed", "profile"]
+    pd.testing.assert_frame_equal(frame[frame.seed == 1].drop(columns=frame.columns[:6]).reset_index(drop=True),
+                                  eval_table(1))
+    run = store.load(run_id(CONFIG, "fifo", 0))
+    assert run.meta["files"]["eval"]["rows"] == 6 and run.meta["config"] == CONFIG
+
+
+def test_results_are_never_overwritten(tmp_path):
+    store = ResultsStore(tmp_path)
+    rid = run_id(CONFIG, "hrb", 0)
+    store.save(rid, meta(), {"eval": eval_table(0)})
+    with pytest.raises(FileExistsError, match="already exist"):
+        store.save(rid, meta(), {"eval": eval_table(1)})
+    pd.testing.assert_frame_equal(store.load(rid).table("eval"), eval_table(0))
+
+
+def test_corrupt_and_partial_results_are_reported(tmp_path):
+    store = ResultsStore(tmp_path)
+    rid = run_id(CONFIG, "hrb", 0)
+    run = store.save(rid, meta(), {"eval": eval_table(0)})
+    table = run.path / "eval.parquet"
+    table.write_bytes(table.read_bytes()[:-10])  # truncated
+    with pytest.raises(CorruptResultsError, match="missing or corrupt"):
+        store.load(rid).table("eval")
+    (run.path / "run.json").write_text("{not json")
+    with pytest.raises(CorruptResultsError, match="not valid JSON"):
+        store.load(rid)
+    assert not store.is_complete(rid) and store.index().empty
+    # A directory with tables but no sidecar is an unfinished run, not a result.
+    partial = tmp_path / run_id(CONFIG, "fifo", 0)
+    partial.mkdir()
+    (partial / "eval.parquet").write_bytes(b"garbage")
+    assert store.runs() == [] or all(r.run_id != partial.name for r in store.runs())
+    with pytest.raises(KeyError, match="has no table"):
+        store.save(run_id(CONFIG, "mtr", 0), meta("mtr"), {"eval": eval_table(0)}).table("composition")
+
+
+def test_sidecar_of_another_run_is_refused(tmp_path):
+    store = ResultsStore(tmp_path)
+    a, b = run_id(CONFIG, "hrb", 0), run_id(CONFIG, "hrb", 1)
+    store.save(a, meta(), {"eval": eval_table(0)})
+    (tmp_path / b).mkdir()
+    (tmp_path / b / "run.json").write_text((tmp_path / a / "run.json").read_text())
+    with pytest.raises(CorruptResultsError, match=f"does not describe run {b}"):
+        store.load(b)
+
+
+def test_unknown_filter(tmp_path):
+    with pytest.raises(ValueError, match="unknown filter 'colour'"):
+        ResultsStore(tmp_path).index(colour="red")
+
+
+def test_provenance_names_versions_and_commit():
+    prov = provenance()
+    assert prov["packages"]["numpy"] == np.__version__
+    assert prov["git_commit"]
+    json.dumps(prov)
