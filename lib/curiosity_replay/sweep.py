@@ -1,0 +1,167 @@
+"""Many runs: a grid of (env, setting, buffer, seed, profile) on a local process pool or a Ray cluster.
+
+Finished runs are skipped (their results are already in the store); an unfinished one resumes from
+its checkpoint. Each worker runs one experiment at a time with one torch thread: on a 2-core machine two
+single-threaded runs side by side beat one run with two threads.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from collections.abc import Iterable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+from curiosity_replay.buffers import BUFFER_NAMES, PAPER_BUFFERS
+from curiosity_replay.results import ResultsStore
+
+EXECUTORS = ("local", "ray")
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-7"`` -> [0..7], ``"0,2,5"`` -> [0, 2, 5], ``"3"`` -> [3]; ranges are inclusive.
+
+    Raises:
+        ValueError: a malformed item, a negative seed, or a descending range such as ``3-1``.
+    """
+    seeds: list[int] = []
+    for item in str(text).split(","):
+        item = item.strip()
+        match = re.fullmatch(r"(\d+)(?:-(\d+))?", item)
+        if not match:
+            raise ValueError(f"bad seed spec {item!r} in {text!r}; use e.g. '0-7', '0,2,5' or '3' (seeds >= 0)")
+        lo = int(match.group(1))
+        hi = int(match.group(2)) if match.group(2) is not None else lo
+        if hi < lo:
+            raise ValueError(f"seed range {item!r} runs backwards; write it low-high, e.g. '{hi}-{lo}'")
+        seeds.extend(range(lo, hi + 1))
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"seed spec {text!r} lists a seed twice")
+    return seeds
+
+
+def parse_buffers(text: str | Sequence[str]) -> list[str]:
+    """``"all"`` -> the paper's five buffers; otherwise a comma-separated list of buffer names."""
+    names = [n.strip() for n in (text.split(",") if isinstance(text, str) else text) if n.strip()]
+    if names == ["all"]:
+        return list(PAPER_BUFFERS)
+    unknown = [n for n in names if n not in BUFFER_NAMES]
+    if unknown or not names:
+        raise ValueError(f"unknown buffer(s) {unknown or names}; allowed: all, {', '.join(BUFFER_NAMES)}")
+    return names
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run of a sweep, as sent to a worker (plain data, so it pickles to any executor)."""
+
+    env: str
+    setting: str
+    buffer: str
+    seed: int
+    profile: str
+    results: str
+    checkpoint_every: int | None
+    overrides: tuple[tuple[str, Any], ...] = ()
+
+    def spec(self):
+        from curiosity_replay.experiment import RunSpec
+
+        return RunSpec(self.env, self.setting, self.buffer, self.seed, self.profile, self.overrides)
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Worker entry point: run (or resume) one job with one torch thread; return a summary."""
+    os.environ.setdefault("CURIOSITY_REPLAY_NO_PROGRESS", "1")
+    from curiosity_replay.experiment import run_experiment
+
+    start = time.perf_counter()
+    stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
+                            checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
+                            progress=False, threads=1)
+    return {"run_id": stored.run_id, "label": job.spec().label(), "wall_s": time.perf_counter() - start,
+            "run_wall_s": stored.meta["wall_time_s"]}
+
+
+def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[int], profile: str,
+              results: str | os.PathLike[str], checkpoint_every: int | None = None,
+              overrides: dict[str, Any] | None = None) -> list[Job]:
+    """The grid, validated up front (unknown env/setting/profile fail here, before any work starts)."""
+    root = str(Path(results).resolve())  # absolute: Ray workers do not share the driver's cwd
+    jobs = [Job(env, setting, b, int(s), profile, root, checkpoint_every,
+                tuple(sorted((overrides or {}).items()))) for b in buffers for s in seeds]
+    if jobs:
+        jobs[0].spec().config()  # raises a ValueError naming what is allowed
+    return jobs
+
+
+def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", address: str | None = None,
+              progress: bool = True) -> list[dict[str, Any]]:
+    """Run every job that is not finished yet; return one summary per job (skipped ones included)."""
+    if executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}; allowed: {', '.join(EXECUTORS)}")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1; got {workers}")
+    todo, done = [], []
+    for job in jobs:
+        rid = job.spec().run_id()
+        if ResultsStore(job.results).is_complete(rid):
+            done.append({"run_id": rid, "label": job.spec().label(), "skipped": True})
+        else:
+            todo.append(job)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(jobs), initial=len(done), desc=f"sweep ({executor})", unit="run")
+    try:
+        runner = _run_ray if executor == "ray" else _run_local
+        for summary in runner(todo, workers, address):
+            done.append(summary)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix_str(f"{summary['label']} {summary['run_wall_s']:.0f}s")
+    finally:
+        if bar is not None:
+            bar.close()
+    return done
+
+
+def _run_local(jobs: Sequence[Job], workers: int, address: str | None):
+    if workers == 1 or len(jobs) <= 1:
+        for job in jobs:
+            yield run_job(job)
+        return
+    # spawn, not fork: torch and MuJoCo do not survive a fork of a process that already used them.
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        pending: set[Future] = {pool.submit(run_job, job) for job in jobs}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                yield future.result()
+
+
+def _run_ray(jobs: Sequence[Job], workers: int, address: str | None):
+    import ray
+
+    started_here = not ray.is_initialized()
+    if started_here:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1)(run_job)
+        pending = [remote.remote(job) for job in jobs]
+        while pending:
+            finished, pending = ray.wait(pending, num_returns=1)
+            for ref in finished:
+                yield ray.get(ref)
+    finally:
+        if started_here:
+            ray.shutdown()
