@@ -1,0 +1,1025 @@
+"""Run configuration: the paper's hyper-parameter tables + a profile overlay -> a frozen, validated tree.
+
+``load_config(env, setting, profile="paper", overrides=None)`` resolves, in this order (later wins):
+
+1. ``paper/hyperparams/<table>.toml``, the section of ``env``: Appendix B Table 2 (prolonged), Table 3
+   (sine), Table 4 (frequent), or the Meta-World assumptions of SPEC §2 j. Its keys are the paper's row
+   labels; its schedule rows are checked against :mod:`curiosity_replay.schedules`.
+2. ``paper/profiles/<profile>.toml`` (not for ``profile="paper"``): top-level keys, then the ``[<env>]``
+   section, then the ``[<env>.<setting>]`` section.
+3. ``overrides``: a dict with the same keys, nested (``{"detector": {"k": 100}}``) or dotted
+   (``{"detector.k": 100}``).
+
+Overlay and override keys are :class:`RunConfig` field names (``buffer_size``, ``eval_episodes``,
+``detector.k``, ``curiosity.feed`` …), the SPEC §2 flag names as aliases (``curiosity_feed``,
+``n_cur_networks``, ``cur_weights``, ``mtr_variant`` …; see :data:`ALIASES`), and two scale keys:
+
+* ``time_scale`` s ∈ (0, 1]: multiplies T, every change point, every phase bound and every snapshot
+  time (rounded half-up, :func:`curiosity_replay.schedules.scale_time`), divides the sine frequency by s,
+  and multiplies the detector's k.
+* ``buffer_scale`` b ∈ (0, 1]: multiplies the buffer budget N (rounded half-up).
+
+A field that a profile or the overrides set explicitly is final: it is not scaled again.
+
+Why this preserves what the paper measures. The paper's quantities are ratios of times and sizes: the
+share of each task's exposure (window lengths / T), what a buffer of N can hold of a stream of T steps
+(N / T, C_f / burst length, the MTR timescales), and the detector's rule that a boundary needs more than
+k quiet offers, so that bursts shorter than k cannot be closed again (SPEC §3.7). Scaling T, all windows
+and k by s keeps every time ratio exactly (up to rounding); scaling N by b = s keeps the size/time
+ratios too. The window n and the threshold factor m are not scaled: n sets the noise of the rolling std
+and 1/m is a threshold on the curiosity's scale, neither a duration. What scaling gives up is learning
+time per task, so absolute returns change (SPEC §4.7).
+
+Errors are :class:`ConfigError` (a ``ValueError``): unknown env / setting / profile, a setting the paper
+did not run for that env, an unknown or missing key (naming the file, the key and the allowed keys), a
+wrong type or an out-of-range value (naming the field, its source and the allowed values).
+
+The paper directory is ``Path(__file__).parents[2] / "paper"`` (the repository root of an editable
+install) unless the environment variable ``CURIOSITY_REPLAY_PAPER_DIR`` names another one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import numbers
+import os
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from decimal import ROUND_HALF_UP, Decimal
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+from curiosity_replay.schedules import (
+    ENVS,
+    PARAM_NAMES,
+    SCHEDULE_VARIANTS,
+    SETTINGS,
+    SETTINGS_BY_ENV,
+    TOTAL_STEPS,
+    FrequentSchedule,
+    Phase,
+    Schedule,
+    check_env_setting,
+    make_schedule,
+    scale_time,
+)
+
+__all__ = [
+    "ALIASES",
+    "CURIOSITY_FEEDS",
+    "HYPERPARAM_FILES",
+    "MTR_PRESETS",
+    "PAPER_DIR_ENV",
+    "PAPER_PROFILE",
+    "ConfigError",
+    "CuriosityParams",
+    "DetectorParams",
+    "MTRParams",
+    "RunConfig",
+    "SACParams",
+    "allowed_keys",
+    "available_profiles",
+    "load_config",
+    "paper_dir",
+]
+
+#: Environment variable that relocates the ``paper/`` directory (hyperparams/ and profiles/).
+PAPER_DIR_ENV = "CURIOSITY_REPLAY_PAPER_DIR"
+
+#: The profile without overlay: the paper's settings as printed (plus SPEC §2 decisions).
+PAPER_PROFILE = "paper"
+
+#: The hyper-parameter file of each (env, setting).
+HYPERPARAM_FILES: dict[tuple[str, str], str] = {
+    ("pendulum", "prolonged"): "table2_prolonged.toml",
+    ("hopper", "prolonged"): "table2_prolonged.toml",
+    ("walker2d", "prolonged"): "table2_prolonged.toml",
+    ("metaworld", "prolonged"): "metaworld_prolonged.toml",
+    ("pendulum", "sine"): "table3_sine.toml",
+    ("hopper", "sine"): "table3_sine.toml",
+    ("pendulum", "frequent"): "table4_frequent.toml",
+    ("hopper", "frequent"): "table4_frequent.toml",
+}
+
+#: Feeds of the curiosity-training FIFO (SPEC §2 b).
+CURIOSITY_FEEDS: tuple[str, ...] = ("evicted", "new")
+
+#: MTR presets (SPEC §2 o); they mirror ``curiosity_replay.buffers.MTR_VARIANTS``.
+MTR_PRESETS: dict[str, dict[str, Any]] = {
+    "default": {"n_sub": 3, "beta": 0.5},
+    "kaplanis": {"n_sub": 20, "beta": 0.85},
+}
+
+_CURIOSITY_HEADS = ("w_fwd", "w_inv", "w_rew")
+
+# Keys an overlay / override may set: plain fields, group fields, scale keys.
+_SCALAR_KEYS: tuple[str, ...] = (
+    "buffer_size", "fifo_frac", "batch_size", "action_limit", "timeout_terminal", "warmup_steps",
+    "eval_interval", "eval_episodes", "episode_steps", "max_subreservoirs", "schedule_variant", "sine_freq",
+    "time_scale", "buffer_scale",
+)
+_GROUP_KEYS: dict[str, tuple[str, ...]] = {
+    "sac": ("lr", "gamma", "tau", "hidden"),
+    "detector": ("n", "k", "m"),
+    "curiosity": ("members", "weights", "fifo_frac", "feed", "train_zero_weight_heads", "log_for_all"),
+    "mtr": ("variant", "n_sub", "beta", "no_waste"),
+}
+
+#: SPEC §2 flag names accepted as aliases of RunConfig fields (in profiles and overrides).
+ALIASES: dict[str, tuple[str, ...]] = {
+    "curiosity_feed": ("curiosity", "feed"),
+    "curiosity_fifo_frac": ("curiosity", "fifo_frac"),
+    "n_cur_networks": ("curiosity", "members"),
+    "cur_weights": ("curiosity", "weights"),
+    "train_zero_weight_heads": ("curiosity", "train_zero_weight_heads"),
+    "log_curiosity_for_all": ("curiosity", "log_for_all"),
+    "mtr_variant": ("mtr", "variant"),
+    "mtr_subbuffers": ("mtr", "n_sub"),
+    "mtr_beta": ("mtr", "beta"),
+    "mtr_no_waste": ("mtr", "no_waste"),
+}
+
+# Fields derived from the schedule: never set directly.
+_DERIVED_KEYS: tuple[str, ...] = (
+    "env", "setting", "profile", "total_steps", "test_values", "change_points", "values", "phases",
+    "snapshot_times",
+)
+
+# Hyper-parameter TOML: row label -> config path (printed rows, then the rows the paper does not print).
+_ROW_TO_PATH: dict[str, tuple[str, ...]] = {
+    "max_steps_per_episode": ("episode_steps",),
+    "batch_size": ("batch_size",),
+    "fifo_fraction": ("fifo_frac",),
+    "hidden_layer": ("sac", "hidden"),
+    "total_buffer_size": ("buffer_size",),
+    "no_of_curiosity_networks": ("curiosity", "members"),
+    "forward_inverse_reward_curiosity_weights": ("curiosity", "weights"),
+    "sine_freq": ("sine_freq",),
+    "sac_lr": ("sac", "lr"),
+    "sac_gamma": ("sac", "gamma"),
+    "sac_tau": ("sac", "tau"),
+    "action_limit": ("action_limit",),
+    "warmup_steps": ("warmup_steps",),
+    "eval_interval": ("eval_interval",),
+    "eval_episodes": ("eval_episodes",),
+    "timeout_terminal": ("timeout_terminal",),
+    "curiosity_fifo_frac": ("curiosity", "fifo_frac"),
+    "curiosity_feed": ("curiosity", "feed"),
+    "train_zero_weight_heads": ("curiosity", "train_zero_weight_heads"),
+    "log_curiosity_for_all": ("curiosity", "log_for_all"),
+    "mtr_variant": ("mtr", "variant"),
+    "mtr_subbuffers": ("mtr", "n_sub"),
+    "mtr_beta": ("mtr", "beta"),
+    "mtr_no_waste": ("mtr", "no_waste"),
+    "schedule_variant": ("schedule_variant",),
+}
+# Rows that are checked, not mapped (the schedule rows belong to curiosity_replay.schedules).
+_CHECKED_ROWS = ("environment_variable_changed", "base_algorithm", "total_no_steps")
+
+
+class ConfigError(ValueError):
+    """A configuration problem the user can fix; the message says what and how.
+
+    Attributes:
+        paths: the config fields involved (e.g. ``(("batch_size",), ("buffer_size",))``).
+    """
+
+    def __init__(self, message: str, *paths: tuple[str, ...]) -> None:
+        super().__init__(message)
+        self.paths = paths
+
+
+# --------------------------------------------------------------------------------------------------
+# Field checks
+# --------------------------------------------------------------------------------------------------
+
+
+def _dotted(path: tuple[str, ...]) -> str:
+    return ".".join(path)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def _int(path: tuple[str, ...], value: Any, low: int, high: int | None = None) -> int:
+    if not _is_int(value) or int(value) < low or (high is not None and int(value) > high):
+        rng = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ConfigError(f"{_dotted(path)} must be an integer {rng}; got {value!r}", path)
+    return int(value)
+
+
+def _real(path: tuple[str, ...], value: Any, low: float, high: float, *, low_open: bool = False,
+          high_open: bool = False) -> float:
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(float(value))
+    if ok:
+        v = float(value)
+        ok = (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
+    if not ok:
+        lo, hi = "(" if low_open else "[", ")" if high_open else "]"
+        raise ConfigError(f"{_dotted(path)} must be a finite number in {lo}{low}, {high}{hi}; got {value!r}", path)
+    return float(value)
+
+
+def _bool(path: tuple[str, ...], value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{_dotted(path)} must be true or false; got {value!r}", path)
+    return value
+
+
+def _choice(path: tuple[str, ...], value: Any, allowed: Iterable[str]) -> str:
+    allowed = tuple(allowed)
+    if not isinstance(value, str) or value not in allowed:
+        raise ConfigError(f"{_dotted(path)} must be one of {', '.join(map(repr, allowed))}; got {value!r}", path)
+    return value
+
+
+def _seq(path: tuple[str, ...], value: Any, length: int | None = None) -> tuple[Any, ...]:
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
+        raise ConfigError(f"{_dotted(path)} must be a list; got {value!r}", path)
+    out = tuple(value)
+    if length is not None and len(out) != length:
+        raise ConfigError(f"{_dotted(path)} must have {length} entries; got {len(out)} ({value!r})", path)
+    return out
+
+
+def _set(obj: Any, name: str, value: Any) -> None:
+    object.__setattr__(obj, name, value)
+
+
+def _frac_of(n: int, frac: float) -> int:
+    """floor(n · frac) in exact arithmetic, with frac read as the buffers read it (SPEC §3.0)."""
+    f = Fraction(frac).limit_denominator(1_000_000)
+    return n * f.numerator // f.denominator
+
+
+# --------------------------------------------------------------------------------------------------
+# The dataclass tree
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SACParams:
+    """SAC hyper-parameters (SPEC §3.10; paper §3.4, Appendix B "Hidden Layer").
+
+    Attributes:
+        lr: Adam learning rate of the policy, both critics and log α (3e-4).
+        gamma: discount γ (0.99).
+        tau: Polyak factor τ of the target critics (0.005).
+        hidden: hidden widths of the policy trunk and each critic ([256, 256]).
+    """
+
+    lr: float
+    gamma: float
+    tau: float
+    hidden: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        _set(self, "lr", _real(("sac", "lr"), self.lr, 0.0, math.inf, low_open=True, high_open=True))
+        _set(self, "gamma", _real(("sac", "gamma"), self.gamma, 0.0, 1.0))
+        _set(self, "tau", _real(("sac", "tau"), self.tau, 0.0, 1.0, low_open=True))
+        hidden = _seq(("sac", "hidden"), self.hidden)
+        if not hidden:
+            raise ConfigError("sac.hidden must list at least one layer width", ("sac", "hidden"))
+        _set(self, "hidden", tuple(_int(("sac", "hidden"), h, 1) for h in hidden))
+
+
+@dataclass(frozen=True)
+class DetectorParams:
+    """SNR task-boundary detector (paper Table 2 "n, k, m"; Tables 3/4 print "n, l, m"; SPEC §3.7).
+
+    Attributes:
+        n: window length (values).
+        k: quiet-count threshold: a boundary needs more than k non-candidate offers before a candidate.
+        m: SNR factor; for μ > 0 the candidate test is a rolling-std threshold σ > 1/m.
+    """
+
+    n: int
+    k: int
+    m: float
+
+    def __post_init__(self) -> None:
+        _set(self, "n", _int(("detector", "n"), self.n, 1))
+        _set(self, "k", _int(("detector", "k"), self.k, 0))
+        _set(self, "m", _real(("detector", "m"), self.m, 0.0, math.inf, low_open=True, high_open=True))
+
+    @property
+    def std_threshold(self) -> float:
+        """1/m: the rolling-std level above which a value is a candidate (SPEC §3.7)."""
+        return 1.0 / self.m
+
+
+@dataclass(frozen=True)
+class CuriosityParams:
+    """Curiosity ensemble and its training FIFO (Appendix B; SPEC §2 b, k, w, ee; §3.5).
+
+    Attributes:
+        members: M, the number of curiosity networks ("No of Curiosity Networks").
+        weights: (w_fwd, w_inv, w_rew), "Forward, Inverse, Reward Curiosity weights".
+        fifo_frac: curiosity-training FIFO size as a fraction of N (0.34; SPEC §2 w).
+        feed: ``evicted`` (as run by the authors) or ``new`` (SPEC §2 b).
+        train_zero_weight_heads: also train heads whose weight is 0 (the authors' code; SPEC §2 k).
+        log_for_all: compute (never use) curiosity for FIFO / HRB / MTR too (SPEC §2 ee).
+    """
+
+    members: int
+    weights: tuple[float, float, float]
+    fifo_frac: float
+    feed: str
+    train_zero_weight_heads: bool
+    log_for_all: bool
+
+    def __post_init__(self) -> None:
+        p = ("curiosity",)
+        _set(self, "members", _int(p + ("members",), self.members, 1))
+        w = _seq(p + ("weights",), self.weights, 3)
+        weights = tuple(_real(p + ("weights",), x, 0.0, math.inf, high_open=True) for x in w)
+        if not any(weights):
+            raise ConfigError("curiosity.weights (w_fwd, w_inv, w_rew) must not all be 0", p + ("weights",))
+        _set(self, "weights", weights)
+        _set(self, "fifo_frac", _real(p + ("fifo_frac",), self.fifo_frac, 0.0, 1.0, low_open=True))
+        _set(self, "feed", _choice(p + ("feed",), self.feed, CURIOSITY_FEEDS))
+        _set(self, "train_zero_weight_heads", _bool(p + ("train_zero_weight_heads",), self.train_zero_weight_heads))
+        _set(self, "log_for_all", _bool(p + ("log_for_all",), self.log_for_all))
+
+    @property
+    def w_fwd(self) -> float:
+        """Weight of the forward-model error."""
+        return self.weights[0]
+
+    @property
+    def w_inv(self) -> float:
+        """Weight of the inverse-model error."""
+        return self.weights[1]
+
+    @property
+    def w_rew(self) -> float:
+        """Weight of the reward-model error."""
+        return self.weights[2]
+
+    @property
+    def active_heads(self) -> tuple[str, ...]:
+        """Heads that are trained and evaluated (non-zero weight, or all with train_zero_weight_heads)."""
+        if self.train_zero_weight_heads:
+            return _CURIOSITY_HEADS
+        return tuple(h for h, w in zip(_CURIOSITY_HEADS, self.weights, strict=True) if w != 0.0)
+
+
+@dataclass(frozen=True)
+class MTRParams:
+    """Multi-timescale replay (SPEC §2 o, §3.4).
+
+    Attributes:
+        variant: the preset the values came from: ``default`` (3, 0.5) or ``kaplanis`` (20, 0.85).
+        n_sub: number of FIFO sub-buffers.
+        beta: promotion probability β.
+        no_waste: keep unpromoted items in an overflow FIFO.
+    """
+
+    variant: str
+    n_sub: int
+    beta: float
+    no_waste: bool
+
+    def __post_init__(self) -> None:
+        _set(self, "variant", _choice(("mtr", "variant"), self.variant, MTR_PRESETS))
+        _set(self, "n_sub", _int(("mtr", "n_sub"), self.n_sub, 1))
+        _set(self, "beta", _real(("mtr", "beta"), self.beta, 0.0, 1.0, low_open=True, high_open=True))
+        _set(self, "no_waste", _bool(("mtr", "no_waste"), self.no_waste))
+
+
+_GROUP_CLASSES: dict[str, type] = {
+    "sac": SACParams, "detector": DetectorParams, "curiosity": CuriosityParams, "mtr": MTRParams,
+}
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """The resolved configuration of one (env, setting, profile); buffer and seed are chosen per run.
+
+    Built by :func:`load_config`; every field is validated on construction (also by :meth:`from_dict`).
+
+    Attributes:
+        env, setting, profile: what was loaded.
+        total_steps: T, env steps including warm-up ("Total no steps").
+        episode_steps: episode time limit ("Max steps per episode").
+        buffer_size: N, the total buffer budget ("Total Buffer size").
+        fifo_frac: FIFO front fraction of N and of each batch ("FIFO fraction", 0.05).
+        batch_size: B ("Batch size", 512).
+        sac: :class:`SACParams`.
+        action_limit: scale of the policy's tanh output (SPEC §2 f).
+        timeout_terminal: truncation counts as terminal (SPEC §2 g).
+        warmup_steps: env steps with uniform random actions (SPEC §2 r).
+        eval_interval, eval_episodes: evaluation every ``eval_interval`` env steps (and at 0), with
+            ``eval_episodes`` episodes per test task (SPEC §2 q).
+        detector: :class:`DetectorParams` ("n, k, m").
+        curiosity: :class:`CuriosityParams`.
+        mtr: :class:`MTRParams`.
+        max_subreservoirs: cap on HRBTS sub-reservoirs, ``None`` = unbounded (SPEC §2 y).
+        schedule_variant: ``table4`` or (frequent) ``as_run`` (SPEC §2 m).
+        sine_freq: sine frequency per paper-time step (sine setting; ``None`` otherwise; SPEC §2 l).
+        time_scale, buffer_scale: the scales applied (1.0 = the paper's sizes).
+        test_values: the three evaluation tasks.
+        change_points, values: the schedule's segments (empty for the sine setting).
+        phases: the results-table phases (start, end, task).
+        snapshot_times: composition-snapshot times (SPEC §2 cc).
+    """
+
+    env: str
+    setting: str
+    profile: str
+    total_steps: int
+    episode_steps: int
+    buffer_size: int
+    fifo_frac: float
+    batch_size: int
+    sac: SACParams
+    action_limit: float
+    timeout_terminal: bool
+    warmup_steps: int
+    eval_interval: int
+    eval_episodes: int
+    detector: DetectorParams
+    curiosity: CuriosityParams
+    mtr: MTRParams
+    max_subreservoirs: int | None
+    schedule_variant: str
+    sine_freq: float | None
+    time_scale: float
+    buffer_scale: float
+    test_values: tuple[float, ...]
+    change_points: tuple[int, ...]
+    values: tuple[float, ...]
+    phases: tuple[Phase, ...]
+    snapshot_times: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        try:
+            check_env_setting(self.env, self.setting)
+        except ValueError as e:
+            raise ConfigError(str(e), ("env",), ("setting",)) from None
+        if not isinstance(self.profile, str) or not self.profile:
+            raise ConfigError(f"profile must be a non-empty string; got {self.profile!r}", ("profile",))
+        for name, cls in _GROUP_CLASSES.items():
+            if not isinstance(getattr(self, name), cls):
+                raise ConfigError(f"{name} must be a {cls.__name__}; got {getattr(self, name)!r}", (name,))
+        _set(self, "total_steps", _int(("total_steps",), self.total_steps, 1))
+        _set(self, "episode_steps", _int(("episode_steps",), self.episode_steps, 1))
+        _set(self, "buffer_size", _int(("buffer_size",), self.buffer_size, 1))
+        _set(self, "fifo_frac", _real(("fifo_frac",), self.fifo_frac, 0.0, 1.0, low_open=True, high_open=True))
+        _set(self, "batch_size", _int(("batch_size",), self.batch_size, 1))
+        _set(self, "action_limit", _real(("action_limit",), self.action_limit, 0.0, math.inf, low_open=True,
+                                         high_open=True))
+        _set(self, "timeout_terminal", _bool(("timeout_terminal",), self.timeout_terminal))
+        _set(self, "warmup_steps", _int(("warmup_steps",), self.warmup_steps, 0))
+        _set(self, "eval_interval", _int(("eval_interval",), self.eval_interval, 1))
+        _set(self, "eval_episodes", _int(("eval_episodes",), self.eval_episodes, 1))
+        if self.max_subreservoirs is not None:
+            _set(self, "max_subreservoirs", _int(("max_subreservoirs",), self.max_subreservoirs, 1))
+        _set(self, "schedule_variant", _choice(("schedule_variant",), self.schedule_variant, SCHEDULE_VARIANTS))
+        if self.sine_freq is not None:
+            _set(self, "sine_freq", _real(("sine_freq",), self.sine_freq, 0.0, math.inf, low_open=True,
+                                          high_open=True))
+        _set(self, "time_scale", _real(("time_scale",), self.time_scale, 0.0, 1.0, low_open=True))
+        _set(self, "buffer_scale", _real(("buffer_scale",), self.buffer_scale, 0.0, 1.0, low_open=True))
+        if self.setting == "sine" and self.sine_freq is None:
+            raise ConfigError("sine_freq must be set for the sine setting (paper: 1e-4)", ("sine_freq",))
+        try:
+            schedule = make_schedule(self.env, self.setting, schedule_variant=self.schedule_variant,
+                                     sine_freq=self.sine_freq, time_scale=self.time_scale)
+        except ValueError as e:
+            raise ConfigError(str(e), ("schedule_variant",), ("sine_freq",), ("time_scale",)) from None
+        _set(self, "_schedule", schedule)
+        self._check_derived(schedule)
+        self._check_sizes()
+
+    def _check_derived(self, schedule: Schedule) -> None:
+        _set(self, "test_values", tuple(_seq(("test_values",), self.test_values)))
+        _set(self, "change_points", tuple(_seq(("change_points",), self.change_points)))
+        _set(self, "values", tuple(_seq(("values",), self.values)))
+        _set(self, "phases", tuple(Phase(*_seq(("phases",), p, 3)) for p in _seq(("phases",), self.phases)))
+        _set(self, "snapshot_times", tuple(_seq(("snapshot_times",), self.snapshot_times)))
+        expected = {
+            "total_steps": schedule.total_steps, "test_values": schedule.test_values,
+            "change_points": schedule.change_points, "values": schedule.values, "phases": schedule.phases,
+            "snapshot_times": schedule.snapshot_times,
+        }
+        for name, want in expected.items():
+            if getattr(self, name) != want:
+                raise ConfigError(
+                    f"{name}={getattr(self, name)!r} disagrees with the {self.env} {self.setting} schedule "
+                    f"({want!r}); it is derived from schedule_variant / sine_freq / time_scale, not set directly",
+                    (name,),
+                )
+
+    def _check_sizes(self) -> None:
+        n, b = self.buffer_size, self.batch_size
+        if self.front_size < 1 or self.long_term_size < 1:
+            raise ConfigError(
+                f"buffer_size={n} with fifo_frac={self.fifo_frac} gives a FIFO front of {self.front_size} and a "
+                f"long-term part of {self.long_term_size} rows; both need >= 1 (raise buffer_size to at least "
+                f"{math.ceil(1 / self.fifo_frac)})",
+                ("buffer_size",), ("fifo_frac",),
+            )
+        if self.curiosity_fifo_size < 1:
+            raise ConfigError(
+                f"buffer_size={n} with curiosity.fifo_frac={self.curiosity.fifo_frac} gives an empty curiosity "
+                "FIFO; raise buffer_size or curiosity.fifo_frac",
+                ("buffer_size",), ("curiosity", "fifo_frac"),
+            )
+        if b > n:
+            raise ConfigError(f"batch_size={b} exceeds buffer_size={n}: a batch must fit the buffer",
+                              ("batch_size",), ("buffer_size",))
+        if b > self.mtr_max_size:
+            raise ConfigError(
+                f"batch_size={b} exceeds MTR's capacity mtr.n_sub * (buffer_size // mtr.n_sub) = {self.mtr_max_size}; "
+                "lower batch_size or mtr.n_sub, or raise buffer_size",
+                ("batch_size",), ("buffer_size",), ("mtr", "n_sub"),
+            )
+        if self.warmup_steps > self.total_steps:
+            raise ConfigError(f"warmup_steps={self.warmup_steps} exceeds total_steps={self.total_steps}",
+                              ("warmup_steps",), ("time_scale",))
+        if self.total_steps % self.eval_interval:
+            t, e = self.total_steps, self.eval_interval
+            below = next(d for d in range(min(e, t), 0, -1) if t % d == 0)
+            above = next((d for d in range(e, t + 1) if t % d == 0), t)
+            raise ConfigError(
+                f"eval_interval={e} does not divide total_steps={t}; the last evaluation must fall on T "
+                f"(SPEC §2 q): pick a divisor of total_steps, e.g. {below} or {above} (eval_interval is not "
+                "scaled by time_scale)",
+                ("eval_interval",), ("time_scale",),
+            )
+        if self.env == "metaworld":
+            off = [c for c in self.change_points if c % self.episode_steps]
+            if off:
+                raise ConfigError(
+                    f"Meta-World switches task at episode boundaries (SPEC §2 h, §4.3): change points {off} are "
+                    f"not multiples of episode_steps={self.episode_steps}; adjust time_scale or episode_steps",
+                    ("time_scale",), ("episode_steps",),
+                )
+
+    # -- derived quantities ----------------------------------------------------------------------
+
+    @property
+    def schedule(self) -> Schedule:
+        """The task schedule (``value``, ``task_id``, ``change_points``, ``values``, ``test_values`` …)."""
+        sched: Schedule = self.__dict__["_schedule"]
+        return sched
+
+    @property
+    def front_size(self) -> int:
+        """C_f = floor(fifo_frac · N), the FIFO front of the hybrids (SPEC §2, §3.0)."""
+        return _frac_of(self.buffer_size, self.fifo_frac)
+
+    @property
+    def long_term_size(self) -> int:
+        """C_r = N − C_f, the long-term part of the hybrids."""
+        return self.buffer_size - self.front_size
+
+    @property
+    def curiosity_fifo_size(self) -> int:
+        """Capacity of the curiosity-training FIFO, floor(curiosity.fifo_frac · N) (SPEC §2 w)."""
+        return _frac_of(self.buffer_size, self.curiosity.fifo_frac)
+
+    @property
+    def batch_front_size(self) -> int:
+        """b_f = floor(fifo_frac · B), the FIFO share of a hybrid batch (SPEC §3.3)."""
+        return _frac_of(self.batch_size, self.fifo_frac)
+
+    @property
+    def mtr_max_size(self) -> int:
+        """MTR's total capacity, n_sub · (N // n_sub) (SPEC §3.4)."""
+        return self.mtr.n_sub * (self.buffer_size // self.mtr.n_sub)
+
+    @property
+    def eval_times(self) -> tuple[int, ...]:
+        """Evaluation times 0, eval_interval, …, T (SPEC §2 q, §3.11)."""
+        return tuple(range(0, self.total_steps + 1, self.eval_interval))
+
+    @property
+    def param_name(self) -> str:
+        """The changed environment variable: ``length``, ``power`` or ``task``."""
+        return PARAM_NAMES[self.env]
+
+    @property
+    def task_names(self) -> tuple[str, ...]:
+        """Names of the three test tasks."""
+        return self.schedule.task_names
+
+    def sac_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for ``curiosity_replay.sac.SACConfig``."""
+        return {
+            "hidden": self.sac.hidden, "lr": self.sac.lr, "gamma": self.sac.gamma, "tau": self.sac.tau,
+            "batch_size": self.batch_size, "action_limit": self.action_limit,
+            "timeout_terminal": self.timeout_terminal,
+        }
+
+    def buffer_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for ``curiosity_replay.buffers.make_buffer`` (besides name, dims and seed)."""
+        return {
+            "capacity": self.buffer_size, "fifo_frac": self.fifo_frac, "n_sub": self.mtr.n_sub,
+            "beta": self.mtr.beta, "no_waste": self.mtr.no_waste, "n": self.detector.n, "k": self.detector.k,
+            "m": self.detector.m,
+        }
+
+    # -- serialisation ---------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field as JSON-ready data (nested dicts, lists; phases as [start, end, task])."""
+        return _jsonable(dataclasses.asdict(self))
+
+    def config_hash(self) -> str:
+        """First 16 hex digits of sha256 of the canonical JSON of :meth:`to_dict` (sorted keys, no spaces).
+
+        Stable across processes and platforms (floats are written by their shortest repr); any change of
+        any field changes it.
+        """
+        blob = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"), ensure_ascii=True,
+                          allow_nan=False)
+        return hashlib.sha256(blob.encode("ascii")).hexdigest()[:16]
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> RunConfig:
+        """Rebuild (and re-validate) a config from :meth:`to_dict` output.
+
+        Raises:
+            ConfigError: unknown or missing keys, or any invalid value.
+        """
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"RunConfig.from_dict needs a mapping; got {type(data).__name__}")
+        names = [f.name for f in dataclasses.fields(cls)]
+        _check_exact_keys(data, names, "RunConfig.from_dict")
+        kwargs = dict(data)
+        for group, gcls in _GROUP_CLASSES.items():
+            sub = kwargs[group]
+            if not isinstance(sub, Mapping):
+                raise ConfigError(f"RunConfig.from_dict: {group} must be a mapping; got {sub!r}", (group,))
+            _check_exact_keys(sub, _GROUP_KEYS[group], f"RunConfig.from_dict [{group}]")
+            kwargs[group] = gcls(**sub)
+        return cls(**kwargs)
+
+
+def _check_exact_keys(data: Mapping[str, Any], allowed: Iterable[str], where: str) -> None:
+    allowed = tuple(allowed)
+    unknown = [k for k in data if k not in allowed]
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {unknown[0]!r}; allowed keys: {', '.join(allowed)}")
+    missing = [k for k in allowed if k not in data]
+    if missing:
+        raise ConfigError(f"{where}: missing key {missing[0]!r}; required keys: {', '.join(allowed)}")
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x
+
+
+# --------------------------------------------------------------------------------------------------
+# Files
+# --------------------------------------------------------------------------------------------------
+
+
+def paper_dir() -> Path:
+    """The ``paper/`` directory: ``$CURIOSITY_REPLAY_PAPER_DIR`` or ``<repository root>/paper``.
+
+    Raises:
+        ConfigError: the directory does not exist.
+    """
+    env = os.environ.get(PAPER_DIR_ENV)
+    path = Path(env) if env else Path(__file__).resolve().parents[2] / "paper"
+    if not path.is_dir():
+        origin = f"${PAPER_DIR_ENV}" if env else "the repository (Path(__file__).parents[2] / 'paper')"
+        raise ConfigError(f"paper directory {path} (from {origin}) does not exist; set {PAPER_DIR_ENV} to the "
+                          "directory that holds hyperparams/ and profiles/")
+    return path
+
+
+def available_profiles() -> tuple[str, ...]:
+    """``paper`` and the stem of every ``paper/profiles/*.toml``."""
+    pdir = paper_dir() / "profiles"
+    stems = sorted(p.stem for p in pdir.glob("*.toml")) if pdir.is_dir() else []
+    return (PAPER_PROFILE, *[s for s in stems if s != PAPER_PROFILE])
+
+
+def _load_toml(path: Path) -> dict[str, Any]:
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+
+
+def allowed_keys() -> tuple[str, ...]:
+    """Every key a profile or ``overrides`` may set (fields, ``group.field``, SPEC aliases, scales)."""
+    keys = [*_SCALAR_KEYS, *(f"{g}.{k}" for g, ks in _GROUP_KEYS.items() for k in ks), *ALIASES]
+    return tuple(sorted(keys))
+
+
+# --------------------------------------------------------------------------------------------------
+# Hyper-parameter tables
+# --------------------------------------------------------------------------------------------------
+
+
+def _required_rows(env: str, setting: str) -> tuple[str, ...]:
+    rows = [*_ROW_TO_PATH, *_CHECKED_ROWS]
+    rows.append("n_k_m" if setting == "prolonged" else "n_l_m")
+    if setting == "sine":
+        rows += ["min_and_max_values", "test_values"]
+    else:
+        rows.remove("sine_freq")
+        rows += ["variable_changed_at", "changed_variable_value"]
+    if setting == "frequent":
+        rows.append("as_run")
+    if env == "metaworld":
+        rows.append("task_names")
+    return tuple(rows)
+
+
+def _paper_layer(env: str, setting: str) -> tuple[dict[tuple[str, ...], Any], str]:
+    """The (env, setting) section of its hyper-parameter file as {config path: value}, checked."""
+    fname = HYPERPARAM_FILES[(env, setting)]
+    path = paper_dir() / "hyperparams" / fname
+    data = _load_toml(path)
+    file_envs = [e for (e, s) in HYPERPARAM_FILES if HYPERPARAM_FILES[(e, s)] == fname]
+    for key, sec in data.items():
+        if key not in file_envs:
+            raise ConfigError(f"{path}: unknown section or key {key!r}; this file has the sections "
+                              f"{', '.join(f'[{e}]' for e in file_envs)}")
+        if not isinstance(sec, dict):
+            raise ConfigError(f"{path}: [{key}] must be a table")
+        required = _required_rows(key, setting)
+        for row in sec:
+            if row not in required:
+                raise ConfigError(f"{path}: unknown key {row!r} in [{key}]; allowed keys: {', '.join(required)}")
+        for row in required:
+            if row not in sec:
+                raise ConfigError(f"{path}: missing key {row!r} in [{key}]; required keys: {', '.join(required)}")
+    if env not in data:
+        raise ConfigError(f"{path}: missing section [{env}]")
+    sec = data[env]
+    where = f"{path} [{env}]"
+
+    out: dict[tuple[str, ...], Any] = {}
+    for row, cfg_path in _ROW_TO_PATH.items():
+        if row in sec:
+            out[cfg_path] = sec[row]
+    nkm_row = "n_k_m" if setting == "prolonged" else "n_l_m"
+    nkm = sec[nkm_row]
+    if not isinstance(nkm, list) or len(nkm) != 3:
+        raise ConfigError(f"{where}: {nkm_row} must be a list [n, k, m]; got {nkm!r}")
+    out[("detector", "n")], out[("detector", "k")], out[("detector", "m")] = nkm
+
+    # The paper's schedule (sine_freq does not enter the rows checked here; RunConfig validates it).
+    schedule = make_schedule(env, setting)
+
+    def check(row: str, got: Any, want: Any, table: Mapping[str, Any] = sec, at: str = where) -> None:
+        if got != want:
+            raise ConfigError(
+                f"{at}: {row} = {table[row]!r} does not match curiosity_replay.schedules ({want!r}); the "
+                "schedules module owns the paper's schedules (edit both together), and runs select a different "
+                "schedule with schedule_variant, sine_freq or time_scale"
+            )
+
+    check("environment_variable_changed", sec["environment_variable_changed"], PARAM_NAMES[env])
+    check("base_algorithm", sec["base_algorithm"], "SAC")
+    check("total_no_steps", sec["total_no_steps"], TOTAL_STEPS[env])
+    if setting == "sine":
+        check("test_values", _as_tuple(sec["test_values"]), schedule.test_values)
+        lo, hi = schedule.test_values[0], schedule.test_values[-1]
+        check("min_and_max_values", _as_tuple(sec["min_and_max_values"]), (lo, hi))
+    else:
+        check("variable_changed_at", _as_tuple(sec["variable_changed_at"]), schedule.change_points)
+        check("changed_variable_value", _as_tuple(sec["changed_variable_value"]), schedule.values)
+    if setting == "frequent":
+        sub = sec["as_run"]
+        at = f"{path} [{env}.as_run]"
+        if not isinstance(sub, dict):
+            raise ConfigError(f"{at}: must be a table")
+        rows = ("variable_changed_at", "changed_variable_value")
+        for row in sub:
+            if row not in rows:
+                raise ConfigError(f"{at}: unknown key {row!r}; allowed keys: {', '.join(rows)}")
+        for row in rows:
+            if row not in sub:
+                raise ConfigError(f"{at}: missing key {row!r}; required keys: {', '.join(rows)}")
+        as_run = FrequentSchedule(env, "as_run")
+        check("variable_changed_at", _as_tuple(sub["variable_changed_at"]), as_run.change_points, sub, at)
+        check("changed_variable_value", _as_tuple(sub["changed_variable_value"]), as_run.values, sub, at)
+    if env == "metaworld":
+        check("task_names", _as_tuple(sec["task_names"]), schedule.task_names)
+    return out, where
+
+
+def _as_tuple(x: Any) -> Any:
+    return tuple(x) if isinstance(x, list) else x
+
+
+# --------------------------------------------------------------------------------------------------
+# Overlays
+# --------------------------------------------------------------------------------------------------
+
+
+def _key_error(source: str, key: str, section: str | None, extra: str = "") -> ConfigError:
+    at = f" in [{section}]" if section else ""
+    return ConfigError(f"{source}: unknown key {key!r}{at}; allowed keys: {', '.join(allowed_keys())}{extra}")
+
+
+def _flatten(mapping: Mapping[str, Any], source: str, section: str | None, *, dotted: bool = False,
+             extra: str = "") -> dict[tuple[str, ...], Any]:
+    """Field keys of one overlay level -> {config path: value}; unknown keys raise with the allowed ones."""
+    out: dict[tuple[str, ...], Any] = {}
+    for key, value in mapping.items():
+        if not isinstance(key, str):
+            raise ConfigError(f"{source}: keys must be strings; got {key!r}")
+        if dotted and "." in key:
+            group, _, sub = key.partition(".")
+            if group not in _GROUP_KEYS or sub not in _GROUP_KEYS[group]:
+                raise _key_error(source, key, section, extra)
+            out[(group, sub)] = value
+        elif key in _GROUP_KEYS:
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{source}: {key!r} must be a table of {', '.join(_GROUP_KEYS[key])}; got {value!r}")
+            for sub, v in value.items():
+                if sub not in _GROUP_KEYS[key]:
+                    raise _key_error(source, f"{key}.{sub}", section, extra)
+                out[(key, sub)] = v
+        elif key in ALIASES:
+            out[ALIASES[key]] = value
+        elif key in _SCALAR_KEYS:
+            out[(key,)] = value
+        elif key in _DERIVED_KEYS:
+            raise ConfigError(
+                f"{source}: {key!r} cannot be set: env, setting and profile are arguments of load_config, and "
+                "total_steps, change_points, values, phases, test_values and snapshot_times follow from the "
+                "schedule (set time_scale, schedule_variant or sine_freq instead)"
+            )
+        else:
+            raise _key_error(source, key, section, extra)
+    return out
+
+
+def _profile_layers(path: Path, env: str, setting: str) -> list[tuple[dict[tuple[str, ...], Any], str]]:
+    """The levels of a profile file that apply to (env, setting), in order; the whole file is checked."""
+    data = _load_toml(path)
+    top: dict[str, Any] = {}
+    env_level: dict[tuple[str, ...], Any] = {}
+    setting_level: dict[tuple[str, ...], Any] = {}
+    sections = " and sections " + ", ".join(f"[{e}]" for e in ENVS) + ", [<env>.<setting>]"
+    for key, value in data.items():
+        if key not in ENVS:
+            top[key] = value
+            continue
+        if not isinstance(value, dict):
+            raise ConfigError(f"{path}: [{key}] must be a table")
+        plain: dict[str, Any] = {}
+        for sub, v in value.items():
+            if sub in SETTINGS:
+                if sub not in SETTINGS_BY_ENV[key]:
+                    raise ConfigError(f"{path}: section [{key}.{sub}]: the paper did not run the {sub!r} setting "
+                                      f"for {key!r}; {key} has: {', '.join(SETTINGS_BY_ENV[key])}")
+                if not isinstance(v, dict):
+                    raise ConfigError(f"{path}: [{key}.{sub}] must be a table")
+                flat = _flatten(v, str(path), f"{key}.{sub}")
+                if key == env and sub == setting:
+                    setting_level = flat
+            else:
+                plain[sub] = v
+        flat_env = _flatten(plain, str(path), key, extra=f" and sections [{key}.<setting>]")
+        if key == env:
+            env_level = flat_env
+    flat_top = _flatten(top, str(path), None, extra=sections)
+    return [(flat_top, str(path)), (env_level, f"{path} [{env}]"),
+            (setting_level, f"{path} [{env}.{setting}]")]
+
+
+def _scale_count(n: int, factor: float) -> int:
+    """max(1, round(n · factor)) with halves up, exact decimal arithmetic (as scale_time)."""
+    return max(1, int((Decimal(int(n)) * Decimal(repr(float(factor)))).quantize(Decimal(1), rounding=ROUND_HALF_UP)))
+
+
+# --------------------------------------------------------------------------------------------------
+# load_config
+# --------------------------------------------------------------------------------------------------
+
+
+def load_config(env: str, setting: str, profile: str = PAPER_PROFILE,
+                overrides: Mapping[str, Any] | None = None) -> RunConfig:
+    """Resolve the configuration of one (env, setting) under a profile and optional overrides.
+
+    Args:
+        env: ``pendulum``, ``hopper``, ``walker2d`` or ``metaworld``.
+        setting: ``prolonged``, ``frequent`` or ``sine`` (what the paper ran for ``env``).
+        profile: ``paper`` (no overlay) or the stem of a file in ``paper/profiles/`` (``quick``, ``smoke``).
+        overrides: field keys -> values, applied last (see the module docstring for the keys).
+
+    Returns:
+        The frozen, validated :class:`RunConfig`.
+
+    Raises:
+        ConfigError: (a ``ValueError``) with what is wrong and the allowed values.
+    """
+    try:
+        check_env_setting(env, setting)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    if not isinstance(profile, str):
+        raise ConfigError(f"profile must be a string, one of {', '.join(available_profiles())}; got {profile!r}")
+    layers: list[tuple[dict[tuple[str, ...], Any], str]] = []
+    if profile != PAPER_PROFILE:
+        ppath = paper_dir() / "profiles" / f"{profile}.toml"
+        if "/" in profile or "\\" in profile or not ppath.is_file():
+            raise ConfigError(f"unknown profile {profile!r}; allowed: {', '.join(available_profiles())}")
+        layers += _profile_layers(ppath, env, setting)
+    if overrides is not None:
+        if not isinstance(overrides, Mapping):
+            raise ConfigError(f"overrides must be a dict of config keys; got {type(overrides).__name__}")
+        if any(isinstance(k, str) and (k in ENVS or k in SETTINGS) for k in overrides):
+            raise ConfigError("overrides apply to the (env, setting) being loaded; env / setting sections belong "
+                              f"in a profile file; allowed keys: {', '.join(allowed_keys())}")
+        layers.append((_flatten(overrides, "overrides", None, dotted=True), "overrides"))
+
+    base, base_source = _paper_layer(env, setting)
+    source: dict[tuple[str, ...], str] = dict.fromkeys(base, base_source)
+    explicit: dict[tuple[str, ...], Any] = {}
+    for flat, src in layers:
+        for path, value in flat.items():
+            explicit[path] = value
+            source[path] = src
+    values = {**base, **explicit}
+
+    try:
+        return _build(env, setting, profile, base, explicit, values)
+    except ConfigError as e:
+        # Name where the offending values came from: the overlays' values first, else the table's.
+        involved = [p for p in e.paths if p in explicit] or [p for p in e.paths if p in source]
+        origins = [f"{_dotted(p)} from {source[p]}" for p in involved]
+        if not origins:
+            raise
+        raise ConfigError(f"{e} [{'; '.join(origins)}]", *e.paths) from None
+
+
+def _build(env: str, setting: str, profile: str, base: Mapping[tuple[str, ...], Any],
+           explicit: Mapping[tuple[str, ...], Any], values: dict[tuple[str, ...], Any]) -> RunConfig:
+    time_scale = values.pop(("time_scale",), 1.0)
+    buffer_scale = values.pop(("buffer_scale",), 1.0)
+    time_scale = _real(("time_scale",), time_scale, 0.0, 1.0, low_open=True)
+    buffer_scale = _real(("buffer_scale",), buffer_scale, 0.0, 1.0, low_open=True)
+    if ("buffer_size",) not in explicit:
+        values[("buffer_size",)] = _scale_count(_int(("buffer_size",), base[("buffer_size",)], 1), buffer_scale)
+    if ("detector", "k") not in explicit:
+        values[("detector", "k")] = scale_time(_int(("detector", "k"), base[("detector", "k")], 0), time_scale)
+    variant = values[("mtr", "variant")]
+    if ("mtr", "variant") in explicit and variant in MTR_PRESETS:
+        for key, preset in MTR_PRESETS[variant].items():
+            if ("mtr", key) not in explicit:
+                values[("mtr", key)] = preset
+
+    groups: dict[str, Any] = {}
+    for group, keys in _GROUP_KEYS.items():
+        kwargs = {k: values[(group, k)] for k in keys}
+        groups[group] = _GROUP_CLASSES[group](**kwargs)
+
+    try:
+        schedule = make_schedule(env, setting, schedule_variant=values[("schedule_variant",)],
+                                 sine_freq=values.get(("sine_freq",)), time_scale=time_scale)
+    except ValueError as e:
+        raise ConfigError(str(e), ("schedule_variant",), ("sine_freq",), ("time_scale",)) from None
+    return RunConfig(
+        env=env,
+        setting=setting,
+        profile=profile,
+        total_steps=schedule.total_steps,
+        episode_steps=values[("episode_steps",)],
+        buffer_size=values[("buffer_size",)],
+        fifo_frac=values[("fifo_frac",)],
+        batch_size=values[("batch_size",)],
+        sac=groups["sac"],
+        action_limit=values[("action_limit",)],
+        timeout_terminal=values[("timeout_terminal",)],
+        warmup_steps=values[("warmup_steps",)],
+        eval_interval=values[("eval_interval",)],
+        eval_episodes=values[("eval_episodes",)],
+        detector=groups["detector"],
+        curiosity=groups["curiosity"],
+        mtr=groups["mtr"],
+        max_subreservoirs=values.get(("max_subreservoirs",)),
+        schedule_variant=values[("schedule_variant",)],
+        sine_freq=values.get(("sine_freq",)),
+        time_scale=time_scale,
+        buffer_scale=buffer_scale,
+        test_values=schedule.test_values,
+        change_points=schedule.change_points,
+        values=schedule.values,
+        phases=schedule.phases,
+        snapshot_times=schedule.snapshot_times,
+    )
