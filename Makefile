@@ -21,6 +21,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m curiosity_replay bench buffers
+	$(PY) -m curiosity_replay bench learner
 
 # Re-resolve the lock from the top-level requirements (needs the package registries).
 lock:

@@ -314,3 +314,11 @@ def test_composition_views():
     assert buf.composition_counts() == {0: 150, 1: 50}
     assert set(buf.composition_by_part()) == {"fifo", "reservoir"}
     assert build("fifo").composition() == {}
+
+
+def test_max_subreservoirs_caps_the_number_of_boundaries():
+    buf = make_buffer("oracle", 400, 3, 2, seed=0, oracle_boundaries=[500, 1000, 1500], max_subreservoirs=2)
+    push_stream(buf, 0, 3000)
+    assert len(buf.long.subs) == 2 and [step for _, step, _ in buf.boundaries] == [500]
+    with pytest.raises(ValueError, match="max_subreservoirs must be an integer >= 1"):
+        make_buffer("hrbts", 400, 3, 2, seed=0, n=5, k=5, m=1.0, max_subreservoirs=0)

@@ -624,7 +624,7 @@ class RunConfig:
         return {
             "capacity": self.buffer_size, "fifo_frac": self.fifo_frac, "n_sub": self.mtr.n_sub,
             "beta": self.mtr.beta, "no_waste": self.mtr.no_waste, "n": self.detector.n, "k": self.detector.k,
-            "m": self.detector.m,
+            "m": self.detector.m, "max_subreservoirs": self.max_subreservoirs,
         }
 
     # -- serialisation ---------------------------------------------------------------------------

@@ -30,6 +30,9 @@ from typing import Any
 import pandas as pd
 
 SIDECAR = "run.json"
+#: Bumped whenever a change to the code changes what a run computes (a buffer rule, the training loop,
+#: the logged tables), so that results and checkpoints of older code are never reused as if current.
+RESULTS_VERSION = 1
 PROVENANCE_PACKAGES = ("numpy", "torch", "gymnasium", "mujoco", "metaworld", "pandas", "pyarrow")
 
 
@@ -43,8 +46,10 @@ def canonical_json(obj: Any) -> str:
 
 
 def run_id(config: Mapping[str, Any], buffer: str, seed: int) -> str:
-    """Stable id of one run: sha256 of the canonical JSON of (resolved config, buffer, seed), 16 hex digits."""
-    return hashlib.sha256(canonical_json({"config": config, "buffer": buffer, "seed": seed}).encode()).hexdigest()[:16]
+    """Stable id of one run: sha256 of the canonical JSON of (resolved config, buffer, seed,
+    :data:`RESULTS_VERSION`), 16 hex digits."""
+    key = {"config": config, "buffer": buffer, "seed": seed, "results_version": RESULTS_VERSION}
+    return hashlib.sha256(canonical_json(key).encode()).hexdigest()[:16]
 
 
 def _sha256(path: Path) -> str:

@@ -49,6 +49,7 @@ def make_buffer(
     mtr_variant: str = "default",
     oracle_boundaries: list[int] | None = None,
     record_trace: bool = False,
+    max_subreservoirs: int | None = None,
 ) -> ReplayBuffer:
     """Build the buffer called ``name`` (one of :data:`BUFFER_NAMES`).
 
@@ -65,6 +66,7 @@ def make_buffer(
         oracle_boundaries: ``oracle`` only: force boundaries at these step indices instead of the
             true task changes.
         record_trace: hrbts / hcb_ts: keep the detector's per-offer trace (Fig. 2).
+        max_subreservoirs: hrbts / hcb_ts / oracle: cap on the number of sub-reservoirs (SPEC §2 y).
 
     Parameters a buffer does not use are ignored, so one parameter set can build every buffer.
 
@@ -88,9 +90,10 @@ def make_buffer(
         return HybridCuriousBuffer(capacity, obs_dim, act_dim, seed, fifo_frac)
     if name == "oracle":
         return OracleTaskSeparatedBuffer(capacity, obs_dim, act_dim, seed, fifo_frac,
-                                         oracle_boundaries=oracle_boundaries)
+                                         oracle_boundaries=oracle_boundaries, max_subreservoirs=max_subreservoirs)
     cls = TaskSeparatedBuffer if name == "hrbts" else CuriousTaskSeparatedBuffer
-    return cls(capacity, obs_dim, act_dim, seed, fifo_frac, n=n, k=k, m=m, record_trace=record_trace)
+    return cls(capacity, obs_dim, act_dim, seed, fifo_frac, n=n, k=k, m=m, record_trace=record_trace,
+               max_subreservoirs=max_subreservoirs)
 
 
 __all__ = [

@@ -123,6 +123,8 @@ class TaskSeparatedBuffer(HybridBuffer):
     Args:
         n, k, m: the detector's window, quiet-count threshold and SNR factor (paper Table 2).
         record_trace: keep the detector's per-offer trace (paper Fig. 2).
+        max_subreservoirs: ignore boundaries once this many sub-reservoirs exist (SPEC §2 y; default:
+            unbounded, as the paper and the authors' code).
     """
 
     kind = "hrbts"
@@ -131,18 +133,19 @@ class TaskSeparatedBuffer(HybridBuffer):
 
     def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, fifo_frac: float = 0.05, *,
                  n: int | None = None, k: int | None = None, m: float | None = None,
-                 record_trace: bool = False) -> None:
+                 record_trace: bool = False, max_subreservoirs: int | None = None) -> None:
         if n is None or k is None or m is None:
             raise ValueError(
                 f"buffer {self.kind!r} needs the detector parameters n, k and m (paper Table 2, e.g. "
                 f"Pendulum n=600, k=8000, m=1.5); got n={n!r}, k={k!r}, m={m!r}"
             )
         self.detector = SNRDetector(n, k, m, record_trace=record_trace)
+        self.max_subreservoirs = max_subreservoirs
         super().__init__(capacity, obs_dim, act_dim, seed, fifo_frac)
 
     def config(self) -> dict[str, Any]:
         d = self.detector
-        return {**super().config(), "n": d.n, "k": d.k, "m": d.m}
+        return {**super().config(), "n": d.n, "k": d.k, "m": d.m, "max_subreservoirs": self.max_subreservoirs}
 
     def _boundary_source(self) -> BoundarySource:
         return DetectorBoundaries(self.storage, self.detector)
@@ -150,8 +153,9 @@ class TaskSeparatedBuffer(HybridBuffer):
     def _make_long_part(self) -> TaskSeparatedReservoir:
         long = TaskSeparatedReservoir(self.long_capacity, KeyPolicy(self.key_kind, self.storage, self.rng),
                                       self._boundary_source(), self.storage, self.arrival,
-                                      self.storage.free_slot, self.storage.capacity)
-        if getattr(self, "detector", None) is not None and self.detector.record_trace:
+                                      self.storage.free_slot, self.storage.capacity,
+                                      max_subreservoirs=self.max_subreservoirs)
+        if self.detector is not None and self.detector.record_trace:
             long.offered_steps = []
         return long
 
@@ -162,6 +166,8 @@ class TaskSeparatedBuffer(HybridBuffer):
         Raises:
             ValueError: the buffer was built without ``record_trace=True``.
         """
+        if self.detector is None:
+            raise ValueError(f"buffer {self.kind!r} places its boundaries without a detector; it has no trace")
         if not self.detector.record_trace:
             raise ValueError(f"buffer {self.kind!r} was built with record_trace=False; pass record_trace=True")
         trace = self.detector.trace()
@@ -192,16 +198,19 @@ class OracleTaskSeparatedBuffer(TaskSeparatedBuffer):
     needs_curiosity = False
 
     def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, fifo_frac: float = 0.05, *,
-                 oracle_boundaries: list[int] | None = None) -> None:
+                 oracle_boundaries: list[int] | None = None, max_subreservoirs: int | None = None) -> None:
         if oracle_boundaries is not None:
             steps = list(oracle_boundaries)
             if not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0 for s in steps):
                 raise ValueError(f"oracle_boundaries must be a list of step indices >= 0; got {oracle_boundaries!r}")
         self.oracle_boundaries = None if oracle_boundaries is None else sorted(int(s) for s in oracle_boundaries)
+        self.detector = None  # type: ignore[assignment]
+        self.max_subreservoirs = max_subreservoirs
         HybridBuffer.__init__(self, capacity, obs_dim, act_dim, seed, fifo_frac)
 
     def config(self) -> dict[str, Any]:
-        return {**HybridBuffer.config(self), "oracle_boundaries": self.oracle_boundaries}
+        return {**HybridBuffer.config(self), "oracle_boundaries": self.oracle_boundaries,
+                "max_subreservoirs": self.max_subreservoirs}
 
     def _boundary_source(self) -> BoundarySource:
         if self.oracle_boundaries is None:

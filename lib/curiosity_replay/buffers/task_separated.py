@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from curiosity_replay.buffers.base import largest_remainder_split
+from curiosity_replay.buffers.base import check_int, largest_remainder_split
 from curiosity_replay.buffers.reservoir import KeyPolicy, SlotHeap
 from curiosity_replay.buffers.storage import Storage
 from curiosity_replay.detector import SNRDetector
@@ -95,10 +95,16 @@ class TaskSeparatedReservoir:
         arrival: the buffer's arrival stamp per slot (tie-breaker and residual order).
         free: hands a slot that left back to the storage.
         n_slots: size of the buffer's storage (for the shared slot -> member position map).
+        max_subreservoirs: boundaries found once this many sub-reservoirs exist are ignored (the
+            detector still runs and logs them; SPEC §2 y). None: unbounded.
     """
 
     def __init__(self, capacity: int, key: KeyPolicy, boundaries: BoundarySource, storage: Storage,
-                 arrival: np.ndarray, free: Callable[[int], None], n_slots: int) -> None:
+                 arrival: np.ndarray, free: Callable[[int], None], n_slots: int,
+                 max_subreservoirs: int | None = None) -> None:
+        if max_subreservoirs is not None:
+            check_int("max_subreservoirs", max_subreservoirs, 1)
+        self.max_subreservoirs = max_subreservoirs
         self.capacity = capacity
         self.storage = storage
         self.key = key
@@ -128,7 +134,8 @@ class TaskSeparatedReservoir:
         """Offer the transition in ``slot`` (it just left the front FIFO); return whether it was kept."""
         if self.offered_steps is not None:
             self.offered_steps.append(int(self.storage.step[slot]))
-        if self.boundaries.is_boundary(slot):
+        if self.boundaries.is_boundary(slot) and (
+                self.max_subreservoirs is None or len(self.subs) < self.max_subreservoirs):
             self._boundary(slot)
         self.n_offered += 1
         key = self.key(slot)

@@ -1,0 +1,498 @@
+"""Learner benchmark: env steps per second of our SAC (alone and with the curiosity ensemble as HRBTS
+runs it) beside Stable-Baselines3's SAC, all measured in the same process on ``Pendulum-v1``.
+
+Every engine runs the paper's configuration (SPEC §3.10, §3.11, §4.7): [256, 256] networks, batch 512,
+lr 3e-4, a uniform replay of 20 000 transitions, 1024 uniform-random warm-up steps, then one gradient
+update per env step. The timed part is the ``--steps`` steps after the warm-up. To be fair under a
+fluctuating machine load, the timed steps are split into ``--rounds`` slices and the engines take turns;
+the load that *other* processes put on the machine during each engine's slices is reported beside its
+rate. The update's arithmetic rate is set against a plain ``torch.matmul`` peak measured in the same run.
+
+Usage: ``python -m curiosity_replay bench learner [--steps 3000] [--threads 1] [--json]``.
+
+Measured on the 2-core development VM (Xeon Sapphire Rapids, otherwise idle, torch 2.13.0+cpu, SB3 2.9.2),
+env steps/s: 1 thread: ours 74.0, ours + 3 inverse models 45.7, SB3 49.8 (1.49x); 2 threads: ours 125.3,
+ours + curiosity 78.8, SB3 81.5 (1.54x). One update is 1.092 GFLOP of matrix products; updates alone ran
+at 84.5 GFLOP/s (1 thread; matmul peak 153.6) and 148.8 GFLOP/s (2 threads; peak 317.5).
+
+The module also holds :func:`learn_pendulum`, the small seeded train-and-evaluate loop that the learning
+test (``tests/test_learning.py``) and the action-limit measurements use.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import itertools
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from curiosity_replay.buffers.storage import Batch
+from curiosity_replay.curiosity import CuriosityEnsemble
+from curiosity_replay.sac import SAC, SACConfig, update_flops
+
+ENV_ID = "Pendulum-v1"
+CAPACITY = 20_000
+BATCH = 512
+WARMUP = 1024
+HIDDEN = (256, 256)
+LR = 3e-4
+
+
+# --------------------------------------------------------------------------------------------------
+# Small pieces: replay ring, allocator setting, CPU-load probe
+# --------------------------------------------------------------------------------------------------
+
+
+class UniformRing:
+    """A minimal FIFO ring with uniform sampling with replacement (the bench's own replay; SPEC §3.1).
+
+    Shape:
+        add: obs (S,), action (A,), reward (), next_obs (S,), terminated (); sample -> Batch of B rows
+    """
+
+    def __init__(self, capacity: int, obs_dim: int, act_dim: int, rng: np.random.Generator) -> None:
+        self.capacity = capacity
+        self.obs = np.zeros((capacity, obs_dim), np.float32)
+        self.action = np.zeros((capacity, act_dim), np.float32)
+        self.reward = np.zeros(capacity, np.float32)
+        self.next_obs = np.zeros((capacity, obs_dim), np.float32)
+        self.terminated = np.zeros(capacity, np.bool_)
+        self.rng = rng
+        self.write = 0
+        self.size = 0
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool) -> None:
+        w = self.write
+        self.obs[w], self.action[w], self.reward[w] = obs, action, reward
+        self.next_obs[w], self.terminated[w] = next_obs, terminated
+        self.write = (w + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, batch_size: int) -> Batch:
+        idx = self.rng.integers(0, self.size, batch_size)
+        return Batch(self.obs[idx], self.action[idx], self.reward[idx], self.next_obs[idx], self.terminated[idx])
+
+
+def keep_freed_memory() -> bool:
+    """Ask glibc to keep freed blocks instead of returning them to the OS (a process-wide setting).
+
+    An autograd update allocates and frees dozens of ~1 MB activation tensors; with glibc's defaults the
+    freed top of the heap is often returned to the OS and faulted in again, page by page, on the next
+    update (measured: about 1 700 minor faults per step). Raising the mmap and trim thresholds keeps
+    that memory. Our SAC reuses its own buffers and does not need this. Returns False where glibc is not
+    available (nothing changed).
+    """
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    return bool(libc.mallopt(m_mmap_threshold, 1 << 30)) and bool(libc.mallopt(m_trim_threshold, 1 << 30))
+
+
+class OtherLoad:
+    """Average number of cores that *other* processes kept busy between :meth:`start` and :meth:`stop`.
+
+    Reads the machine's busy time from ``/proc/stat`` and subtracts this process's CPU time; NaN where
+    ``/proc/stat`` does not exist.
+    """
+
+    def __init__(self) -> None:
+        self.cpu_s = 0.0
+        self.wall_s = 0.0
+        self._t0: tuple[float, float, float] | None = None
+
+    @staticmethod
+    def _read() -> tuple[float, float, float]:
+        with open("/proc/stat") as f:
+            v = [int(x) for x in f.readline().split()[1:]]
+        busy = (sum(v[:8]) - v[3] - v[4]) / os.sysconf("SC_CLK_TCK")
+        t = os.times()
+        return busy, t.user + t.system, time.perf_counter()
+
+    def start(self) -> None:
+        try:
+            self._t0 = self._read()
+        except OSError:
+            self._t0 = None
+
+    def stop(self) -> None:
+        if self._t0 is None:
+            self.cpu_s = math.nan
+            return
+        b1, own1, w1 = self._read()
+        b0, own0, w0 = self._t0
+        self.cpu_s += max(0.0, (b1 - b0) - (own1 - own0))
+        self.wall_s += w1 - w0
+
+    @property
+    def cores(self) -> float:
+        return self.cpu_s / self.wall_s if self.wall_s > 0 else math.nan
+
+
+def _seed_int(ss: np.random.SeedSequence) -> int:
+    return int(ss.generate_state(1)[0])
+
+
+def _dims(env: gym.Env) -> tuple[int, int]:
+    """(obs_dim, act_dim) of a Box-observation, Box-action env."""
+    obs_shape, act_shape = env.observation_space.shape, env.action_space.shape
+    assert obs_shape is not None and act_shape is not None
+    return int(obs_shape[0]), int(act_shape[0])
+
+
+# --------------------------------------------------------------------------------------------------
+# Engines: each keeps its state across the timed slices
+# --------------------------------------------------------------------------------------------------
+
+
+class OursEngine:
+    """Our SAC on Pendulum, optionally with a CuriosityEnsemble scored, fed and trained every step.
+
+    The curiosity path mirrors what HRBTS costs per step (SPEC §3.5, §3.11): score the new transition,
+    push into the curiosity FIFO (feed ``"new"``; ``"evicted"`` costs the same), one ensemble step per
+    SAC update.
+    """
+
+    def __init__(self, seed: int, precision: str, curiosity_members: int = 0, action_limit: float = 1.0) -> None:
+        ss = np.random.SeedSequence(seed).spawn(6)  # SPEC §3.12 order
+        self.env = gym.make(ENV_ID)
+        self.env.action_space.seed(_seed_int(ss[1]))
+        self.obs, _ = self.env.reset(seed=_seed_int(ss[2]))
+        s, a = _dims(self.env)
+        self.ring = UniformRing(CAPACITY, s, a, np.random.default_rng(ss[4]))
+        cfg = SACConfig(hidden=HIDDEN, lr=LR, batch_size=BATCH, action_limit=action_limit, precision=precision)
+        self.sac = SAC(s, a, cfg, seed=ss[0])
+        self.ensemble = (
+            CuriosityEnsemble(s, a, members=curiosity_members, weights=(0.0, 1.0, 0.0),
+                              fifo_capacity=CAPACITY * 34 // 100, batch_size=BATCH, lr=LR, hidden=HIDDEN, seed=ss[5])
+            if curiosity_members else None
+        )
+        self.steps = 0
+        self.last_info: dict[str, torch.Tensor] = {}
+
+    def step(self, random_action: bool) -> None:
+        action = self.env.action_space.sample() if random_action else self.sac.act(self.obs)
+        next_obs, reward, terminated, truncated, _ = self.env.step(action)
+        if self.ensemble is not None:
+            self.ensemble.score(self.obs, action, reward, next_obs)
+            self.ensemble.push(self.obs, action, reward, next_obs)
+        self.ring.add(self.obs, action, float(reward), next_obs, terminated)
+        if not random_action and len(self.ring) >= BATCH:
+            self.last_info = self.sac.update(self.ring.sample(BATCH))
+            if self.ensemble is not None:
+                self.ensemble.update()
+        self.obs = self.env.reset()[0] if terminated or truncated else next_obs
+        self.steps += 1
+
+    def warmup(self, n: int) -> None:
+        for _ in range(n):
+            self.step(random_action=True)
+
+    def run(self, n: int) -> None:
+        for _ in range(n):
+            self.step(random_action=False)
+
+
+class SB3Engine:
+    """Stable-Baselines3's SAC with the same networks and schedule, advanced slice by slice."""
+
+    def __init__(self, seed: int, warmup: int = WARMUP) -> None:
+        from stable_baselines3 import SAC as SB3SAC
+
+        self.model = SB3SAC(
+            "MlpPolicy", gym.make(ENV_ID), learning_rate=LR, buffer_size=CAPACITY, learning_starts=warmup,
+            batch_size=BATCH, train_freq=1, gradient_steps=1, policy_kwargs={"net_arch": list(HIDDEN)},
+            device="cpu", seed=seed, verbose=0,
+        )
+
+    def warmup(self, n: int) -> None:
+        self.model.learn(total_timesteps=n, reset_num_timesteps=False)
+
+    def run(self, n: int) -> None:
+        self.model.learn(total_timesteps=n, reset_num_timesteps=False)
+
+
+@dataclass
+class Timing:
+    """Accumulated wall time, steps and other-process load of one engine."""
+
+    name: str
+    seconds: float = 0.0
+    steps: int = 0
+    load: OtherLoad = field(default_factory=OtherLoad)
+
+    @property
+    def steps_per_s(self) -> float:
+        return self.steps / self.seconds if self.seconds > 0 else math.nan
+
+
+def _timed(timing: Timing, fn: Callable[[int], None], n: int) -> None:
+    timing.load.start()
+    t0 = time.perf_counter()
+    fn(n)
+    timing.seconds += time.perf_counter() - t0
+    timing.load.stop()
+    timing.steps += n
+
+
+# --------------------------------------------------------------------------------------------------
+# Arithmetic rate
+# --------------------------------------------------------------------------------------------------
+
+
+def matmul_peak_gflops(m: int = 512, k: int = 256, n: int = 256, reps: int = 200, trials: int = 5) -> float:
+    """Best-of-``trials`` float32 rate of ``(m, k) @ (k, n)`` products at the current thread count."""
+    gen = torch.Generator().manual_seed(0)
+    a = torch.randn(m, k, generator=gen)
+    b = torch.randn(k, n, generator=gen)
+    out = torch.empty(m, n)
+    best = 0.0
+    for _ in range(trials):
+        for _ in range(10):
+            torch.matmul(a, b, out=out)
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            torch.matmul(a, b, out=out)
+        best = max(best, 2.0 * m * k * n * reps / (time.perf_counter() - t0) / 1e9)
+    return best
+
+
+def ensemble_update_flops(obs_dim: int, act_dim: int, hidden: Sequence[int], batch: int, members: int) -> int:
+    """Matrix-product FLOPs of one inverse-model ensemble step: forward, weight gradients of every layer,
+    input gradients above the first layer, for each member (SPEC §3.5)."""
+    widths = [2 * obs_dim, *hidden, act_dim]
+    layers = [2 * batch * i * o for i, o in itertools.pairwise(widths)]
+    return members * (2 * sum(layers) + sum(layers[1:]))
+
+
+def update_only_rate(engine: OursEngine, n: int, trials: int = 3) -> float:
+    """Best-of-``trials`` SAC updates per second on batches drawn from the engine's filled ring."""
+    batches = [engine.ring.sample(BATCH) for _ in range(8)]
+    best = 0.0
+    for _ in range(trials):
+        t0 = time.perf_counter()
+        for i in range(n):
+            engine.sac.update(batches[i % len(batches)])
+        best = max(best, n / (time.perf_counter() - t0))
+    return best
+
+
+# --------------------------------------------------------------------------------------------------
+# CLI
+# --------------------------------------------------------------------------------------------------
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m curiosity_replay bench learner", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--steps", type=int, default=3000, help="timed env steps per engine after the warm-up")
+    p.add_argument("--warmup", type=int, default=WARMUP, help="uniform-random steps before the timed part")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch threads for every engine (default 1: on 2 cores, 2 threads are faster only "
+                        "on an otherwise idle machine and collapse when another process shares a core)")
+    p.add_argument("--precision", choices=("fp32", "bf16"), default="fp32", help="our SAC's precision")
+    p.add_argument("--rounds", type=int, default=3, help="slices the engines alternate in")
+    p.add_argument("--members", type=int, default=3, help="curiosity ensemble members (HRBTS Pendulum: 3)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-sb3", action="store_true", help="skip Stable-Baselines3")
+    p.add_argument("--no-curiosity", action="store_true", help="skip the SAC + curiosity engine")
+    p.add_argument("--keep-freed-memory", action="store_true",
+                   help="raise glibc's mmap/trim thresholds for the whole process (helps SB3, which otherwise "
+                        "page-faults its activations in afresh on every update; ours reuses its buffers)")
+    p.add_argument("--update-reps", type=int, default=100, help="updates per trial of the update-only rate")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    return p
+
+
+def main(argv: list[str]) -> int:
+    """Run the learner benchmark; print a table (or ``--json``). Returns the exit status."""
+    args = _parser().parse_args(argv)
+    if args.steps < args.rounds or args.rounds < 1 or args.threads < 1 or args.warmup < BATCH or args.update_reps < 1:
+        print(f"need --rounds >= 1, --steps >= --rounds, --threads >= 1, --update-reps >= 1 and --warmup >= {BATCH}",
+              file=sys.stderr)
+        return 2
+    malloc_tuned = keep_freed_memory() if args.keep_freed_memory else False
+    torch.set_num_threads(args.threads)
+
+    engines: dict[str, Any] = {"ours": OursEngine(args.seed, args.precision)}
+    if not args.no_curiosity:
+        engines["ours+curiosity"] = OursEngine(args.seed, args.precision, curiosity_members=args.members)
+    if not args.no_sb3:
+        engines["sb3"] = SB3Engine(args.seed, args.warmup)
+    for eng in engines.values():
+        eng.warmup(args.warmup)
+
+    timings = {name: Timing(name) for name in engines}
+    slices = [args.steps // args.rounds + (1 if r < args.steps % args.rounds else 0) for r in range(args.rounds)]
+    for n in slices:
+        for name, eng in engines.items():
+            _timed(timings[name], eng.run, n)
+
+    peak = matmul_peak_gflops()
+    ups = update_only_rate(engines["ours"], n=args.update_reps)
+    flops = update_flops(3, 1, HIDDEN, BATCH)
+    result = _result(args, timings, peak, ups, flops, malloc_tuned)
+    print(json.dumps(_json_safe(result)) if args.json else _table(result))
+    return 0
+
+
+def _json_safe(value: Any) -> Any:
+    """NaN (an engine that was skipped) becomes null, so the output is strict JSON."""
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _result(args: argparse.Namespace, timings: dict[str, Timing], peak: float, ups: float, flops: int,
+            malloc_tuned: bool) -> dict[str, Any]:
+    import stable_baselines3
+
+    ours = timings["ours"].steps_per_s
+    sb3 = timings["sb3"].steps_per_s if "sb3" in timings else math.nan
+    cur = timings["ours+curiosity"].steps_per_s if "ours+curiosity" in timings else math.nan
+    return {
+        "ours_steps_per_s": ours,
+        "sb3_steps_per_s": sb3,
+        "ratio": ours / sb3,
+        "ours_curiosity_steps_per_s": cur,
+        "curiosity_ratio": cur / sb3,
+        "update_only_per_s": ups,
+        "update_gflop": flops / 1e9,
+        "achieved_gflops": flops * ups / 1e9,
+        "matmul_peak_gflops": peak,
+        "curiosity_update_gflop": ensemble_update_flops(3, 1, HIDDEN, BATCH, args.members) / 1e9,
+        "other_load_cores": {k: t.load.cores for k, t in timings.items()},
+        "steps": args.steps, "warmup": args.warmup, "rounds": args.rounds, "threads": args.threads,
+        "precision": args.precision, "members": args.members, "malloc_tuned": malloc_tuned,
+        "torch": torch.__version__, "stable_baselines3": stable_baselines3.__version__,
+        "cpu_count": os.cpu_count(),
+    }
+
+
+def _table(r: dict[str, Any]) -> str:
+    load = r["other_load_cores"]
+    rows = [
+        ("ours SAC", r["ours_steps_per_s"], load.get("ours", math.nan)),
+        (f"ours SAC + curiosity ({r['members']} inverse)", r["ours_curiosity_steps_per_s"],
+         load.get("ours+curiosity", math.nan)),
+        ("Stable-Baselines3 SAC", r["sb3_steps_per_s"], load.get("sb3", math.nan)),
+    ]
+    lines = [
+        (f"Pendulum-v1, [256,256], batch {BATCH}, lr {LR}, replay {CAPACITY}, {r['warmup']} warm-up + "
+         f"{r['steps']} timed steps in {r['rounds']} alternating slices, torch {r['torch']}, "
+         f"{r['threads']} thread(s), ours in {r['precision']}"),
+        f"{'engine':<36} {'env steps/s':>12} {'ms/step':>9} {'other load (cores)':>19}",
+    ]
+    for name, rate, other in rows:
+        lines.append(f"{name:<36} {rate:>12.1f} {1e3 / rate:>9.2f} {other:>19.2f}")
+    lines += [
+        f"ratio ours / SB3: {r['ratio']:.2f}x   (ours + curiosity / SB3: {r['curiosity_ratio']:.2f}x)",
+        (f"update alone: {r['update_only_per_s']:.1f} updates/s x {r['update_gflop']:.3f} GFLOP = "
+         f"{r['achieved_gflops']:.1f} GFLOP/s; float32 matmul 512x256x256 peak {r['matmul_peak_gflops']:.1f} "
+         f"GFLOP/s ({100 * r['achieved_gflops'] / r['matmul_peak_gflops']:.0f} %)"),
+    ]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------------
+# Seeded train-and-evaluate loop (learning test, action-limit measurements)
+# --------------------------------------------------------------------------------------------------
+
+
+def evaluate(sac: SAC, envs: list[gym.Env], seeds: Sequence[int] | None = None) -> np.ndarray:
+    """Undiscounted return of one deterministic episode per env, all envs stepped in lockstep (SPEC §2 q).
+
+    Returns:
+        (len(envs),) float64 returns.
+    """
+    obs = np.stack([env.reset(seed=None if seeds is None else int(seeds[i]))[0] for i, env in enumerate(envs)])
+    returns = np.zeros(len(envs))
+    alive = np.ones(len(envs), bool)
+    while alive.any():
+        actions = sac.act(obs, deterministic=True)
+        for i, env in enumerate(envs):
+            if alive[i]:
+                obs[i], r, term, trunc, _ = env.step(actions[i])
+                returns[i] += r
+                alive[i] = not (term or trunc)
+    return returns
+
+
+def learn_pendulum(
+    seed: int,
+    total_steps: int = 15_000,
+    action_limit: float = 2.0,
+    length: float = 1.0,
+    eval_every: int = 1000,
+    eval_episodes: int = 10,
+    stop_at: float | None = None,
+    precision: str = "fp32",
+    threads: int | None = None,
+) -> dict[str, Any]:
+    """Train SAC on stationary ``Pendulum-v1`` (SPEC §3.11 without task changes) and evaluate it.
+
+    A uniform replay of 20 000, 1024 uniform-random warm-up steps from the env's full action space, then
+    one update per step. Every ``eval_every`` env steps the deterministic policy runs ``eval_episodes``
+    episodes on its own evaluation envs; the run stops early once their mean return is >= ``stop_at``.
+
+    Returns:
+        ``{"seed", "evals": [[step, mean_return], ...], "best", "reached_at" (step or None),
+        "steps", "wall_s"}``.
+    """
+    if threads is not None:
+        torch.set_num_threads(threads)
+    t0 = time.perf_counter()
+    ss = np.random.SeedSequence(seed).spawn(6)  # SPEC §3.12
+    env = gym.make(ENV_ID)
+    env.unwrapped.l = length  # type: ignore[attr-defined]
+    env.action_space.seed(_seed_int(ss[1]))
+    obs, _ = env.reset(seed=_seed_int(ss[2]))
+    eval_envs = [gym.make(ENV_ID) for _ in range(eval_episodes)]
+    # Each evaluation env is seeded once at creation and then continues its own stream (SPEC §3.12).
+    for i, seed_i in enumerate(np.random.default_rng(ss[3]).integers(0, 2**31, eval_episodes)):
+        eval_envs[i].unwrapped.l = length  # type: ignore[attr-defined]
+        eval_envs[i].reset(seed=int(seed_i))
+    s, a = _dims(env)
+    ring = UniformRing(CAPACITY, s, a, np.random.default_rng(ss[4]))
+    sac = SAC(s, a, SACConfig(action_limit=action_limit, precision=precision), seed=ss[0])
+
+    evals: list[list[float]] = []
+    reached: int | None = None
+    step = 0
+    for step in range(1, total_steps + 1):
+        action = env.action_space.sample() if step <= WARMUP else sac.act(obs)
+        next_obs, reward, terminated, truncated, _ = env.step(action)
+        ring.add(obs, action, float(reward), next_obs, terminated)
+        if len(ring) >= BATCH:  # SPEC §2 r: updates start once the buffer holds B items
+            sac.update(ring.sample(BATCH))
+        obs = env.reset()[0] if terminated or truncated else next_obs
+        if step % eval_every == 0:
+            mean_return = float(evaluate(sac, eval_envs).mean())
+            evals.append([step, mean_return])
+            if stop_at is not None and mean_return >= stop_at:
+                reached = step
+                break
+    best = max((r for _, r in evals), default=-math.inf)
+    return {"seed": seed, "evals": evals, "best": best, "reached_at": reached, "steps": step,
+            "wall_s": time.perf_counter() - t0, "action_limit": action_limit, "precision": precision}
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))

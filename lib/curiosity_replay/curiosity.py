@@ -1,0 +1,299 @@
+"""Prediction-error curiosity: an ensemble of forward, inverse and reward models (SPEC §3.5).
+
+Paper §2.2.1 and Fig. 1: the curiosity of a transition (s, a, r, s') is the error of models trained on
+recent experience. A forward model F(s, a) -> s', an inverse model G(s, s') -> a (linear output, predicting
+the *executed* action, SPEC §2 aa) and a reward model H(s, a) -> r are combined with the weights
+(w_f, w_inv, w_r) of Appendix B (Pendulum and Hopper: (0, 1, 0), SPEC §2 k). The models see raw
+observations (no encoder, no normalisation, SPEC §2 aa).
+
+The M members of one head share a :class:`~curiosity_replay.sac.StackedMLP`, so a score or a training
+step over all members is one batched matrix product per layer, and gradients are computed explicitly
+(:meth:`~curiosity_replay.sac.StackedMLP.backward`) as in the SAC learner. Each head has one
+:class:`~curiosity_replay.sac.FusedAdam` over its stacked members' parameters, which is exactly one Adam
+per (member, head) network: Adam is element-wise and every member steps together with the same
+hyper-parameters.
+
+The training data come from the ensemble's own curiosity FIFO (a ring of ``fifo_capacity`` rows, SPEC §2 w:
+N·34 // 100). *What* is pushed is the caller's choice, the ``curiosity_feed`` of SPEC §2 b:
+
+* ``"evicted"`` (default of the project, as the authors ran it): each step push the transition that the
+  main buffer's 5 % FIFO front evicted on that step, or the new transition while the front is not full
+  yet (the first C_f transitions therefore enter twice: once now, once on eviction; the models lag the
+  stream by C_f steps);
+* ``"new"``: push the new transition every step.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from curiosity_replay.sac import FusedAdam, StackedMLP, _is_pos_int, torch_seed
+
+#: Head names in the order of the weights tuple (w_f, w_inv, w_r) of SPEC §3.5.
+HEADS = ("forward", "inverse", "reward")
+CURIOSITY_FEEDS = ("evicted", "new")
+
+
+@dataclass(frozen=True)
+class CuriosityScore:
+    """Curiosity of k transitions and the per-member, per-head errors behind it (SPEC §5.1 item 5).
+
+    Attributes:
+        curiosity: (1/M) Σ_i Σ_h w_h e_h[i] per transition.
+        errors: head name -> per-member squared error (mean over output dims); only evaluated heads.
+
+    Shape:
+        curiosity: (k,) float64
+        errors[head]: (M, k) float64
+    """
+
+    curiosity: np.ndarray
+    errors: dict[str, np.ndarray]
+
+
+class CuriosityEnsemble:
+    """M members of forward / inverse / reward prediction models and their curiosity FIFO (SPEC §3.5).
+
+    Args:
+        obs_dim: S.
+        act_dim: A.
+        members: M (Appendix B, Table 2: Pendulum and Hopper 3, Walker2d 1; Tables 3/4: 1).
+        weights: (w_f, w_inv, w_r), each >= 0, at least one > 0.
+        fifo_capacity: rows of the curiosity FIFO (SPEC §2 w: N·34 // 100; 6800 for Pendulum's N = 20 000).
+        batch_size: rows each (member, head) draws per training step (paper: 512).
+        lr: Adam learning rate (3e-4).
+        hidden: hidden widths of every model ([256, 256]).
+        train_zero_weight_heads: also train and evaluate heads whose weight is 0 (SPEC §2 k; the
+            authors' code trains all heads). They never contribute to the curiosity value.
+        seed: an int or a SeedSequence (SPEC §3.12: the "curiosity batches" child). It seeds the
+            initial weights (a torch Generator) and the batch indices (a numpy Generator).
+
+    Raises:
+        ValueError: a parameter is out of range; the message names it and the allowed values.
+
+    Shape:
+        score / score_details / push: obs, next_obs (S,) or (k, S); action (A,) or (k, A); reward () or (k,)
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        members: int = 1,
+        weights: Sequence[float] = (0.0, 1.0, 0.0),
+        fifo_capacity: int = 6800,
+        batch_size: int = 512,
+        lr: float = 3e-4,
+        hidden: Sequence[int] = (256, 256),
+        train_zero_weight_heads: bool = False,
+        seed: int | np.random.SeedSequence = 0,
+    ) -> None:
+        self.weights = _validate(obs_dim, act_dim, members, weights, fifo_capacity, batch_size, lr, hidden,
+                                 train_zero_weight_heads)
+        self.obs_dim, self.act_dim, self.members = int(obs_dim), int(act_dim), int(members)
+        self.fifo_capacity, self.batch_size, self.lr = int(fifo_capacity), int(batch_size), float(lr)
+        self.hidden = tuple(int(h) for h in hidden)
+        self.train_zero_weight_heads = train_zero_weight_heads
+        #: Heads that are trained and evaluated (weight > 0, or all with train_zero_weight_heads).
+        self.active_heads = tuple(h for h, w in zip(HEADS, self.weights) if w > 0 or train_zero_weight_heads)
+
+        ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(torch_seed(seed))
+        init_ss, batch_ss = ss.spawn(2)
+        gen = torch.Generator().manual_seed(torch_seed(init_ss))
+        s, a = self.obs_dim, self.act_dim
+        dims = {"forward": (s + a, s), "inverse": (2 * s, a), "reward": (s + a, 1)}
+        # All three heads always exist (so the weights drawn for one head do not depend on the others'
+        # weights); only the active ones are ever evaluated or stepped.
+        self.nets = {h: StackedMLP(i, self.hidden, o, self.members, gen) for h, (i, o) in dims.items()}
+        shared: dict[tuple[Any, ...], Tensor] = {}
+        for net in self.nets.values():  # heads run one after another: one set of scratch buffers
+            net.workspace = shared
+        self.optimizers = {h: FusedAdam(net.parameter_list(), lr=self.lr) for h, net in self.nets.items()}
+        self.rng = np.random.default_rng(batch_ss)
+
+        cap = self.fifo_capacity
+        self._obs = np.zeros((cap, s), np.float32)
+        self._action = np.zeros((cap, a), np.float32)
+        self._reward = np.zeros(cap, np.float32)
+        self._next_obs = np.zeros((cap, s), np.float32)
+        self._write = 0
+        self._size = 0
+
+    # ----------------------------------------------------------------------------------------------
+    def __len__(self) -> int:
+        """Rows currently held by the curiosity FIFO."""
+        return self._size
+
+    def push(self, obs: Any, action: Any, reward: Any, next_obs: Any) -> None:
+        """Append one transition or a batch of k to the curiosity FIFO, overwriting the oldest rows.
+
+        Which transition to push is the caller's ``curiosity_feed`` decision (module docstring, SPEC §2 b).
+        """
+        o, act, r, o2 = self._rows(obs, action, reward, next_obs)
+        k, cap = len(r), self.fifo_capacity
+        if k >= cap:  # only the newest `cap` rows survive; keep the ring order consistent
+            o, act, r, o2 = o[-cap:], act[-cap:], r[-cap:], o2[-cap:]
+            self._write = (self._write + k - cap) % cap
+            k = cap
+        slots = (self._write + np.arange(k)) % cap
+        self._obs[slots], self._action[slots], self._reward[slots], self._next_obs[slots] = o, act, r, o2
+        self._write = int((self._write + k) % cap)
+        self._size = min(self._size + k, cap)
+
+    def score(self, obs: Any, action: Any, reward: Any, next_obs: Any) -> np.ndarray:
+        """Curiosity of each transition with the current models, no gradient (SPEC §3.5).
+
+        Shape:
+            returns (k,) float64 (k = 1 for a single transition)
+        """
+        return self.score_details(obs, action, reward, next_obs).curiosity
+
+    def score_details(self, obs: Any, action: Any, reward: Any, next_obs: Any) -> CuriosityScore:
+        """Curiosity plus every evaluated member's and head's error, for the per-step trace (SPEC §5.1).
+
+        e_f = mean_dims (F(s,a) − s')², e_inv = mean_dims (G(s,s') − a)², e_r = (H(s,a) − r)²;
+        cur = (1/M) Σ_i (w_f e_f[i] + w_inv e_inv[i] + w_r e_r[i]).
+        """
+        o, act, r, o2 = (torch.from_numpy(x) for x in self._rows(obs, action, reward, next_obs))
+        errors: dict[str, np.ndarray] = {}
+        cur = torch.zeros(len(r), dtype=torch.float64)
+        with torch.no_grad():
+            for head in self.active_heads:
+                inputs, target = self._head_io(head, o, act, r, o2)
+                pred, _ = self.nets[head].forward_cached(inputs)
+                err = (pred - target).square().mean(dim=-1).double()  # (M, k)
+                errors[head] = err.numpy()
+                cur += self.weights[HEADS.index(head)] * err.mean(dim=0)
+        return CuriosityScore(curiosity=cur.numpy(), errors=errors)
+
+    def update(self) -> dict[str, Tensor]:
+        """One Adam step per active (member, head), each on its own batch from the curiosity FIFO.
+
+        Loss 0.5·mean((prediction − target)²) over the batch and the output dims (SPEC §3.5). Each
+        member and head draws ``batch_size`` rows uniformly with replacement.
+
+        Returns:
+            ``"<head>_loss"`` -> detached (M,) tensor of the members' losses before the step.
+
+        Raises:
+            RuntimeError: the curiosity FIFO is empty.
+        """
+        if self._size == 0:
+            raise RuntimeError("CuriosityEnsemble.update() needs at least one pushed transition; call push() first")
+        losses: dict[str, Tensor] = {}
+        with torch.no_grad():
+            for head in self.active_heads:
+                idx = self.rng.integers(0, self._size, size=(self.members, self.batch_size))
+                o, act, r, o2 = (torch.from_numpy(x[idx]) for x in (self._obs, self._action, self._reward, self._next_obs))
+                inputs, target = self._head_io(head, o, act, r, o2)
+                pred, cache = self.nets[head].forward_cached(inputs)
+                diff = pred - target  # (M, B, out)
+                losses[f"{head}_loss"] = 0.5 * diff.square().mean(dim=(-2, -1))  # (M,)
+                # d/dpred of 0.5·mean(diff²) is diff / (B·out); members' parameters are disjoint, so each
+                # member's gradient is that of its own loss.
+                grads, _ = self.nets[head].backward(cache, diff.div_(diff.shape[1] * diff.shape[2]))
+                self.optimizers[head].step(grads)  # type: ignore[arg-type]
+        return losses
+
+    # ----------------------------------------------------------------------------------------------
+    @staticmethod
+    def _head_io(head: str, o: Tensor, act: Tensor, r: Tensor, o2: Tensor) -> tuple[Tensor, Tensor]:
+        """Input and target of a head. Shape: leading dims (...,) kept; target (..., out)."""
+        if head == "forward":
+            return torch.cat((o, act), dim=-1), o2
+        if head == "inverse":
+            return torch.cat((o, o2), dim=-1), act
+        return torch.cat((o, act), dim=-1), r.unsqueeze(-1)
+
+    def _rows(self, obs: Any, action: Any, reward: Any, next_obs: Any) -> tuple[np.ndarray, ...]:
+        """Validate one transition or k of them; return contiguous float32 (k, ·) arrays.
+
+        Raises:
+            ValueError: a field has the wrong shape (the message names it and the expected shape).
+        """
+        o = np.asarray(obs, dtype=np.float32)
+        if o.ndim not in (1, 2) or o.shape[-1] != self.obs_dim or (o.ndim == 2 and o.shape[0] == 0):
+            raise ValueError(f"obs has shape {o.shape}; expected ({self.obs_dim},) or (k, {self.obs_dim}), k >= 1")
+        single = o.ndim == 1
+        k = 1 if single else o.shape[0]
+        lead: tuple[int, ...] = () if single else (k,)
+        expected = {"obs": lead + (self.obs_dim,), "action": lead + (self.act_dim,), "reward": lead,
+                    "next_obs": lead + (self.obs_dim,)}
+        out = []
+        for name, value in (("obs", o), ("action", action), ("reward", reward), ("next_obs", next_obs)):
+            arr = np.asarray(value, dtype=np.float32)
+            if arr.shape != expected[name]:
+                raise ValueError(f"{name} has shape {arr.shape}; expected {expected[name]} to match obs {o.shape}")
+            out.append(np.ascontiguousarray(arr.reshape((k, -1) if name != "reward" else (k,))))
+        return tuple(out)
+
+    # ----------------------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Weights, optimiser states, the curiosity FIFO and the batch RNG (copies)."""
+        state = {
+            "obs_dim": self.obs_dim, "act_dim": self.act_dim, "members": self.members,
+            "hidden": self.hidden, "fifo_capacity": self.fifo_capacity,
+            "nets": {h: net.state_dict() for h, net in self.nets.items()},
+            "optimizers": {h: opt.state_dict() for h, opt in self.optimizers.items()},
+            "fifo": {"obs": self._obs, "action": self._action, "reward": self._reward,
+                     "next_obs": self._next_obs, "write": self._write, "size": self._size},
+            "rng": self.rng.bit_generator.state,
+        }
+        return copy.deepcopy(state)
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a :meth:`state_dict` of an ensemble with the same shape parameters.
+
+        Raises:
+            ValueError: the saved ensemble has other dimensions, member count, widths or FIFO capacity.
+        """
+        for key in ("obs_dim", "act_dim", "members", "hidden", "fifo_capacity"):
+            saved, mine = state[key], getattr(self, key)
+            if (tuple(saved) if key == "hidden" else saved) != mine:
+                raise ValueError(f"state_dict has {key}={saved!r}; this CuriosityEnsemble has {key}={mine!r}")
+        for h, net in self.nets.items():
+            net.load_state_dict(state["nets"][h])
+            self.optimizers[h].load_state_dict(state["optimizers"][h])
+        fifo = state["fifo"]
+        self._obs[...], self._action[...] = fifo["obs"], fifo["action"]
+        self._reward[...], self._next_obs[...] = fifo["reward"], fifo["next_obs"]
+        self._write, self._size = int(fifo["write"]), int(fifo["size"])
+        self.rng.bit_generator.state = copy.deepcopy(state["rng"])
+
+
+def _validate(
+    obs_dim: Any, act_dim: Any, members: Any, weights: Any, fifo_capacity: Any, batch_size: Any, lr: Any,
+    hidden: Any, train_zero_weight_heads: Any,
+) -> tuple[float, float, float]:
+    """Check the constructor arguments; return the weights as floats."""
+    for name, value in (("obs_dim", obs_dim), ("act_dim", act_dim), ("members", members),
+                        ("fifo_capacity", fifo_capacity), ("batch_size", batch_size)):
+        if not _is_pos_int(value):
+            raise ValueError(f"CuriosityEnsemble {name}={value!r}: expected a positive int")
+    try:
+        w = tuple(float(x) for x in weights)
+    except (TypeError, ValueError):
+        raise ValueError(f"CuriosityEnsemble weights={weights!r}: expected three numbers (w_f, w_inv, w_r)") from None
+    if len(w) != 3 or not all(math.isfinite(x) and x >= 0 for x in w) or not any(x > 0 for x in w):
+        raise ValueError(
+            f"CuriosityEnsemble weights={weights!r}: expected three finite numbers (w_f, w_inv, w_r) >= 0, "
+            "at least one > 0 (e.g. (0, 1, 0), the paper's Pendulum/Hopper setting)"
+        )
+    if isinstance(lr, bool) or not isinstance(lr, (int, float)) or not (math.isfinite(lr) and lr > 0):
+        raise ValueError(f"CuriosityEnsemble lr={lr!r}: expected a finite number > 0")
+    if isinstance(hidden, (str, bytes)) or not isinstance(hidden, Sequence) or not hidden \
+            or not all(_is_pos_int(h) for h in hidden):
+        raise ValueError(f"CuriosityEnsemble hidden={hidden!r}: expected a non-empty sequence of positive ints")
+    if not isinstance(train_zero_weight_heads, bool):
+        raise ValueError(  # noqa: TRY004 (a bad parameter value; the project raises ValueError for those)
+            f"CuriosityEnsemble train_zero_weight_heads={train_zero_weight_heads!r}: expected True or False"
+        )
+    return w  # type: ignore[return-value]

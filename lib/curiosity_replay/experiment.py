@@ -1,0 +1,427 @@
+"""One run = (env, setting, buffer, seed, profile): SAC on a non-stationary stream (SPEC §3.11).
+
+The loop, per env step t (SPEC §3.11, §2 r, bb):
+
+1. apply the schedule's task value for t (in place; Meta-World: from the next reset),
+2. act (uniform random for the first ``warmup_steps`` steps, then a policy sample), step the env,
+3. score the transition's curiosity with the current ensemble (curiosity buffers only),
+4. store it (and feed the curiosity FIFO, ``curiosity_feed``; SPEC §2 b),
+5. once the buffer holds a batch: one SAC update (+ one step of every curiosity net),
+6. every ``eval_interval`` steps: evaluate every test task and snapshot the buffer composition.
+
+Everything a figure needs is logged (SPEC §5.1) and written to the results store. Runs checkpoint at
+the first episode boundary after every ``checkpoint_every`` steps (agent, buffer, curiosity, RNG
+states and the logs so far); a killed run resumes from its checkpoint and ends bit-identical to an
+uninterrupted one, because every random draw comes from a stream whose state is in the checkpoint and
+evaluation episodes are seeded from (seed, evaluation index, task, episode) alone.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+
+from curiosity_replay.buffers import BUFFER_NAMES, ReplayBuffer, make_buffer
+from curiosity_replay.config import RunConfig, load_config
+from curiosity_replay.curiosity import CuriosityEnsemble
+from curiosity_replay.envs import make_env
+from curiosity_replay.results import ResultsStore, StoredRun, atomic_write_bytes, provenance, run_id
+from curiosity_replay.sac import SAC, SACConfig
+
+#: Buffers that compute curiosity for every transition and train the ensemble (SPEC §3.6).
+CURIOSITY_BUFFERS = ("hrbts", "hcb", "hcb_ts")
+#: Order of the child seed streams (SPEC §3.12).
+STREAMS = ("torch", "actions", "train_env", "eval_envs", "buffer", "curiosity")
+SAC_LOG_EVERY = 1000
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What identifies a run besides its resolved configuration."""
+
+    env: str
+    setting: str
+    buffer: str
+    seed: int
+    profile: str = "quick"
+    overrides: tuple[tuple[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.buffer not in BUFFER_NAMES:
+            raise ValueError(f"unknown buffer {self.buffer!r}; allowed: {', '.join(BUFFER_NAMES)}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0; got {self.seed!r}")
+
+    def config(self) -> RunConfig:
+        return load_config(self.env, self.setting, self.profile, dict(self.overrides) or None)
+
+    def run_id(self) -> str:
+        return run_id(self.config().to_dict(), self.buffer, int(self.seed))
+
+    def label(self) -> str:
+        return f"{self.env}/{self.setting}/{self.buffer}/seed{self.seed}/{self.profile}"
+
+
+def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
+    """The six child streams of SPEC §3.12, in their fixed order."""
+    return dict(zip(STREAMS, np.random.SeedSequence(seed).spawn(len(STREAMS))))
+
+
+def _int_seed(seq: np.random.SeedSequence, *extra: int) -> int:
+    """A 31-bit int seed derived from ``seq`` and ``extra`` (for env reset(seed=...) calls)."""
+    return int(np.random.SeedSequence([*seq.generate_state(2), *extra]).generate_state(1)[0] & 0x7FFFFFFF)
+
+
+# -------------------------------------------------------------------------------------------- logs
+@dataclass
+class RunLogs:
+    """Everything logged during a run, as plain lists (pickled into checkpoints, tabled at the end)."""
+
+    eval: list[tuple] = field(default_factory=list)          # step, eval_task, task_value, episode, return, success
+    composition: list[tuple] = field(default_factory=list)   # step, part, is_fifo, task, count, mean_step, mean_cur
+    sac: list[tuple] = field(default_factory=list)           # step, q1, q2, pi, alpha_loss, alpha, mean_q
+    episodes: list[tuple] = field(default_factory=list)      # end_step, return, length, task
+    curiosity: list[np.ndarray] = field(default_factory=list)  # per step: cur, then per-member/head errors
+    curiosity_columns: list[str] = field(default_factory=list)
+
+    def tables(self) -> dict[str, pd.DataFrame]:
+        tables = {
+            "eval": pd.DataFrame(self.eval, columns=["step", "eval_task", "task_value", "episode", "return",
+                                                     "success"]),
+            "composition": pd.DataFrame(self.composition, columns=["step", "part", "is_fifo", "task", "count",
+                                                                   "mean_step", "mean_cur"]),
+            "sac": pd.DataFrame(self.sac, columns=["step", "q1_loss", "q2_loss", "pi_loss", "alpha_loss", "alpha",
+                                                   "mean_q"]),
+            "episodes": pd.DataFrame(self.episodes, columns=["end_step", "return", "length", "task"]),
+        }
+        if self.curiosity:
+            values = np.stack(self.curiosity)  # float64: the detector saw these exact values
+            frame = pd.DataFrame(values, columns=self.curiosity_columns)
+            frame.insert(0, "step", np.arange(len(frame), dtype=np.int64))
+            tables["curiosity"] = frame
+        return tables
+
+
+# ---------------------------------------------------------------------------------------- the run
+class Experiment:
+    """A resumable run of SAC + one buffer on one non-stationary stream."""
+
+    def __init__(self, spec: RunSpec, store: ResultsStore | None = None) -> None:
+        self.spec = spec
+        self.cfg = spec.config()
+        self.store = store or ResultsStore()
+        self.rid = spec.run_id()
+        self.schedule = self.cfg.schedule
+        self.streams = seed_streams(int(spec.seed))
+        self.needs_curiosity = spec.buffer in CURIOSITY_BUFFERS or self.cfg.curiosity.log_for_all
+        self._build()
+
+    # ------------------------------------------------------------------------------ construction
+    def _build(self) -> None:
+        cfg, s = self.cfg, self.streams
+        torch.manual_seed(int(s["torch"].generate_state(1)[0]))
+        self.env = make_env(self.spec.env, self.schedule.value(0), seed=_int_seed(s["train_env"]),
+                            task_id=self.schedule.task_id(0))
+        obs_space, act_space = self.env.observation_space, self.env.action_space
+        self.obs_dim = int(np.prod(obs_space.shape))
+        self.act_dim = int(np.prod(act_space.shape))
+        self.act_low = np.asarray(act_space.low, np.float64)
+        self.act_high = np.asarray(act_space.high, np.float64)
+        self.action_rng = np.random.default_rng(s["actions"])
+        self.agent = SAC(self.obs_dim, self.act_dim, SACConfig(**cfg.sac_kwargs()), seed=s["torch"])
+        self.buffer: ReplayBuffer = make_buffer(
+            self.spec.buffer, obs_dim=self.obs_dim, act_dim=self.act_dim,
+            seed=int(s["buffer"].generate_state(1)[0]), record_trace=True, **cfg.buffer_kwargs())
+        self.front_capacity = int(getattr(self.buffer, "front_capacity", 0))
+        self.ensemble: CuriosityEnsemble | None = None
+        if self.needs_curiosity:
+            cur = cfg.curiosity
+            self.ensemble = CuriosityEnsemble(
+                self.obs_dim, self.act_dim, members=cur.members, weights=tuple(cur.weights),
+                fifo_capacity=cfg.curiosity_fifo_size, batch_size=cfg.batch_size,
+                train_zero_weight_heads=cur.train_zero_weight_heads,
+                seed=int(s["curiosity"].generate_state(1)[0]))
+        # Delay line equal to the main front FIFO: its head is the front's eviction (curiosity_feed="evicted").
+        self.delay: deque[tuple[np.ndarray, np.ndarray, float, np.ndarray]] = deque()
+        self.logs = RunLogs()
+        self.t = 0
+        self.n_updates = 0
+        self.obs: np.ndarray | None = None
+        self.episode_over = True
+        self.episode_return = 0.0
+        self.episode_length = 0
+        self.task_value = self.schedule.value(0)
+        self.elapsed_s = 0.0
+        self.eval_envs: list[tuple[int, float, int, Any]] | None = None
+
+    # --------------------------------------------------------------------------------- evaluation
+    def _eval_envs(self) -> list[tuple[int, float, int, Any]]:
+        """(task, value, episode, env) for every evaluation episode; built once per run."""
+        if self.eval_envs is None:
+            self.eval_envs = []
+            for task, value in enumerate(self.schedule.test_values):
+                for episode in range(self.cfg.eval_episodes):
+                    seed = _int_seed(self.streams["eval_envs"], task, episode)
+                    env = make_env(self.spec.env, value, seed=seed, task_id=task)
+                    self.eval_envs.append((task, float(value), episode, env))
+        return self.eval_envs
+
+    def evaluate(self, step: int) -> None:
+        """``eval_episodes`` deterministic episodes per test task, all stepped together (SPEC §3.11).
+
+        Each episode is reset with a seed derived from (run seed, evaluation index, task, episode), so an
+        evaluation does not depend on the ones before it and a resumed run evaluates identically.
+        Meta-World ignores ``reset(seed)`` (SPEC §4.3): its evaluation envs continue their own streams.
+        """
+        envs = self._eval_envs()
+        eval_index = step // self.cfg.eval_interval
+        obs = np.stack([env.reset(seed=_int_seed(self.streams["eval_envs"], eval_index, task, episode))[0]
+                        for task, _, episode, env in envs]).astype(np.float32)
+        returns = np.zeros(len(envs))
+        success = np.zeros(len(envs), bool)
+        alive = np.ones(len(envs), bool)
+        for _ in range(self.cfg.episode_steps):
+            idx = np.flatnonzero(alive)
+            if not len(idx):
+                break
+            actions = self.agent.act(obs[idx], deterministic=True)
+            for j, a in zip(idx, actions):
+                o, r, term, trunc, info = envs[j][3].step(a)
+                returns[j] += float(r)
+                success[j] |= bool(info.get("success", 0.0))
+                obs[j] = o
+                alive[j] = not (term or trunc)
+        for (task, value, episode, _), ret, ok in zip(envs, returns, success):
+            self.logs.eval.append((step, task, value, episode, float(ret), bool(ok)))
+
+    def snapshot(self, step: int) -> None:
+        """Counts per task in every part of the buffer (SPEC §5.1 item 3)."""
+        buf, store = self.buffer, self.buffer.storage
+        fifo_parts = set(buf.fifo_parts())
+        for part, slots in buf.part_slots().items():
+            if not len(slots):
+                continue
+            tasks, counts = np.unique(store.task[slots], return_counts=True)
+            mean_step = float(store.step[slots].mean())
+            cur = store.curiosity[slots]
+            mean_cur = float(np.nanmean(cur)) if np.isfinite(cur).any() else float("nan")
+            for task, count in zip(tasks, counts):
+                self.logs.composition.append((step, part, part in fifo_parts, int(task), int(count), mean_step,
+                                              mean_cur))
+
+    # ------------------------------------------------------------------------------------- a step
+    def _apply_schedule(self, t: int) -> None:
+        value = self.schedule.value(t)
+        if value != self.task_value:
+            self.env.set_task(value, task_id=self.schedule.task_id(t))
+            self.task_value = value
+
+    def _curiosity(self, obs, action, reward, next_obs) -> float | None:
+        if self.ensemble is None:
+            return None
+        score = self.ensemble.score_details(obs[None], action[None], np.array([reward], np.float32),
+                                            next_obs[None])
+        if not self.logs.curiosity_columns:
+            self.logs.curiosity_columns = ["curiosity"] + [
+                f"{head}_{i}" for head, err in score.errors.items() for i in range(err.shape[0])]
+        row = [score.curiosity[0]] + [e for err in score.errors.values() for e in err[:, 0]]
+        self.logs.curiosity.append(np.array(row))
+        return float(score.curiosity[0])
+
+    def _feed_curiosity(self, transition: tuple[np.ndarray, np.ndarray, float, np.ndarray]) -> None:
+        assert self.ensemble is not None
+        feed = self.cfg.curiosity.feed
+        pushed = transition
+        if feed == "evicted" and self.front_capacity:
+            self.delay.append(transition)
+            if len(self.delay) > self.front_capacity:
+                pushed = self.delay.popleft()  # what the main front FIFO just evicted
+        obs, action, reward, next_obs = pushed
+        self.ensemble.push(obs[None], action[None], np.array([reward], np.float32), next_obs[None])
+
+    def step(self) -> bool:
+        """Run env step ``self.t``; return whether an episode ended with it."""
+        t, cfg = self.t, self.cfg
+        self._apply_schedule(t)
+        if self.episode_over:
+            self.obs = self.env.reset()[0]
+            self.episode_over, self.episode_return, self.episode_length = False, 0.0, 0
+        obs = np.asarray(self.obs, np.float32)
+        if t < cfg.warmup_steps:
+            action = self.action_rng.uniform(self.act_low, self.act_high).astype(np.float32)
+        else:
+            action = self.agent.act(obs)
+        next_obs, reward, term, trunc, _ = self.env.step(action)
+        # A profile may cut episodes shorter than the env's own limit (smoke runs); that is a truncation.
+        trunc = bool(trunc) or self.env.elapsed_steps >= cfg.episode_steps
+        next_obs = np.asarray(next_obs, np.float32)
+        reward = float(reward)
+        done_mask = bool(term) or (bool(trunc) and cfg.timeout_terminal)
+        cur = self._curiosity(obs, action, reward, next_obs)
+        self.buffer.add(obs, action, reward, next_obs, done_mask, task=self.schedule.task_id(t), step=t,
+                        curiosity=cur, param=float(self.task_value))
+        if self.ensemble is not None:
+            self._feed_curiosity((obs, action, reward, next_obs))
+        if len(self.buffer) >= cfg.batch_size:
+            losses = self.agent.update(self.buffer.sample(cfg.batch_size))
+            if self.ensemble is not None:
+                self.ensemble.update()
+            self.n_updates += 1
+            if self.n_updates % SAC_LOG_EVERY == 0:
+                self.logs.sac.append((t + 1, *(float(losses[k]) for k in
+                                               ("q1_loss", "q2_loss", "pi_loss", "alpha_loss", "alpha", "mean_q"))))
+        self.obs = next_obs
+        self.episode_return += reward
+        self.episode_length += 1
+        ended = bool(term or trunc)
+        if ended:
+            self.logs.episodes.append((t + 1, self.episode_return, self.episode_length, self.schedule.task_id(t)))
+            self.episode_over = True
+        self.t = t + 1
+        if self.t % cfg.eval_interval == 0 or self.t == cfg.total_steps:
+            self.evaluate(self.t)
+        if self.t % cfg.eval_interval == 0 or self.t in self.snapshot_times or self.t == cfg.total_steps:
+            self.snapshot(self.t)
+        return ended
+
+    @property
+    def snapshot_times(self) -> frozenset[int]:
+        return frozenset(int(s) for s in self.cfg.snapshot_times)
+
+    # ------------------------------------------------------------------------------ checkpoints
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.store.checkpoint_dir(self.rid) / "checkpoint.pt"
+
+    def state_dict(self) -> dict[str, Any]:
+        env = self.env.unwrapped
+        return {
+            "run_id": self.rid, "t": self.t, "n_updates": self.n_updates, "task_value": self.task_value,
+            "elapsed_s": self.elapsed_s,
+            "agent": self.agent.state_dict(), "buffer": self.buffer.state_dict(),
+            "ensemble": None if self.ensemble is None else self.ensemble.state_dict(),
+            "delay": list(self.delay), "logs": self.logs,
+            "action_rng": self.action_rng.bit_generator.state,
+            "env_rng": env.np_random.bit_generator.state, "torch_rng": torch.get_rng_state(),
+        }
+
+    def save_checkpoint(self) -> None:
+        """Atomic write (temporary name + rename); only at an episode boundary, so no env state is needed."""
+        assert self.episode_over, "checkpoints are taken at episode boundaries"
+        import io
+
+        buf = io.BytesIO()
+        torch.save(self.state_dict(), buf)
+        atomic_write_bytes(self.checkpoint_path, buf.getvalue())
+
+    def load_checkpoint(self) -> bool:
+        path = self.checkpoint_path
+        if not path.is_file():
+            return False
+        state = torch.load(path, weights_only=False)
+        if state.get("run_id") != self.rid:
+            raise ValueError(f"{path} belongs to run {state.get('run_id')}, not {self.rid}; delete it to restart")
+        self.t, self.elapsed_s = int(state["t"]), float(state["elapsed_s"])
+        self.n_updates = int(state["n_updates"])
+        self.agent.load_state_dict(state["agent"])
+        self.buffer.load_state_dict(state["buffer"])
+        if self.ensemble is not None:
+            self.ensemble.load_state_dict(state["ensemble"])
+        self.delay = deque(state["delay"])
+        self.logs = state["logs"]
+        self.action_rng.bit_generator.state = state["action_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        value = state["task_value"]
+        if value != self.task_value:
+            self.env.set_task(value, task_id=self.schedule.task_id(max(self.t - 1, 0)))
+            self.task_value = value
+        # The training env continues its own random stream from where the checkpoint left it.
+        self.env.reset()
+        self.env.unwrapped.np_random.bit_generator.state = state["env_rng"]
+        self.episode_over = True
+        return True
+
+    # ----------------------------------------------------------------------------------- driver
+    def run(self, checkpoint_every: int | None = None, progress: bool = True) -> StoredRun:
+        """Run to the end (resuming from a checkpoint if there is one) and store the results."""
+        if self.store.is_complete(self.rid):
+            return self.store.load(self.rid)
+        torch.use_deterministic_algorithms(True)
+        resumed = self.load_checkpoint()
+        if not resumed:
+            self.evaluate(0)
+            self.snapshot(0)
+        total = self.cfg.total_steps
+        next_checkpoint = None
+        if checkpoint_every:
+            next_checkpoint = (self.t // checkpoint_every + 1) * checkpoint_every
+        bar = _progress(total, self.t, self.spec.label(), progress)
+        start = time.perf_counter()
+        last_t, last_time = self.t, start
+        try:
+            while self.t < total:
+                ended = self.step()
+                if next_checkpoint is not None and ended and self.t >= next_checkpoint and self.t < total:
+                    self.elapsed_s += time.perf_counter() - start
+                    start = time.perf_counter()
+                    self.save_checkpoint()
+                    next_checkpoint = (self.t // checkpoint_every + 1) * checkpoint_every  # type: ignore[operator]
+                if bar is not None and (self.t % 200 == 0 or self.t == total):
+                    now = time.perf_counter()
+                    bar.update(self.t - last_t)
+                    bar.set_postfix(task=self.schedule.task_id(self.t - 1),
+                                    steps_s=f"{(self.t - last_t) / max(now - last_time, 1e-9):.0f}")
+                    last_t, last_time = self.t, now
+        finally:
+            if bar is not None:
+                bar.close()
+        self.elapsed_s += time.perf_counter() - start
+        stored = self._store()
+        self.checkpoint_path.unlink(missing_ok=True)
+        return stored
+
+    def _store(self) -> StoredRun:
+        tables = self.logs.tables()
+        buf = self.buffer
+        if getattr(buf, "detector", None) is not None:
+            trace = buf.detector_trace()  # type: ignore[attr-defined]
+            tables["detector"] = pd.DataFrame({k: np.asarray(v) for k, v in trace.items()})
+        if hasattr(buf, "boundaries"):
+            bounds = pd.DataFrame(buf.boundaries, columns=["offer_index", "step", "n_subreservoirs"])
+            # The buffer acts on a boundary when the triggering transition leaves the front (SPEC §5.1 item 4).
+            bounds.insert(2, "env_time", bounds["step"] + self.front_capacity)
+            tables["boundaries"] = bounds
+        meta = {
+            "env": self.spec.env, "setting": self.spec.setting, "buffer": self.spec.buffer,
+            "seed": int(self.spec.seed), "profile": self.spec.profile, "overrides": dict(self.spec.overrides),
+            "config": self.cfg.to_dict(), "config_hash": self.cfg.config_hash(),
+            "wall_time_s": self.elapsed_s, "provenance": provenance(), "torch_threads": torch.get_num_threads(),
+        }
+        return self.store.save(self.rid, meta, tables)
+
+
+def _progress(total: int, initial: int, label: str, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, initial=initial, desc=label, unit="step", dynamic_ncols=True,
+                disable=os.environ.get("CURIOSITY_REPLAY_NO_PROGRESS") == "1")
+
+
+def run_experiment(env: str, setting: str, buffer: str, seed: int, profile: str = "quick", *,
+                   results: str | os.PathLike[str] = "results", checkpoint_every: int | None = None,
+                   overrides: dict[str, Any] | None = None, progress: bool = True,
+                   threads: int = 1) -> StoredRun:
+    """Run (or resume, or load if finished) one experiment and return its stored results."""
+    torch.set_num_threads(threads)
+    spec = RunSpec(env, setting, buffer, int(seed), profile, tuple(sorted((overrides or {}).items())))
+    return Experiment(spec, ResultsStore(results)).run(checkpoint_every=checkpoint_every, progress=progress)

@@ -1,0 +1,92 @@
+"""SAC learns stationary Pendulum (SPEC §3.10, §4.1): a slow end-to-end check of the whole learner.
+
+Pendulum-v1 at length 1.0 with ``action_limit=2.0`` (SPEC §2 f's alternative; SPEC §4.7 measured about
+−165 within 12 000 steps). The deterministic evaluation return (mean of 10 episodes) must reach −250
+within 15 000 env steps for at least 3 of 4 seeds. Seeds run as 2 parallel subprocesses with one torch
+thread each; a seed stops at its first evaluation (every 1000 steps) at or above the threshold, and the
+test stops as soon as the outcome is decided. Measured on the 2-core development machine: about 3 to 4
+minutes in all (seeds reach the threshold after 4 000 to 6 000 steps).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+SEEDS = (0, 1, 2, 3)
+NEEDED = 3
+THRESHOLD = -250.0
+MAX_STEPS = 15_000
+TIMEOUT_S = 1200
+
+_CHILD = f"""
+import json, sys
+from curiosity_replay.bench.learner import learn_pendulum
+r = learn_pendulum(int(sys.argv[1]), total_steps={MAX_STEPS}, action_limit=2.0, eval_every=1000,
+                   eval_episodes=10, stop_at={THRESHOLD}, threads=1)
+print(json.dumps(r))
+"""
+
+
+def _start(seed: int) -> subprocess.Popen[str]:
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    return subprocess.Popen([sys.executable, "-c", _CHILD, str(seed)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+
+
+def test_learner_bench_runs_and_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
+    import torch
+
+    from curiosity_replay.bench.learner import main
+
+    threads = torch.get_num_threads()
+    try:
+        assert main(["--steps", "4", "--rounds", "2", "--warmup", "512", "--update-reps", "2", "--json"]) == 0
+    finally:
+        torch.set_num_threads(threads)  # the bench sets the process's thread count
+    result = json.loads(capsys.readouterr().out)
+    for key in ("ours_steps_per_s", "sb3_steps_per_s", "ratio", "ours_curiosity_steps_per_s", "achieved_gflops",
+                "matmul_peak_gflops"):
+        assert isinstance(result[key], float) and result[key] > 0, key
+    assert result["ratio"] == pytest.approx(result["ours_steps_per_s"] / result["sb3_steps_per_s"])
+    assert main(["--steps", "1", "--rounds", "2"]) == 2  # fewer steps than rounds is refused
+
+
+@pytest.mark.slow
+def test_sac_learns_stationary_pendulum_for_3_of_4_seeds() -> None:
+    t0 = time.perf_counter()
+    pending = list(SEEDS)
+    running: dict[int, subprocess.Popen[str]] = {}
+    results: dict[int, dict[str, object]] = {}
+    passed = failed = 0
+    try:
+        while (pending or running) and passed < NEEDED and failed <= len(SEEDS) - NEEDED:
+            while pending and len(running) < 2:
+                seed = pending.pop(0)
+                running[seed] = _start(seed)
+            time.sleep(0.5)
+            for seed, proc in list(running.items()):
+                if proc.poll() is None:
+                    assert time.perf_counter() - t0 < TIMEOUT_S, f"seed {seed} still running after {TIMEOUT_S} s"
+                    continue
+                out, err = proc.communicate()
+                del running[seed]
+                assert proc.returncode == 0, f"seed {seed} crashed:\n{err[-3000:]}"
+                results[seed] = json.loads(out.strip().splitlines()[-1])
+                if results[seed]["reached_at"] is not None:
+                    passed += 1
+                else:
+                    failed += 1
+    finally:
+        for proc in running.values():  # outcome decided: the rest cannot change it
+            proc.kill()
+            proc.wait()
+    summary = {s: (r["reached_at"], round(float(r["best"]), 1), round(float(r["wall_s"]), 1)) for s, r in results.items()}
+    print(f"\nseed: (step reaching {THRESHOLD}, best eval return, wall s) = {summary}; "
+          f"total {time.perf_counter() - t0:.0f} s")
+    assert passed >= NEEDED, f"only {passed} seeds reached {THRESHOLD} within {MAX_STEPS} steps: {results}"
