@@ -6,9 +6,9 @@ import copy
 
 import numpy as np
 import pytest
-from helpers import push_stream, random_curiosity
 
 from curiosity_replay.buffers import BUFFER_NAMES, make_buffer
+from helpers import push_stream, random_curiosity
 
 DETECTOR = dict(n=20, k=50, m=1.5)
 

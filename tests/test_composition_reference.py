@@ -8,9 +8,9 @@ Run with ``pytest -s`` to see the printed table.
 from __future__ import annotations
 
 import pytest
-from helpers import pendulum_task, push_stream
 
 from curiosity_replay.buffers import make_buffer
+from helpers import pendulum_task, push_stream
 
 TOLERANCE = 0.03
 SNAPSHOTS = (120_000, 150_000)

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pandas as pd
 import torch
@@ -131,6 +132,8 @@ class Experiment:
         self.env = make_env(self.spec.env, self.schedule.value(0), seed=_int_seed(s["train_env"]),
                             task_id=self.schedule.task_id(0))
         obs_space, act_space = self.env.observation_space, self.env.action_space
+        if not isinstance(act_space, gym.spaces.Box) or obs_space.shape is None:
+            raise ValueError(f"{self.spec.env}: SAC needs Box observation and action spaces")
         self.obs_dim = int(np.prod(obs_space.shape))
         self.act_dim = int(np.prod(act_space.shape))
         self.act_low = np.asarray(act_space.low, np.float64)

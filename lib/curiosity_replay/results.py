@@ -103,7 +103,7 @@ def git_commit(repo: Path | None = None) -> str:
 
 def provenance() -> dict[str, Any]:
     """Where a result came from: git commit, Python, platform and the versions of the key packages."""
-    versions = {}
+    versions: dict[str, str | None] = {}
     for name in PROVENANCE_PACKAGES:
         try:
             versions[name] = metadata.version(name)
@@ -206,7 +206,7 @@ class ResultsStore:
 
     def runs(self) -> list[StoredRun]:
         """Every finished run under the root (unfinished or corrupt directories are skipped)."""
-        out = []
+        out: list[StoredRun] = []
         if not self.root.is_dir():
             return out
         for child in sorted(self.root.iterdir()):

@@ -23,7 +23,7 @@ from curiosity_replay.buffers import BUFFER_NAMES, make_buffer
 BUDGET_MS = 0.45
 
 
-def _median_time_per_call(fn: Callable[[int], None], calls: int, repeats: int) -> float:
+def _median_time_per_call(fn: Callable[[int], object], calls: int, repeats: int) -> float:
     """Median over ``repeats`` of the mean seconds per call of ``fn(i)`` for ``calls`` calls."""
     times = []
     for r in range(repeats):
@@ -52,7 +52,7 @@ def bench_ours(name: str, capacity: int, obs_dim: int, act_dim: int, adds: int, 
                batch_size: int, repeats: int) -> dict[str, Any]:
     import torch
 
-    params = {"n": 2000, "k": 30_000, "m": 0.2} if name in ("hrbts", "hcb_ts") else {}
+    params: dict[str, Any] = {"n": 2000, "k": 30_000, "m": 0.2} if name in ("hrbts", "hcb_ts") else {}
     buf = make_buffer(name, capacity, obs_dim, act_dim, seed=0, **params)
     fill = int(capacity * 1.5)
     data = _stream(obs_dim, act_dim, fill + adds * repeats, seed=1)
