@@ -46,6 +46,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.envs.registration import EnvSpec
 
+from curiosity_replay.schedules import ENVS, METAWORLD_TASKS, TEST_VALUES
+
 __all__ = [
     "ENV_NAMES",
     "EPISODE_STEPS",
@@ -65,21 +67,8 @@ __all__ = [
     "register_envs",
 ]
 
-#: Environment names used everywhere in the project (configs, results, figures).
-ENV_NAMES: tuple[str, ...] = ("pendulum", "hopper", "walker2d", "metaworld")
-
-#: Meta-World v3 tasks addressed by the task values 0, 1, 2 (SPEC §2 j; the paper used the v2 tasks).
-METAWORLD_TASKS: tuple[str, ...] = ("reach-v3", "button-press-topdown-v3", "push-v3")
-
-#: Test task values per environment: Task 1, 2, 3 of the prolonged setting and min, mid, max of the sine
-#: and frequent settings (SPEC §4.4-4.7; paper Tables 2-4). Pendulum: length l; Hopper/Walker2d: power p;
-#: Meta-World: task index into :data:`METAWORLD_TASKS`.
-TEST_VALUES: dict[str, tuple[float, ...] | tuple[int, ...]] = {
-    "pendulum": (1.0, 1.4, 1.8),
-    "hopper": (0.75, 4.75, 8.75),
-    "walker2d": (1.4, 7.4, 13.4),
-    "metaworld": (0, 1, 2),
-}
+# The names and test values are the schedules' (one definition for configs, envs and figures).
+ENV_NAMES: tuple[str, ...] = ENVS
 
 #: Episode length (time-limit truncation) per environment (SPEC §4.7).
 EPISODE_STEPS: dict[str, int] = {"pendulum": 200, "hopper": 1000, "walker2d": 1000, "metaworld": 500}
