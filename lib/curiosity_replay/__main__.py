@@ -38,7 +38,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m curiosity_replay", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    bench = sub.add_parser("bench", help="performance benchmarks against a peer measured in the same run")
+    # add_help=False: `bench learner -h` is forwarded to the benchmark's own parser.
+    bench = sub.add_parser("bench", add_help=False, help="performance benchmarks against a peer measured in the same run")
     bench.add_argument("which", choices=sorted(BENCHES), help="what to benchmark")
     run = sub.add_parser("run", help="one run")
     _add_run_args(run)
