@@ -138,12 +138,17 @@ def _run_local(jobs: Sequence[Job], workers: int, address: str | None):
             yield run_job(job)
         return
     # spawn, not fork: torch and MuJoCo do not survive a fork of a process that already used them.
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+    try:
         pending: set[Future] = {pool.submit(run_job, job) for job in jobs}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
                 yield future.result()
+    finally:
+        # On a failure (or Ctrl-C) drop the queued runs instead of finishing them first; finished runs
+        # are stored and running ones keep their checkpoints, so the next sweep picks up from there.
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _run_ray(jobs: Sequence[Job], workers: int, address: str | None):
