@@ -39,7 +39,8 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     # add_help=False: `bench learner -h` is forwarded to the benchmark's own parser.
-    bench = sub.add_parser("bench", add_help=False, help="performance benchmarks against a peer measured in the same run")
+    bench = sub.add_parser("bench", add_help=False,
+                           help="performance benchmarks against a peer measured in the same run")
     bench.add_argument("which", choices=sorted(BENCHES), help="what to benchmark")
     run = sub.add_parser("run", help="one run")
     _add_run_args(run)

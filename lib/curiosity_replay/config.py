@@ -168,14 +168,8 @@ _ROW_TO_PATH: dict[str, tuple[str, ...]] = {
     "eval_interval": ("eval_interval",),
     "eval_episodes": ("eval_episodes",),
     "timeout_terminal": ("timeout_terminal",),
-    "curiosity_fifo_frac": ("curiosity", "fifo_frac"),
-    "curiosity_feed": ("curiosity", "feed"),
-    "train_zero_weight_heads": ("curiosity", "train_zero_weight_heads"),
-    "log_curiosity_for_all": ("curiosity", "log_for_all"),
-    "mtr_variant": ("mtr", "variant"),
-    "mtr_subbuffers": ("mtr", "n_sub"),
-    "mtr_beta": ("mtr", "beta"),
-    "mtr_no_waste": ("mtr", "no_waste"),
+    # The SPEC §2 flags, spelled as in ALIASES (the curiosity network rows are printed above).
+    **{k: v for k, v in ALIASES.items() if k not in ("n_cur_networks", "cur_weights")},
     "schedule_variant": ("schedule_variant",),
 }
 # Rows that are checked, not mapped (the schedule rows belong to curiosity_replay.schedules).

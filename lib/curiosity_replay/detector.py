@@ -323,12 +323,7 @@ class SNRDetector:
             dx = x - old
             mu = mu0 + dx / n
             m2 = self._m2 + dx * (x - mu + old - mu0)
-            if self._nneg == 0:
-                if self._nzero == n:
-                    mu = 0.0
-                    m2 = 0.0
-                elif mu < 0.0:
-                    mu = 0.0
+            mu, m2 = self._clamp(mu, m2)
             self._mu = mu
             self._m2 = m2
 
@@ -359,15 +354,18 @@ class SNRDetector:
         n = self._n
         mu = math.fsum(w) / n
         m2 = math.fsum([(v - mu) * (v - mu) for v in w])
-        if self._nneg == 0:
-            if self._nzero == n:
-                mu = 0.0
-                m2 = 0.0
-            elif mu < 0.0:
-                mu = 0.0
-        self._mu = mu
-        self._m2 = m2
+        self._mu, self._m2 = self._clamp(mu, m2)
         self._since = 0
+
+    def _clamp(self, mu: float, m2: float) -> tuple[float, float]:
+        """Exact μ = M2 = 0 for an all-zero window and μ >= 0 for a window without negative values, so
+        rounding never turns a zero-mean window into a candidate (numpy gives the same values)."""
+        if self._nneg == 0:
+            if self._nzero == self._n:
+                return 0.0, 0.0
+            if mu < 0.0:
+                return 0.0, m2
+        return mu, m2
 
     # ------------------------------------------------------------------ trace
 

@@ -147,7 +147,8 @@ def make_row(obs_dim: int, act_dim: int, obs: Any, action: Any, reward: Any, nex
         for name, part in (("obs", packed[:s]), ("action", packed[s : s + a]), ("reward", packed[s + a : s + a + 1]),
                            ("next_obs", packed[s + a + 1 : 2 * s + a + 1])):
             if not np.isfinite(part).all():
-                raise ValueError(f"{name} holds NaN or inf (or values beyond float32); every stored value must be finite")
+                raise ValueError(f"{name} holds NaN or inf (or values beyond float32); "
+                                 "every stored value must be finite")
     return (
         packed,
         math.nan if curiosity is None else _scalar("curiosity", curiosity, "real"),
