@@ -4,7 +4,13 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test bench lock clean
+.PHONY: setup test bench reproduce figure report lock clean
+
+# make reproduce [PROFILE=quick|paper|smoke] [SEEDS=0-2] [WORKERS=2]; make figure ID=fig10 [PROFILE=...]
+PROFILE ?= quick
+SEEDS ?=
+WORKERS ?= 2
+SEED_ARG = $(if $(SEEDS),--seeds $(SEEDS))
 
 setup: $(STAMP)
 
@@ -22,6 +28,20 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m curiosity_replay bench buffers
 	$(PY) -m curiosity_replay bench learner
+
+# Every manifest entry (paper/artifacts.toml), in order, then paper/REPRODUCTION.md. With the default
+# quick profile the shipped Pendulum results render at once; missing runs are trained and cached.
+reproduce: $(STAMP)
+	$(PY) -m curiosity_replay reproduce --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS)
+	$(PY) -m curiosity_replay report --profile $(PROFILE) $(SEED_ARG)
+
+figure: $(STAMP)
+	@test -n "$(ID)" || { echo "usage: make figure ID=fig10 [PROFILE=quick] (ids: make figure ID=list)"; exit 2; }
+	@if [ "$(ID)" = list ]; then $(PY) -m curiosity_replay reproduce --list; \
+	else $(PY) -m curiosity_replay reproduce --only $(ID) --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS); fi
+
+report: $(STAMP)
+	$(PY) -m curiosity_replay report --profile $(PROFILE) $(SEED_ARG)
 
 # Re-resolve the lock from the top-level requirements (needs the package registries).
 lock:

@@ -295,18 +295,26 @@ def test_explicit_fields_are_not_scaled():
     assert cfg.buffer_size == 4000 and cfg.detector.k == 123 and cfg.total_steps == 75_000
 
 
-def test_quick_profile_is_provisional_and_keeps_windows_proportional():
+def test_quick_profile_says_what_it_cuts_and_keeps_windows_proportional():
     text = (PAPER / "profiles" / "quick.toml").read_text()
-    assert "PROVISIONAL" in text and "What it cuts" in text
+    assert "PROVISIONAL" in text and "What it cuts" in text  # Hopper, Walker2d, Meta-World are not yet tuned
     for env, setting in COMBOS:
         paper, quick = load_config(env, setting), load_config(env, setting, "quick")
         s = quick.time_scale
-        assert quick.eval_episodes == 3 and quick.eval_interval == 5000
+        assert quick.eval_episodes == 3
+        assert quick.eval_interval == (1500 if env == "pendulum" else 5000)
         assert quick.change_points == tuple(scale_time(c, s) for c in paper.change_points)
         assert quick.buffer_size == scale_time(paper.buffer_size, s)  # buffer_scale == time_scale
         assert quick.detector.k == scale_time(paper.detector.k, s)
-        assert quick.batch_size == 512 and quick.curiosity == paper.curiosity and quick.sac == paper.sac
-        assert s == (1.0 if env == "pendulum" else 0.5)
+        assert quick.detector.n == paper.detector.n and quick.detector.m == paper.detector.m
+        assert quick.batch_size == 512 and quick.sac == paper.sac
+        if env == "pendulum":  # the authors' code ran 1 curiosity network (SPEC §2 k)
+            assert quick.curiosity.members == 1 and quick.curiosity.weights == paper.curiosity.weights
+        else:
+            assert quick.curiosity == paper.curiosity
+        assert s == (0.3 if env == "pendulum" else 0.5)
+        if env == "pendulum" and setting == "prolonged":
+            assert (quick.total_steps, quick.buffer_size, quick.change_points) == (45_000, 6_000, (0, 6_000, 36_000))
 
 
 @pytest.mark.parametrize(("env", "setting"), COMBOS)

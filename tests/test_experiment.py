@@ -37,9 +37,9 @@ def assert_same_results(store_a: ResultsStore, store_b: ResultsStore, rid: str) 
 
 
 @pytest.fixture(scope="module")
-def smoke_grid(tmp_path_factory):
+def smoke_grid(smoke_results):
     """Every (env, setting, buffer) the paper runs, seed 0, on the local pool with 2 workers."""
-    root = tmp_path_factory.mktemp("smoke_grid")
+    root = smoke_results
     jobs = [job for env, setting in PAPER_GRID
             for job in make_jobs(env, setting, PAPER_BUFFERS, [0], "smoke", root)]
     start = time.perf_counter()

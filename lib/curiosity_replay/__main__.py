@@ -5,6 +5,8 @@ Commands:
     sweep           a grid of runs on a local process pool or a Ray cluster; finished runs are skipped
     bench buffers   insert / sample rates of every buffer beside Stable-Baselines3's ReplayBuffer
     bench learner   SAC (and SAC + curiosity) env steps per second beside Stable-Baselines3's SAC
+    reproduce       execute the manifest's notebooks with papermill (every figure and table, or --only)
+    report          write paper/REPRODUCTION.md: our numbers beside the paper's, a verdict per claim
 """
 
 from __future__ import annotations
@@ -16,6 +18,11 @@ import sys
 BENCHES = {
     "buffers": "curiosity_replay.bench.buffers",
     "learner": "curiosity_replay.bench.learner",
+}
+#: Commands with their own argument parser; everything after the command name is forwarded.
+FORWARDED = {
+    "reproduce": "curiosity_replay.reproduce",
+    "report": "curiosity_replay.report",
 }
 
 
@@ -35,6 +42,8 @@ def _positive(value: int | None, name: str, parser: argparse.ArgumentParser) -> 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in FORWARDED:
+        return int(importlib.import_module(FORWARDED[argv[0]]).main(argv[1:]) or 0)
     parser = argparse.ArgumentParser(prog="python -m curiosity_replay", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -42,6 +51,9 @@ def main(argv: list[str] | None = None) -> int:
     bench = sub.add_parser("bench", add_help=False,
                            help="performance benchmarks against a peer measured in the same run")
     bench.add_argument("which", choices=sorted(BENCHES), help="what to benchmark")
+    for name, helptext in (("reproduce", "rebuild figures and tables with papermill (see reproduce -h)"),
+                           ("report", "write paper/REPRODUCTION.md (see report -h)")):
+        sub.add_parser(name, help=helptext, add_help=False)
     run = sub.add_parser("run", help="one run")
     _add_run_args(run)
     run.add_argument("--buffer", required=True, help="fifo, hrb, mtr, hrbts, hcb, hcb_ts or oracle")

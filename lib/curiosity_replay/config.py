@@ -1017,3 +1017,55 @@ def _build(env: str, setting: str, profile: str, base: Mapping[tuple[str, ...], 
         phases=schedule.phases,
         snapshot_times=schedule.snapshot_times,
     )
+
+
+def hyperparameter_table(file_name: str) -> Any:
+    """The rows of one Appendix B hyper-parameter file, as printed (Tables 2-4), for rendering.
+
+    Reads ``paper/hyperparams/<file_name>`` and returns one row per (key, section) with columns
+    ``row`` (the paper's row label in snake_case), ``section`` (``pendulum``, ``hopper``, ...,
+    ``pendulum.as_run``), ``value`` (as a string) and ``printed`` (False for the rows under the file's
+    "Not printed in the paper" marker, which come from SPEC rows instead). Row order is the file's.
+
+    Raises:
+        ValueError: ``file_name`` is not one of the hyper-parameter files.
+    """
+    import pandas as pd  # here, not at the top: configs load without pandas
+
+    files = sorted(p.name for p in (paper_dir() / "hyperparams").glob("*.toml"))
+    if file_name not in files:
+        raise ValueError(f"unknown hyper-parameter file {file_name!r}; allowed: {', '.join(files)}")
+    path = paper_dir() / "hyperparams" / file_name
+    data = _load_toml(path)
+    printed: dict[str, set[str]] = {}
+    section, in_printed = "", True
+    for line in path.read_text().splitlines():
+        stripped = line.strip()
+        if stripped.startswith("[") and stripped.endswith("]"):
+            section, in_printed = stripped.strip("[]"), True
+        elif stripped.startswith("# --") and "Not printed" in stripped:
+            in_printed = False
+        elif in_printed and "=" in stripped and not stripped.startswith("#"):
+            printed.setdefault(section, set()).add(stripped.split("=", 1)[0].strip())
+    rows = []
+
+    def walk(mapping: Mapping[str, Any], prefix: str) -> None:
+        for key, value in mapping.items():
+            if isinstance(value, dict):
+                walk(value, f"{prefix}.{key}" if prefix else key)
+            else:
+                rows.append({"row": key, "section": prefix, "value": _render_value(value),
+                             "printed": key in printed.get(prefix, set())})
+
+    walk(data, "")
+    return pd.DataFrame(rows, columns=["row", "section", "value", "printed"])
+
+
+def _render_value(value: Any) -> str:
+    if isinstance(value, list):
+        return "[" + ", ".join(_render_value(v) for v in value) + "]"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return value
+    return f"{value:g}" if isinstance(value, float) else str(value)

@@ -1,0 +1,745 @@
+"""Evaluation metrics: the paper's phase tables and the extra metrics of SPEC §7.
+
+All functions take the tidy frames that :meth:`curiosity_replay.results.ResultsStore.load_table` returns
+(run key columns run_id, env, setting, buffer, seed, profile prepended to each run's table) and are pure:
+numpy / scipy / pandas only, no plotting, no I/O. A run is identified by (buffer, seed); filter the frame
+to one env, setting and profile first (a frame in which one (buffer, seed) maps to several run_ids is
+rejected).
+
+Conventions. Task ids in the inputs are 0-based (SPEC §3.0). :func:`phase_table` writes the paper's 1-based
+"Task 1…3" numbering (phase, phase_task, eval_task) so that its rows line up with the paper's Tables 5-9;
+every other function keeps the 0-based ids of its input.
+
+Contents:
+
+* Paper tables (SPEC §2 v, §4.4, §4.6, §5.2): :func:`eval_curve`, :func:`phase_table`.
+* SPEC §7: :func:`smoothed` (p̄), :func:`forgetting` (item 2), :func:`iqm`,
+  :func:`stratified_bootstrap_ci`, :func:`probability_of_improvement`,
+  :func:`probability_of_improvement_ci` (item 4), :func:`bootstrap_mean_ci` (bands over seeds, SPEC §5.2),
+  :func:`detection_scores`, :func:`detection_table` (item 5), :func:`composition_shares`,
+  :func:`evenness`, :func:`min_share_ratio`, :func:`evenness_table` (item 6; views of SPEC §2 t, §5.2).
+
+The rliable package is not used (SPEC §7 item 4: it cannot be imported next to pandas 3); the few
+functions needed are re-implemented here.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.stats import trim_mean
+
+__all__ = [
+    "bootstrap_mean_ci",
+    "composition_shares",
+    "detection_scores",
+    "detection_table",
+    "eval_curve",
+    "evenness",
+    "evenness_table",
+    "forgetting",
+    "iqm",
+    "min_share_ratio",
+    "phase_table",
+    "probability_of_improvement",
+    "probability_of_improvement_ci",
+    "smoothed",
+    "stratified_bootstrap_ci",
+]
+
+RUN_KEYS = ("buffer", "seed")
+CURVE_KEYS = ("buffer", "seed", "eval_task")
+SNAPSHOT_KEYS = ("buffer", "seed", "step")
+
+#: Largest number of booleans compared at once in the vectorised probability-of-improvement bootstrap.
+_PI_CHUNK_ELEMENTS = 1 << 22
+
+
+# --------------------------------------------------------------------------------------------------
+# Helpers
+# --------------------------------------------------------------------------------------------------
+
+
+def _require_columns(frame: pd.DataFrame, columns: Iterable[str], what: str) -> None:
+    missing = [c for c in columns if c not in frame.columns]
+    if missing:
+        raise ValueError(f"{what} frame lacks column(s) {missing}; it has {list(frame.columns)}")
+
+
+def _check_one_run_per_key(frame: pd.DataFrame, what: str) -> None:
+    """Reject frames in which one (buffer, seed) holds several runs (e.g. two envs or profiles mixed)."""
+    if "run_id" not in frame.columns or frame.empty:
+        return
+    n_runs = frame.groupby(list(RUN_KEYS), sort=False)["run_id"].nunique()
+    bad = n_runs[n_runs > 1]
+    if len(bad):
+        buffer, seed = bad.index[0]
+        raise ValueError(f"{what} frame holds {int(bad.iloc[0])} runs for buffer={buffer!r}, seed={seed}; "
+                         "filter it to one env, setting and profile first")
+
+
+def _first_seen(values: pd.Series) -> list[Any]:
+    return list(pd.unique(values))
+
+
+def _order_key(values: pd.Series, order: Sequence[Any]) -> pd.Series:
+    rank = {v: i for i, v in enumerate(order)}
+    return values.map(rank)
+
+
+def _check_level(level: float) -> None:
+    if not 0.0 < float(level) < 1.0:
+        raise ValueError(f"level must lie in (0, 1); got {level!r}")
+
+
+def _check_reps(reps: int) -> int:
+    if int(reps) != reps or reps < 1:
+        raise ValueError(f"reps must be a positive integer; got {reps!r}")
+    return int(reps)
+
+
+def _percentile_interval(dist: np.ndarray, level: float) -> tuple[float, float]:
+    """Percentile-method interval of a bootstrap distribution: the (1−level)/2 and (1+level)/2 quantiles."""
+    alpha = 100.0 * (1.0 - level) / 2.0
+    low, high = np.percentile(dist, [alpha, 100.0 - alpha])
+    return float(low), float(high)
+
+
+def _score_matrix(x: Any, name: str) -> np.ndarray:
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise ValueError(f"{name} must have shape (seeds, tasks) with at least one of each; got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf; drop or impute those scores first")
+    return arr
+
+
+def _stratified_resample(x: np.ndarray, reps: int, rng: np.random.Generator) -> np.ndarray:
+    """(reps, n, k) replicates of x (n, k): seed indices drawn with replacement independently per task column."""
+    n, k = x.shape
+    idx = rng.integers(0, n, size=(reps, n, k))
+    return x[idx, np.arange(k)]
+
+
+# --------------------------------------------------------------------------------------------------
+# Evaluation curves and the paper's phase tables (SPEC §2 v)
+# --------------------------------------------------------------------------------------------------
+
+
+def eval_curve(eval_df: pd.DataFrame, value: str = "return") -> pd.DataFrame:
+    """Per-evaluation score: the mean over episodes of ``value`` at each evaluation step.
+
+    Args:
+        eval_df: the ``eval`` table, one row per episode; needs columns buffer, seed, eval_task, step and
+            ``value`` (default ``return``; ``success`` gives the Meta-World success rate, SPEC §7).
+
+    Returns:
+        One row per (buffer, seed, eval_task, step) with columns buffer, seed, eval_task, step, ``value``
+        (the episode mean), sorted by buffer (order of first appearance), seed, eval_task, step. This is
+        p_i(e) of SPEC §7 on raw returns; the paper's curves (SPEC §5.2) are its mean over seeds.
+    """
+    _require_columns(eval_df, (*CURVE_KEYS, "step", value), "eval")
+    _check_one_run_per_key(eval_df, "eval")
+    order = _first_seen(eval_df["buffer"])
+    frame = eval_df[[*CURVE_KEYS, "step", value]].copy()
+    frame[value] = frame[value].astype(np.float64)
+    curve = frame.groupby([*CURVE_KEYS, "step"], sort=False, as_index=False)[value].mean()
+    curve = curve.sort_values(["seed", "eval_task", "step"], kind="stable")
+    curve = curve.sort_values("buffer", key=lambda s: _order_key(s, order), kind="stable")
+    return curve.reset_index(drop=True)
+
+
+def phase_table(eval_df: pd.DataFrame, phases: Sequence[Sequence[int]], *, stat: str = "mean",
+                std_ddof: int = 0, buffers: Sequence[str] | None = None, value: str = "return") -> pd.DataFrame:
+    """Per-phase statistic of Tables 5-9, mean and std over seeds (SPEC §2 v; windows of SPEC §4.4 / §4.6).
+
+    For each seed and test task the per-evaluation score p(e) (mean over episodes, :func:`eval_curve`) is
+    reduced over the phase window [start, end):
+
+    * ``stat="mean"`` (default): the mean of p(e) over every evaluation time e with start ≤ e < end.
+    * ``stat="end"``: p(e) at the last evaluation time e ≤ end (SPEC §2 v's alternative). That evaluation
+      may precede ``start`` when the window is shorter than the evaluation interval.
+
+    Then the mean and the std with ``std_ddof`` (default 0, population std, as SPEC §2 v) over the seeds.
+
+    Args:
+        eval_df: the ``eval`` table (one row per episode; columns buffer, seed, eval_task, step, ``value``).
+        phases: (start, end, task) triples, task 0-based, e.g. ``schedule.phases`` (SPEC §4.4 / §4.6).
+        stat: ``"mean"`` or ``"end"``.
+        std_ddof: delta degrees of freedom of the std over seeds (1 gives the sample std; NaN for one seed).
+        buffers: output order (and selection) of buffers; default: order of first appearance.
+        value: episode column to average (``return``; ``success`` for Meta-World).
+
+    Returns:
+        Columns phase (1-based), phase_task (1-based), eval_task (1-based), buffer, mean, std, n_seeds; one
+        row per phase × test task × buffer, ordered by phase, eval_task, buffer.
+
+    Raises:
+        ValueError: on a malformed phase, an unknown ``stat`` or buffer, or when a phase window holds no
+            evaluation for some (buffer, seed, test task) (``stat="end"``: no evaluation at or before end).
+    """
+    if stat not in ("mean", "end"):
+        raise ValueError(f"stat must be 'mean' or 'end'; got {stat!r}")
+    curve = eval_curve(eval_df, value)
+    order = _first_seen(curve["buffer"])
+    if buffers is not None:
+        unknown = [b for b in buffers if b not in order]
+        if unknown:
+            raise ValueError(f"buffer(s) {unknown} not in the eval frame; it has {order}")
+        order = list(buffers)
+        curve = curve[curve["buffer"].isin(order)]
+    groups = curve[list(CURVE_KEYS)].drop_duplicates()
+    out = []
+    for number, phase in enumerate(phases, start=1):
+        start, end, task = (int(v) for v in phase)
+        if not 0 <= start < end or task < 0:
+            raise ValueError(f"phase {number} must be (start, end, task) with 0 <= start < end, task >= 0; "
+                             f"got {tuple(phase)}")
+        if stat == "mean":
+            window = curve[(curve["step"] >= start) & (curve["step"] < end)]
+            per_seed = window.groupby(list(CURVE_KEYS), sort=False, as_index=False)[value].mean()
+        else:
+            window = curve[curve["step"] <= end]
+            per_seed = window.groupby(list(CURVE_KEYS), sort=False, as_index=False).last()
+        merged = groups.merge(per_seed[[*CURVE_KEYS, value]], on=list(CURVE_KEYS), how="left")
+        missing = merged[merged[value].isna()]
+        if len(missing):
+            row = missing.iloc[0]
+            where = f"[{start}, {end})" if stat == "mean" else f"at or before {end}"
+            raise ValueError(f"phase {number} {where} contains no evaluation for buffer={row['buffer']!r}, "
+                             f"seed={row['seed']}, eval_task={row['eval_task']} ({len(missing)} such series); "
+                             "check the phase windows against the evaluation interval")
+        agg = merged.groupby(["buffer", "eval_task"], sort=False)[value].agg(
+            mean="mean", std=lambda s: float(np.std(s.to_numpy(), ddof=std_ddof)) if len(s) > std_ddof
+            else math.nan, n_seeds="count").reset_index()
+        agg.insert(0, "phase_task", task + 1)
+        agg.insert(0, "phase", number)
+        out.append(agg)
+    columns = ["phase", "phase_task", "eval_task", "buffer", "mean", "std", "n_seeds"]
+    if not out:
+        return pd.DataFrame(columns=columns)
+    table = pd.concat(out, ignore_index=True)
+    table["eval_task"] = table["eval_task"].astype(np.int64) + 1
+    table["n_seeds"] = table["n_seeds"].astype(np.int64)
+    table["_b"] = _order_key(table["buffer"], order)
+    table = table.sort_values(["phase", "eval_task", "_b"], kind="stable")
+    return table[columns].reset_index(drop=True)
+
+
+# --------------------------------------------------------------------------------------------------
+# Smoothing and forgetting (SPEC §7, item 2)
+# --------------------------------------------------------------------------------------------------
+
+
+def smoothed(curve: pd.DataFrame, window: int = 3, value: str = "return") -> pd.DataFrame:
+    """p̄(τ): the mean of the last ``window`` evaluations at or before τ (SPEC §7 "Smoothing"), per series.
+
+    Args:
+        curve: output of :func:`eval_curve` (columns buffer, seed, eval_task, step, ``value``).
+        window: number of evaluations averaged (3 in SPEC §7). The first window−1 evaluations of a series
+            average the fewer evaluations available.
+
+    Returns:
+        A copy of ``curve`` sorted by buffer (first appearance), seed, eval_task, step, with an added column
+        ``smoothed`` = p̄ at each evaluation step. p̄(τ) for any τ is the ``smoothed`` value at the last
+        evaluation step ≤ τ.
+    """
+    if int(window) != window or window < 1:
+        raise ValueError(f"window must be a positive integer; got {window!r}")
+    _require_columns(curve, (*CURVE_KEYS, "step", value), "curve")
+    order = _first_seen(curve["buffer"])
+    out = curve.sort_values([*CURVE_KEYS[1:], "step"], kind="stable")
+    out = out.sort_values("buffer", key=lambda s: _order_key(s, order), kind="stable").reset_index(drop=True)
+    out["smoothed"] = (out.groupby(list(CURVE_KEYS), sort=False)[value]
+                       .transform(lambda s: s.rolling(int(window), min_periods=1).mean()))
+    return out
+
+
+def _value_at(series: pd.DataFrame, tau: int) -> float:
+    """The ``smoothed`` value at the last evaluation step ≤ tau of one (sorted) series; NaN if none."""
+    steps = series["step"].to_numpy()
+    i = int(np.searchsorted(steps, tau, side="right")) - 1
+    return float(series["smoothed"].to_numpy()[i]) if i >= 0 else math.nan
+
+
+def forgetting(eval_df: pd.DataFrame, exposures: Mapping[int, Sequence[tuple[int, int]]], total_steps: int, *,
+               window: int = 3, value: str = "return") -> pd.DataFrame:
+    """Forgetting F_i = p̄_i(end_i) − p̄_i(T) per run and test task (SPEC §7 item 2, Continual World form).
+
+    Computed on raw (un-normalised) episode returns: SPEC §7's normalised score needs the single-task
+    reference runs (R_ref,i), which are a separate experiment; F on raw returns has the return's units.
+    Positive F means the task was forgotten.
+
+    end_i is the end of task i's last exposure window. The evaluation at step end_i (taken after end_i env
+    steps, i.e. at the end of that window) is included in p̄_i(end_i). Tasks whose last exposure ends at
+    (or after) T, and tasks not in ``exposures``, are excluded.
+
+    Args:
+        eval_df: the ``eval`` table (one row per episode).
+        exposures: task (0-based) → its exposure windows [(start, end), …], e.g. built from
+            ``zip(schedule.windows, schedule.segment_tasks)``.
+        total_steps: T.
+        window: smoothing window of :func:`smoothed` (3).
+        value: episode column (``return``; ``success`` for Meta-World).
+
+    Returns:
+        Columns buffer, seed, eval_task (0-based), end (= end_i), forgetting; one row per run and eligible
+        task, sorted by buffer (first appearance), seed, eval_task.
+
+    Raises:
+        ValueError: when a series has no evaluation at or before end_i.
+    """
+    last_end: dict[int, int] = {}
+    for task, windows in exposures.items():
+        ends = [int(b) for a, b in windows if int(b) > int(a)]
+        if ends:
+            last_end[int(task)] = max(ends)
+    eligible = {t: e for t, e in last_end.items() if e < int(total_steps)}
+    curve = smoothed(eval_curve(eval_df, value), window, value)
+    rows = []
+    for (buffer, seed, task), series in curve.groupby(list(CURVE_KEYS), sort=False):
+        if int(task) not in eligible:
+            continue
+        end = eligible[int(task)]
+        at_end = _value_at(series, end)
+        if math.isnan(at_end):
+            raise ValueError(f"no evaluation at or before end={end} for buffer={buffer!r}, seed={seed}, "
+                             f"eval_task={task}")
+        rows.append((buffer, seed, task, end, at_end - _value_at(series, int(total_steps))))
+    return pd.DataFrame(rows, columns=["buffer", "seed", "eval_task", "end", "forgetting"])
+
+
+# --------------------------------------------------------------------------------------------------
+# IQM, stratified bootstrap, probability of improvement (SPEC §7 item 4; SPEC §5.2 bands)
+# --------------------------------------------------------------------------------------------------
+
+
+def iqm(x: Any) -> float:
+    """Interquartile mean: ``scipy.stats.trim_mean(x.ravel(), 0.25)`` (SPEC §7 item 4).
+
+    Args:
+        x: scores of any shape, typically (seeds, tasks).
+    """
+    return float(trim_mean(np.asarray(x, dtype=np.float64).ravel(), 0.25))
+
+
+def _iqm_batched(xb: np.ndarray) -> np.ndarray:
+    return np.asarray(trim_mean(xb.reshape(xb.shape[0], -1), 0.25, axis=1), dtype=np.float64)
+
+
+def _mean_batched(xb: np.ndarray) -> np.ndarray:
+    return np.asarray(xb.reshape(xb.shape[0], -1).mean(axis=1), dtype=np.float64)
+
+
+#: Statistics with a vectorised form over a (reps, seeds, tasks) stack of replicates.
+_BATCHED: dict[Callable[..., Any], Callable[[np.ndarray], np.ndarray]] = {iqm: _iqm_batched, np.mean: _mean_batched}
+
+
+def stratified_bootstrap_ci(X: Any, statistic: Callable[[np.ndarray], float] = iqm, reps: int = 2000,
+                            seed: int = 0, level: float = 0.95) -> tuple[float, float, float]:
+    """Point estimate and percentile CI of ``statistic`` by stratified bootstrap (SPEC §7 item 4, rliable-style).
+
+    Each replicate resamples the seed (row) indices with replacement independently within each task
+    column, then recomputes ``statistic`` on the (seeds, tasks) replicate. The interval is the
+    (1−level)/2 and (1+level)/2 percentiles of the replicates (2.5 / 97.5 for level 0.95). SPEC §7 asks
+    for reps = 50 000 in reported tables and 2 000 for quick looks.
+
+    Args:
+        X: scores, shape (seeds, tasks); a 1-D array is one task. NaN-free.
+        statistic: function of a (seeds, tasks) array returning a float; :func:`iqm` and ``np.mean`` are
+            vectorised over replicates, any other is called once per replicate.
+        reps: number of bootstrap replicates.
+        seed: seed of the ``numpy.random.Generator`` (fixed seed → identical result).
+        level: confidence level.
+
+    Returns:
+        (point, low, high) with point = statistic(X).
+    """
+    x = _score_matrix(X, "X")
+    reps = _check_reps(reps)
+    _check_level(level)
+    rng = np.random.default_rng(seed)
+    xb = _stratified_resample(x, reps, rng)
+    batched = _BATCHED.get(statistic)
+    if batched is not None:
+        dist = batched(xb)
+    else:
+        dist = np.fromiter((float(statistic(b)) for b in xb), dtype=np.float64, count=reps)
+    low, high = _percentile_interval(dist, level)
+    return float(statistic(x)), low, high
+
+
+def _pi_batched(xb: np.ndarray, yb: np.ndarray) -> np.ndarray:
+    """P(X > Y) for stacks xb (r, n, k) and yb (r, m, k): shape (r,)."""
+    gt = (xb[:, :, None, :] > yb[:, None, :, :]).mean(axis=(1, 2))
+    eq = (xb[:, :, None, :] == yb[:, None, :, :]).mean(axis=(1, 2))
+    return np.asarray((gt + 0.5 * eq).mean(axis=1), dtype=np.float64)
+
+
+def _check_pair(X: Any, Y: Any) -> tuple[np.ndarray, np.ndarray]:
+    x, y = _score_matrix(X, "X"), _score_matrix(Y, "Y")
+    if x.shape[1] != y.shape[1]:
+        raise ValueError(f"X and Y must have the same number of tasks (columns); got {x.shape} and {y.shape}")
+    return x, y
+
+
+def probability_of_improvement(X: Any, Y: Any) -> float:
+    """P(X > Y) = mean over tasks of (1/(n·m))·Σ_a Σ_b [1(x_a > y_b) + ½·1(x_a = y_b)] (SPEC §7 item 4).
+
+    Args:
+        X: scores of algorithm X, shape (n seeds, tasks).
+        Y: scores of algorithm Y, shape (m seeds, tasks); m may differ from n, the tasks must match.
+
+    Returns:
+        A probability in [0, 1]; 0.5 when X and Y are identical.
+    """
+    x, y = _check_pair(X, Y)
+    return float(_pi_batched(x[None], y[None])[0])
+
+
+def probability_of_improvement_ci(X: Any, Y: Any, reps: int = 2000, seed: int = 0,
+                                  level: float = 0.95) -> tuple[float, float, float]:
+    """P(X > Y) with a stratified bootstrap percentile CI (SPEC §7 item 4).
+
+    Each replicate resamples X's seeds within each task column and, independently, Y's seeds within each
+    task column (rliable's scheme), and recomputes :func:`probability_of_improvement`. Replicates are
+    computed in vectorised chunks; the result depends only on (X, Y, reps, seed, level).
+
+    Args:
+        X: shape (n, tasks). Y: shape (m, tasks). reps: replicates. seed: generator seed. level: CI level.
+
+    Returns:
+        (point, low, high).
+    """
+    x, y = _check_pair(X, Y)
+    reps = _check_reps(reps)
+    _check_level(level)
+    rng = np.random.default_rng(seed)
+    chunk = max(1, _PI_CHUNK_ELEMENTS // (x.shape[0] * y.shape[0] * x.shape[1]))
+    parts = []
+    for lo in range(0, reps, chunk):
+        r = min(chunk, reps - lo)
+        parts.append(_pi_batched(_stratified_resample(x, r, rng), _stratified_resample(y, r, rng)))
+    low, high = _percentile_interval(np.concatenate(parts), level)
+    return probability_of_improvement(x, y), low, high
+
+
+def bootstrap_mean_ci(values: Any, reps: int = 2000, seed: int = 0,
+                      level: float = 0.95) -> tuple[float, float, float]:
+    """Mean of a 1-D sample (over seeds) with a percentile bootstrap CI: the 95 % bands of SPEC §5.2.
+
+    Args:
+        values: shape (seeds,); must be non-empty and NaN-free.
+        reps: replicates. seed: generator seed. level: CI level.
+
+    Returns:
+        (mean, low, high); (v, v, v) for a single value.
+
+    Raises:
+        ValueError: on an empty, non-1-D or NaN-containing sample.
+    """
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"values must be a non-empty 1-D sample; got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("values contain NaN or inf; drop the missing seeds first")
+    reps = _check_reps(reps)
+    _check_level(level)
+    mean = float(arr.mean())
+    if arr.size == 1:
+        return mean, mean, mean
+    rng = np.random.default_rng(seed)
+    dist = arr[rng.integers(0, arr.size, size=(reps, arr.size))].mean(axis=1)
+    low, high = _percentile_interval(dist, level)
+    return mean, low, high
+
+
+# --------------------------------------------------------------------------------------------------
+# Buffer composition and evenness (SPEC §2 t, §5.2, §7 item 6)
+# --------------------------------------------------------------------------------------------------
+
+
+def composition_shares(comp_df: pd.DataFrame, *, view: str = "non_fifo",
+                       tasks: Sequence[int] | None = None) -> pd.DataFrame:
+    """Share of each task in the buffer at every snapshot (SPEC §2 t, §5.2; Figs. 10, 11, 15, 16, 18, 19).
+
+    Views:
+
+    * ``"non_fifo"`` (the paper's view, SPEC §5.2): the sum over the parts with ``is_fifo`` False, i.e. the
+      long-term part without the front FIFO. Fallback: a buffer none of whose rows in ``comp_df`` (over
+      all seeds and snapshots) belongs to a non-FIFO part is the plain FIFO baseline, whose single part
+      ``fifo`` is the whole buffer; its non-FIFO view is the whole buffer.
+    * ``"whole"``: the sum over all parts.
+
+    Args:
+        comp_df: the ``composition`` table (columns buffer, seed, step, part, is_fifo, task, count); rows with
+            count 0 may be absent. Part labels are opaque.
+        view: ``"non_fifo"`` or ``"whole"``.
+        tasks: the task ids (0-based) to report at every snapshot; default: every task id in ``comp_df``.
+            Missing (buffer, seed, step, task) combinations get count 0.
+
+    Returns:
+        Columns buffer, seed, step, task, count, share: one row per snapshot (every (buffer, seed, step) in
+        ``comp_df``) × task. Shares sum to 1 over the tasks of a snapshot whose view is non-empty and are
+        NaN where the view is empty (e.g. a hybrid before any transition has left its front).
+
+    Raises:
+        ValueError: on an unknown view, or when ``comp_df`` holds a task not in ``tasks``.
+    """
+    if view not in ("non_fifo", "whole"):
+        raise ValueError(f"view must be 'non_fifo' or 'whole'; got {view!r}")
+    _require_columns(comp_df, (*SNAPSHOT_KEYS, "is_fifo", "task", "count"), "composition")
+    _check_one_run_per_key(comp_df, "composition")
+    all_tasks = sorted(int(t) for t in pd.unique(comp_df["task"]))
+    if tasks is None:
+        universe = all_tasks
+    else:
+        universe = sorted({int(t) for t in tasks})
+        extra = sorted(set(all_tasks) - set(universe))
+        if extra:
+            raise ValueError(f"composition holds task(s) {extra} not in tasks={list(tasks)}")
+    order = _first_seen(comp_df["buffer"])
+    is_fifo = comp_df["is_fifo"].astype(bool)
+    if view == "whole":
+        chosen = comp_df
+    else:
+        has_long = comp_df.loc[~is_fifo, "buffer"].unique()
+        chosen = comp_df[~is_fifo | ~comp_df["buffer"].isin(has_long)]
+    snapshots = comp_df[list(SNAPSHOT_KEYS)].drop_duplicates()
+    grid = snapshots.merge(pd.DataFrame({"task": np.asarray(universe, dtype=np.int64)}), how="cross")
+    counts = (chosen.assign(task=chosen["task"].astype(np.int64), count=chosen["count"].astype(np.int64))
+              .groupby([*SNAPSHOT_KEYS, "task"], sort=False, as_index=False)["count"].sum())
+    out = grid.merge(counts, on=[*SNAPSHOT_KEYS, "task"], how="left")
+    out["count"] = out["count"].fillna(0).astype(np.int64)
+    total = out.groupby(list(SNAPSHOT_KEYS), sort=False)["count"].transform("sum").astype(np.float64)
+    out["share"] = out["count"] / total.where(total > 0)
+    out = out.sort_values(["seed", "step", "task"], kind="stable")
+    out = out.sort_values("buffer", key=lambda s: _order_key(s, order), kind="stable")
+    return out[["buffer", "seed", "step", "task", "count", "share"]].reset_index(drop=True)
+
+
+def _seen_shares(shares: Any, k_seen: int) -> np.ndarray:
+    p = np.asarray(shares, dtype=np.float64).ravel()
+    if int(k_seen) != k_seen or k_seen < 1:
+        raise ValueError(f"k_seen must be a positive integer; got {k_seen!r}")
+    if p.size != k_seen:
+        raise ValueError(f"shares must hold exactly the k_seen={k_seen} seen tasks' shares; got {p.size} values")
+    if not np.all(np.isfinite(p)) or np.any(p < 0):
+        raise ValueError(f"shares must be finite and >= 0; got {p}")
+    return p
+
+
+def evenness(shares: Any, k_seen: int) -> float:
+    """Evenness E = −Σ p_i ln p_i / ln K_seen over the K_seen seen tasks (SPEC §7 item 6).
+
+    Args:
+        shares: shape (k_seen,): the buffer shares of the tasks that have had any exposure so far (in any
+            order; a task with zero share contributes 0). Tasks not yet seen hold no data and are left out.
+        k_seen: K_seen ≥ 1.
+
+    Returns:
+        E in [0, 1]: 1 for equal shares, 0 when one task holds everything; 1 when K_seen = 1.
+    """
+    p = _seen_shares(shares, k_seen)
+    if k_seen == 1:
+        return 1.0
+    nz = p[p > 0]
+    return float(-(nz * np.log(nz)).sum() / math.log(k_seen))
+
+
+def min_share_ratio(shares: Any, k_seen: int) -> float:
+    """Min-share ratio K_seen · min_i p_i over the K_seen seen tasks (SPEC §7 item 6): 1 when even.
+
+    Args:
+        shares: shape (k_seen,), as for :func:`evenness`. k_seen: K_seen ≥ 1.
+    """
+    p = _seen_shares(shares, k_seen)
+    return float(k_seen * p.min())
+
+
+def _segment_starts(change_points: Sequence[Any]) -> list[tuple[int, int]]:
+    pairs: list[tuple[int, int]] = []
+    for j, item in enumerate(change_points):
+        if isinstance(item, (tuple, list)):
+            start, task = item
+            pairs.append((int(start), int(task)))
+        else:
+            pairs.append((int(item), j))
+    starts = [s for s, _ in pairs]
+    if any(b <= a for a, b in zip(starts, starts[1:])) or any(s < 0 for s in starts):
+        raise ValueError(f"segment starts must be >= 0 and strictly increasing; got {starts}")
+    return pairs
+
+
+def evenness_table(comp_df: pd.DataFrame, change_points: Sequence[int] | Sequence[tuple[int, int]], *,
+                   view: str = "non_fifo") -> pd.DataFrame:
+    """Evenness and min-share ratio at every composition snapshot (SPEC §7 item 6).
+
+    The schedule is given as its segment starts:
+
+    * a list of change points ``[0, c_1, c_2, …]``: segment j is task j (the prolonged setting, no
+      revisits); or
+    * a list of (start, task) pairs, task 0-based, for schedules that revisit tasks, e.g.
+      ``list(zip(schedule.change_points, schedule.segment_tasks))`` for the frequent setting. For the sine
+      setting pass the steps where the nearest-value task id changes, with the new id.
+
+    The tasks seen at snapshot s are those of the segments with start < s (a snapshot holds the state
+    after s pushes, SPEC §3.0, so a snapshot at a change point c has not seen the task starting at c).
+    K_seen counts distinct seen tasks. Snapshots with K_seen = 0 (s = 0) are skipped; snapshots whose
+    view is empty get NaN.
+
+    Args:
+        comp_df: the ``composition`` table (see :func:`composition_shares`).
+        change_points: segment starts as above.
+        view: ``"non_fifo"`` (with the FIFO-baseline fallback of :func:`composition_shares`) or ``"whole"``.
+
+    Returns:
+        Columns buffer, seed, step, k_seen, evenness, min_share_ratio; one row per snapshot with s > 0.
+
+    Raises:
+        ValueError: when a snapshot holds data of a task that the schedule has not shown yet (a mismatched
+            schedule), or on malformed segment starts.
+    """
+    pairs = _segment_starts(change_points)
+    _require_columns(comp_df, (*SNAPSHOT_KEYS, "is_fifo", "task", "count"), "composition")
+    universe = {t for _, t in pairs} | {int(t) for t in pd.unique(comp_df["task"])}
+    shares = composition_shares(comp_df, view=view, tasks=sorted(universe))
+    rows = []
+    for (buffer, seed, step), snap in shares.groupby(list(SNAPSHOT_KEYS), sort=False):
+        seen = sorted({t for s, t in pairs if s < int(step)})
+        if not seen:
+            continue
+        p = dict(zip(snap["task"].astype(int), snap["share"]))
+        counts = dict(zip(snap["task"].astype(int), snap["count"]))
+        unseen = [t for t, c in counts.items() if c > 0 and t not in seen]
+        if unseen:
+            raise ValueError(f"snapshot step={step} of buffer={buffer!r}, seed={seed} holds task(s) {unseen} "
+                             f"that the schedule has not shown before step {step}; check the schedule")
+        vec = np.array([p.get(t, 0.0) for t in seen], dtype=np.float64)
+        if np.isnan(vec).any():
+            e = r = math.nan
+        else:
+            e, r = evenness(vec, len(seen)), min_share_ratio(vec, len(seen))
+        rows.append((buffer, seed, step, len(seen), e, r))
+    return pd.DataFrame(rows, columns=["buffer", "seed", "step", "k_seen", "evenness", "min_share_ratio"])
+
+
+# --------------------------------------------------------------------------------------------------
+# Task-boundary detection (SPEC §7 item 5)
+# --------------------------------------------------------------------------------------------------
+
+
+def detection_scores(detections: Sequence[int] | np.ndarray, change_points: Sequence[int], *,
+                     window: int = 10_000) -> dict[str, Any]:
+    """Precision, recall and latency of detected task boundaries (SPEC §7 item 5).
+
+    Ground truth G = the change points other than 0. Detection d (the step of the triggering transition)
+    is a true positive for g_j if it is the first detection in [g_j, g_j + min(W, g_{j+1} − g_j)) (the
+    last g_j: [g_j, g_j + W)); every other detection is a false positive. The windows are disjoint, so a
+    detection matches at most one g_j.
+
+    Args:
+        detections: detection steps, shape (|D|,), any order.
+        change_points: the schedule's change points (0 may be included and is dropped), strictly increasing.
+        window: W in env steps (10 000).
+
+    Returns:
+        dict with precision = TP/|D| (NaN if |D| = 0), recall = TP/|G| (NaN if |G| = 0), mean_latency =
+        mean of d − g_j over true positives (NaN if none), latencies (list of d − g_j, in order of g_j),
+        tp, fp, n_detections, n_truth.
+    """
+    if int(window) != window or window < 1:
+        raise ValueError(f"window must be a positive integer; got {window!r}")
+    truth = [int(c) for c in change_points if int(c) != 0]
+    if any(b <= a for a, b in zip(truth, truth[1:])) or any(c < 0 for c in truth):
+        raise ValueError(f"change points must be >= 0 and strictly increasing; got {list(change_points)}")
+    d = np.sort(np.asarray(detections, dtype=np.int64).ravel())
+    latencies: list[int] = []
+    for j, g in enumerate(truth):
+        hi = g + (min(int(window), truth[j + 1] - g) if j + 1 < len(truth) else int(window))
+        i = int(np.searchsorted(d, g, side="left"))
+        if i < d.size and d[i] < hi:
+            latencies.append(int(d[i]) - g)
+    tp = len(latencies)
+    n_det = int(d.size)
+    return {
+        "precision": tp / n_det if n_det else math.nan,
+        "recall": tp / len(truth) if truth else math.nan,
+        "mean_latency": float(np.mean(latencies)) if latencies else math.nan,
+        "latencies": latencies,
+        "tp": tp,
+        "fp": n_det - tp,
+        "n_detections": n_det,
+        "n_truth": len(truth),
+    }
+
+
+def detection_table(boundaries_df: pd.DataFrame, change_points: Sequence[int], *, window: int = 10_000,
+                    front_capacity: int | None = None, runs: pd.DataFrame | None = None) -> pd.DataFrame:
+    """:func:`detection_scores` per run from the ``boundaries`` table (SPEC §7 item 5, §5.1 item 4).
+
+    Args:
+        boundaries_df: the ``boundaries`` table (columns buffer, seed, step; n_subreservoirs optional). A run
+            without detections has no rows here, so pass ``runs`` to list it.
+        change_points: the schedule's change points (0 dropped).
+        window: W (10 000).
+        front_capacity: C_f; when given, adds mean_decision_latency = mean_latency + C_f (the buffer reacts
+            when the triggering transition leaves the front).
+        runs: optional frame with columns buffer, seed listing every run to report (e.g.
+            ``ResultsStore.index(buffer=["hrbts"])``); runs in it without detections get precision NaN,
+            recall 0.
+
+    Returns:
+        One row per run (union of ``runs`` and the runs in ``boundaries_df``): buffer, seed, n_detections, tp,
+        fp, precision, recall, mean_latency, [mean_decision_latency], and n_subreservoirs (the count after the
+        last logged boundary, 1 for a run without detections) when ``boundaries_df`` has that column or is
+        empty. Sorted by buffer (first appearance), seed.
+    """
+    has_rows = not boundaries_df.empty
+    if has_rows:
+        _require_columns(boundaries_df, (*RUN_KEYS, "step"), "boundaries")
+        _check_one_run_per_key(boundaries_df, "boundaries")
+    keys = []
+    if runs is not None:
+        _require_columns(runs, RUN_KEYS, "runs")
+        keys += list(runs[list(RUN_KEYS)].itertuples(index=False, name=None))
+    if has_rows:
+        keys += list(boundaries_df[list(RUN_KEYS)].itertuples(index=False, name=None))
+    keys = list(dict.fromkeys(keys))
+    with_n_sub = (not has_rows) or "n_subreservoirs" in boundaries_df.columns
+    groups = dict(iter(boundaries_df.groupby(list(RUN_KEYS), sort=False))) if has_rows else {}
+    rows = []
+    for buffer, seed in keys:
+        g = groups.get((buffer, seed))
+        steps = g["step"].to_numpy() if g is not None else np.empty(0, np.int64)
+        sc = detection_scores(steps, change_points, window=window)
+        row: dict[str, Any] = {"buffer": buffer, "seed": seed, "n_detections": sc["n_detections"], "tp": sc["tp"],
+                               "fp": sc["fp"], "precision": sc["precision"], "recall": sc["recall"],
+                               "mean_latency": sc["mean_latency"]}
+        if front_capacity is not None:
+            row["mean_decision_latency"] = sc["mean_latency"] + int(front_capacity)
+        if with_n_sub:
+            if g is None or g.empty:
+                row["n_subreservoirs"] = 1
+            else:
+                sort_col = "offer_index" if "offer_index" in g.columns else "step"
+                row["n_subreservoirs"] = int(g.sort_values(sort_col)["n_subreservoirs"].iloc[-1])
+        rows.append(row)
+    columns = ["buffer", "seed", "n_detections", "tp", "fp", "precision", "recall", "mean_latency"]
+    if front_capacity is not None:
+        columns.append("mean_decision_latency")
+    if with_n_sub:
+        columns.append("n_subreservoirs")
+    table = pd.DataFrame(rows, columns=columns)
+    if table.empty:
+        return table
+    order = list(dict.fromkeys(b for b, _ in keys))
+    table = table.sort_values("seed", kind="stable")
+    table = table.sort_values("buffer", key=lambda s: _order_key(s, order), kind="stable")
+    return table.reset_index(drop=True)

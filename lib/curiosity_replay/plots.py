@@ -1,0 +1,688 @@
+"""Figures of the paper from the tidy tables of the results store (SPEC §5.2, §5.3).
+
+Every function takes the frames that :meth:`curiosity_replay.results.ResultsStore.load_table` returns (the
+run key columns ``run_id, env, setting, buffer, seed, profile`` prepended to the logged table) and returns
+a :class:`matplotlib.figure.Figure`; nothing is shown and no global state is touched. Figures are built
+with :class:`~matplotlib.figure.Figure` directly (no pyplot figure manager), inside a ``seaborn``
+``whitegrid`` :func:`matplotlib.rc_context`, so importing this module or calling a function leaves
+``matplotlib.rcParams`` as it was. :func:`save_figure` writes PNG, PDF and a JSON sidecar atomically.
+
+Map from paper figure to function (SPEC §5.3):
+
+==========================  =======================================================================
+Fig. 2                      :func:`plot_detector_trace`
+Figs. 5, 6, 8               :func:`plot_schedules`
+Fig. 7                      :func:`plot_change_point_fractions`
+Figs. 10, 11, 15, 16,       :func:`plot_composition` (shares from :func:`composition_shares_for_plot`)
+18, 19
+Figs. 12, 13, 14, 17,       :func:`plot_returns` (``extra_lines`` for Figs. 20 / 21's burst lines)
+20, 21, 22, 24
+Figs. 23, 25                :func:`plot_task_average`
+==========================  =======================================================================
+
+Aggregation (SPEC §5.2): curves are the mean over seeds of the per-evaluation mean return (mean over the
+evaluation episodes of one seed at one step), with a 95 % percentile-bootstrap band over seeds
+(:func:`mean_band`); composition bars are the mean share over seeds at the snapshot time, by default of
+the non-FIFO part.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import os
+import tempfile
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib as mpl
+import numpy as np
+import pandas as pd
+import seaborn as sns
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.ticker import FuncFormatter
+
+# ------------------------------------------------------------------------------------------- buffers
+#: Display order of the buffers in every legend and bar chart: the paper's five, then the extras.
+BUFFER_ORDER: tuple[str, ...] = ("fifo", "hrb", "mtr", "hrbts", "hcb", "hcb_ts", "oracle")
+
+_BUFFER_NAMES: dict[str, str] = {"fifo": "FIFO", "hrb": "HRB", "mtr": "MTR", "hrbts": "HRBTS", "hcb": "HCB",
+                                 "hcb_ts": "HCB-TS", "oracle": "Oracle"}
+
+#: One fixed colour per buffer, the same in every figure. Pure green, red and black are avoided because
+#: they mark detected boundaries / burst starts, burst ends and change points (Figs. 2, 20, 21).
+BUFFER_COLORS: dict[str, str] = {
+    "fifo": "#4C72B0",    # blue
+    "hrb": "#DD8452",     # orange
+    "mtr": "#8172B3",     # purple
+    "hrbts": "#937860",   # brown
+    "hcb": "#00A6A6",     # teal
+    "hcb_ts": "#DA8BC3",  # pink
+    "oracle": "#8C8C8C",  # grey
+}
+_FALLBACK_COLORS = ("#CCB974", "#64B5CD", "#4D4D4D", "#B07AA1", "#9C755F")
+
+BOUNDARY_COLOR = "#2CA02C"   # detected boundary (Fig. 2) / burst start (Fig. 20)
+BURST_END_COLOR = "#D62728"  # burst end (Fig. 20)
+CHANGE_POINT_COLOR = "black"
+STEP_LABEL = "Environment steps"
+RETURN_LABEL = "Evaluation reward"
+SHARE_LABEL = "Share of buffer"
+THIN_SPACE = "\u2009"
+
+
+def buffer_label(name: str) -> str:
+    """Display name of a buffer id (``"hcb_ts"`` -> ``"HCB-TS"``); unknown ids are upper-cased."""
+    return _BUFFER_NAMES.get(name, name.upper())
+
+
+def buffer_color(name: str) -> str:
+    """The fixed colour of a buffer (:data:`BUFFER_COLORS`); unknown ids get a stable fallback colour."""
+    if name in BUFFER_COLORS:
+        return BUFFER_COLORS[name]
+    return _FALLBACK_COLORS[sum(map(ord, name)) % len(_FALLBACK_COLORS)]
+
+
+def order_buffers(names: Iterable[str]) -> list[str]:
+    """Unique buffer ids in :data:`BUFFER_ORDER`, unknown ones after them in alphabetical order."""
+    unique = set(names)
+    known = [b for b in BUFFER_ORDER if b in unique]
+    return known + sorted(unique - set(BUFFER_ORDER))
+
+
+# ------------------------------------------------------------------------------------------- style
+def _rc() -> dict[str, Any]:
+    """rcParams of every figure: seaborn ``whitegrid`` plus readable (>= 9 pt) fonts."""
+    rc: dict[str, Any] = dict(sns.axes_style("whitegrid"))
+    rc.update({"font.size": 10, "axes.titlesize": 10, "axes.labelsize": 10, "xtick.labelsize": 9,
+               "ytick.labelsize": 9, "legend.fontsize": 9, "legend.title_fontsize": 9, "figure.titlesize": 11,
+               "lines.linewidth": 1.5, "axes.linewidth": 0.8})
+    return rc
+
+
+def _style() -> contextlib.AbstractContextManager[Any]:
+    """Context manager applying :func:`_rc` for the duration of one figure's construction."""
+    return mpl.rc_context(_rc())  # type: ignore[arg-type]  # stubs want Literal rc keys
+
+
+def _figure(ncols: int, nrows: int = 1, *, width: float = 4.0, height: float = 3.0, sharex: bool = False,
+            sharey: bool = False) -> tuple[Figure, np.ndarray]:
+    """A constrained-layout figure of ``nrows × ncols`` panels, ``width`` inches per panel column."""
+    fig = Figure(figsize=(max(width * ncols, 3.0), height * nrows), layout="constrained")
+    axes = fig.subplots(nrows, ncols, sharex=sharex, sharey=sharey, squeeze=False)
+    return fig, axes
+
+
+def format_steps(x: float, _pos: object = None) -> str:
+    """Tick label of an env-step axis: ``950``, ``50k``, ``2.5k``, ``1.2M``."""
+    ax_ = abs(x)
+    if ax_ >= 1e6:
+        return f"{x / 1e6:.3g}M"
+    if ax_ >= 1e3:
+        return f"{x / 1e3:.4g}k"
+    return f"{x:.4g}"
+
+
+def _step_axis(ax: Axes, which: str = "x") -> None:
+    fmt = FuncFormatter(format_steps)
+    (ax.xaxis if which == "x" else ax.yaxis).set_major_formatter(fmt)
+
+
+def format_thousands(value: float) -> str:
+    """``20000`` -> ``"20 000"`` with a thin space as thousands separator (panel titles "s = 20 000")."""
+    return f"{int(round(value)):,}".replace(",", THIN_SPACE)
+
+
+def _check_single_experiment(frame: pd.DataFrame, what: str) -> None:
+    """Raise when ``frame`` mixes runs of different env / setting / profile (curves would be averaged)."""
+    for key in ("env", "setting", "profile"):
+        if key in frame.columns and frame[key].nunique(dropna=False) > 1:
+            raise ValueError(f"{what}: frame mixes several values of {key!r} ({sorted(map(str, frame[key].unique()))});"
+                             " filter it to one experiment first")
+
+
+def _require(frame: pd.DataFrame, columns: Iterable[str], what: str) -> None:
+    missing = [c for c in columns if c not in frame.columns]
+    if missing:
+        raise ValueError(f"{what}: missing columns {missing}")
+
+
+# ------------------------------------------------------------------------------------------- bands
+def _band_matrix(values: np.ndarray, reps: int, seed: int, level: float) -> tuple[np.ndarray, np.ndarray,
+                                                                                   np.ndarray]:
+    """Column-wise mean and percentile-bootstrap band of ``values`` (seeds × points), NaN = missing.
+
+    The same resampled seed indices are used for every column, so a column without NaN gets exactly
+    :func:`mean_band` of that column.
+    """
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    if reps < 1:
+        raise ValueError(f"reps must be >= 1, got {reps}")
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 2:
+        raise ValueError("values must be 2-D (seeds × points)")
+    n, m = values.shape
+    if n == 0 or m == 0:
+        empty = np.full(m, np.nan)
+        return empty, empty.copy(), empty.copy()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns give NaN
+        mean = np.nanmean(values, axis=0)
+        if n == 1:
+            return mean, mean.copy(), mean.copy()
+        idx = np.random.default_rng(seed).integers(0, n, size=(reps, n))
+        boot = np.nanmean(values[idx], axis=1)  # reps × m
+        alpha = (1.0 - level) / 2.0
+        low, high = np.nanquantile(boot, [alpha, 1.0 - alpha], axis=0)
+    # Columns with a single finite value: degenerate band.
+    single = np.isfinite(values).sum(axis=0) == 1
+    low = np.where(single, mean, low)
+    high = np.where(single, mean, high)
+    return mean, low, high
+
+
+def mean_band(values: Sequence[float] | np.ndarray, reps: int = 1000, seed: int = 0,
+              level: float = 0.95) -> tuple[float, float, float]:
+    """Mean and ``level`` percentile-bootstrap band of the mean of a 1-D array (SPEC §5.2: band over seeds).
+
+    ``reps`` resamples with replacement of the values, drawn from ``numpy.random.default_rng(seed)``, so
+    the result is deterministic. NaNs are dropped; one value gives the degenerate band ``(v, v, v)`` and
+    no value gives ``(nan, nan, nan)``.
+    """
+    arr = np.asarray(values, dtype=float).ravel()
+    arr = arr[np.isfinite(arr)]
+    if arr.size == 0:
+        return math.nan, math.nan, math.nan
+    mean, low, high = _band_matrix(arr[:, None], reps, seed, level)
+    return float(mean[0]), float(low[0]), float(high[0])
+
+
+def seed_curves(frame: pd.DataFrame, value: str, by: Sequence[str] = ()) -> dict[tuple[Any, ...], pd.DataFrame]:
+    """Per group of ``by``: a ``seed × step`` table of the per-evaluation mean of ``value``.
+
+    The per-evaluation mean is the mean over the evaluation episodes of one seed at one step (and one
+    ``eval_task`` when it is in ``by``).
+    """
+    keys = [*by, "seed", "step"]
+    per_eval = frame.groupby(keys, sort=True)[value].mean()
+    out: dict[tuple[Any, ...], pd.DataFrame] = {}
+    if not by:
+        out[()] = per_eval.unstack("step")
+        return out
+    for group, sub in per_eval.groupby(level=list(range(len(by))), sort=True):
+        gkey = group if isinstance(group, tuple) else (group,)
+        out[gkey] = sub.droplevel(list(range(len(by)))).unstack("step")
+    return out
+
+
+def _draw_curve(ax: Axes, table: pd.DataFrame, buffer: str, band: bool, **kw: Any) -> Line2D:
+    """Mean over seeds (rows) per step (columns) of ``table`` with its bootstrap band."""
+    steps = table.columns.to_numpy(dtype=float)
+    mean, low, high = _band_matrix(table.to_numpy(dtype=float), 1000, 0, 0.95)
+    color = buffer_color(buffer)
+    (line,) = ax.plot(steps, mean, color=color, label=buffer_label(buffer), gid=f"buffer:{buffer}", **kw)
+    if band and table.shape[0] > 1:
+        poly = ax.fill_between(steps, low, high, color=color, alpha=0.2, linewidth=0)
+        poly.set_gid(f"band:{buffer}")
+    return line
+
+
+def _vline(ax: Axes, x: float, *, color: str, gid: str, ls: str = "-", lw: float = 1.0, alpha: float = 1.0) -> None:
+    ax.axvline(x, color=color, linestyle=ls, linewidth=lw, alpha=alpha, gid=gid, zorder=1.5)
+
+
+def _shared_legend(fig: Figure, handles: Sequence[Any], labels: Sequence[str], *, title: str | None = None,
+                   ncol: int | None = None) -> None:
+    if handles:
+        # About 1.2 in per entry, so a legend never runs past the figure's edges.
+        ncol = ncol or min(len(labels), max(2, int(fig.get_figwidth() // 1.2)))
+        fig.legend(handles, labels, loc="outside lower center", ncol=ncol, title=title, frameon=False)
+
+
+# ------------------------------------------------------------------------------------------- returns
+def plot_returns(eval_df: pd.DataFrame, *, task_labels: Sequence[str], change_points: Iterable[float] = (),
+                 panels: Sequence[int] | None = None, title: str | None = None,
+                 extra_lines: Mapping[int, Sequence[tuple[float, str]]] | None = None, band: bool = True,
+                 value: str = "return", ylabel: str | None = None) -> Figure:
+    """Evaluation reward vs env steps, one panel per test task (Figs. 12, 13, 14, 17, 20, 21, 22, 24).
+
+    Args:
+        eval_df: the ``eval`` table (one row per evaluation episode) of one experiment, any buffers/seeds.
+        task_labels: label of test task ``k`` (0-based ``eval_task``), e.g. ``["l = 1.0", "l = 1.4", ...]``.
+        change_points: drawn as solid black vertical lines; a change point at 0 is skipped.
+        panels: the 0-based ``eval_task`` ids to show, in this order (default: every task in the frame);
+            ``[0]`` gives Fig. 22's single panel.
+        title: figure suptitle.
+        extra_lines: ``{eval_task: [(x, colour), ...]}`` extra vertical lines of that task's panel, for
+            the green (burst start) / red (burst end) lines of Figs. 20 / 21.
+        band: shade the 95 % bootstrap band over seeds (SPEC §5.2; the paper shows means only).
+        value: the column averaged (``"success"`` gives the project's success-rate version of Fig. 14).
+        ylabel: y label (default "Evaluation reward", or "Success rate" for ``value="success"``).
+
+    Each panel has one line per buffer (gid ``buffer:<id>``): the mean over seeds of the per-evaluation
+    mean of ``value``. One legend for the whole figure, buffers in :data:`BUFFER_ORDER`.
+    """
+    _require(eval_df, ("buffer", "seed", "step", "eval_task", value), "plot_returns")
+    _check_single_experiment(eval_df, "plot_returns")
+    frame = eval_df.assign(**{value: eval_df[value].astype(float)})
+    tasks = list(panels) if panels is not None else sorted(int(t) for t in frame["eval_task"].unique())
+    if not tasks:
+        raise ValueError("plot_returns: no test task to plot")
+    buffers = order_buffers(frame["buffer"].unique())
+    curves = seed_curves(frame, value, by=("buffer", "eval_task"))
+    cps = [float(c) for c in change_points if float(c) != 0.0]
+    ylabel = ylabel or ("Success rate" if value == "success" else RETURN_LABEL)
+    with _style():
+        fig, axes = _figure(len(tasks), sharex=True)
+        handles: dict[str, Line2D] = {}
+        for ax, task in zip(axes[0], tasks):
+            for buf in buffers:
+                table = curves.get((buf, task))
+                if table is not None and table.size:
+                    handles.setdefault(buf, _draw_curve(ax, table, buf, band))
+            for cp in cps:
+                _vline(ax, cp, color=CHANGE_POINT_COLOR, gid="change_point")
+            for x, color in (extra_lines or {}).get(task, ()):
+                _vline(ax, float(x), color=color, gid=f"extra:{color}", ls="--", lw=1.0)
+            ax.set_title(task_labels[task] if 0 <= task < len(task_labels) else f"task {task}")
+            ax.set_xlabel(STEP_LABEL)
+            _step_axis(ax)
+        axes[0][0].set_ylabel(ylabel)
+        ordered = [b for b in buffers if b in handles]
+        _shared_legend(fig, [handles[b] for b in ordered], [buffer_label(b) for b in ordered])
+        if title:
+            fig.suptitle(title)
+    return fig
+
+
+def plot_task_average(eval_df: pd.DataFrame, *, schedule_t: Sequence[float] | np.ndarray,
+                      schedule_value: Sequence[float] | np.ndarray, value_label: str, title: str | None = None,
+                      band: bool = True) -> Figure:
+    """Mean over the test tasks of the evaluation reward vs env steps, with the schedule (Figs. 23, 25).
+
+    Per seed and evaluation step the per-task mean returns are averaged over the test tasks; the line is
+    the mean over seeds with its 95 % bootstrap band. The schedule parameter (``schedule_value`` at times
+    ``schedule_t``, e.g. the pendulum length of the sine setting) is a grey step line on a secondary y
+    axis labelled ``value_label`` (the figure then has two Axes: the main one first, the twin second).
+    """
+    _require(eval_df, ("buffer", "seed", "step", "eval_task", "return"), "plot_task_average")
+    _check_single_experiment(eval_df, "plot_task_average")
+    per_task = eval_df.groupby(["buffer", "seed", "step", "eval_task"])["return"].mean().rename("return")
+    per_seed = per_task.groupby(level=["buffer", "seed", "step"]).mean().reset_index()
+    curves = seed_curves(per_seed, "return", by=("buffer",))
+    buffers = order_buffers(per_seed["buffer"].unique())
+    with _style():
+        fig, axes = _figure(1, width=6.0, height=3.5)
+        ax = axes[0][0]
+        handles = [_draw_curve(ax, curves[(b,)], b, band) for b in buffers]
+        ax.set_xlabel(STEP_LABEL)
+        ax.set_ylabel("Mean evaluation reward")
+        _step_axis(ax)
+        twin = ax.twinx()
+        twin.grid(False)
+        (sched,) = twin.plot(np.asarray(schedule_t, float), np.asarray(schedule_value, float), color="0.55",
+                             drawstyle="steps-post", linewidth=1.0, label=value_label, gid="schedule")
+        twin.set_ylabel(value_label)
+        ax.set_zorder(twin.get_zorder() + 1)  # curves above the schedule
+        ax.patch.set_visible(False)
+        _shared_legend(fig, [*handles, sched], [*(buffer_label(b) for b in buffers), value_label])
+        if title:
+            fig.suptitle(title)
+    return fig
+
+
+# ------------------------------------------------------------------------------------------- composition
+def composition_shares_for_plot(comp_df: pd.DataFrame, view: str = "non_fifo",
+                                tasks: Sequence[int] | None = None) -> pd.DataFrame:
+    """Share of each task in each buffer snapshot (SPEC §5.1 item 3, §5.2), one row per
+    (buffer, seed, step, task), columns ``buffer, seed, step, task, share``.
+
+    Args:
+        comp_df: the ``composition`` table (counts per part and task at each snapshot).
+        view: ``"non_fifo"`` (default, as in the authors' plots): only the parts with ``is_fifo`` False;
+            a buffer none of whose rows has a non-FIFO part (e.g. a FIFO buffer logged with
+            ``is_fifo`` True) falls back to its whole buffer. The decision is made per buffer over the
+            whole frame, so a hybrid whose long-term part is still empty has no share at that snapshot.
+            ``"whole"``: every part.
+        tasks: task ids to report (a task absent from a snapshot gets share 0). Default: every task in
+            the frame. The denominator is always the count over all tasks of the selected parts.
+
+    Snapshots whose selected parts are empty are left out (no rows).
+    """
+    if view not in ("non_fifo", "whole"):
+        raise ValueError(f"view must be 'non_fifo' or 'whole', got {view!r}")
+    _require(comp_df, ("buffer", "seed", "step", "task", "count", "is_fifo"), "composition_shares_for_plot")
+    _check_single_experiment(comp_df, "composition_shares_for_plot")
+    frame = comp_df
+    if view == "non_fifo":
+        is_fifo = frame["is_fifo"].astype(bool)
+        has_long = (~is_fifo).groupby(frame["buffer"]).transform("any")
+        frame = frame[~is_fifo | ~has_long]
+    task_ids = sorted(int(t) for t in comp_df["task"].unique()) if tasks is None else [int(t) for t in tasks]
+    columns = ["buffer", "seed", "step", "task", "share"]
+    if frame.empty or not task_ids:
+        return pd.DataFrame({c: pd.Series(dtype=float if c == "share" else object) for c in columns})
+    counts = frame.groupby(["buffer", "seed", "step", "task"])["count"].sum().unstack("task", fill_value=0)
+    total = counts.sum(axis=1)
+    counts = counts[total > 0]
+    shares = counts.div(counts.sum(axis=1), axis=0).reindex(columns=task_ids, fill_value=0.0)
+    shares.columns.name = "task"
+    out = shares.stack().rename("share").reset_index()
+    out["task"] = out["task"].astype(int)
+    return out[columns].sort_values(["buffer", "seed", "step", "task"], ignore_index=True)
+
+
+def _snapshot_rows(shares: pd.DataFrame, time: float, tolerance: float) -> pd.DataFrame:
+    """Per (buffer, seed), the rows of the logged step nearest ``time`` within ``tolerance``."""
+    if shares.empty:
+        return shares
+    dist = (shares["step"].astype(float) - float(time)).abs()
+    near = shares.assign(_dist=dist)[dist <= tolerance]
+    if near.empty:
+        return shares.iloc[0:0]
+    best = near.groupby(["buffer", "seed"])["_dist"].transform("min")
+    best_steps = near[near["_dist"] == best]
+    # Ties (two steps equally far): keep the later one.
+    last = best_steps.groupby(["buffer", "seed"])["step"].transform("max")
+    return best_steps[best_steps["step"] == last].drop(columns="_dist")
+
+
+def plot_composition(comp_df: pd.DataFrame, *, snapshot_times: Sequence[float], task_labels: Sequence[str],
+                     buffers: Sequence[str] | None = None, view: str = "non_fifo", title: str | None = None,
+                     tolerance: float = 0) -> Figure:
+    """Task composition of the buffers at snapshot times (Figs. 10, 11, 15, 16, 18, 19).
+
+    One panel per snapshot time (title "s = 20 000"); in it one stacked bar per buffer whose segments are
+    the mean share over seeds of each task (:func:`composition_shares_for_plot` with ``view``; seeds
+    without that snapshot are left out of the mean). ``buffers`` picks and orders the bars (default: all
+    buffers in the frame in :data:`BUFFER_ORDER`). ``tolerance`` lets a snapshot match the nearest logged
+    step within that many steps (e.g. 1 for the as-run times 110 976 / 146 157 of Fig. 18).
+    Each panel's ``ax.containers[k]`` is the bar container of task ``k`` (label = its task label), its
+    ``j``-th patch the segment of the ``j``-th buffer.
+    """
+    if not snapshot_times:
+        raise ValueError("plot_composition: no snapshot time")
+    tasks = list(range(len(task_labels)))
+    extra = sorted(int(t) for t in comp_df["task"].unique() if int(t) not in tasks) if "task" in comp_df else []
+    tasks += extra
+    labels = [*task_labels, *(f"task {t}" for t in extra)]
+    shares = composition_shares_for_plot(comp_df, view, tasks)
+    names = list(buffers) if buffers is not None else order_buffers(comp_df["buffer"].unique())
+    palette = sns.color_palette("Set2", max(len(tasks), 3))
+    with _style():
+        fig, axes = _figure(len(snapshot_times), width=max(2.8, 0.8 * len(names) + 0.8), height=3.2, sharey=True)
+        x = np.arange(len(names))
+        for ax, time in zip(axes[0], snapshot_times):
+            rows = _snapshot_rows(shares, time, tolerance)
+            mean = rows.groupby(["buffer", "task"])["share"].mean().unstack("task") if not rows.empty else None
+            heights = np.zeros((len(tasks), len(names)))
+            for j, buf in enumerate(names):
+                if mean is not None and buf in mean.index:
+                    heights[:, j] = mean.loc[buf].reindex(tasks, fill_value=0.0).to_numpy(dtype=float)
+            bottom = np.zeros(len(names))
+            for k, label in enumerate(labels):
+                ax.bar(x, heights[k], 0.7, bottom=bottom, color=palette[k % len(palette)], label=label,
+                       edgecolor="white", linewidth=0.5)
+                bottom = bottom + heights[k]
+            ax.set_xticks(x, [buffer_label(b) for b in names])
+            ax.set_ylim(0.0, 1.0)
+            ax.set_title(f"s = {format_thousands(time)}")
+            ax.grid(axis="x", visible=False)
+        axes[0][0].set_ylabel(SHARE_LABEL + (" (whole)" if view == "whole" else ""))
+        handles = [ax_c for ax_c in axes[0][0].containers]
+        _shared_legend(fig, handles, labels, ncol=min(len(labels), 6))
+        if title:
+            fig.suptitle(title)
+    return fig
+
+
+# ------------------------------------------------------------------------------------------- detector
+def downsample_mask(n: int, keep: np.ndarray | None = None, max_points: int = 20_000) -> np.ndarray:
+    """Boolean mask of the rows to plot: every ``k``-th row (``k = ceil(n / max_points)``), the last row,
+    and every row where ``keep`` is True; everything when ``n <= max_points``."""
+    if n <= max_points:
+        return np.ones(n, dtype=bool)
+    k = math.ceil(n / max_points)
+    mask = np.arange(n) % k == 0
+    mask[-1] = True
+    if keep is not None:
+        mask |= np.asarray(keep, dtype=bool)
+    return mask
+
+
+def plot_detector_trace(detector_df: pd.DataFrame, *, boundaries_df: pd.DataFrame | None = None,
+                        change_points: Iterable[float] = (), front_capacity: int = 0,
+                        threshold: float | None = None, title: str | None = None,
+                        max_points: int = 20_000) -> Figure:
+    """The SNR task-change detector on one run (Fig. 2; SPEC §3.7, §5.3).
+
+    x = offer index (the index of the transition offered to the long-term part). Panels, top to bottom:
+    the curiosity value c (thin, light) with its rolling mean μ; snr (with a horizontal line at
+    ``threshold`` when given); the candidate indicator (0/1 step plot). Detected boundaries
+    (``boundaries_df.offer_index``, or the rows with ``boundary`` True when no table is given) are green
+    vertical lines on every panel (gid ``boundary``). True change points are black dashed lines (gid
+    ``change_point``) at offer index ``cp - front_capacity``: a transition reaches the long-term part
+    ``C_f = front_capacity`` pushes after it entered the front, so offer index = env time - C_f. A
+    secondary x axis on top shows env time = offer index + C_f.
+
+    Traces longer than ``max_points`` rows are thinned to every ``k``-th row, keeping every candidate and
+    boundary row and the rows on either side of a change of the candidate flag (the step plot stays exact).
+    """
+    _require(detector_df, ("index", "value", "mean", "snr", "candidate"), "plot_detector_trace")
+    df = detector_df.sort_values("index", kind="stable")
+    x_all = df["index"].to_numpy(dtype=float)
+    cand = df["candidate"].to_numpy(dtype=bool)
+    bnd = df["boundary"].to_numpy(dtype=bool) if "boundary" in df else np.zeros(len(df), bool)
+    flips = np.zeros(len(df), dtype=bool)
+    if len(df) > 1:
+        change = cand[1:] != cand[:-1]
+        flips[1:] |= change
+        flips[:-1] |= change
+    mask = downsample_mask(len(df), cand | bnd | flips, max_points)
+    x = x_all[mask]
+    if boundaries_df is not None:
+        b_idx = boundaries_df["offer_index"].to_numpy(dtype=float)
+    else:
+        b_idx = x_all[bnd]
+    cps = [float(c) - front_capacity for c in change_points if float(c) != 0.0]
+    cf = float(front_capacity)
+    with _style():
+        fig, axes = _figure(1, 3, width=8.0, height=1.9, sharex=True)
+        top, mid, bot = axes[:, 0]
+        top.plot(x, df["value"].to_numpy(dtype=float)[mask], color="0.6", linewidth=0.4, alpha=0.6,
+                 label="curiosity c", gid="value")
+        top.plot(x, df["mean"].to_numpy(dtype=float)[mask], color="#1F4E99", linewidth=1.2, label="mean μ",
+                 gid="mean")
+        top.set_ylabel("Curiosity")
+        top.legend(loc="upper right", frameon=True, fontsize=9)
+        mid.plot(x, df["snr"].to_numpy(dtype=float)[mask], color="#8172B3", linewidth=0.9, label="snr",
+                 gid="snr")
+        if threshold is not None:
+            mid.axhline(float(threshold), color="0.3", linestyle=":", linewidth=1.0, gid="threshold",
+                        label=f"threshold {threshold:g}")
+            mid.legend(loc="upper right", frameon=True, fontsize=9)
+        mid.set_ylabel("SNR")
+        bot.step(x, cand[mask].astype(float), where="post", color="#DD8452", linewidth=0.9, gid="candidate")
+        bot.set_ylim(-0.1, 1.1)
+        bot.set_yticks([0, 1])
+        bot.set_ylabel("Candidate")
+        bot.set_xlabel("Offer index (step of the offered transition)")
+        _step_axis(bot)
+        for ax in (top, mid, bot):
+            for b in b_idx:
+                _vline(ax, float(b), color=BOUNDARY_COLOR, gid="boundary", lw=1.2)
+            for cp in cps:
+                _vline(ax, cp, color=CHANGE_POINT_COLOR, gid="change_point", ls="--")
+        sec = top.secondary_xaxis("top", functions=(_shift(cf), _shift(-cf)))
+        sec.set_xlabel(f"Env time (= offer index + {front_capacity})")
+        sec.xaxis.set_major_formatter(FuncFormatter(format_steps))
+        legend = [Line2D([], [], color=BOUNDARY_COLOR, lw=1.2, label="detected boundary"),
+                  Line2D([], [], color=CHANGE_POINT_COLOR, ls="--", lw=1.0, label="true change point")]
+        _shared_legend(fig, legend, ["detected boundary", "true change point"])
+        if title:
+            fig.suptitle(title)
+    return fig
+
+
+def _shift(delta: float) -> Callable[[Any], Any]:
+    def f(v: Any) -> Any:
+        return np.asarray(v, dtype=float) + delta
+
+    return f
+
+
+# ------------------------------------------------------------------------------------------- schedules
+def plot_schedules(panels: Sequence[Mapping[str, Any]]) -> Figure:
+    """Task parameter vs time, one row of panels (Figs. 5, 6, 8: schedules only, no runs).
+
+    ``panels``: dicts ``{"t": times, "value": parameter, "title": str, "ylabel": str, "vlines": [x, ...]}``
+    (``vlines`` optional: e.g. the composition-snapshot times of Figs. 18 / 19, grey dotted, gid
+    ``vline``). The parameter is drawn as a post-step line, so a piecewise-constant schedule sampled at
+    its change points is exact.
+    """
+    if not panels:
+        raise ValueError("plot_schedules: no panel")
+    with _style():
+        fig, axes = _figure(len(panels), height=2.8)
+        for ax, spec in zip(axes[0], panels):
+            t = np.asarray(spec["t"], dtype=float)
+            v = np.asarray(spec["value"], dtype=float)
+            ax.step(t, v, where="post", color="#1F4E99", linewidth=1.2, gid="schedule")
+            for xv in spec.get("vlines") or ():
+                _vline(ax, float(xv), color="0.5", gid="vline", ls=":", lw=1.2)
+            ax.set_title(str(spec.get("title", "")))
+            ax.set_ylabel(str(spec.get("ylabel", "")))
+            xlabel = str(spec.get("xlabel", STEP_LABEL))
+            ax.set_xlabel(xlabel)
+            if xlabel == STEP_LABEL:
+                _step_axis(ax)
+    return fig
+
+
+def plot_change_point_fractions(rows: Sequence[tuple[str, Sequence[float]]]) -> Figure:
+    """Prolonged-setting change points as a percentage of the lifetime (Fig. 7; SPEC §5.3).
+
+    ``rows``: ``[(env label, [fractions in %]), ...]``, e.g. ``("Pendulum", [13.3, 80])``. Each row is a
+    horizontal timeline from 0 to 100 % (top row first) with a marker and a "13.3 %" label at every
+    change point.
+    """
+    if not rows:
+        raise ValueError("plot_change_point_fractions: no row")
+    with _style():
+        fig, axes = _figure(1, width=6.5, height=0.6 * len(rows) + 1.0)
+        ax = axes[0][0]
+        for y, (_label, fracs) in enumerate(rows):
+            ax.hlines(y, 0.0, 100.0, color="0.35", linewidth=2.0)
+            ax.plot([0.0, 100.0], [y, y], "|", color="0.35", markersize=10)
+            f = np.asarray(list(fracs), dtype=float)
+            ax.plot(f, np.full(len(f), float(y)), "o", color=CHANGE_POINT_COLOR, markersize=6,
+                    gid="change_point")
+            for v in f:
+                ax.annotate(f"{v:.1f} %", (v, y), xytext=(0, 6), textcoords="offset points", ha="center",
+                            va="bottom", fontsize=9)
+        ax.set_yticks(range(len(rows)), [str(r[0]) for r in rows])
+        ax.set_ylim(len(rows) - 0.4, -0.6)
+        ax.set_xlim(-3.0, 103.0)
+        ax.set_xlabel("Share of lifetime (%)")
+        ax.grid(axis="y", visible=False)
+    return fig
+
+
+def plot_handover(states: Sequence[Mapping[str, Any]], *, task_labels: Sequence[str] | None = None) -> Figure:
+    """HRBTS before and after a task separation, from a real buffer's parts (Fig. 3).
+
+    ``states``: ``[{"label": str, "parts": {part: {task id: count}}}, ...]`` as
+    :func:`curiosity_replay.views.handover_states` returns them. One stacked bar per state; each segment
+    is one part (front FIFO, ``sub0`` ... , ``residual``) of the height of its item count, coloured by
+    the part's majority task, the residual hatched, and labelled with the part's name.
+    """
+    if not states:
+        raise ValueError("plot_handover: no state")
+    tasks = sorted({t for st in states for counts in st["parts"].values() for t in counts})
+    palette = sns.color_palette("deep", max(len(tasks), 1))
+    colour = {t: palette[i] for i, t in enumerate(tasks)}
+    with _style():
+        fig, axes = _figure(1, width=7.0, height=3.6)
+        ax = axes[0][0]
+        for x, st in enumerate(states):
+            bottom = 0.0
+            for part, counts in st["parts"].items():
+                size = float(sum(counts.values()))
+                if size <= 0:
+                    continue
+                major = max(counts, key=lambda t: counts[t])
+                ax.bar(x, size, bottom=bottom, width=0.6, color=colour[major], edgecolor="white",
+                       hatch="//" if part == "residual" else None, gid=f"part:{part}")
+                ax.text(x, bottom + size / 2, f"{part}\n{int(size)}", ha="center", va="center", fontsize=8)
+                bottom += size
+        ax.set_xticks(range(len(states)), [str(st["label"]) for st in states])
+        for label in ax.get_xticklabels():
+            label.set_wrap(True)
+        ax.set_ylabel("Transitions held")
+        names = list(task_labels) if task_labels is not None else [f"task {t + 1}" for t in tasks]
+        handles = [Patch(color=colour[t]) for t in tasks]
+        _shared_legend(fig, handles, names[: len(tasks)], title="majority task of the part")
+        ax.set_title("HRBTS parts around a task separation")
+    return fig
+
+
+# ------------------------------------------------------------------------------------------- saving
+def _atomic_write(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def axes_summary(fig: Figure) -> list[dict[str, str]]:
+    """Title, x label and y label of every Axes of ``fig`` (in ``fig.axes`` order)."""
+    return [{"title": ax.get_title(), "xlabel": ax.get_xlabel(), "ylabel": ax.get_ylabel()} for ax in fig.axes]
+
+
+def save_figure(fig: Figure, out_dir: str | os.PathLike[str], artifact_id: str,
+                sidecar: Mapping[str, Any]) -> dict[str, Path]:
+    """Write ``<artifact_id>.png`` (150 dpi), ``.pdf`` and ``.json`` under ``out_dir`` and close ``fig``.
+
+    The JSON is ``sidecar`` plus ``"axes"`` (:func:`axes_summary`) and ``"suptitle"``, dumped with sorted
+    keys, indent 2 and ``default=str``. Every file goes to a temporary name in ``out_dir`` and is renamed
+    into place, so a reader never sees a partial file. Returns ``{"png": ..., "pdf": ..., "json": ...}``.
+    """
+    if "axes" in sidecar:
+        raise ValueError("sidecar must not contain the key 'axes' (it is filled from the figure)")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {ext: out / f"{artifact_id}.{ext}" for ext in ("png", "pdf", "json")}
+    try:
+        for ext in ("png", "pdf"):
+            buf = io.BytesIO()
+            fig.savefig(buf, format=ext, dpi=150)
+            _atomic_write(paths[ext], buf.getvalue())
+        supt = fig.get_suptitle() if hasattr(fig, "get_suptitle") else ""
+        payload = {"suptitle": supt, **dict(sidecar), "axes": axes_summary(fig)}
+        text = json.dumps(payload, sort_keys=True, indent=2, default=str) + "\n"
+        _atomic_write(paths["json"], text.encode())
+    finally:
+        _close(fig)
+    return paths
+
+
+def _close(fig: Figure) -> None:
+    """Close ``fig``: through pyplot when pyplot manages it, else just drop its artists."""
+    if getattr(fig.canvas, "manager", None) is not None:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+    else:
+        fig.clear()

@@ -1,0 +1,296 @@
+"""What each figure family draws, derived from configs, schedules, buffers and the paper's tables.
+
+The notebooks (``notebooks/``) call these helpers between :mod:`curiosity_replay.reproduce` (which
+finds the runs) and :mod:`curiosity_replay.plots` (which draws): snapshot and detection times scaled
+to the profile, the burst lines of the frequent setting, the schedule panels of Figs. 5-8, the
+HRBTS hand-over states of Fig. 3, and the paper-beside-ours phase tables (Tables 5-9) and
+hyper-parameter tables (Tables 2-4). Nothing here trains or plots.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from curiosity_replay.config import RunConfig, load_config, paper_dir
+from curiosity_replay.schedules import (
+    CAPTION_SNAPSHOT_TIMES,
+    ENVS,
+    PROLONGED_SEGMENTS,
+    TOTAL_STEPS,
+    make_schedule,
+    nearest_task,
+    scale_time,
+)
+
+#: SPEC §7 item 5: a detection counts for a change point g if it falls in [g, g + W), W = 10 000 steps
+#: at the paper's time scale.
+DETECTION_WINDOW = 10_000
+DETECTOR_BUFFERS = ("hrbts", "hcb_ts")
+_ENV_LABELS = {"pendulum": "Pendulum", "hopper": "Hopper", "walker2d": "Walker2d", "metaworld": "Meta-World"}
+_SETTING_LABELS = {"prolonged": "prolonged", "frequent": "frequent, short-lived", "sine": "sine"}
+
+
+# ------------------------------------------------------------------------------------ parameters
+def task_labels(cfg: RunConfig) -> list[str]:
+    """Axis and legend labels of the three test tasks: ``l = 1.0`` (Pendulum), ``p = 0.75``, task names."""
+    return [name.replace("=", " = ") for name in cfg.task_names]
+
+
+def check_panels(panels: Sequence[int], labels: Sequence[str]) -> list[int]:
+    """Test-task indices to draw: ``[]`` means all of them.
+
+    Raises:
+        ValueError: an index that is not a test task, naming the allowed ones.
+    """
+    allowed = list(range(len(labels)))
+    chosen = list(panels) if panels else allowed
+    bad = [p for p in chosen if isinstance(p, bool) or not isinstance(p, int) or p not in allowed]
+    if bad or len(set(chosen)) != len(chosen):
+        pairs = ", ".join(f"{i} ({lab})" for i, lab in zip(allowed, labels, strict=True))
+        raise ValueError(f"panels must be distinct test-task indices from {pairs} ([] = all); got {list(panels)!r}")
+    return chosen
+
+
+def check_detector_buffers(buffers: Sequence[str]) -> None:
+    """Fig. 2 needs a detector: only ``hrbts`` and ``hcb_ts`` have one (``oracle`` is told the boundaries).
+
+    Raises:
+        ValueError: another buffer was asked for.
+    """
+    bad = [b for b in buffers if b not in DETECTOR_BUFFERS]
+    if bad:
+        raise ValueError(f"buffers {bad} have no detector trace; use one of {', '.join(DETECTOR_BUFFERS)}")
+
+
+def scaled_snapshot_times(cfg: RunConfig, times: Iterable[int]) -> list[int]:
+    """The paper's composition-snapshot times (Figs. 10, 11, 15, 16, 18, 19) at the profile's time scale.
+
+    Raises:
+        ValueError: a time at which the runs take no snapshot, listing the ones they take.
+    """
+    out = [scale_time(int(t), cfg.time_scale) for t in times]
+    taken = cfg.schedule.snapshot_times
+    missing = [t for t in out if t not in taken]
+    if missing or not out:
+        raise ValueError(f"snapshot_times {list(times)} scale to {out} at time_scale {cfg.time_scale}; the runs take "
+                         f"snapshots at {list(taken)} only (paper times: change points, T and the captions' times)")
+    return out
+
+
+def scaled_detection_window(cfg: RunConfig) -> int:
+    """SPEC §7 item 5's matching window W (10 000 paper steps) at the profile's time scale."""
+    return max(1, scale_time(DETECTION_WINDOW, cfg.time_scale))
+
+
+def burst_lines(cfg: RunConfig) -> dict[int, list[tuple[int, str]]]:
+    """Figs. 20/21: per test task, a green line at the start and a red line at the end of each of its
+    windows in the schedule (its bursts, and the dominant task's long windows)."""
+    sched = cfg.schedule
+    tasks = nearest_task(np.asarray(sched.values, float), sched.test_values)
+    lines: dict[int, list[tuple[int, str]]] = {i: [] for i in range(len(sched.test_values))}
+    for (start, end), task in zip(sched.windows, tasks, strict=True):
+        if start > 0:
+            lines[int(task)].append((int(start), "green"))
+        if end < sched.total_steps:
+            lines[int(task)].append((int(end), "red"))
+    return lines
+
+
+def concat(frames: Iterable[pd.DataFrame]) -> pd.DataFrame:
+    """``pd.concat`` that keeps going on an empty list (returns an empty frame)."""
+    frames = [f for f in frames if len(f)]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def thin_trace(trace: pd.DataFrame, max_rows: int = 5000) -> pd.DataFrame:
+    """The numbers behind Fig. 2: every k-th offer (about ``max_rows``) plus every boundary, without the
+    warm-up rows where the rolling window is not yet full (μ, σ undefined)."""
+    cols = [c for c in ("index", "step", "env_time", "value", "mean", "std", "snr", "candidate", "quiet_count",
+                        "boundary") if c in trace.columns]
+    frame = trace[cols].dropna(subset=[c for c in ("mean", "std", "snr") if c in cols])
+    if frame.empty:
+        return frame.reset_index(drop=True)
+    every = max(1, len(frame) // max_rows)
+    keep = np.zeros(len(frame), bool)
+    keep[::every] = True
+    if "boundary" in frame.columns:
+        keep |= frame["boundary"].to_numpy(bool)
+    out = frame[keep].reset_index(drop=True)
+    for col in ("candidate", "boundary"):
+        if col in out.columns:
+            out[col] = out[col].astype(np.int8)
+    return out
+
+
+# ---------------------------------------------------------------------------------- paper tables
+def read_reported(file_name: str) -> pd.DataFrame:
+    """One of the paper's Appendix C tables from ``paper/reported/`` (columns phase, phase_task,
+    eval_task, buffer, mean, std, dominant).
+
+    Raises:
+        ValueError: no such file, listing the files there are.
+    """
+    folder = paper_dir() / "reported"
+    files = sorted(p.name for p in folder.glob("*.csv"))
+    if file_name not in files:
+        raise ValueError(f"unknown reported table {file_name!r}; allowed: {', '.join(files)}")
+    return pd.read_csv(folder / file_name)
+
+
+def beside_paper(ours: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
+    """Our phase table (:func:`curiosity_replay.metrics.phase_table`) with the paper's mean and std of
+    the same (phase, test task, buffer) beside each row (``paper_mean``, ``paper_std``, ``dominant``)."""
+    from curiosity_replay.plots import buffer_label
+
+    left = ours.assign(buffer_label=ours["buffer"].map(buffer_label))
+    right = paper.rename(columns={"mean": "paper_mean", "std": "paper_std", "buffer": "buffer_label",
+                                  "phase_task": "paper_phase_task"})
+    merged = left.merge(right, on=["phase", "eval_task", "buffer_label"], how="left")
+    return merged.drop(columns=["buffer_label"])
+
+
+def phase_table_markdown(table: pd.DataFrame, labels: Sequence[str], title: str) -> str:
+    """Tables 5-9 as Markdown: one block per phase, a row per test task, a column per buffer; each cell
+    is ``ours ± std`` over seeds with the paper's ``mean ± std`` below it."""
+    from curiosity_replay.plots import buffer_label
+
+    buffers = list(dict.fromkeys(table["buffer"]))
+    lines = [f"### {title}", "", "Each cell: ours, mean ± std over seeds (SPEC §2 v); below it, the paper's.", ""]
+    for phase, block in table.groupby("phase", sort=True):
+        task = int(block["phase_task"].iloc[0])
+        lines += [f"**Phase {phase}** (learner on task {task}: {labels[task - 1]})", "",
+                  "| test task | " + " | ".join(buffer_label(b) for b in buffers) + " |",
+                  "|---|" + "---|" * len(buffers)]
+        for eval_task, rows in block.groupby("eval_task", sort=True):
+            cells = []
+            for b in buffers:
+                row = rows[rows["buffer"] == b]
+                if row.empty:
+                    cells.append("–")
+                    continue
+                r = row.iloc[0]
+                paper = ("–" if pd.isna(r.get("paper_mean")) else f"{r['paper_mean']:.1f} ± {r['paper_std']:.1f}")
+                cells.append(f"{r['mean']:.1f} ± {r['std']:.1f}<br>paper {paper}")
+            lines.append(f"| {labels[int(eval_task) - 1]} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def hyperparameter_markdown(rows: pd.DataFrame, title: str) -> str:
+    """Tables 2-4 as Markdown: the printed rows (one column per environment section), then the rows
+    the paper does not print."""
+    lines = [f"### {title}", ""]
+    for printed, heading in ((True, "Rows the paper prints"), (False, "Rows the paper does not print (SPEC rows)")):
+        part = rows[rows["printed"] == printed]
+        if part.empty:
+            continue
+        sections = list(dict.fromkeys(part["section"]))
+        grid = part.pivot_table(index="row", columns="section", values="value", aggfunc="first", sort=False)
+        grid = grid.reindex(index=list(dict.fromkeys(part["row"])), columns=sections)
+        lines += [f"**{heading}**", "", "| row | " + " | ".join(sections) + " |", "|---|" + "---|" * len(sections)]
+        for row, values in grid.iterrows():
+            cells = ["" if pd.isna(v) else str(v).replace("|", "\\|") for v in values]
+            lines.append(f"| {row} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------- schedules
+def _schedule_panel(env: str, setting: str, title: str, *, fraction: bool = False,
+                    vlines: Sequence[int] = ()) -> dict[str, Any]:
+    sched = make_schedule(env, setting)
+    t = np.unique(np.concatenate([np.linspace(0, sched.total_steps - 1, 3000).astype(int),
+                                  np.asarray(sched.change_points, int),
+                                  np.maximum(np.asarray(sched.change_points, int) - 1, 0)]))
+    value = sched.values_array(t)
+    x = t / sched.total_steps * 100 if fraction else t
+    return {"t": x, "value": value, "title": title, "vlines": list(vlines),
+            "ylabel": f"{sched.env.capitalize()} {'length' if env == 'pendulum' else 'power'}",
+            "xlabel": "% of the lifetime" if fraction else "Environment steps"}
+
+
+def schedule_view(view: str) -> tuple[Any, pd.DataFrame]:
+    """Panels and the numbers behind Figs. 5-8, from the schedules the runs use (paper time scale).
+
+    ``frequent`` (Fig. 5), ``pendulum_settings`` (Fig. 6), ``fractions`` (Fig. 7) or ``drift`` (Fig. 8).
+
+    Returns:
+        ``(panels, data)``: for ``fractions`` a list of ``(env label, [change points in % of T])``,
+        otherwise a list of panel dicts for :func:`curiosity_replay.plots.plot_schedules`; ``data`` has
+        one row per drawn point.
+
+    Raises:
+        ValueError: an unknown view.
+    """
+    if view == "fractions":
+        rows = []
+        for env in ENVS:
+            cps, _ = PROLONGED_SEGMENTS[env]
+            rows.append((_ENV_LABELS[env], [100 * c / TOTAL_STEPS[env] for c in cps[1:]]))
+        data = pd.DataFrame([{"env": label, "change_point": i + 1, "percent": p}
+                             for label, fr in rows for i, p in enumerate(fr)])
+        return rows, data
+    if view == "frequent":
+        panels = [_schedule_panel(env, "frequent", f"({c}) {_ENV_LABELS[env]}, frequent short-lived",
+                                  vlines=CAPTION_SNAPSHOT_TIMES.get((env, "frequent", "table4"), ()))
+                  for c, env in (("a", "pendulum"), ("b", "hopper"))]
+    elif view == "pendulum_settings":
+        panels = [_schedule_panel("pendulum", s, f"({c}) {_SETTING_LABELS[s]}")
+                  for c, s in (("a", "prolonged"), ("b", "frequent"), ("c", "sine"))]
+    elif view == "drift":
+        panels = [_schedule_panel("pendulum", s, f"{_SETTING_LABELS[s].capitalize()} drift", fraction=True)
+                  for s in ("prolonged", "frequent", "sine")]
+    else:
+        raise ValueError(f"unknown view {view!r}; allowed: frequent, pendulum_settings, fractions, drift")
+    data = concat(pd.DataFrame({"panel": p["title"], "t": p["t"], "value": p["value"]}) for p in panels)
+    return panels, data
+
+
+# ---------------------------------------------------------------------------------- Fig. 3 states
+def handover_states(cfg: RunConfig | None = None, seed: int = 0) -> tuple[list[dict[str, Any]], pd.DataFrame]:
+    """Fig. 3 from a real buffer: an ``oracle`` HRBTS of the profile's N is offered four tasks of N
+    transitions each, with the boundaries forced at the task starts (SPEC §6's synthetic stream, one
+    task longer). Its parts are read just before the third boundary takes effect (three sub-reservoirs
+    full), right after it (the old sub-reservoirs have handed their lowest-key items to the residual,
+    where the new task's items take their place), while the new task fills, and at the end (four
+    equal sub-reservoirs).
+
+    A boundary at step t takes effect when the transition of step t leaves the front FIFO, C_f pushes
+    later (SPEC §2 e).
+
+    Returns:
+        ``(states, data)``: ``states`` is a list of ``{"label", "parts": {part: {task: count}}}``;
+        ``data`` one row per (state, part, task) with the count.
+    """
+    from curiosity_replay.buffers import make_buffer
+
+    cfg = cfg if cfg is not None else load_config("pendulum", "prolonged", "quick")
+    n = cfg.buffer_size
+    starts = [0, n, 2 * n, 3 * n]
+    buf = make_buffer("oracle", n, 1, 1, seed, cfg.fifo_frac, oracle_boundaries=starts[1:])
+    front = cfg.front_size
+    # After push p (of step p - 1) the front holds steps p - C_f ... p - 1; the push of step 3N + C_f
+    # evicts step 3N, the boundary's transition, into the long-term part.
+    marks = {starts[3] + front: "before the\n4th boundary",
+             starts[3] + front + 1: "right after it:\nhand-over to\nthe residual",
+             starts[3] + front + n // 10: "task 4 under way:\nits items replace\nthe residual's",
+             4 * n: "end: four equal\nsub-reservoirs"}
+    states, rows, pushed = [], [], 0
+    for stop in sorted(marks):
+        steps = np.arange(pushed, stop, dtype=np.int64)
+        if len(steps):
+            task = np.searchsorted(starts, steps, side="right") - 1
+            obs = steps[:, None].astype(np.float32)
+            buf.add(obs, np.zeros((len(steps), 1), np.float32), np.zeros(len(steps), np.float32), obs,
+                    np.zeros(len(steps), bool), task=task, step=steps)
+            pushed = stop
+        parts = buf.composition_by_part()
+        states.append({"label": marks[stop], "step": stop, "parts": parts})
+        for part, counts in parts.items():
+            for t, c in sorted(counts.items()):
+                rows.append({"state": marks[stop], "step": stop, "part": part, "task": t + 1, "count": c})
+    return states, pd.DataFrame(rows)

@@ -1,0 +1,153 @@
+"""The manifest and its notebooks: coverage of the paper's ids, notebook hygiene, bad parameters, and a
+papermill smoke run of every manifest entry (real runs at the smoke profile, shared with
+test_experiment's grid through the session's ``smoke_results`` directory)."""
+
+from __future__ import annotations
+
+import ast
+import json
+import math
+import re
+import time
+
+import nbformat
+import numpy as np
+import pandas as pd
+import papermill as pm
+import pytest
+
+from curiosity_replay import reproduce
+
+MANIFEST = reproduce.load_manifest()
+#: SPEC §5.3 / issue: the figures and tables that come from data or the code's state.
+EXPECTED = [f"fig{i}" for i in (2, 5, 6, 7, 8, *range(10, 26))] + [f"table{i}" for i in range(2, 10)]
+
+
+def test_every_paper_id_is_in_the_manifest_or_listed_with_a_reason():
+    known = set(MANIFEST.ids) | set(MANIFEST.not_reproduced)
+    assert set(reproduce.PAPER_IDS) <= known, sorted(set(reproduce.PAPER_IDS) - known)
+    assert all(len(reason) > 30 for reason in MANIFEST.not_reproduced.values())
+    for pid in EXPECTED:
+        assert pid in MANIFEST.ids or pid == "fig9", pid
+    assert "fig9" in MANIFEST.ids or "fig9" in MANIFEST.not_reproduced
+
+
+def test_manifest_entries_are_well_formed():
+    assert len(MANIFEST.ids) == len(set(MANIFEST.ids))
+    for art in MANIFEST.artifacts:
+        assert art.notebook_path.is_file()
+        exts = {o.rsplit(".", 1)[1] for o in art.outputs}
+        assert exts == ({"png", "pdf", "csv", "json"} if art.kind == "figure" else {"csv", "md", "json"}), art.id
+        params = _parameters(art.notebook_path)
+        unknown = set(art.parameters) - set(params)
+        assert not unknown, f"{art.id}: parameters {unknown} are not in {art.notebook}'s parameters cell"
+
+
+def test_load_manifest_rejects_bad_entries(tmp_path):
+    bad = tmp_path / "artifacts.toml"
+    bad.write_text('[[artifact]]\nid = "fig2"\nkind = "plot"\ntitle = "t"\nnotebook = "rewards.ipynb"\n'
+                   'outputs = ["fig2.png"]\n')
+    with pytest.raises(ValueError, match="kind 'plot' is not one of"):
+        reproduce.load_manifest(bad)
+    bad.write_text('[[artifact]]\nid = "fig2"\nkind = "figure"\ntitle = "t"\nnotebook = "nope.ipynb"\n'
+                   'outputs = ["fig2.png"]\n')
+    with pytest.raises(ValueError, match="does not exist"):
+        reproduce.load_manifest(bad)
+    with pytest.raises(ValueError, match="unknown artifact id 'fig99'"):
+        MANIFEST.get("fig99")
+    with pytest.raises(ValueError, match="not reproduced"):
+        MANIFEST.get("fig1")
+
+
+def _parameters(path) -> dict[str, object]:
+    nb = nbformat.read(path, as_version=4)
+    cells = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+    assert len(cells) == 1, f"{path.name}: exactly one cell tagged 'parameters'"
+    out = {}
+    for node in ast.parse(cells[0].source).body:
+        assert isinstance(node, ast.Assign) and len(node.targets) == 1, f"{path.name}: only assignments"
+        out[node.targets[0].id] = ast.literal_eval(node.value)  # raises unless the value is a literal
+    return out
+
+
+@pytest.mark.parametrize("path", sorted(reproduce.NOTEBOOK_DIR.glob("*.ipynb")), ids=lambda p: p.name)
+def test_notebooks_are_stored_without_outputs_and_take_literal_parameters(path):
+    nb = nbformat.read(path, as_version=4)
+    nbformat.validate(nb)
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            assert not cell.outputs and cell.execution_count is None, f"{path.name} has stored outputs"
+    params = _parameters(path)
+    assert {"artifact_id", "profile", "seeds", "figures", "results", "shipped", "workers"} <= set(params)
+    assert any(path.name == a.notebook for a in MANIFEST.artifacts), f"{path.name} is in no manifest entry"
+
+
+@pytest.mark.parametrize(("params", "message"), [
+    ({"env": "cartpole"}, r"unknown env 'cartpole'; allowed: pendulum, hopper, walker2d, metaworld"),
+    ({"env": "walker2d", "setting": "sine"}, r"did not run the 'sine' setting for 'walker2d'; allowed for walker2d: "
+                                             r"prolonged"),
+    ({"seeds": "-1"}, r"bad seed spec '-1'.*seeds >= 0"),
+    ({"seeds": [0, -2]}, r"seeds must be integers >= 0"),
+    ({"profile": "huge"}, r"unknown profile 'huge'; allowed: paper, quick, smoke"),
+    ({"panels": [5]}, r"panels must be distinct test-task indices from 0 \(l = 1.0\)"),
+])
+def test_bad_notebook_parameters_fail_in_the_first_cell_with_what_is_allowed(params, message, tmp_path):
+    with pytest.raises(pm.PapermillExecutionError) as info:
+        pm.execute_notebook(str(reproduce.NOTEBOOK_DIR / "rewards.ipynb"), str(tmp_path / "out.ipynb"),
+                            parameters={"figures": str(tmp_path), "results": str(tmp_path), **params},
+                            cwd=str(reproduce.REPO_DIR), progress_bar=False, kernel_name="python3")
+    err = info.value
+    assert err.ename == "ValueError"
+    assert re.search(message, err.evalue), err.evalue
+    source = nbformat.read(reproduce.NOTEBOOK_DIR / "rewards.ipynb", as_version=4)
+    first_work = next(c for c in source.cells
+                      if c.cell_type == "code" and "parameters" not in c.metadata.get("tags", []))
+    assert err.source == first_work.source, "the error must come from the first cell after the parameters"
+    assert not list(tmp_path.glob("*.png")), "nothing is written before the parameters are checked"
+
+
+# ------------------------------------------------------------------------------------ smoke runs
+@pytest.fixture(scope="module")
+def smoke_figures(tmp_path_factory):
+    return tmp_path_factory.mktemp("smoke_figures")
+
+
+@pytest.fixture(scope="module")
+def smoke_timing():
+    times: dict[str, float] = {}
+    start = time.perf_counter()
+    yield times
+    print(f"\nsmoke reproduction: {len(times)} artifacts in {time.perf_counter() - start:.0f} s "
+          f"(slowest: {', '.join(f'{k} {v:.0f} s' for k, v in sorted(times.items(), key=lambda kv: -kv[1])[:3])})")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("artifact_id", MANIFEST.ids)
+def test_manifest_entry_reproduces_at_the_smoke_profile(artifact_id, smoke_results, smoke_figures, smoke_timing,
+                                                        tmp_path_factory):
+    shipped = tmp_path_factory.getbasetemp() / "no_shipped_results"  # smoke runs are never shipped
+    [result] = reproduce.reproduce([artifact_id], profile="smoke", seeds="0", figures=smoke_figures,
+                                   results=smoke_results, shipped=shipped, workers=2, progress=False)
+    smoke_timing[artifact_id] = result.seconds
+    assert result.status == "ok", result.error
+    art = MANIFEST.get(artifact_id)
+    for name in art.outputs:
+        path = smoke_figures / name
+        assert path.is_file() and path.stat().st_size > 0, path
+    side = json.loads((smoke_figures / f"{artifact_id}.json").read_text())
+    assert side["artifact_id"] == artifact_id and side["profile"] == "smoke" and side["seeds"] == [0]
+    assert len(side["config_hash"]) >= 16 and side["commit"]
+    if art.needs_runs:
+        assert side["runs"] and all(len(r["run_id"]) == 16 for r in side["runs"])
+    data = pd.read_csv(smoke_figures / f"{artifact_id}.csv")
+    assert len(data) > 0
+    numeric = data.select_dtypes(include="number")
+    if art.kind == "figure" or art.needs_runs:
+        assert not numeric.empty and np.isfinite(numeric.to_numpy(float)).all(), artifact_id
+    if art.kind == "figure":
+        assert (smoke_figures / f"{artifact_id}.png").read_bytes()[:4] == b"\x89PNG"
+        assert (smoke_figures / f"{artifact_id}.pdf").read_bytes()[:4] == b"%PDF"
+    if artifact_id.startswith("table") and art.needs_runs:
+        assert {"mean", "std", "paper_mean", "paper_std"} <= set(data.columns)
+        assert data["paper_mean"].notna().all() and len(data) == 45  # 3 phases x 3 tasks x 5 buffers
+    assert math.isfinite(result.seconds)
