@@ -6,11 +6,12 @@ STAMP := $(VENV)/.installed
 
 .PHONY: setup test bench reproduce figure report lock clean
 
-# make reproduce [PROFILE=quick|paper|smoke] [SEEDS=0-2] [WORKERS=2]; make figure ID=fig10 [PROFILE=...]
+# make reproduce [PROFILE=quick|paper|smoke] [SEEDS=0-2] [WORKERS=2] [MISSING=train|skip]; make figure ID=fig10 [PROFILE=...]
 PROFILE ?= quick
 SEEDS ?=
 WORKERS ?= 2
 SEED_ARG = $(if $(SEEDS),--seeds $(SEEDS))
+MISSING ?= train
 
 setup: $(STAMP)
 
@@ -32,7 +33,7 @@ bench: $(STAMP)
 # Every manifest entry (paper/artifacts.toml), in order, then paper/REPRODUCTION.md. With the default
 # quick profile the shipped Pendulum results render at once; missing runs are trained and cached.
 reproduce: $(STAMP)
-	$(PY) -m curiosity_replay reproduce --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS)
+	$(PY) -m curiosity_replay reproduce --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS) --missing $(MISSING)
 	$(PY) -m curiosity_replay report --profile $(PROFILE) $(SEED_ARG)
 
 figure: $(STAMP)

@@ -151,3 +151,19 @@ def test_manifest_entry_reproduces_at_the_smoke_profile(artifact_id, smoke_resul
         assert {"mean", "std", "paper_mean", "paper_std"} <= set(data.columns)
         assert data["paper_mean"].notna().all() and len(data) == 45  # 3 phases x 3 tasks x 5 buffers
     assert math.isfinite(result.seconds)
+
+
+@pytest.mark.slow
+def test_report_reads_the_smoke_runs_and_gives_a_verdict_per_claim(smoke_results, tmp_path, tmp_path_factory):
+    from curiosity_replay import report
+
+    out = tmp_path / "REPRODUCTION.md"
+    shipped = tmp_path_factory.getbasetemp() / "no_shipped_results"
+    assert report.main(["--profile", "smoke", "--seeds", "0", "--results", str(smoke_results),
+                        "--shipped", str(shipped), "--out", str(out)]) == 0
+    text = out.read_text()
+    verdicts = re.findall(r"^\| \(([a-g])\) .* \| \*\*(.+)\*\* \|$", text, flags=re.M)
+    assert [k for k, _ in verdicts] == list("abcdefg")
+    assert {v for _, v in verdicts} <= {report.HOLDS, report.FAILS, report.UNCLEAR, report.NOT_RUN}
+    assert "## Table 5" in text and "## Table 8" in text
+    assert "paper -368.8 ± 205.0" in text and "## Checks against bugs" in text

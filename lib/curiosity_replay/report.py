@@ -289,6 +289,49 @@ def claim_g(pro: SettingRuns | None) -> Claim:
     return c
 
 
+# ------------------------------------------------------------------------------------ bug checks
+def consistency_checks(loaded: dict[str, SettingRuns | None]) -> list[str]:
+    """What rules out a bug in the buffers or the runner behind a verdict: the policy-free buffers'
+    composition in the runs against the same buffer fed the schedule's task sequence with no learner
+    (:func:`curiosity_replay.views.synthetic_composition`), and the ``oracle`` reference (HRBTS told the
+    true boundaries) beside HRBTS's evenness."""
+    from curiosity_replay.views import synthetic_composition
+
+    lines = ["| setting | buffer | run shares at T (mean over seeds) | no-learner shares at T | largest gap |",
+             "|---|---|---|---|---|"]
+    notes = []
+    for setting, runs in loaded.items():
+        if runs is None:
+            continue
+        T = runs.cfg.total_steps
+        for b in ("fifo", "hrb", "mtr"):
+            sub = runs.comp[runs.comp["buffer"] == b]
+            if sub.empty:
+                continue
+            shares = metrics.composition_shares(sub, view="non_fifo", tasks=[0, 1, 2])
+            ours = shares[shares["step"] == T].groupby("task")["share"].mean().reindex(range(3), fill_value=0.0)
+            ref = synthetic_composition(runs.cfg, b).query("step == @T").set_index("task")["share"]
+            ref = ref.reindex(range(3), fill_value=0.0)
+            gap = float((ours - ref).abs().max())
+            lines.append(f"| {setting} | {buffer_label(b)} | {', '.join(f'{v:.3f}' for v in ours)} | "
+                         f"{', '.join(f'{v:.3f}' for v in ref)} | {gap:.3f} |")
+        if not runs.cfg.schedule.change_points:
+            continue  # sine: no boundaries to tell an oracle
+        oracle = synthetic_composition(runs.cfg, "oracle")
+        cps = list(zip(runs.cfg.schedule.change_points, _segment_tasks(runs.cfg), strict=True))
+        final = oracle[oracle["step"] == T]
+        seen = sorted({t for c, t in cps if c < T})
+        p = final.set_index("task")["share"].reindex(seen, fill_value=0.0).to_numpy()
+        notes.append(f"- {setting}: the oracle (HRBTS told the true boundaries, no learner) reaches evenness "
+                     f"{metrics.evenness(p, len(seen)):.3f} at T; HRBTS in the runs: "
+                     + (fmt_ci(*_snapshot_evenness(runs, T)['hrbts'], digits=3)
+                        if "hrbts" in set(runs.index["buffer"]) else "no runs") + ".")
+    return ["FIFO, HRB and MTR keep transitions by the task sequence and their own random numbers only, so "
+            "their composition in a run must match the same buffer fed the schedule with no learner "
+            "(different random numbers: gaps of about 0.01-0.02 are sampling noise). A larger gap would "
+            "point to a bug in the runner's feed.", "", *lines, "", *notes]
+
+
 # ------------------------------------------------------------------------------------------ tables
 def phase_table_with_ci(runs: SettingRuns, reported_file: str) -> list[str]:
     """Tables 5 / 8 as Markdown: ours as mean [95 % CI] over seeds beside the paper's mean ± std."""
@@ -352,6 +395,7 @@ def build_report(profile: str, seeds: list[int], results: str | Path | None = No
         out += ["Ours: per seed the mean evaluation return inside the phase window (SPEC §2 v), then the mean "
                 "over seeds [95 % CI]. The paper's: mean ± std over 8 seeds, as printed.", ""]
         out += phase_table_with_ci(runs, file)
+    out += ["## Checks against bugs", "", *consistency_checks(loaded), ""]
     out += ["## Deviations", "", *deviations_summary(), "", "## Runs used", ""]
     for setting, runs in loaded.items():
         if runs is None:

@@ -45,6 +45,10 @@ PAPER_IDS: tuple[str, ...] = tuple(f"fig{i}" for i in range(1, 26)) + tuple(f"ta
 DEFAULT_SEEDS: dict[str, str] = {"paper": "0-7", "quick": "0-2", "smoke": "0"}
 
 ARTIFACT_KINDS = ("figure", "table")
+#: Env steps per second of one run on one core of the reference machine (SAC update dominated, SPEC
+#: §3.10 sizes; measured 55-70 for Pendulum): only for the time estimate printed before training.
+TYPICAL_STEPS_PER_S = 60
+MISSING_POLICIES = ("train", "skip")
 _ENTRY_KEYS = {"id", "kind", "title", "notebook", "parameters", "outputs", "needs_runs"}
 
 
@@ -232,8 +236,10 @@ class ArtifactContext:
             raise ValueError(f"{len(todo)} of {len(jobs)} runs are missing: "
                              f"{', '.join(j.spec().label() for j in todo[:5])}{' ...' if len(todo) > 5 else ''}")
         if todo and missing == "train":
+            hours = len(todo) * self.config.total_steps / TYPICAL_STEPS_PER_S / self.workers / 3600
             print(f"{self.artifact_id}: {len(todo)} of {len(jobs)} runs are missing; training them "
-                  f"({self.workers} workers) into {self.results_dir}")
+                  f"({self.workers} workers) into {self.results_dir}, roughly {hours:.1f} h at "
+                  f"{TYPICAL_STEPS_PER_S} env steps/s per worker (interrupt and rerun to resume)")
             run_sweep(todo, workers=self.workers, progress=progress)
         elif todo:
             print(f"{self.artifact_id}: skipping {len(todo)} missing runs of {len(jobs)}")
@@ -389,7 +395,7 @@ def _repo_path(p: str | Path) -> Path:
 @dataclass
 class ArtifactResult:
     id: str
-    status: str          # "ok" or "failed"
+    status: str          # "ok", "failed" or "skipped" (no run exists and missing="skip")
     seconds: float
     outputs: list[str]
     error: str = ""
@@ -398,7 +404,7 @@ class ArtifactResult:
 def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds: str | None = None,
               figures: str | Path = FIGURES_DIR, results: str | Path = LOCAL_RESULTS_DIR,
               shipped: str | Path | None = None, workers: int = 2, executed: str | Path | None = None,
-              stop_on_error: bool = False, progress: bool = True) -> list[ArtifactResult]:
+              missing: str = "train", stop_on_error: bool = False, progress: bool = True) -> list[ArtifactResult]:
     """Execute the notebooks of the manifest entries ``ids`` (all by default) with papermill, in order.
 
     Each notebook is executed into ``<executed>/<id>.ipynb`` (default ``<figures>/executed``) with the
@@ -406,12 +412,18 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
     ``shipped`` and ``workers``. Runs that are missing are trained by the notebooks (cached, so each
     run is trained once however many figures use it).
 
+    Args:
+        missing: ``train`` the runs no store holds, or ``skip`` them (an artifact with no run at all is
+            then reported as ``skipped``).
+
     Returns:
         One :class:`ArtifactResult` per artifact; a failed notebook is reported, and the batch goes on
         unless ``stop_on_error``.
     """
     import papermill as pm
 
+    if missing not in MISSING_POLICIES:
+        raise ValueError(f"missing must be one of {', '.join(MISSING_POLICIES)}; got {missing!r}")
     if profile not in available_profiles():
         raise ValueError(f"unknown profile {profile!r}; allowed: {', '.join(available_profiles())}")
     seeds = seeds if seeds is not None else DEFAULT_SEEDS.get(profile, "0")
@@ -432,7 +444,7 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
             bar.set_postfix_str(art.id)
         params = {**art.parameters, "artifact_id": art.id, "profile": profile, "seeds": seeds,
                   "figures": str(figures_dir), "results": str(results_dir), "shipped": str(shipped_dir),
-                  "workers": workers}
+                  "workers": workers, "missing": missing}
         start = time.perf_counter()
         try:
             pm.execute_notebook(str(art.notebook_path), str(executed_dir / f"{art.id}.ipynb"), parameters=params,
@@ -442,6 +454,8 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
             status, error = ("ok", "") if not missing else ("failed", f"outputs not written: {missing}")
         except Exception as err:  # noqa: BLE001 - report and go on: one broken figure must not stop the rest
             status, error, outputs = "failed", _short_error(err), []
+            if missing == "skip" and "no run of" in str(err):
+                status, error = "skipped", "no run exists yet (make figure ID=... trains them)"
         out.append(ArtifactResult(art.id, status, time.perf_counter() - start, outputs, error))
         if bar is not None:
             bar.update(1)
@@ -465,7 +479,9 @@ def summary_table(results: Sequence[ArtifactResult]) -> str:
         lines.append(f"{r.id:<10} {r.status:<7} {r.seconds:8.1f}  {r.error or ', '.join(r.outputs)}")
     total = sum(r.seconds for r in results)
     ok = sum(r.status == "ok" for r in results)
-    lines.append(f"{ok} of {len(results)} artifacts produced in {total:.0f} s ({math.ceil(total / 60)} min)")
+    skipped = sum(r.status == "skipped" for r in results)
+    lines.append(f"{ok} of {len(results)} artifacts produced{f', {skipped} skipped' if skipped else ''} in "
+                 f"{total:.0f} s ({math.ceil(total / 60)} min)")
     return "\n".join(lines)
 
 
@@ -482,6 +498,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--results", default=str(LOCAL_RESULTS_DIR), help="local results cache (default: results/)")
     parser.add_argument("--shipped", default=None, help="shipped results (default: paper/results/)")
     parser.add_argument("--workers", type=int, default=2, help="parallel training runs (default 2)")
+    parser.add_argument("--missing", default="train", choices=MISSING_POLICIES,
+                        help="runs no store holds: train them (default) or skip them and draw what exists")
     parser.add_argument("--list", action="store_true", help="print the manifest and exit")
     args = parser.parse_args(argv)
     try:
@@ -494,8 +512,9 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         ids = [i.strip() for i in args.only.split(",")] if args.only else None
         results = reproduce(ids, profile=args.profile, seeds=args.seeds, figures=args.figures,
-                            results=args.results, shipped=args.shipped, workers=args.workers)
+                            results=args.results, shipped=args.shipped, workers=args.workers,
+                            missing=args.missing)
     except ValueError as err:
         parser.exit(2, f"error: {err}\n")
     print(summary_table(results))
-    return 0 if all(r.status == "ok" for r in results) else 1
+    return 0 if all(r.status != "failed" for r in results) else 1

@@ -294,3 +294,42 @@ def handover_states(cfg: RunConfig | None = None, seed: int = 0) -> tuple[list[d
             for t, c in sorted(counts.items()):
                 rows.append({"state": marks[stop], "step": stop, "part": part, "task": t + 1, "count": c})
     return states, pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------------ policy-free composition
+#: Buffers whose content does not depend on what the learner does: which transitions they keep is a
+#: function of the task sequence and the buffer's own random numbers only (no curiosity, no detector).
+POLICY_FREE_BUFFERS = ("fifo", "hrb", "mtr", "oracle")
+
+
+def synthetic_composition(cfg: RunConfig, buffer: str, seed: int = 0) -> pd.DataFrame:
+    """Composition of ``buffer`` fed the schedule's task sequence with no learner (SPEC §6's stream at
+    the run's sizes): a check of the runs' composition tables, and the ``oracle`` reference (HRBTS
+    with the true boundaries) for the detector-driven buffers.
+
+    Returns:
+        Columns step (every snapshot time of the schedule), task, count and share of the non-FIFO
+        part (the whole buffer for ``fifo`` and ``mtr``).
+
+    Raises:
+        ValueError: ``buffer`` keeps transitions by curiosity or a detector (hrbts, hcb, hcb_ts).
+    """
+    from curiosity_replay.buffers import make_buffer
+
+    if buffer not in POLICY_FREE_BUFFERS:
+        raise ValueError(f"{buffer!r} depends on the learner's curiosity; allowed: {', '.join(POLICY_FREE_BUFFERS)}")
+    kwargs = cfg.buffer_kwargs()
+    capacity = kwargs.pop("capacity")
+    buf = make_buffer(buffer, capacity, 1, 1, seed, **kwargs)
+    tasks = cfg.schedule.task_ids(np.arange(cfg.total_steps))
+    rows, pushed = [], 0
+    for stop in [t for t in cfg.schedule.snapshot_times if t > 0]:
+        steps = np.arange(pushed, stop, dtype=np.int64)
+        obs = steps[:, None].astype(np.float32)
+        buf.add(obs, np.zeros((len(steps), 1), np.float32), np.zeros(len(steps), np.float32), obs,
+                np.zeros(len(steps), bool), task=tasks[pushed:stop], step=steps)
+        pushed = stop
+        counts = buf.composition_counts(exclude_fifo=True)
+        total = sum(counts.values())
+        rows += [{"step": stop, "task": t, "count": c, "share": c / total} for t, c in sorted(counts.items())]
+    return pd.DataFrame(rows, columns=["step", "task", "count", "share"])
