@@ -289,6 +289,49 @@ def claim_g(pro: SettingRuns | None) -> Claim:
     return c
 
 
+# ----------------------------------------------------------------------------- beyond the paper
+def beyond_paper_table(runs: SettingRuns) -> list[str]:
+    """SPEC §7's results table on raw returns: final performance (IQM over seeds × tasks of the
+    smoothed return at T, stratified bootstrap CI), area under the curve, forgetting of the initial
+    task and mean forgetting (piecewise schedules), and evenness of the non-FIFO part at T."""
+    cfg, T = runs.cfg, runs.cfg.total_steps
+    curve = metrics.eval_curve(runs.evals)
+    smooth = metrics.smoothed(curve)
+    at_t = smooth[smooth["step"] == T]
+    sched = cfg.schedule
+    exposures: dict[int, list[tuple[int, int]]] = {}
+    if sched.change_points:
+        for window, task in zip(sched.windows, _segment_tasks(cfg), strict=True):
+            exposures.setdefault(task, []).append(window)
+    forget = metrics.forgetting(runs.evals, exposures, T) if exposures else pd.DataFrame()
+    even = (metrics.evenness_table(runs.comp, list(zip(sched.change_points, _segment_tasks(cfg), strict=True)))
+            if sched.change_points else pd.DataFrame())
+    head = ["| buffer | final IQM [CI] | AUC [CI] |"]
+    if len(forget):
+        head[0] += " forgetting of l = 1.0 [CI] | mean forgetting |"
+    if len(even):
+        head[0] += " evenness at T |"
+    lines = [head[0], "|" + "---|" * (head[0].count("|") - 1)]
+    for b in [b for b in PAPER_BUFFERS_ORDER if b in set(curve["buffer"])]:
+        X = at_t[at_t["buffer"] == b].pivot_table(index="seed", columns="eval_task", values="smoothed").to_numpy()
+        iqm = metrics.stratified_bootstrap_ci(X, reps=REPS, seed=0)
+        auc = curve[curve["buffer"] == b].groupby("seed")["return"].mean().to_numpy()
+        row = f"| {buffer_label(b)} | {fmt_ci(*iqm)} | {fmt_ci(*ci(auc))} |"
+        if len(forget):
+            fb = forget[forget["buffer"] == b]
+            f0 = fb.loc[fb["eval_task"] == 0, "forgetting"].to_numpy()
+            row += f" {fmt_ci(*ci(f0)) if len(f0) else '–'} | {fb['forgetting'].mean():.1f} |"
+        if len(even):
+            eb = even[(even["buffer"] == b) & (even["step"] == T)]["evenness"]
+            row += f" {eb.mean():.3f} |"
+        lines.append(row)
+    return ["Raw returns (SPEC §7's normalised scores need single-task reference runs, not made yet). Final: "
+            "the return smoothed over the last 3 evaluations at T, IQM over seeds × test tasks with a "
+            "stratified bootstrap CI. AUC: the mean return over every evaluation and test task. Forgetting: "
+            "smoothed return at the end of the task's last window minus at T (positive = forgotten).", "",
+            *lines]
+
+
 # ------------------------------------------------------------------------------------ bug checks
 def consistency_checks(loaded: dict[str, SettingRuns | None]) -> list[str]:
     """What rules out a bug in the buffers or the runner behind a verdict: the policy-free buffers'
@@ -395,6 +438,9 @@ def build_report(profile: str, seeds: list[int], results: str | Path | None = No
         out += ["Ours: per seed the mean evaluation return inside the phase window (SPEC §2 v), then the mean "
                 "over seeds [95 % CI]. The paper's: mean ± std over 8 seeds, as printed.", ""]
         out += phase_table_with_ci(runs, file)
+    for setting, runs in loaded.items():
+        if runs is not None:
+            out += [f"## Beyond the paper: Pendulum {setting}", "", *beyond_paper_table(runs), ""]
     out += ["## Checks against bugs", "", *consistency_checks(loaded), ""]
     out += ["## Deviations", "", *deviations_summary(), "", "## Runs used", ""]
     for setting, runs in loaded.items():
