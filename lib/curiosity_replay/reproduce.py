@@ -450,8 +450,8 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
             pm.execute_notebook(str(art.notebook_path), str(executed_dir / f"{art.id}.ipynb"), parameters=params,
                                 cwd=str(REPO_DIR), progress_bar=False, kernel_name="python3")
             outputs = [o for o in art.outputs if (figures_dir / o).is_file()]
-            missing = sorted(set(art.outputs) - set(outputs))
-            status, error = ("ok", "") if not missing else ("failed", f"outputs not written: {missing}")
+            absent = sorted(set(art.outputs) - set(outputs))
+            status, error = ("ok", "") if not absent else ("failed", f"outputs not written: {absent}")
         except Exception as err:  # noqa: BLE001 - report and go on: one broken figure must not stop the rest
             status, error, outputs = "failed", _short_error(err), []
             if missing == "skip" and "no run of" in str(err):
