@@ -167,3 +167,13 @@ def test_report_reads_the_smoke_runs_and_gives_a_verdict_per_claim(smoke_results
     assert {v for _, v in verdicts} <= {report.HOLDS, report.FAILS, report.UNCLEAR, report.NOT_RUN}
     assert "## Table 5" in text and "## Table 8" in text
     assert "paper -368.8 ± 205.0" in text and "## Checks against bugs" in text
+
+
+def test_missing_skip_reports_an_entry_without_runs_as_skipped(tmp_path):
+    [result] = reproduce.reproduce(["fig11"], profile="smoke", seeds="0", figures=tmp_path / "fig",
+                                   results=tmp_path / "res", shipped=tmp_path / "none", missing="skip",
+                                   progress=False)
+    assert result.status == "skipped" and "no run exists" in result.error
+    assert not (tmp_path / "res").exists() or not any((tmp_path / "res").iterdir()), "nothing was trained"
+    with pytest.raises(ValueError, match="missing must be one of train, skip"):
+        reproduce.reproduce(["fig11"], profile="smoke", missing="later")
