@@ -1,0 +1,94 @@
+"""Figure-family helpers (views) and the report's verdict rule: closed-form expectations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from curiosity_replay import report, views
+from curiosity_replay.config import hyperparameter_table, load_config
+
+
+def test_handover_states_show_the_exact_hrbts_hand_over():
+    cfg = load_config("pendulum", "prolonged", "quick")  # N = 6000, C_f = 300, C_r = 5700
+    states, data = views.handover_states(cfg, seed=0)
+    sizes = [{p: n for p, c in st["parts"].items() if (n := sum(c.values()))} for st in states]
+    assert sizes[0] == {"fifo": 300, "sub0": 1900, "sub1": 1900, "sub2": 1900}
+    # The 4th boundary: each old sub-reservoir keeps C_r // 4 = 1425 and hands 475 to the residual;
+    # the boundary's own transition takes one residual slot for the new sub-reservoir.
+    assert sizes[1] == {"fifo": 300, "sub0": 1425, "sub1": 1425, "sub2": 1425, "sub3": 1, "residual": 1424}
+    assert sizes[-1] == {"fifo": 300, "sub0": 1425, "sub1": 1425, "sub2": 1425, "sub3": 1425}
+    assert all(sum(s.values()) == 6000 for s in sizes[1:])
+    assert set(data.columns) == {"state", "step", "part", "task", "count"}
+
+
+def test_burst_lines_mark_each_task_window_of_the_frequent_schedule():
+    cfg = load_config("pendulum", "frequent")  # Table 4: l = 1.0 bursts at [32275, 37275), ...
+    lines = views.burst_lines(cfg)
+    assert lines[0][:2] == [(32275, "green"), (37275, "red")]
+    assert (56602, "green") in lines[2] and (61602, "red") in lines[2]
+    assert all(colour in ("green", "red") for panel in lines.values() for _, colour in panel)
+
+
+def test_scaled_snapshot_times_and_detection_window_follow_the_profile():
+    cfg = load_config("pendulum", "prolonged", "quick")
+    assert views.scaled_snapshot_times(cfg, [20000, 120000, 150000]) == [6000, 36000, 45000]
+    assert views.scaled_detection_window(cfg) == 3000
+    with pytest.raises(ValueError, match="take snapshots at"):
+        views.scaled_snapshot_times(cfg, [12345])
+
+
+def test_check_panels_and_detector_buffers_name_what_is_allowed():
+    assert views.check_panels([], ["a", "b", "c"]) == [0, 1, 2]
+    assert views.check_panels([1], ["a", "b", "c"]) == [1]
+    with pytest.raises(ValueError, match=r"0 \(a\), 1 \(b\), 2 \(c\)"):
+        views.check_panels([0, 0], ["a", "b", "c"])
+    with pytest.raises(ValueError, match="no detector trace"):
+        views.check_detector_buffers(["hrb"])
+
+
+def test_synthetic_composition_matches_the_spec_reference_shares():
+    cfg = load_config("pendulum", "prolonged")  # SPEC §6: N = 20 000 on the Table 2 stream
+    hrb = views.synthetic_composition(cfg, "hrb", seed=0)
+    at_t = hrb[hrb["step"] == 150_000].set_index("task")["share"]
+    assert np.allclose(at_t.to_numpy(), [0.134, 0.671, 0.195], atol=0.01)
+    oracle = views.synthetic_composition(cfg, "oracle", seed=0)
+    assert np.allclose(oracle[oracle["step"] == 150_000]["share"], 1 / 3, atol=1e-3)
+    with pytest.raises(ValueError, match="depends on the learner"):
+        views.synthetic_composition(cfg, "hcb")
+
+
+def test_beside_paper_and_markdown_put_the_paper_number_on_the_same_row():
+    ours = pd.DataFrame({"phase": [2], "phase_task": [2], "eval_task": [1], "buffer": ["hrbts"], "mean": [-400.0],
+                         "std": [10.0], "n_seeds": [3]})
+    table = views.beside_paper(ours, views.read_reported("table5_pendulum_prolonged.csv"))
+    assert table.loc[0, "paper_mean"] == -368.8 and table.loc[0, "paper_std"] == 205.0
+    md = views.phase_table_markdown(table, ["l = 1.0", "l = 1.4", "l = 1.8"], "t")
+    assert "-400.0 ± 10.0<br>paper -368.8 ± 205.0" in md
+    with pytest.raises(ValueError, match="allowed: table5"):
+        views.read_reported("table1.csv")
+
+
+def test_hyperparameter_table_marks_the_printed_rows():
+    rows = hyperparameter_table("table2_prolonged.toml")
+    pend = rows[rows["section"] == "pendulum"].set_index("row")
+    assert pend.loc["total_buffer_size", "value"] == "20000" and pend.loc["total_buffer_size", "printed"]
+    assert pend.loc["n_k_m", "value"] == "[600, 8000, 1.5]"
+    assert not pend.loc["sac_lr", "printed"]  # below the "Not printed in the paper" marker
+    md = views.hyperparameter_markdown(rows, "Table 2")
+    assert "| total_buffer_size | 20000 | 50000 | 100000 |" in md
+    with pytest.raises(ValueError, match="allowed: metaworld_prolonged.toml"):
+        hyperparameter_table("table9.toml")
+
+
+@pytest.mark.parametrize(("stats", "higher", "verdict"), [
+    ({"hrbts": (0.9, 0.85, 0.95), "hrb": (0.7, 0.6, 0.8)}, True, report.HOLDS),
+    ({"hrbts": (0.9, 0.75, 0.95), "hrb": (0.7, 0.6, 0.8)}, True, report.UNCLEAR),
+    ({"hrbts": (0.5, 0.45, 0.55), "hrb": (0.7, 0.6, 0.8)}, True, report.FAILS),
+    ({"hrbts": (0.5, 0.45, 0.65), "hrb": (0.7, 0.6, 0.8)}, True, report.UNCLEAR),
+    ({"hrbts": (10.0, 9.0, 11.0), "hrb": (20.0, 15.0, 25.0)}, False, report.HOLDS),
+    ({"hrb": (20.0, 15.0, 25.0)}, True, report.NOT_RUN),
+])
+def test_verdict_needs_the_order_and_separated_intervals(stats, higher, verdict):
+    assert report.best_is_separated(stats, "hrbts", higher=higher) == verdict
