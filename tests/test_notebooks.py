@@ -177,3 +177,11 @@ def test_missing_skip_reports_an_entry_without_runs_as_skipped(tmp_path):
     assert not (tmp_path / "res").exists() or not any((tmp_path / "res").iterdir()), "nothing was trained"
     with pytest.raises(ValueError, match="missing must be one of train, skip"):
         reproduce.reproduce(["fig11"], profile="smoke", missing="later")
+
+
+def test_readme_figure_table_lists_every_manifest_entry():
+    text = (reproduce.REPO_DIR / "README.md").read_text()
+    for art in MANIFEST.artifacts:
+        assert f"| {art.id} | {art.title} | `notebooks/{art.notebook}` |" in text, art.id
+    for pid in MANIFEST.not_reproduced:
+        assert f"| {pid} | not reproduced:" in text, pid
