@@ -149,6 +149,11 @@ def claim_a(pro: SettingRuns | None) -> Claim:
     c.verdict = best_is_separated(stats, "hrbts")
     c.evidence += [f"Evenness E = −Σ p ln p / ln K of the non-FIFO part at s = T = {T} (SPEC §7 item 6; 1 = "
                    "every task seen so far holds the same share):", "", *stats_table(stats, "E at T")]
+    second = pro.cfg.schedule.change_points[-1]  # Fig. 10's middle snapshot: the end of the dominant task
+    mid = _snapshot_evenness(pro, second)
+    if mid:
+        c.evidence += ["", f"The same at s = {second}, the end of the dominant task (two tasks seen):", "",
+                       *stats_table(mid, f"E at {second}")]
     return c
 
 
