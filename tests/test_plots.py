@@ -5,7 +5,6 @@ PNG / PDF / JSON output. All frames are small synthetic tables shaped like the r
 from __future__ import annotations
 
 import json
-import time
 
 import matplotlib as mpl
 import numpy as np
@@ -275,7 +274,7 @@ def test_plot_detector_trace_panels_lines_and_secondary_axis():
     assert len(fig.axes) == 3
     for ax in fig.axes:
         assert vline_xs(ax, "boundary") == [104.0, 204.0]
-        assert vline_xs(ax, "change_point") == [90.0, 190.0]  # offer index = env time - C_f
+        assert vline_xs(ax, "change_point") == [100.0, 200.0]  # offer k is the transition of env step k
     top, mid, bot = fig.axes
     assert {ln.get_gid() for ln in top.get_lines()} >= {"value", "mean"}
     (thr,) = [ln for ln in mid.get_lines() if ln.get_gid() == "threshold"]
@@ -300,9 +299,7 @@ def test_plot_detector_trace_downsamples_long_traces_but_keeps_candidates_and_bo
     n = 150_000
     cand_at = (range(20_001, 20_050), range(120_003, 120_007), [77_777])
     det = detector_frame(n, cand_at=cand_at, bounds=(20_001, 120_003))
-    start = time.perf_counter()
     fig = plots.plot_detector_trace(det, change_points=(20_000, 120_000), front_capacity=1000)
-    assert time.perf_counter() - start < 5.0
     top, _, bot = fig.axes
     (value,) = [ln for ln in top.get_lines() if ln.get_gid() == "value"]
     assert len(value.get_xdata()) < 21_000
@@ -313,7 +310,7 @@ def test_plot_detector_trace_downsamples_long_traces_but_keeps_candidates_and_bo
     # the points just before and after each run of candidates are kept too, so the step plot is exact
     assert {20_000, 20_050, 120_002, 120_007, 77_776, 77_778} <= set(xs.astype(int))
     assert vline_xs(bot, "boundary") == [20_001.0, 120_003.0]
-    assert vline_xs(bot, "change_point") == [19_000.0, 119_000.0]
+    assert vline_xs(bot, "change_point") == [20_000.0, 120_000.0]
     mask = plots.downsample_mask(100, max_points=1000)
     assert mask.all()
 

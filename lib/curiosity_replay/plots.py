@@ -469,9 +469,11 @@ def plot_detector_trace(detector_df: pd.DataFrame, *, boundaries_df: pd.DataFram
     ``threshold`` when given); the candidate indicator (0/1 step plot). Detected boundaries
     (``boundaries_df.offer_index``, or the rows with ``boundary`` True when no table is given) are green
     vertical lines on every panel (gid ``boundary``). True change points are black dashed lines (gid
-    ``change_point``) at offer index ``cp - front_capacity``: a transition reaches the long-term part
-    ``C_f = front_capacity`` pushes after it entered the front, so offer index = env time - C_f. A
-    secondary x axis on top shows env time = offer index + C_f.
+    ``change_point``) at offer index ``cp``: the k-th offered transition is the one of env step k (SPEC
+    §5.3), so the first transition of the new task is offer ``cp``, and a detection's latency (SPEC §7
+    item 5) is the gap between the two lines. A secondary x axis on top shows env time = offer index +
+    C_f, when the buffer acts on the offer (it reaches the long-term part C_f pushes after it entered
+    the front).
 
     Traces longer than ``max_points`` rows are thinned to every ``k``-th row, keeping every candidate and
     boundary row and the rows on either side of a change of the candidate flag (the step plot stays exact).
@@ -492,7 +494,7 @@ def plot_detector_trace(detector_df: pd.DataFrame, *, boundaries_df: pd.DataFram
         b_idx = boundaries_df["offer_index"].to_numpy(dtype=float)
     else:
         b_idx = x_all[bnd]
-    cps = [float(c) - front_capacity for c in change_points if float(c) != 0.0]
+    cps = [float(c) for c in change_points if float(c) != 0.0]
     cf = float(front_capacity)
     with _style():
         fig, axes = _figure(1, 3, width=8.0, height=1.9, sharex=True)
