@@ -122,6 +122,16 @@ def load_setting(setting: str, profile: str, seeds: list[int], results: str | Pa
 
 
 # ------------------------------------------------------------------------------------- the claims
+def _lacks(runs: SettingRuns | None, needed: Sequence[str], claim: Claim) -> bool:
+    """True (and the claim says why) when a buffer the claim compares has no run: no verdict then."""
+    if runs is None:
+        return True
+    absent = [b for b in needed if b not in set(runs.index["buffer"])]
+    if absent:
+        claim.evidence.append(f"Not evaluated: no runs yet of {', '.join(buffer_label(b) for b in absent)}.")
+    return bool(absent)
+
+
 def _per_seed(frame: pd.DataFrame, value: str) -> dict[str, np.ndarray]:
     return {b: g.sort_values("seed")[value].to_numpy(float) for b, g in frame.groupby("buffer", sort=False)}
 
@@ -142,7 +152,7 @@ def _segment_tasks(cfg: RunConfig) -> list[int]:
 
 def claim_a(pro: SettingRuns | None) -> Claim:
     c = Claim("a", "In the prolonged setting HRBTS keeps the most even buffer composition.")
-    if pro is None:
+    if pro is None or _lacks(pro, PAPER_BUFFERS_ORDER, c):
         return c
     T = pro.cfg.total_steps
     stats = _snapshot_evenness(pro, T)
@@ -159,7 +169,7 @@ def claim_a(pro: SettingRuns | None) -> Claim:
 
 def claim_b(pro: SettingRuns | None) -> Claim:
     c = Claim("b", "HRB's composition is proportional to the time spent on each task.")
-    if pro is None or "hrb" not in set(pro.index["buffer"]):
+    if pro is None or _lacks(pro, ["hrb"], c):
         return c
     cfg, T = pro.cfg, pro.cfg.total_steps
     # The reservoir has been offered the first T - C_f transitions, each kept with the same probability.
@@ -182,7 +192,7 @@ def claim_b(pro: SettingRuns | None) -> Claim:
 def claim_c(pro: SettingRuns | None) -> Claim:
     c = Claim("c", "MTR is the most biased towards recent data (among the buffers that keep old data: all "
                    "but FIFO, which by construction holds only the newest N).")
-    if pro is None:
+    if pro is None or _lacks(pro, PAPER_BUFFERS_ORDER[1:], c):
         return c
     T = pro.cfg.total_steps
     comp = pro.comp[(pro.comp["step"] == T) & (pro.comp["buffer"] != "fifo")]
@@ -208,7 +218,7 @@ def _phase_per_seed(runs: SettingRuns, phase: int, eval_task: int) -> dict[str, 
 def claim_d(pro: SettingRuns | None) -> Claim:
     c = Claim("d", "In the prolonged setting HRBTS forgets the short initial task (l = 1.0) least by the end of "
                    "phase 2 (paper, Table 5 phase 2, l = 1.0: HRBTS −368.8 vs −791.9 to −911.9).")
-    if pro is None:
+    if pro is None or _lacks(pro, PAPER_BUFFERS_ORDER, c):
         return c
     stats = {b: ci(v) for b, v in _phase_per_seed(pro, 2, 0).items()}
     c.verdict = best_is_separated(stats, "hrbts")
@@ -220,7 +230,7 @@ def claim_d(pro: SettingRuns | None) -> Claim:
 
 def claim_e(freq: SettingRuns | None) -> Claim:
     c = Claim("e", "In the frequent setting HCB keeps the most even composition and remembers l = 1.0 best.")
-    if freq is None:
+    if freq is None or _lacks(freq, PAPER_BUFFERS_ORDER, c):
         return c
     T = freq.cfg.total_steps
     even = _snapshot_evenness(freq, T)
@@ -237,7 +247,7 @@ def claim_e(freq: SettingRuns | None) -> Claim:
 def claim_f(sine: SettingRuns | None) -> Claim:
     c = Claim("f", "In the sine setting the curiosity-based buffers detect no task boundaries and do not beat "
                    "FIFO or MTR.")
-    if sine is None:
+    if sine is None or _lacks(sine, PAPER_BUFFERS_ORDER, c):
         return c
     n_det = {b: int(len(sine.bounds[sine.bounds["buffer"] == b])) if len(sine.bounds) else 0 for b in ("hrbts",)}
     curve = metrics.eval_curve(sine.evals)
@@ -267,7 +277,7 @@ def claim_f(sine: SettingRuns | None) -> Claim:
 
 def claim_g(pro: SettingRuns | None) -> Claim:
     c = Claim("g", "The detector finds the true boundaries in the prolonged setting.")
-    if pro is None or "hrbts" not in set(pro.index["buffer"]):
+    if pro is None or _lacks(pro, ["hrbts"], c):
         return c
     cfg = pro.cfg
     window = scaled_detection_window(cfg)
