@@ -156,7 +156,12 @@ def test_manifest_entry_reproduces_at_the_smoke_profile(artifact_id, smoke_resul
 @pytest.mark.slow
 def test_report_reads_the_smoke_runs_and_gives_a_verdict_per_claim(smoke_results, tmp_path, tmp_path_factory):
     from curiosity_replay import report
+    from curiosity_replay.buffers import PAPER_BUFFERS
+    from curiosity_replay.sweep import make_jobs, run_sweep
 
+    # In the full suite these runs exist already (test_experiment's grid); alone, this trains them.
+    run_sweep(make_jobs("pendulum", "prolonged", PAPER_BUFFERS, [0], "smoke", smoke_results), workers=2,
+              progress=False)
     out = tmp_path / "REPRODUCTION.md"
     shipped = tmp_path_factory.getbasetemp() / "no_shipped_results"
     assert report.main(["--profile", "smoke", "--seeds", "0", "--results", str(smoke_results),
