@@ -145,10 +145,8 @@ def _snapshot_evenness(runs: SettingRuns, step: int) -> dict[str, tuple[float, f
 
 
 def _segment_tasks(cfg: RunConfig) -> list[int]:
-    from curiosity_replay.schedules import nearest_task
-
-    sched = cfg.schedule
-    return [int(t) for t in nearest_task(np.asarray(sched.values, float), sched.test_values)]
+    """Task id of every segment of a piecewise (prolonged / frequent) schedule."""
+    return list(cfg.schedule.segment_tasks)  # type: ignore[attr-defined]
 
 
 def claim_a(pro: SettingRuns | None) -> Claim:

@@ -22,7 +22,6 @@ from curiosity_replay.schedules import (
     PROLONGED_SEGMENTS,
     TOTAL_STEPS,
     make_schedule,
-    nearest_task,
     scale_time,
 )
 
@@ -90,7 +89,7 @@ def burst_lines(cfg: RunConfig) -> dict[int, list[tuple[int, str]]]:
     """Figs. 20/21: per test task, a green line at the start and a red line at the end of each of its
     windows in the schedule (its bursts, and the dominant task's long windows)."""
     sched = cfg.schedule
-    tasks = nearest_task(np.asarray(sched.values, float), sched.test_values)
+    tasks = sched.segment_tasks  # type: ignore[attr-defined]  # frequent schedules are piecewise
     lines: dict[int, list[tuple[int, str]]] = {i: [] for i in range(len(sched.test_values))}
     for (start, end), task in zip(sched.windows, tasks, strict=True):
         if start > 0:
