@@ -186,13 +186,16 @@ def test_deterministic_action_is_scaled_tanh_of_mean() -> None:
     np.testing.assert_allclose(sac.act(obs, deterministic=True), 2.0 * torch.tanh(mean).detach().numpy(), rtol=1e-6)
 
 
+# Output widths 1 (outer-product input gradient, in-place (gᵀa) weight gradient), 2 and 12 (narrow:
+# transposed product copied back) and 40 (the plain aᵀg product), see sac._weight_grad.
+@pytest.mark.parametrize("out_dim", [1, 2, 12, 40])
 @pytest.mark.parametrize("shared_input", [True, False])
-def test_stacked_mlp_backward_matches_autograd(shared_input: bool) -> None:
+def test_stacked_mlp_backward_matches_autograd(shared_input: bool, out_dim: int) -> None:
     gen = torch.Generator().manual_seed(0)
-    net = StackedMLP(4, (32, 32), 1, 2, gen)
+    net = StackedMLP(4, (32, 32), out_dim, 2, gen)
     x = torch.randn(16, 4, generator=gen) if shared_input else torch.randn(2, 16, 4, generator=gen)
     x.requires_grad_(True)
-    grad_out = torch.randn(2, 16, 1, generator=gen)
+    grad_out = torch.randn(2, 16, out_dim, generator=gen)
     (net(x) * grad_out).sum().backward()
     out, cache = net.forward_cached(x.detach())
     torch.testing.assert_close(out, net(x).detach())
@@ -204,6 +207,38 @@ def test_stacked_mlp_backward_matches_autograd(shared_input: bool) -> None:
     # The policy step asks for dQ/da only: no weight gradients are computed.
     none, grad_x2 = net.backward(cache, grad_out, weight_grads=False, input_grad=True)
     assert none is None and torch.equal(grad_x2, grad_x)
+
+
+def test_cached_parameter_views_follow_the_module() -> None:
+    gen = torch.Generator().manual_seed(0)
+    net = StackedMLP(3, (8,), 2, 2, gen)
+    views = net.parameter_list(detach=True)
+    with torch.no_grad():
+        net.weights[0].add_(1.0)  # in place, as the optimisers and load_state_dict change parameters
+    assert torch.equal(views[0], net.weights[0].detach())
+    clone = copy.deepcopy(net)  # the target critics: a copy must see its own parameters, not the original's
+    with torch.no_grad():
+        clone.weights[0].zero_()
+    assert torch.equal(clone.parameter_list(detach=True)[0], torch.zeros_like(net.weights[0]))
+    assert not torch.equal(net.parameter_list(detach=True)[0], clone.weights[0].detach())
+    net.double()  # replaces the parameters: the cache must not hand out the old float32 views
+    assert all(v.dtype == torch.float64 for v in net.parameter_list(detach=True))
+
+
+def test_fused_adam_state_round_trip_and_mismatched_step_counts() -> None:
+    gen = torch.Generator().manual_seed(0)
+    params = [torch.randn(3, 5, generator=gen), torch.randn(7, generator=gen)]
+    opt = FusedAdam(params, lr=3e-4)
+    for _ in range(3):
+        opt.step([torch.randn(p.shape, generator=gen) for p in params])
+    state = opt.state_dict()
+    assert [float(s) for s in state["steps"]] == [3.0, 3.0]
+    fresh = FusedAdam([p.clone() for p in params], lr=3e-4)
+    fresh.load_state_dict(state)
+    assert [float(s) for s in fresh.steps] == [3.0, 3.0]
+    state["steps"][1] = torch.tensor(2.0)
+    with pytest.raises(ValueError, match="different step counts"):
+        fresh.load_state_dict(state)
 
 
 def test_fused_adam_equals_torch_adam_bit_for_bit() -> None:

@@ -222,11 +222,26 @@ class StackedMLP(nn.Module):
                 start += g
 
     def parameter_list(self, detach: bool = False) -> list[Tensor]:
-        """Weights and biases interleaved by layer (w1, b1, w2, b2, ...); detached views if asked."""
+        """Weights and biases interleaved by layer (w1, b1, w2, b2, ...); detached views if asked.
+
+        The detached views are built once and cached: indexing an ``nn.ParameterList`` costs Python
+        time on every call (about 1.5 ms per SAC update before the cache). They stay valid because
+        parameters are only ever changed in place (optimisers, Polyak step, ``load_state_dict``);
+        :meth:`_apply` (``.to()``, ``.float()``, ...) drops the cache.
+        """
+        if detach:
+            cached = self.__dict__.get("_detached")
+            if cached is None:
+                cached = self.__dict__["_detached"] = [p.detach() for p in self.parameter_list()]
+            return list(cached)
         params: list[Tensor] = []
         for w, b in zip(self.weights, self.biases):
             params.extend((w, b))
-        return [p.detach() for p in params] if detach else params
+        return params
+
+    def _apply(self, fn: Any, *args: Any, **kwargs: Any) -> StackedMLP:
+        self.__dict__.pop("_detached", None)  # parameters may be replaced: rebuild the views lazily
+        return super()._apply(fn, *args, **kwargs)
 
     def forward(self, x: Tensor, detach_params: bool = False) -> Tensor:
         """Evaluate all K members (differentiable by autograd).
@@ -277,7 +292,7 @@ class StackedMLP(nn.Module):
         clone = self.__class__.__new__(self.__class__)
         memo[id(self)] = clone
         for k, v in self.__dict__.items():
-            if k != "_workspace":
+            if k not in ("_workspace", "_detached"):  # scratch and cached views belong to the original
                 clone.__dict__[k] = copy.deepcopy(v, memo)
         return clone
 
@@ -321,7 +336,7 @@ class StackedMLP(nn.Module):
         Shape:
             grad_out: (K, B, out_dim); dL/dx: (K, B, in_dim), sum over K for a shared input
         """
-        weights = [w.detach() for w in self.weights]
+        weights = self.parameter_list(detach=True)[::2]
         scratch = self._scratch_ok()
         grads: list[Tensor] = []
         grad = grad_out
@@ -331,7 +346,7 @@ class StackedMLP(nn.Module):
                 if scratch:
                     db = self._buffer("db", i, (w.shape[0], 1, w.shape[2]), torch.float32)
                     dw = self._buffer("dw", i, tuple(w.shape), torch.float32)
-                    grads += [torch.sum(grad, dim=1, keepdim=True, out=db), torch.bmm(a.transpose(1, 2), grad, out=dw)]
+                    grads += [torch.sum(grad, dim=1, keepdim=True, out=db), _weight_grad(a, grad, dw)]
                 else:
                     grads += [grad.sum(dim=1, keepdim=True, dtype=torch.float32), torch.bmm(a.transpose(1, 2), grad).float()]
             if i == 0 and not input_grad:
@@ -342,12 +357,40 @@ class StackedMLP(nn.Module):
                 # its buffer takes this layer's input gradient when the shapes agree.
                 spare = cache[i + 1] if i + 1 < len(cache) and tuple(cache[i + 1].shape) == shape else None
                 out = spare if spare is not None else self._buffer("dx", i, shape, grad.dtype)
-                grad = torch.bmm(grad, w.transpose(1, 2), out=out)
+                if grad.shape[-1] == 1:  # a product over a length-1 dimension is an outer product
+                    grad = torch.mul(grad, w.transpose(1, 2), out=out)
+                else:
+                    grad = torch.bmm(grad, w.transpose(1, 2), out=out)
             else:
                 grad = torch.bmm(grad, w.transpose(1, 2))
             if i > 0:  # ReLU of the layer below: zero where its output was 0, in place
                 torch.ops.aten.threshold_backward.grad_input(grad, a, 0.0, grad_input=grad)
         return (grads[::-1] if weight_grads else None), (grad if input_grad else None)
+
+
+#: Output widths up to which :func:`_weight_grad` computes (gᵀa)ᵀ instead of aᵀg.
+NARROW_OUTPUT = 16
+
+
+def _weight_grad(a: Tensor, grad: Tensor, out: Tensor) -> Tensor:
+    """dL/dW = aᵀ·grad per member, written into ``out``.
+
+    For a narrow output layer (the critics' Q, the policy's μ and log σ) the transposed product gradᵀ·a
+    is two to three times faster on MKL than aᵀ·grad, whose output has a single column, and gives the
+    same bits (each entry is the same length-B dot product; ``tests/test_sac.py`` checks both claims'
+    consequence, the update against autograd). With one output column the two layouts are the same
+    memory, so the result is written straight into ``out``; otherwise it is transposed into it.
+
+    Shape:
+        a: (K, B, fan_in); grad: (K, B, fan_out); out: (K, fan_in, fan_out)
+    """
+    fan_out = grad.shape[-1]
+    if fan_out == 1:
+        torch.bmm(grad.transpose(1, 2), a, out=out.view(out.shape[0], 1, out.shape[1]))
+        return out
+    if fan_out <= NARROW_OUTPUT:
+        return out.copy_(torch.bmm(grad.transpose(1, 2), a).transpose(1, 2))
+    return torch.bmm(a.transpose(1, 2), grad, out=out)
 
 
 def _xavier_uniform_(weight: Tensor, generator: torch.Generator) -> None:
@@ -375,12 +418,15 @@ class FusedAdam:
         self.lr, self.betas, self.eps = lr, betas, eps
         self.exp_avg = [torch.zeros_like(p) for p in self.params]
         self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
-        # float32 step counters, as torch.optim.Adam keeps them for its fused kernel
-        self.steps = [torch.zeros((), dtype=torch.float32) for _ in self.params]
+        # A float32 step counter per parameter, as torch.optim.Adam keeps them for its fused kernel. All
+        # parameters step together, so one tensor serves them all: one increment per step, not one per
+        # parameter (the kernel only reads the counters).
+        self._step = torch.zeros((), dtype=torch.float32)
+        self.steps = [self._step] * len(self.params)
 
     def step(self, grads: Sequence[Tensor]) -> None:
         """One Adam step of every parameter with the given gradients (same order and shapes)."""
-        torch._foreach_add_(self.steps, 1)  # as torch.optim.Adam does before its fused kernel
+        self._step.add_(1)  # as torch.optim.Adam does before its fused kernel
         torch._fused_adam_(
             self.params, list(grads), self.exp_avg, self.exp_avg_sq, [], self.steps, lr=self.lr,
             beta1=self.betas[0], beta2=self.betas[1], weight_decay=0.0, eps=self.eps, amsgrad=False,
@@ -403,8 +449,13 @@ class FusedAdam:
             mine = getattr(self, name)
             if len(saved) != len(mine) or any(s.shape != m.shape for s, m in zip(saved, mine)):
                 raise ValueError(f"optimiser state {name!r} does not match this learner's parameter shapes")
-            for m, s in zip(mine, saved):
+        if any(not torch.equal(s, state["steps"][0]) for s in state["steps"]):
+            raise ValueError("optimiser state 'steps' holds different step counts; this optimiser steps all "
+                             "parameters together")
+        for name in ("exp_avg", "exp_avg_sq"):
+            for m, s in zip(getattr(self, name), state[name]):
                 m.copy_(s)
+        self._step.copy_(state["steps"][0])
 
 
 # --------------------------------------------------------------------------------------------------
