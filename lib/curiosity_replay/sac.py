@@ -29,7 +29,12 @@ Measured (``python -m curiosity_replay bench learner``, Pendulum-v1, paper confi
 Sapphire Rapids VM, otherwise idle, two runs each): 74-77 env steps/s with 1 torch thread and 115-125
 with 2, against Stable-Baselines3's 50-55 and 77-82 in the same runs (1.41-1.54x). One update is
 1.09 GFLOP of matrix products; its large products run at the ``torch.matmul`` peak, the rest of the
-time goes to memory-bound element-wise work on the (2, 512, 256) activations and fixed per-call costs. Thread count: 2 threads
+time goes to memory-bound element-wise work on the (2, 512, 256) activations and fixed per-call costs.
+On a slower 2-core VM (Xeon @ 2.0 GHz, AVX-512 without AMX; float32 matmul peak 56-88 GFLOP/s against 154 above),
+after the cached parameter views, the shared Adam step counter and the narrow-layer products (all bit-identical,
+checked by ``paper/checks/bit_identity.py``): 24-29 env steps/s against Stable-Baselines3's 16-19, 1.53x and 1.68x
+(1.51x before those changes). The ratio depends on the CPU: where matrix products are slow, both learners spend most
+of their time in the same products and our lower overheads weigh less. Thread count: 2 threads
 are about 1.7x faster on an idle 2-core machine, but an OpenMP region waits for a descheduled partner
 thread, so when several runs share the cores (a sweep, CI running tests in parallel) use one thread
 per process (``SACConfig(num_threads=1)``).
@@ -348,7 +353,8 @@ class StackedMLP(nn.Module):
                     dw = self._buffer("dw", i, tuple(w.shape), torch.float32)
                     grads += [torch.sum(grad, dim=1, keepdim=True, out=db), _weight_grad(a, grad, dw)]
                 else:
-                    grads += [grad.sum(dim=1, keepdim=True, dtype=torch.float32), torch.bmm(a.transpose(1, 2), grad).float()]
+                    grads += [grad.sum(dim=1, keepdim=True, dtype=torch.float32),
+                              torch.bmm(a.transpose(1, 2), grad).float()]
             if i == 0 and not input_grad:
                 break
             shape = (w.shape[0], grad.shape[1], w.shape[1])

@@ -115,7 +115,8 @@ def main(argv: list[str]) -> int:
     failed = False
     for obs_dim, act_dim in DIMS:
         diffs = compare_sac(modules["other"][0], modules["this"][0], obs_dim, act_dim, updates)
-        print(f"SAC obs {obs_dim:2d}, act {act_dim}: {'identical' if not diffs else 'DIFFERS: ' + ', '.join(diffs[:5])}")
+        verdict = "identical" if not diffs else "DIFFERS: " + ", ".join(diffs[:5])
+        print(f"SAC obs {obs_dim:2d}, act {act_dim}: {verdict}")
         failed |= bool(diffs)
     diffs = compare_curiosity(modules["other"][1], modules["this"][1], updates)
     print(f"curiosity ensemble: {'identical' if not diffs else 'DIFFERS: ' + ', '.join(diffs[:5])}")

@@ -13,7 +13,9 @@ Usage: ``python -m curiosity_replay bench learner [--steps 3000] [--threads 1] [
 Measured on the 2-core development VM (Xeon Sapphire Rapids, otherwise idle, torch 2.13.0+cpu, SB3 2.9.2),
 env steps/s: 1 thread: ours 74.0, ours + 3 inverse models 45.7, SB3 49.8 (1.49x); 2 threads: ours 125.3,
 ours + curiosity 78.8, SB3 81.5 (1.54x). One update is 1.092 GFLOP of matrix products; updates alone ran
-at 84.5 GFLOP/s (1 thread; matmul peak 153.6) and 148.8 GFLOP/s (2 threads; peak 317.5).
+at 84.5 GFLOP/s (1 thread; matmul peak 153.6) and 148.8 GFLOP/s (2 threads; peak 317.5). On a slower 2-core VM
+(Xeon @ 2.0 GHz, AVX-512, no AMX), 1 thread, ``--steps 1500``: ours 26.0, ours + curiosity 16.2, SB3 15.5 (1.68x;
+another run there 1.53x); updates alone 25.9 GFLOP/s against a matmul peak of 55.8.
 
 The module also holds :func:`learn_pendulum`, the small seeded train-and-evaluate loop that the learning
 test (``tests/test_learning.py``) and the action-limit measurements use.
