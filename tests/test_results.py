@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from curiosity_replay import results
 from curiosity_replay.results import CorruptResultsError, ResultsStore, provenance, run_id
 
 CONFIG = {"env": "pendulum", "setting": "prolonged", "total_steps": 150_000, "detector": {"n": 600, "k": 8000}}
@@ -104,3 +105,24 @@ def test_provenance_names_versions_and_commit():
     assert prov["packages"]["numpy"] == np.__version__
     assert prov["git_commit"]
     json.dumps(prov)
+
+
+def test_git_commit_is_dirty_for_code_changes_only(tmp_path):
+    """Outputs the pipeline writes (figures, shipped results, the report) do not make a commit +dirty."""
+    def git(*args: str) -> None:
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "figures").mkdir()
+    (tmp_path / "paper" / "results").mkdir(parents=True)
+    for name in ("code.py", "figures/fig.csv", "paper/results/run.json", "paper/REPRODUCTION.md"):
+        (tmp_path / name).write_text("0\n")
+    git("add", "-A")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "init")
+    head = results.git_commit(tmp_path)
+    assert len(head) == 40 and not head.endswith("+dirty")
+    for name in ("figures/fig.csv", "paper/results/run.json", "paper/REPRODUCTION.md"):
+        (tmp_path / name).write_text("1\n")
+    assert results.git_commit(tmp_path) == head
+    (tmp_path / "code.py").write_text("1\n")
+    assert results.git_commit(tmp_path) == head + "+dirty"

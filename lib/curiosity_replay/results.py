@@ -87,15 +87,22 @@ def atomic_write_parquet(path: Path, frame: pd.DataFrame) -> None:
         raise
 
 
+#: What the pipeline itself writes (figures, shipped results, the report): changes there are outputs, not code, so
+#: they do not make the commit that produced them ``+dirty`` (a batch of notebooks rewrites figures/ as it goes).
+OUTPUT_PATHS = ("figures", "results", "paper/results", "paper/REPRODUCTION.md")
+
+
 def git_commit(repo: Path | None = None) -> str:
-    """HEAD's commit, with ``+dirty`` when the work tree has uncommitted changes; ``unknown`` outside git."""
+    """HEAD's commit, with ``+dirty`` when tracked files other than :data:`OUTPUT_PATHS` have uncommitted
+    changes; ``unknown`` outside git."""
     cwd = repo or Path(__file__).resolve().parents[2]
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, timeout=10)
         if head.returncode:
             return "unknown"
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=cwd,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
+        excluded = [f":(top,exclude){p}" for p in OUTPUT_PATHS]
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ":(top)", *excluded],
+                               cwd=cwd, capture_output=True, text=True, timeout=10).stdout.strip()
         return head.stdout.strip() + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
