@@ -92,3 +92,30 @@ def test_hyperparameter_table_marks_the_printed_rows():
 ])
 def test_verdict_needs_the_order_and_separated_intervals(stats, higher, verdict):
     assert report.best_is_separated(stats, "hrbts", higher=higher) == verdict
+
+
+def _sine_runs(hrbts_seeds, fifo_seeds, detections):
+    """A SettingRuns of synthetic sine runs: every buffer returns -500 except FIFO (-400); ``detections``
+    maps an HRBTS seed to its number of detected boundaries."""
+    index = pd.DataFrame([{"buffer": b, "seed": s, "run_id": f"{b}{s}"}
+                          for b in report.PAPER_BUFFERS_ORDER for s in (hrbts_seeds if b != "fifo" else fifo_seeds)])
+    evals = pd.DataFrame([{"buffer": r.buffer, "seed": r.seed, "run_id": r.run_id, "eval_task": task, "step": step,
+                           "episode": 0, "return": -400.0 if r.buffer == "fifo" else -500.0}
+                          for r in index.itertuples() for task in range(3) for step in (0, 10, 20, 30)])
+    bounds = pd.DataFrame([{"buffer": "hrbts", "seed": s, "run_id": f"hrbts{s}", "step": 100 * (i + 1)}
+                           for s, n in detections.items() for i in range(n)])
+    return report.SettingRuns(None, index, evals, pd.DataFrame(), bounds)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("hrbts_seeds", "detections", "verdict"), [
+    ((0, 1), {0: 1, 1: 2}, report.FAILS),      # detections on every seed: the first half fails
+    ((0, 1), {0: 1}, report.UNCLEAR),          # one seed without detections: no verdict from the counts
+    ((0,), {0: 3}, report.UNCLEAR),            # one seed is too few to call the counts systematic
+    ((0, 1), {}, report.HOLDS),                # no detections and FIFO ahead: the claim holds
+])
+def test_sine_claim_counts_detections_per_seed(hrbts_seeds, detections, verdict):
+    runs = _sine_runs(hrbts_seeds, (0, 1), detections)
+    claim = report.claim_f(runs)
+    if verdict == report.FAILS:
+        assert claim.gated_by == ("hrbts",) and "every seed" in " ".join(claim.evidence)
+    assert claim.verdict == verdict  # build_report then downgrades verdicts whose gating buffers lack seeds

@@ -52,6 +52,8 @@ class Claim:
     text: str
     verdict: str = NOT_RUN
     evidence: list[str] = field(default_factory=list)
+    #: The buffers whose seed count decides whether the verdict needs more seeds (None: all of the setting's).
+    gated_by: tuple[str, ...] | None = None
 
 
 def ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
@@ -249,6 +251,9 @@ def claim_f(sine: SettingRuns | None) -> Claim:
     if sine is None or _lacks(sine, PAPER_BUFFERS_ORDER, c):
         return c
     n_det = {b: int(len(sine.bounds[sine.bounds["buffer"] == b])) if len(sine.bounds) else 0 for b in ("hrbts",)}
+    hrbts_seeds = sine.seeds_of("hrbts")
+    hrbts_bounds = sine.bounds[sine.bounds["buffer"] == "hrbts"] if len(sine.bounds) else sine.bounds
+    det_per_seed = {s: int((hrbts_bounds["seed"] == s).sum()) if len(hrbts_bounds) else 0 for s in hrbts_seeds}
     curve = metrics.eval_curve(sine.evals)
     last = sorted(curve["step"].unique())[-3:]
     final = curve[curve["step"].isin(last)].groupby(["buffer", "seed"], as_index=False)["return"].mean()
@@ -258,7 +263,13 @@ def claim_f(sine: SettingRuns | None) -> Claim:
     base_top = max((stats[b][2] for b in base), default=np.inf)
     beats = any(stats[cb][1] > base_top for cb in ("hrbts", "hcb") if cb in stats)
     no_detection = n_det["hrbts"] == 0
-    if not base or not any(b in stats for b in ("hrbts", "hcb")):
+    # The claim is a conjunction. Detections are counts, not estimates: when HRBTS detects boundaries on
+    # every one of at least MIN_SEEDS seeds, its first half fails whatever the returns say.
+    detects_always = len(det_per_seed) >= MIN_SEEDS and all(n > 0 for n in det_per_seed.values())
+    if detects_always:
+        c.verdict = FAILS
+        c.gated_by = ("hrbts",)
+    elif not base or not any(b in stats for b in ("hrbts", "hcb")):
         c.verdict = UNCLEAR
     elif no_detection and not beats:
         c.verdict = HOLDS
@@ -266,8 +277,11 @@ def claim_f(sine: SettingRuns | None) -> Claim:
         c.verdict = FAILS
     else:
         c.verdict = UNCLEAR
+    per_seed = ", ".join(f"seed {s}: {n}" for s, n in det_per_seed.items())
     c.evidence += [f"Boundaries detected by HRBTS over all its sine runs: {n_det['hrbts']} "
-                   f"({len(sine.seeds_of('hrbts'))} seeds).", "",
+                   f"({len(hrbts_seeds)} seeds; {per_seed})."
+                   + (" It detects boundaries on every seed, so the claim's first half (no detections) does "
+                      "not hold, whatever the returns below say." if detects_always else ""), "",
                    f"Final performance: mean return over the three test tasks and the last 3 evaluations "
                    f"(steps {', '.join(map(str, last))}); best curiosity buffer {curious_best:.1f}:", "",
                    *stats_table(stats, "final mean return", digits=1)]
@@ -430,7 +444,8 @@ def build_report(profile: str, seeds: list[int], results: str | Path | None = No
     for c in claims:
         runs = loaded[settings[c.key]]
         if runs is not None and c.verdict in (HOLDS, FAILS):
-            fewest = int(runs.index.groupby("buffer")["seed"].nunique().min())
+            gate = runs.index if c.gated_by is None else runs.index[runs.index["buffer"].isin(c.gated_by)]
+            fewest = int(gate.groupby("buffer")["seed"].nunique().min())
             if fewest < MIN_SEEDS:
                 c.evidence.append(f"Only {fewest} seed so far: its interval is a point, so the verdict stays "
                                   f"inconclusive (on this seed the claim would read: {c.verdict}).")
