@@ -119,3 +119,51 @@ def test_sine_claim_counts_detections_per_seed(hrbts_seeds, detections, verdict)
     if verdict == report.FAILS:
         assert claim.gated_by == ("hrbts",) and "every seed" in " ".join(claim.evidence)
     assert claim.verdict == verdict  # build_report then downgrades verdicts whose gating buffers lack seeds
+
+
+class _TraceContext:
+    """The part of an ArtifactContext that :func:`report.sine_detection_checks` reads: the config and the
+    HRBTS detector tables."""
+
+    def __init__(self, cfg, traces):
+        self.config = cfg
+        self._traces = traces
+
+    def table(self, name, buffers=None):
+        assert name == "detector" and buffers == ["hrbts"]
+        return self._traces
+
+
+def _streaming_trace(signal, cfg, seed, tamper=False):
+    """The detector table a run records: the streaming detector's trace over ``signal``."""
+    from curiosity_replay.detector import SNRDetector
+
+    d = cfg.detector
+    det = SNRDetector(d.n, d.k, d.m, record_trace=True)
+    for v in signal:
+        det.update(float(v))
+    tr = pd.DataFrame(det.trace())
+    if tamper:  # a recorded boundary the rule does not give
+        tr.loc[len(tr) - 1, "boundary"] = True
+    tr["env_time"] = tr["index"] + 300
+    tr["seed"], tr["buffer"] = seed, "hrbts"
+    return tr
+
+
+def test_sine_detection_checks_replay_the_recorded_stream():
+    cfg = load_config("pendulum", "sine", "quick")
+    rng = np.random.default_rng(0)
+    signal = 0.01 * rng.random(6000)
+    signal[4000] = 30.0  # a spike after 3400 quiet values: > k = 2400 here, < the paper's k = 8000
+    traces = pd.concat([_streaming_trace(signal, cfg, 0), _streaming_trace(signal[:3000], cfg, 1)])
+    runs = report.SettingRuns(_TraceContext(cfg, traces), pd.DataFrame(), pd.DataFrame(), pd.DataFrame(),
+                              pd.DataFrame())
+    text = "\n".join(report.sine_detection_checks(runs))
+    assert "finds exactly the recorded boundaries" in text
+    assert f"| 0 | 4000 | {cfg.schedule.value(4300):.2f} | 3400 |" in text
+    assert text.splitlines()[-2].endswith("| 4000 | none |")  # the paper's k does not fire on it
+    assert text.splitlines()[-1].startswith("| 1 | none |")
+
+    tampered = pd.concat([_streaming_trace(signal, cfg, 0, tamper=True)])
+    runs = report.SettingRuns(_TraceContext(cfg, tampered), *[pd.DataFrame()] * 4)
+    assert "does NOT reproduce" in "\n".join(report.sine_detection_checks(runs))
