@@ -183,7 +183,8 @@ def test_hash_is_stable_across_fresh_processes():
 ONE_FIELD_CHANGES = [
     {"buffer_size": 20001}, {"fifo_frac": 0.1}, {"batch_size": 256}, {"action_limit": 2.0},
     {"timeout_terminal": True}, {"warmup_steps": 512}, {"eval_interval": 1000}, {"eval_episodes": 9},
-    {"episode_steps": 100}, {"max_subreservoirs": 4}, {"schedule_variant": "as_run"}, {"time_scale": 0.5, "eval_interval": 2500},
+    {"episode_steps": 100}, {"max_subreservoirs": 4}, {"schedule_variant": "as_run"},
+    {"time_scale": 0.5, "eval_interval": 2500},
     {"buffer_scale": 0.5}, {"sac.lr": 1e-3}, {"sac.gamma": 0.98}, {"sac.tau": 0.01}, {"sac.hidden": [64, 64]},
     {"detector.n": 601}, {"detector.k": 8001}, {"detector.m": 1.6}, {"curiosity.members": 2},
     {"curiosity.weights": [0, 1, 0.1]}, {"curiosity.fifo_frac": 0.15}, {"curiosity.feed": "new"},
@@ -486,7 +487,8 @@ def test_missing_key_in_a_hyperparam_file(paper_copy):
 def test_unknown_section_and_bad_rows_in_a_hyperparam_file(paper_copy):
     path = paper_copy / "hyperparams" / "table3_sine.toml"
     path.write_text(path.read_text() + "\n[walker2d]\nbatch_size = 1\n")
-    with pytest.raises(ValueError, match=r"table3_sine.toml: unknown section or key 'walker2d'.*\[pendulum\], \[hopper\]"):
+    with pytest.raises(ValueError,
+                       match=r"table3_sine.toml: unknown section or key 'walker2d'.*\[pendulum\], \[hopper\]"):
         load_config("pendulum", "sine")
 
 

@@ -163,7 +163,8 @@ def test_update_equals_autograd_adam_on_each_members_loss() -> None:
     ens = CuriosityEnsemble(S, A, members=2, weights=(1.0, 1.0, 0.0), hidden=(32, 32), batch_size=64, seed=2)
     o, a, r, o2 = stream(300, seed=4)
     ens.push(o, a, r, o2)
-    ref = {h: [p.detach().clone().requires_grad_(True) for p in ens.nets[h].parameter_list()] for h in ("forward", "inverse")}
+    ref = {h: [p.detach().clone().requires_grad_(True) for p in ens.nets[h].parameter_list()]
+           for h in ("forward", "inverse")}
     opts = {h: torch.optim.Adam(ps, lr=3e-4) for h, ps in ref.items()}
     replay = np.random.default_rng()
     replay.bit_generator.state = ens.rng.bit_generator.state

@@ -403,7 +403,7 @@ def test_zero_window_after_nonzero_values() -> None:
     """Sliding-mean drift must not turn an all-zero window into a candidate (μ must come out as 0)."""
     rng = np.random.default_rng(5)
     n, k, m = 50, 0, 1e12
-    for trial in range(10):
+    for _ in range(10):
         head = rng.exponential(rng.uniform(0.1, 10.0), int(rng.integers(n, 20 * n)))
         x = np.concatenate([head, np.zeros(3 * n)])
         det, _ = run_stream(x, n, k, m)
@@ -424,7 +424,7 @@ def test_tiny_positive_window_after_large_values() -> None:
     rng = np.random.default_rng(8)
     n, k, m = 50, 0, 1.5
     drifted = 0
-    for trial in range(20):
+    for _ in range(20):
         head = rng.exponential(rng.uniform(0.1, 10.0), int(rng.integers(n, 20 * n)))
         x = np.concatenate([head, np.full(3 * n, 1e-20)])
         det, _ = run_stream(x, n, k, m)

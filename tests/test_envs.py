@@ -235,7 +235,7 @@ def test_hopper_terminates_and_refuses_to_step_past_the_end() -> None:
     with pytest.raises(RuntimeError, match="reset"):
         env.step(env.action_space.sample())
     env.reset()
-    for step in range(1, EPISODE_STEPS["hopper"] + 1):
+    for step in range(1, EPISODE_STEPS["hopper"] + 1):  # noqa: B007 (read after the loop)
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         if terminated or truncated:
             break

@@ -86,7 +86,8 @@ def test_sac_learns_stationary_pendulum_for_3_of_4_seeds() -> None:
         for proc in running.values():  # outcome decided: the rest cannot change it
             proc.kill()
             proc.wait()
-    summary = {s: (r["reached_at"], round(float(r["best"]), 1), round(float(r["wall_s"]), 1)) for s, r in results.items()}
+    summary = {s: (r["reached_at"], round(float(r["best"]), 1), round(float(r["wall_s"]), 1))
+               for s, r in results.items()}
     print(f"\nseed: (step reaching {THRESHOLD}, best eval return, wall s) = {summary}; "
           f"total {time.perf_counter() - t0:.0f} s")
     assert passed >= NEEDED, f"only {passed} seeds reached {THRESHOLD} within {MAX_STEPS} steps: {results}"

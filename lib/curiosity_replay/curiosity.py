@@ -192,7 +192,8 @@ class CuriosityEnsemble:
         with torch.no_grad():
             for head in self.active_heads:
                 idx = self.rng.integers(0, self._size, size=(self.members, self.batch_size))
-                o, act, r, o2 = (torch.from_numpy(x[idx]) for x in (self._obs, self._action, self._reward, self._next_obs))
+                o, act, r, o2 = (torch.from_numpy(x[idx])
+                                 for x in (self._obs, self._action, self._reward, self._next_obs))
                 inputs, target = self._head_io(head, o, act, r, o2)
                 pred, cache = self.nets[head].forward_cached(inputs)
                 diff = pred - target  # (M, B, out)
