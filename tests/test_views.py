@@ -94,13 +94,15 @@ def test_verdict_needs_the_order_and_separated_intervals(stats, higher, verdict)
     assert report.best_is_separated(stats, "hrbts", higher=higher) == verdict
 
 
-def _sine_runs(hrbts_seeds, fifo_seeds, detections):
-    """A SettingRuns of synthetic sine runs: every buffer returns -500 except FIFO (-400); ``detections``
-    maps an HRBTS seed to its number of detected boundaries."""
+def _sine_runs(hrbts_seeds, fifo_seeds, detections, returns=None):
+    """A SettingRuns of synthetic sine runs: every buffer returns -500 except FIFO (-400), or what
+    ``returns`` maps it to (the same on every seed); ``detections`` maps an HRBTS seed to its number of
+    detected boundaries."""
+    returns = {"fifo": -400.0, **(returns or {})}
     index = pd.DataFrame([{"buffer": b, "seed": s, "run_id": f"{b}{s}"}
                           for b in report.PAPER_BUFFERS_ORDER for s in (hrbts_seeds if b != "fifo" else fifo_seeds)])
     evals = pd.DataFrame([{"buffer": r.buffer, "seed": r.seed, "run_id": r.run_id, "eval_task": task, "step": step,
-                           "episode": 0, "return": -400.0 if r.buffer == "fifo" else -500.0}
+                           "episode": 0, "return": returns.get(r.buffer, -500.0)}
                           for r in index.itertuples() for task in range(3) for step in (0, 10, 20, 30)])
     bounds = pd.DataFrame([{"buffer": "hrbts", "seed": s, "run_id": f"hrbts{s}", "step": 100 * (i + 1)}
                            for s, n in detections.items() for i in range(n)])
@@ -119,6 +121,14 @@ def test_sine_claim_counts_detections_per_seed(hrbts_seeds, detections, verdict)
     if verdict == report.FAILS:
         assert claim.gated_by == ("hrbts",) and "every seed" in " ".join(claim.evidence)
     assert claim.verdict == verdict  # build_report then downgrades verdicts whose gating buffers lack seeds
+    assert "do not contradict the claim's second half" in " ".join(claim.evidence)  # FIFO is ahead
+
+
+def test_sine_claim_says_which_curiosity_buffer_beats_fifo_and_mtr():
+    runs = _sine_runs((0, 1), (0, 1), {}, returns={"hcb": -300.0})
+    claim = report.claim_f(runs)
+    assert claim.verdict == report.FAILS and "Beats FIFO and MTR" in " ".join(claim.evidence)
+    assert "): HCB." in " ".join(claim.evidence)
 
 
 class _TraceContext:

@@ -285,6 +285,14 @@ def claim_f(sine: SettingRuns | None) -> Claim:
                    f"Final performance: mean return over the three test tasks and the last 3 evaluations "
                    f"(steps {', '.join(map(str, last))}); best curiosity buffer {curious_best:.1f}:", "",
                    *stats_table(stats, "final mean return", digits=1)]
+    winners = [buffer_label(cb) for cb in ("hrbts", "hcb") if cb in stats and stats[cb][1] > base_top]
+    if base and winners:
+        c.evidence += ["", f"Beats FIFO and MTR (lower end of its interval above the upper ends of theirs): "
+                       f"{', '.join(winners)}. So the claim's second half (no gain over FIFO or MTR) does not "
+                       "hold either."]
+    elif base:
+        c.evidence += ["", "No curiosity-based buffer's interval lies clear above FIFO's and MTR's: the "
+                       "returns do not contradict the claim's second half."]
     if sine.ctx is not None and det_per_seed:
         c.evidence += ["", *sine_detection_checks(sine)]
     return c
