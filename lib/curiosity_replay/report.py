@@ -261,7 +261,9 @@ def claim_f(sine: SettingRuns | None) -> Claim:
     curious_best = max(stats[b][0] for b in ("hrbts", "hcb") if b in stats) if stats else np.nan
     base = [b for b in ("fifo", "mtr") if b in stats]
     base_top = max((stats[b][2] for b in base), default=np.inf)
-    beats = any(stats[cb][1] > base_top for cb in ("hrbts", "hcb") if cb in stats)
+    # the curiosity buffers whose interval lies clear above FIFO's and MTR's
+    winners = [buffer_label(cb) for cb in ("hrbts", "hcb") if cb in stats and stats[cb][1] > base_top]
+    beats = bool(winners)
     no_detection = n_det["hrbts"] == 0
     # The claim is a conjunction. Detections are counts, not estimates: when HRBTS detects boundaries on
     # every one of at least MIN_SEEDS seeds, its first half fails whatever the returns say.
@@ -285,7 +287,6 @@ def claim_f(sine: SettingRuns | None) -> Claim:
                    f"Final performance: mean return over the three test tasks and the last 3 evaluations "
                    f"(steps {', '.join(map(str, last))}); best curiosity buffer {curious_best:.1f}:", "",
                    *stats_table(stats, "final mean return", digits=1)]
-    winners = [buffer_label(cb) for cb in ("hrbts", "hcb") if cb in stats and stats[cb][1] > base_top]
     if base and winners:
         c.evidence += ["", f"Beats FIFO and MTR (lower end of its interval above the upper ends of theirs): "
                        f"{', '.join(winners)}. So the claim's second half (no gain over FIFO or MTR) does not "
