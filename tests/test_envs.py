@@ -239,7 +239,7 @@ def test_hopper_terminates_and_refuses_to_step_past_the_end() -> None:
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         if terminated or truncated:
             break
-    assert terminated and step < 200  # random actions at high power fall within tens of steps (§4.2)
+    assert terminated and step < 200  # random actions at high power fall within tens of steps (SPEC §4.2)
     with pytest.raises(RuntimeError, match="terminated"):
         env.step(env.action_space.sample())
     env.reset()

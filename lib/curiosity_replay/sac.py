@@ -1,6 +1,6 @@
 """Soft Actor-Critic with automatic entropy tuning, as specified in SPEC §3.10.
 
-Paper: Pathmanathan, Díaz-Rodríguez, Del Ser (2023), §3.4 (SAC, [256, 256], lr 3e-4, batch 512).
+Paper: Pathmanathan, Díaz-Rodríguez, Del Ser (2023), paper §3.4 (SAC, [256, 256], lr 3e-4, batch 512).
 
 The paper's regime is small networks and one update per env step on a CPU, where a plain autograd
 implementation spends about a third of its time outside the matrix products: building and walking the

@@ -489,7 +489,7 @@ class ProlongedSchedule(_PiecewiseSchedule):
     Pendulum l = 1.0 / 1.4 / 1.8 on [0, 20k) / [20k, 120k) / [120k, 150k); Hopper p = 0.75 / 4.75 / 8.75
     on [0, 50k) / [50k, 350k) / [350k, 400k); Walker2d p = 1.4 / 7.4 / 13.4 on [0, 250k) / [250k, 350k) /
     [350k, 400k); Meta-World reach → button-press-topdown → push (values 0 / 1 / 2) on [0, 50k) /
-    [50k, 150k) / [150k, 200k). The phases of Tables 5-7 are these windows (not Table 5's caption, §8.3).
+    [50k, 150k) / [150k, 200k). The phases of Tables 5-7 are these windows (not Table 5's caption, SPEC §8.3).
 
     Args:
         env: any of :data:`ENVS`.

@@ -7,7 +7,7 @@ from the long-term part; while the long-term part holds fewer than its share, th
 - HRB   (``hrb``):    long-term part = uniform-key reservoir (paper §1.1)
 - HCB   (``hcb``):    long-term part = curiosity-key reservoir, no detector (paper §2.3; SPEC §3.9)
 - HRBTS (``hrbts``):  task-separated uniform reservoir split by the SNR detector (paper §2.2)
-- hcb_ts:             task-separated curiosity reservoir split by the detector (the authors' "HCB"; §2 a)
+- hcb_ts:             task-separated curiosity reservoir split by the detector (the authors' "HCB"; SPEC §2 a)
 - oracle:             HRBTS whose boundaries are the true task changes
 """
 
