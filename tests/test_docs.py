@@ -249,7 +249,11 @@ def quoted_errors(text: str, documents: dict[str, str]) -> list[str]:
 
 
 def tracked_files() -> list[str]:
-    out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    """``git ls-files`` of the checkout (the tests are skipped outside a git checkout, e.g. an sdist)."""
+    try:
+        out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError) as err:
+        pytest.skip(f"the documentation checks need a git checkout of the repository ({err})")
     return [p for p in out.splitlines() if (ROOT / p).is_file()]
 
 
