@@ -55,6 +55,7 @@ from pathlib import Path
 from typing import Any
 
 from curiosity_replay.schedules import (
+    CONTROL_SETTINGS,
     ENVS,
     PARAM_NAMES,
     SCHEDULE_VARIANTS,
@@ -919,9 +920,15 @@ def load_config(env: str, setting: str, profile: str = PAPER_PROFILE,
     Returns:
         The frozen, validated :class:`RunConfig`.
 
+    A control setting of :data:`curiosity_replay.schedules.CONTROL_SETTINGS` (``prolonged_stationary``,
+    ``prolonged_shifted``; issue 12) loads its base setting with its ``schedule_variant``: the config says
+    setting ``prolonged`` and the variant, so the paper's settings keep their configs and run ids.
+
     Raises:
         ConfigError: (a ``ValueError``) with what is wrong and the allowed values.
     """
+    if isinstance(setting, str) and setting in CONTROL_SETTINGS:
+        setting, overrides = _control_overrides(setting, overrides)
     try:
         check_env_setting(env, setting)
     except ValueError as e:
@@ -960,6 +967,17 @@ def load_config(env: str, setting: str, profile: str = PAPER_PROFILE,
         if not origins:
             raise
         raise ConfigError(f"{e} [{'; '.join(origins)}]", *e.paths) from None
+
+
+def _control_overrides(setting: str, overrides: Mapping[str, Any] | None) -> tuple[str, dict[str, Any]]:
+    """(base setting, overrides with the control's schedule_variant) of a control setting name."""
+    base, variant = CONTROL_SETTINGS[setting]
+    extra = dict(overrides or {})
+    if extra.get("schedule_variant", variant) != variant:
+        raise ConfigError(f"setting {setting!r} is the {base} setting with schedule_variant={variant!r}; "
+                          f"overrides ask for schedule_variant={extra['schedule_variant']!r}: drop one of them")
+    extra["schedule_variant"] = variant
+    return base, extra
 
 
 def _build(env: str, setting: str, profile: str, base: Mapping[tuple[str, ...], Any],

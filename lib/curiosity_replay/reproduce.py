@@ -255,7 +255,7 @@ class ArtifactContext:
             meta = store.load(rid).meta
             self._run_ids[(job.buffer, job.seed)] = rid
             rows.append({"buffer": job.buffer, "seed": job.seed, "run_id": rid, "store": str(store.root),
-                         "config_hash": meta.get("config_hash"), "commit": meta.get("provenance", {}).get("commit"),
+                         "config_hash": meta.get("config_hash"), "commit": run_commit(meta),
                          "wall_time_s": meta.get("wall_time_s")})
         if not rows:
             raise RuntimeError(f"no run of {self.env} / {self.setting} ({self.profile}) exists in "
@@ -294,7 +294,7 @@ class ArtifactContext:
         for run in runs:
             store = self._store_of(run["run_id"])
             if store is not None:
-                commits.add(store.load(run["run_id"]).meta.get("provenance", {}).get("commit"))
+                commits.add(run_commit(store.load(run["run_id"]).meta))
         return {
             "artifact_id": self.artifact_id, "env": self.env, "setting": self.setting, "profile": self.profile,
             "seeds": self.seeds, "buffers": self.buffers, "config_hash": self.config.config_hash(),
@@ -386,6 +386,29 @@ def open_artifact(artifact_id: str, *, env: str, setting: str, profile: str = "q
                            workers, config)
 
 
+def run_commit(meta: Mapping[str, Any]) -> str:
+    """The commit that produced a run: ``run.json``'s ``provenance.git_commit`` (:func:`results.provenance`).
+
+    Raises:
+        ValueError: the run records no commit (its ``run.json`` is not one this package wrote).
+    """
+    commit = meta.get("provenance", {}).get("git_commit")
+    if not commit:
+        raise ValueError(f"run {meta.get('run_id')!r} has no provenance.git_commit in its run.json; "
+                         "a run written by curiosity_replay.experiment always has one")
+    return str(commit)
+
+
+#: The profile whose artifacts sit directly in ``figures/`` (what the project ships); every other
+#: profile's go to ``figures/<profile>/`` so that rendering it never overwrites a shipped file (issue 12).
+FLAT_PROFILE = "quick"
+
+
+def profile_figures_dir(figures: Path, profile: str) -> Path:
+    """Where :func:`reproduce` writes ``profile``'s artifacts: ``figures`` for ``quick``, else ``figures/<profile>``."""
+    return figures if profile == FLAT_PROFILE else figures / profile
+
+
 def _repo_path(p: str | Path) -> Path:
     p = Path(p)
     return p if p.is_absolute() else REPO_DIR / p
@@ -402,7 +425,7 @@ class ArtifactResult:
 
 
 def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds: str | None = None,
-              figures: str | Path = FIGURES_DIR, results: str | Path = LOCAL_RESULTS_DIR,
+              figures: str | Path | None = None, results: str | Path = LOCAL_RESULTS_DIR,
               shipped: str | Path | None = None, workers: int = 2, executed: str | Path | None = None,
               missing: str = "train", stop_on_error: bool = False, progress: bool = True) -> list[ArtifactResult]:
     """Execute the notebooks of the manifest entries ``ids`` (all by default) with papermill, in order.
@@ -413,6 +436,8 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
     run is trained once however many figures use it).
 
     Args:
+        figures: output folder; ``None`` = the profile's: ``figures/`` for ``quick`` (what is shipped) and
+            ``figures/<profile>/`` for any other, so a paper-profile render sits beside the quick one.
         missing: ``train`` the runs no store holds, or ``skip`` them (an artifact with no run at all is
             then reported as ``skipped``).
 
@@ -429,9 +454,13 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
     seeds = seeds if seeds is not None else DEFAULT_SEEDS.get(profile, "0")
     parse_seed_list(seeds)
     selected = load_manifest().select(ids)
-    figures_dir, results_dir = _repo_path(figures), _repo_path(results)
+    # No figures folder given: the profile's own (figures/ for quick, figures/<profile>/ otherwise).
+    figures_dir = _repo_path(figures) if figures is not None else profile_figures_dir(FIGURES_DIR, profile)
+    results_dir = _repo_path(results)
     shipped_dir = _repo_path(shipped) if shipped is not None else shipped_results_dir()
-    executed_dir = _repo_path(executed) if executed is not None else figures_dir / "executed"
+    executed_dir = (_repo_path(executed) if executed is not None
+                    else profile_figures_dir(FIGURES_DIR / "executed", profile) if figures is None
+                    else figures_dir / "executed")
     executed_dir.mkdir(parents=True, exist_ok=True)
     out: list[ArtifactResult] = []
     bar = None
@@ -494,7 +523,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", default=None, help="comma-separated artifact ids (default: every manifest entry)")
     parser.add_argument("--profile", default="quick", help=f"one of {', '.join(available_profiles())}")
     parser.add_argument("--seeds", default=None, help="e.g. 0-2 (default: 0-2 for quick, 0-7 for paper, 0 for smoke)")
-    parser.add_argument("--figures", default=str(FIGURES_DIR), help="output directory (default: figures/)")
+    parser.add_argument("--figures", default=None,
+                        help="output directory (default: figures/ for quick, figures/<profile>/ otherwise)")
     parser.add_argument("--results", default=str(LOCAL_RESULTS_DIR), help="local results cache (default: results/)")
     parser.add_argument("--shipped", default=None, help="shipped results (default: paper/results/)")
     parser.add_argument("--workers", type=int, default=2, help="parallel training runs (default 2)")

@@ -52,6 +52,8 @@ __all__ = [
     "SCHEDULE_VARIANTS",
     "SETTINGS",
     "SETTINGS_BY_ENV",
+    "CONTROL_SETTINGS",
+    "PROLONGED_CONTROL_SEGMENTS",
     "TEST_VALUES",
     "TOTAL_STEPS",
     "FrequentSchedule",
@@ -83,8 +85,30 @@ SETTINGS_BY_ENV: dict[str, tuple[str, ...]] = {
     "metaworld": ("prolonged",),
 }
 
-#: Variants of the frequent schedule (SPEC §2 m, §4.6). Only ``table4`` exists for the other settings.
-SCHEDULE_VARIANTS: tuple[str, ...] = ("table4", "as_run")
+#: Variants of the schedules: ``table4`` (every setting), ``as_run`` (frequent; SPEC §2 m, §4.6), and the
+#: two detector controls of the prolonged setting (issue 12; :data:`PROLONGED_CONTROL_SEGMENTS`).
+SCHEDULE_VARIANTS: tuple[str, ...] = ("table4", "as_run", "stationary", "shifted")
+FREQUENT_VARIANTS: tuple[str, ...] = ("table4", "as_run")
+PROLONGED_VARIANTS: tuple[str, ...] = ("table4", "stationary", "shifted")
+
+#: Controls for claim (g), "the detector finds the true boundaries" (issue 12): not settings of the paper.
+#: ``stationary`` is the prolonged stream with no change at all (its first task for the whole of T), so
+#: every detection on it is a false one; ``shifted`` moves the first change point from 20 000 to 60 000
+#: and keeps the second (120 000), so a detector that follows the stream must move its first detection
+#: with it. Both keep T, so every other quantity (N, k, evaluation cadence) is the prolonged setting's.
+#: Keyed by (env, variant) -> (change points, values) in paper steps; time_scale applies as usual.
+PROLONGED_CONTROL_SEGMENTS: dict[tuple[str, str], tuple[tuple[int, ...], tuple[float, ...]]] = {
+    ("pendulum", "stationary"): ((0,), (1.0,)),
+    ("pendulum", "shifted"): ((0, 60_000, 120_000), (1.0, 1.4, 1.8)),
+}
+
+#: Setting names that select a control: ``--setting prolonged_stationary`` is the prolonged setting with
+#: ``schedule_variant = "stationary"`` (its config says setting ``prolonged``; the variant is in the config
+#: and so in the run id, while every existing setting keeps its config and run id).
+CONTROL_SETTINGS: dict[str, tuple[str, str]] = {
+    "prolonged_stationary": ("prolonged", "stationary"),
+    "prolonged_shifted": ("prolonged", "shifted"),
+}
 
 #: The paper's sine factor (Table 3 formula, "sin(t·10⁻⁴)"; SPEC §2 l).
 DEFAULT_SINE_FREQ: float = 1e-4
@@ -504,12 +528,20 @@ class ProlongedSchedule(_PiecewiseSchedule):
 
     def __init__(self, env: str, *, variant: str = "table4", time_scale: float = 1.0) -> None:
         super().__init__(env, variant=variant, time_scale=time_scale)
-        if self.variant != "table4":
+        if self.variant not in PROLONGED_VARIANTS:
             raise ValueError(
-                f"schedule_variant={variant!r} exists only for the frequent setting; the prolonged setting has "
-                "'table4' only (the authors' code ran Table 2's change points, SPEC §2 n)"
+                f"schedule_variant={variant!r} does not exist for the prolonged setting; it has "
+                f"{', '.join(PROLONGED_VARIANTS)} (the authors' code ran Table 2's change points, SPEC §2 n; "
+                "stationary and shifted are the detector controls of issue 12)"
             )
-        cps, values = PROLONGED_SEGMENTS[env]
+        if self.variant == "table4":
+            cps, values = PROLONGED_SEGMENTS[env]
+        elif (env, self.variant) in PROLONGED_CONTROL_SEGMENTS:
+            cps, values = PROLONGED_CONTROL_SEGMENTS[(env, self.variant)]
+        else:
+            have = sorted({e for e, _ in PROLONGED_CONTROL_SEGMENTS})
+            raise ValueError(f"the {self.variant!r} control of the prolonged setting is defined for "
+                             f"{', '.join(have)} only; got env {env!r}")
         phases = tuple(
             Phase(a, b, TEST_VALUES[env].index(v))
             for a, b, v in zip(cps, cps[1:] + (TOTAL_STEPS[env],), values, strict=True)
@@ -534,6 +566,9 @@ class FrequentSchedule(_PiecewiseSchedule):
 
     def __init__(self, env: str, variant: str = "table4", *, time_scale: float = 1.0) -> None:
         super().__init__(env, variant=variant, time_scale=time_scale)
+        if self.variant not in FREQUENT_VARIANTS:
+            raise ValueError(f"schedule_variant={variant!r} does not exist for the frequent setting; it has "
+                             f"{', '.join(FREQUENT_VARIANTS)} (SPEC §2 m)")
         cps, values = FREQUENT_SEGMENTS[(env, self.variant)]
         self._init_segments(cps, values, FREQUENT_PHASES[(env, self.variant)])
 

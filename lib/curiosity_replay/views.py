@@ -126,6 +126,44 @@ def thin_trace(trace: pd.DataFrame, max_rows: int = 5000) -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------------------------- paper tables
+def seed_counts(runs: pd.DataFrame) -> str:
+    """The seeds behind a figure or table, per buffer, for its title (issue 12: state the real count).
+
+    ``runs`` is the index of :meth:`~curiosity_replay.reproduce.ArtifactContext.ensure_runs` (columns
+    buffer, seed). Gives ``"3 seeds per buffer"`` when every buffer has the same count, else the count of
+    each, e.g. ``"seeds per buffer: FIFO 3, HRB 2"``.
+
+    Raises:
+        ValueError: ``runs`` lacks the buffer or seed column, or is empty.
+    """
+    from curiosity_replay.plots import buffer_label
+
+    if not {"buffer", "seed"} <= set(runs.columns) or runs.empty:
+        raise ValueError(f"runs must be a non-empty frame with columns buffer and seed; got columns "
+                         f"{list(runs.columns)} and {len(runs)} rows")
+    counts = runs.groupby("buffer", sort=False)["seed"].nunique()
+    if counts.nunique() == 1:
+        n = int(counts.iloc[0])
+        return f"{n} seed{'s' if n != 1 else ''} per buffer"
+    return "seeds per buffer: " + ", ".join(f"{buffer_label(b)} {int(n)}" for b, n in counts.items())
+
+
+def phase_tables_both(eval_df: pd.DataFrame, phases: Sequence[Sequence[int]]) -> pd.DataFrame:
+    """Tables 5-9 with both phase statistics of SPEC §2 v side by side (issue 12).
+
+    ``mean``/``std`` are the whole-window statistic (``stat="mean"``: the mean over every evaluation in
+    [start, end)); ``end_mean``/``end_std`` the late-phase one (``stat="end"``: the last evaluation at or
+    before the window's end, which is what a task reached by the end of its phase). Shape: one row per
+    phase × test task × buffer, as :func:`curiosity_replay.metrics.phase_table`.
+    """
+    from curiosity_replay import metrics
+
+    whole = metrics.phase_table(eval_df, phases, stat="mean")
+    late = metrics.phase_table(eval_df, phases, stat="end").rename(columns={"mean": "end_mean", "std": "end_std"})
+    keys = ["phase", "phase_task", "eval_task", "buffer", "n_seeds"]
+    return whole.merge(late[[*keys, "end_mean", "end_std"]], on=keys, how="left", validate="one_to_one")
+
+
 def read_reported(file_name: str) -> pd.DataFrame:
     """One of the paper's Appendix C tables from ``paper/reported/`` (columns phase, phase_task,
     eval_task, buffer, mean, std, dominant).
@@ -154,11 +192,15 @@ def beside_paper(ours: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
 
 def phase_table_markdown(table: pd.DataFrame, labels: Sequence[str], title: str) -> str:
     """Tables 5-9 as Markdown: one block per phase, a row per test task, a column per buffer; each cell
-    is ``ours ± std`` over seeds with the paper's ``mean ± std`` below it."""
+    is ``ours ± std`` over seeds (the whole-window mean; with an ``end_mean`` column, the late-phase
+    statistic below it) with the paper's ``mean ± std`` below that."""
     from curiosity_replay.plots import buffer_label
 
     buffers = list(dict.fromkeys(table["buffer"]))
-    lines = [f"### {title}", "", "Each cell: ours, mean ± std over seeds (SPEC §2 v); below it, the paper's.", ""]
+    late = "end_mean" in table.columns
+    lines = [f"### {title}", "", "Each cell: ours, mean ± std over seeds of the whole-window mean (SPEC §2 v)"
+             + ("; below it `end`, the late-phase statistic (the last evaluation at or before the window's end)"
+                if late else "") + "; below that, the paper's.", ""]
     for phase, block in table.groupby("phase", sort=True):
         task = int(block["phase_task"].iloc[0])
         lines += [f"**Phase {phase}** (learner on task {task}: {labels[task - 1]})", "",
@@ -173,7 +215,8 @@ def phase_table_markdown(table: pd.DataFrame, labels: Sequence[str], title: str)
                     continue
                 r = row.iloc[0]
                 paper = ("–" if pd.isna(r.get("paper_mean")) else f"{r['paper_mean']:.1f} ± {r['paper_std']:.1f}")
-                cells.append(f"{r['mean']:.1f} ± {r['std']:.1f}<br>paper {paper}")
+                end = f"<br>end {r['end_mean']:.1f} ± {r['end_std']:.1f}" if late else ""
+                cells.append(f"{r['mean']:.1f} ± {r['std']:.1f}{end}<br>paper {paper}")
             lines.append(f"| {labels[int(eval_task) - 1]} | " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
