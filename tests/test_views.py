@@ -111,24 +111,29 @@ def _sine_runs(hrbts_seeds, fifo_seeds, detections, returns=None):
 
 @pytest.mark.parametrize(("hrbts_seeds", "detections", "verdict"), [
     ((0, 1), {0: 1, 1: 2}, report.FAILS),      # detections on every seed: the first half fails
-    ((0, 1), {0: 1}, report.UNCLEAR),          # one seed without detections: no verdict from the counts
-    ((0,), {0: 3}, report.UNCLEAR),            # one seed is too few to call the counts systematic
+    ((0, 1), {0: 1}, report.FAILS),            # issue 12: any boundary on any seed refutes "detects none"
+    ((0,), {0: 3}, report.FAILS),              # a count: one seed suffices to refute it
     ((0, 1), {}, report.HOLDS),                # no detections and FIFO ahead: the claim holds
+    ((0,), {}, report.UNCLEAR),                # no detection on one seed is not yet evidence
 ])
 def test_sine_claim_counts_detections_per_seed(hrbts_seeds, detections, verdict):
     runs = _sine_runs(hrbts_seeds, (0, 1), detections)
     claim = report.claim_f(runs)
-    if verdict == report.FAILS:
-        assert claim.gated_by == ("hrbts",) and "every seed" in " ".join(claim.evidence)
-    assert claim.verdict == verdict  # build_report then downgrades verdicts whose gating buffers lack seeds
-    assert "do not contradict the claim's second half" in " ".join(claim.evidence)  # FIFO is ahead
+    text = " ".join(claim.evidence)
+    per_seed = ", ".join(f"seed {s}: {detections.get(s, 0)}" for s in hrbts_seeds)
+    assert f"per seed: {per_seed} " in text
+    assert claim.count_based == (verdict == report.FAILS)  # a refuting count is exempt from the seed gate
+    assert claim.verdict == verdict
+    assert "| HRBTS | does not beat | does not beat |" in text  # FIFO is ahead, MTR level
 
 
 def test_sine_claim_says_which_curiosity_buffer_beats_fifo_and_mtr():
     runs = _sine_runs((0, 1), (0, 1), {}, returns={"hcb": -300.0})
     claim = report.claim_f(runs)
-    assert claim.verdict == report.FAILS and "Beats FIFO and MTR" in " ".join(claim.evidence)
-    assert "): HCB." in " ".join(claim.evidence)
+    assert claim.verdict == report.FAILS and "| HCB | beats | beats |" in " ".join(claim.evidence)
+    runs = _sine_runs((0, 1), (0, 1), {}, returns={"hcb": -450.0})  # above MTR (-500) only: still fails
+    claim = report.claim_f(runs)
+    assert claim.verdict == report.FAILS and "| HCB | does not beat | beats |" in " ".join(claim.evidence)
 
 
 class _TraceContext:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -54,6 +54,10 @@ class Claim:
     evidence: list[str] = field(default_factory=list)
     #: The buffers whose seed count decides whether the verdict needs more seeds (None: all of the setting's).
     gated_by: tuple[str, ...] | None = None
+    #: The runs the verdict rests on (for the seed gate of :func:`gate_on_seeds`).
+    runs: list[SettingRuns] = field(default_factory=list)
+    #: A verdict from counts (detections), not estimates: one seed decides it, no interval needed.
+    count_based: bool = False
 
 
 def ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
@@ -83,10 +87,14 @@ def best_is_separated(stats: dict[str, tuple[float, float, float]], best: str, h
     return FAILS if beaten else UNCLEAR
 
 
-def stats_table(stats: dict[str, tuple[float, float, float]], header: str, digits: int = 3) -> list[str]:
-    lines = [f"| buffer | {header} (mean over seeds [95 % CI]) |", "|---|---|"]
+def stats_table(stats: dict[str, tuple[float, float, float]], header: str, digits: int = 3,
+                seeds: dict[str, int] | None = None) -> list[str]:
+    """A buffer-per-row Markdown table of mean [95 % CI]; with ``seeds``, a column of seeds per buffer."""
+    extra = " seeds |" if seeds is not None else ""
+    lines = [f"| buffer | {header} (mean over seeds [95 % CI]) |{extra}", "|---|---|" + ("---|" if extra else "")]
     for b in [b for b in PAPER_BUFFERS_ORDER if b in stats] + [b for b in stats if b not in PAPER_BUFFERS_ORDER]:
-        lines.append(f"| {buffer_label(b)} | {fmt_ci(*stats[b], digits=digits)} |")
+        count = f" {seeds.get(b, 0)} |" if seeds is not None else ""
+        lines.append(f"| {buffer_label(b)} | {fmt_ci(*stats[b], digits=digits)} |{count}")
     return lines
 
 
@@ -107,6 +115,11 @@ class SettingRuns:
 
     def seeds_of(self, buffer: str) -> list[int]:
         return sorted(self.index.loc[self.index["buffer"] == buffer, "seed"].tolist())
+
+    @property
+    def seed_counts(self) -> dict[str, int]:
+        """Seeds per buffer that have a run (titles state them: issue 12)."""
+        return {b: int(n) for b, n in self.index.groupby("buffer", sort=False)["seed"].nunique().items()}
 
 
 def load_setting(setting: str, profile: str, seeds: list[int], results: str | Path | None,
@@ -158,8 +171,10 @@ def claim_a(pro: SettingRuns | None) -> Claim:
     T = pro.cfg.total_steps
     stats = _snapshot_evenness(pro, T)
     c.verdict = best_is_separated(stats, "hrbts")
+    c.runs.append(pro)
     c.evidence += [f"Evenness E = −Σ p ln p / ln K of the non-FIFO part at s = T = {T} (SPEC §7 item 6; 1 = "
-                   "every task seen so far holds the same share):", "", *stats_table(stats, "E at T")]
+                   "every task seen so far holds the same share):", "",
+                   *stats_table(stats, "E at T", seeds=pro.seed_counts)]
     second = pro.cfg.schedule.change_points[-1]  # Fig. 10's middle snapshot: the end of the dominant task
     mid = _snapshot_evenness(pro, second)
     if mid:
@@ -184,36 +199,144 @@ def claim_b(pro: SettingRuns | None) -> Claim:
         worst = max(worst, abs(m - expected[task]))
         rows.append(f"| {task_labels(cfg)[task]} | {expected[task]:.3f} | {fmt_ci(m, lo, hi, 3)} |")
     c.verdict = HOLDS if worst < 0.03 else (FAILS if worst > 0.08 else UNCLEAR)
+    c.runs.append(pro)
+    c.gated_by = ("hrb",)
+    c.evidence += [f"HRB seeds: {len(pro.seeds_of('hrb'))}."]
     c.evidence += [f"Non-FIFO shares of HRB at s = T = {T} against the share of time each task had among the "
                    f"{len(offered)} transitions offered to its reservoir (largest gap {worst:.3f}; holds below "
                    "0.03):", "", "| task | time share | HRB share |", "|---|---|---|", *rows]
     return c
 
 
-def claim_c(pro: SettingRuns | None) -> Claim:
-    c = Claim("c", "MTR is the most biased towards recent data (among the buffers that keep old data: all "
-                   "but FIFO, which by construction holds only the newest N).")
-    if pro is None or _lacks(pro, PAPER_BUFFERS_ORDER[1:], c):
-        return c
+CLAIM_C = ("Among the buffers that keep old data (all but FIFO), MTR holds the largest share of the most "
+           "exposed task (l = 1.4) at the paper's snapshot times (Figs. 10 and 18).")
+
+
+def snapshot_share_verdict(stats: dict[str, tuple[float, float, float]]) -> str:
+    """Verdict at one snapshot: MTR's share of the task is the largest, its interval clear of the others."""
+    return best_is_separated(stats, "mtr", higher=True)
+
+
+def combine_snapshots(verdicts: Sequence[str]) -> str:
+    """The claim is made for every snapshot: it holds when it holds at each, and fails when it fails at one."""
+    if not verdicts:
+        return NOT_RUN
+    if FAILS in verdicts:
+        return FAILS
+    return HOLDS if all(v == HOLDS for v in verdicts) else UNCLEAR
+
+
+def _task_shares(runs: SettingRuns, task: int, step: int) -> dict[str, tuple[float, float, float]]:
+    """Per buffer but FIFO: share of ``task`` in the non-FIFO part (MTR whole, as Figs. 10/18) at ``step``."""
+    comp = runs.comp[runs.comp["buffer"] != "fifo"]
+    shares = metrics.composition_shares(comp, view="non_fifo", tasks=list(range(len(runs.cfg.test_values))))
+    at = shares[(shares["step"] == step) & (shares["task"] == task)]
+    return {b: ci(v) for b, v in _per_seed(at, "share").items()}
+
+
+def _caption_times(cfg: RunConfig) -> list[int]:
+    from curiosity_replay.schedules import CAPTION_SNAPSHOT_TIMES
+    from curiosity_replay.views import scaled_snapshot_times
+
+    return scaled_snapshot_times(cfg, CAPTION_SNAPSHOT_TIMES.get((cfg.env, cfg.setting, cfg.schedule_variant), ()))
+
+
+def _claim_c_setting(runs: SettingRuns, setting: str, figure: str) -> tuple[list[str], list[str]]:
+    """(per-snapshot verdicts, evidence lines) of claim (c) on one setting."""
+    cfg = runs.cfg
+    task = cfg.schedule.dominant_task
+    first_seen = min(a for (a, _), t in zip(cfg.schedule.windows, _segment_tasks(cfg), strict=True) if t == task)
+    label = task_labels(cfg)[task]
+    rows = [f"| s | {' | '.join(buffer_label(b) for b in PAPER_BUFFERS_ORDER[1:])} | verdict at s |",
+            "|---|" + "---|" * (len(PAPER_BUFFERS_ORDER) - 1) + "---|"]
+    verdicts = []
+    for step in _caption_times(cfg):
+        stats = _task_shares(runs, task, step)
+        if step <= first_seen:
+            v = f"not counted: {label} not yet seen"
+        else:
+            v = snapshot_share_verdict(stats)
+            verdicts.append(v)
+        cells = [fmt_ci(*stats[b], digits=3) if b in stats else "–" for b in PAPER_BUFFERS_ORDER[1:]]
+        rows.append(f"| {step} | {' | '.join(cells)} | {v} |")
+    seeds = ", ".join(f"{buffer_label(b)} {n}" for b, n in runs.seed_counts.items() if b != "fifo")
+    return verdicts, [f"{setting.capitalize()} ({figure}'s snapshot times, scaled by the profile): share of {label} "
+                      f"in the non-FIFO part (MTR whole), mean over seeds [95 % CI] (seeds: {seeds}):", "", *rows]
+
+
+def claim_c(pro: SettingRuns | None, freq: SettingRuns | None = None) -> Claim:
+    c = Claim("c", CLAIM_C)
+    verdicts: list[str] = []
+    for runs, setting, figure in ((pro, "prolonged", "Fig. 10"), (freq, "frequent", "Fig. 18")):
+        if runs is None:
+            c.evidence += [f"{setting.capitalize()}: no runs yet.", ""]
+            continue
+        if _lacks(runs, PAPER_BUFFERS_ORDER[1:], c):
+            continue
+        v, lines = _claim_c_setting(runs, setting, figure)
+        verdicts += v
+        c.runs.append(runs)
+        c.evidence += [*lines, ""]
+    c.gated_by = PAPER_BUFFERS_ORDER[1:]
+    c.verdict = combine_snapshots(verdicts)
+    c.evidence.append("Rule: at each snapshot after the task is first seen, MTR's share is the largest with its "
+                      "interval clear of every other buffer's (holds), another buffer's is clearly larger (does "
+                      "not hold), or neither; the claim holds when it holds at every snapshot and fails when it "
+                      "fails at one.")
+    if pro is not None and not _lacks(pro, PAPER_BUFFERS_ORDER[1:], Claim("", "")):
+        c.evidence += ["", *recency_extra(pro)]
+    return c
+
+
+def recency_extra(pro: SettingRuns) -> list[str]:
+    """Extra, not the paper's claim: the mean age of each buffer's transitions at T (lower = more recent)."""
     T = pro.cfg.total_steps
     comp = pro.comp[(pro.comp["step"] == T) & (pro.comp["buffer"] != "fifo")]
     weighted = comp.assign(w=comp["count"] * comp["mean_step"])
     ages = weighted.groupby(["buffer", "seed"], as_index=False)[["w", "count"]].sum()
     ages["age"] = T - ages["w"] / ages["count"]
     stats = {b: ci(v) for b, v in _per_seed(ages, "age").items()}
-    c.verdict = best_is_separated(stats, "mtr", higher=False)
-    c.evidence += [f"Mean age (T − mean `step`) of the whole buffer's transitions at s = T = {T}, in env steps "
-                   "(lower = more recent):", "", *stats_table(stats, "mean age", digits=0)]
-    return c
+    order = best_is_separated(stats, "mtr", higher=False)
+    return [f"Extra (recency, not the paper's words): mean age (T − mean `step`) of the whole buffer's "
+            f"transitions at s = T = {T} in the prolonged setting, in env steps (lower = more recent; MTR the "
+            f"most recent: {order}):", "", *stats_table(stats, "mean age", digits=0, seeds=pro.seed_counts)]
 
 
-def _phase_per_seed(runs: SettingRuns, phase: int, eval_task: int) -> dict[str, np.ndarray]:
-    """Per-seed phase statistic (SPEC §2 v) of ``phase`` (1-based) on ``eval_task`` (0-based)."""
+PHASE_STATS = ("mean", "end")
+
+
+def _phase_per_seed(runs: SettingRuns, phase: int, eval_task: int, stat: str = "mean") -> dict[str, np.ndarray]:
+    """Per-seed phase statistic (SPEC §2 v) of ``phase`` (1-based) on ``eval_task`` (0-based).
+
+    ``stat="mean"``: the mean over every evaluation in [start, end) (the whole-window mean, Tables 5-9 and
+    the verdicts); ``"end"``: the last evaluation at or before ``end`` (the late-phase statistic,
+    :func:`curiosity_replay.metrics.phase_table`), what the task reached by the end of its window.
+    """
+    if stat not in PHASE_STATS:
+        raise ValueError(f"stat must be one of {PHASE_STATS}; got {stat!r}")
     start, end, _ = runs.cfg.schedule.phases[phase - 1]
     curve = metrics.eval_curve(runs.evals)
-    inside = curve[(curve["step"] >= start) & (curve["step"] < end) & (curve["eval_task"] == eval_task)]
-    per = inside.groupby(["buffer", "seed"], as_index=False)["return"].mean()
+    curve = curve[curve["eval_task"] == eval_task]
+    if stat == "mean":
+        inside = curve[(curve["step"] >= start) & (curve["step"] < end)]
+        per = inside.groupby(["buffer", "seed"], as_index=False)["return"].mean()
+    else:
+        per = curve[curve["step"] <= end].sort_values("step").groupby(["buffer", "seed"], as_index=False).last()
     return _per_seed(per, "return")
+
+
+def _both_stats_evidence(runs: SettingRuns, phase: int, eval_task: int, what: str) -> tuple[dict, list[str]]:
+    """(whole-window stats, evidence) of one phase × test task: the mean the verdict uses, then the
+    late-phase statistic beside it, each with the seeds per buffer."""
+    whole = {b: ci(v) for b, v in _phase_per_seed(runs, phase, eval_task).items()}
+    late = {b: ci(v) for b, v in _phase_per_seed(runs, phase, eval_task, "end").items()}
+    n = runs.seed_counts
+    lines = ["| buffer | whole-window mean [95 % CI] (the verdict's) | late-phase `end` [95 % CI] | seeds |",
+             "|---|---|---|---|"]
+    for b in [b for b in PAPER_BUFFERS_ORDER if b in whole]:
+        lines.append(f"| {buffer_label(b)} | {fmt_ci(*whole[b])} | {fmt_ci(*late[b])} | {n.get(b, 0)} |")
+    end_verdict = best_is_separated(late, what)
+    return whole, [*lines, "", f"On the late-phase statistic the same rule would read: {end_verdict}."]
 
 
 def claim_d(pro: SettingRuns | None) -> Claim:
@@ -221,11 +344,12 @@ def claim_d(pro: SettingRuns | None) -> Claim:
                    "phase 2 (paper, Table 5 phase 2, l = 1.0: HRBTS −368.8 vs −791.9 to −911.9).")
     if pro is None or _lacks(pro, PAPER_BUFFERS_ORDER, c):
         return c
-    stats = {b: ci(v) for b, v in _phase_per_seed(pro, 2, 0).items()}
+    stats, lines = _both_stats_evidence(pro, 2, 0, "hrbts")
     c.verdict = best_is_separated(stats, "hrbts")
+    c.runs.append(pro)
     start, end, _ = pro.cfg.schedule.phases[1]
-    c.evidence += [f"Mean evaluation return on l = 1.0 over phase 2 [{start}, {end}) (SPEC §2 v), per buffer:", "",
-                   *stats_table(stats, "return on l = 1.0, phase 2", digits=1)]
+    c.evidence += [f"Evaluation return on l = 1.0 in phase 2 [{start}, {end}) (SPEC §2 v), per buffer. The verdict "
+                   "uses the whole-window mean, as Table 5 prints it:", "", *lines]
     return c
 
 
@@ -235,14 +359,52 @@ def claim_e(freq: SettingRuns | None) -> Claim:
         return c
     T = freq.cfg.total_steps
     even = _snapshot_evenness(freq, T)
-    ret = {b: ci(v) for b, v in _phase_per_seed(freq, 3, 0).items()}
+    ret, lines = _both_stats_evidence(freq, 3, 0, "hcb")
     v1, v2 = best_is_separated(even, "hcb"), best_is_separated(ret, "hcb")
     c.verdict = HOLDS if v1 == v2 == HOLDS else (FAILS if FAILS in (v1, v2) else UNCLEAR)
+    c.runs.append(freq)
     start, end, _ = freq.cfg.schedule.phases[2]
-    c.evidence += [f"Evenness of the non-FIFO part at s = T = {T} ({v1}):", "", *stats_table(even, "E at T"), "",
-                   f"Mean return on l = 1.0 over Table 8's phase 3 [{start}, {end}) ({v2}):", "",
-                   *stats_table(ret, "return on l = 1.0, phase 3", digits=1)]
+    c.evidence += [f"Evenness of the non-FIFO part at s = T = {T} ({v1}):", "",
+                   *stats_table(even, "E at T", seeds=freq.seed_counts), "",
+                   f"Return on l = 1.0 in Table 8's phase 3 [{start}, {end}) ({v2}; the verdict uses the "
+                   "whole-window mean, as Table 8 prints it):", "", *lines]
     return c
+
+
+CURIOUS_BUFFERS, BASELINES = ("hrbts", "hcb"), ("fifo", "mtr")
+
+
+def detection_verdict(per_seed: Mapping[int, int]) -> str:
+    """First half of (f), "detects no task boundaries": a count, so one detection on one seed refutes it.
+
+    Holds when HRBTS detects nothing on each of at least :data:`MIN_SEEDS` seeds; inconclusive with fewer.
+    """
+    if any(n > 0 for n in per_seed.values()):
+        return FAILS
+    return HOLDS if len(per_seed) >= MIN_SEEDS else (UNCLEAR if per_seed else NOT_RUN)
+
+
+def beats_table(stats: Mapping[str, tuple[float, float, float]]) -> dict[tuple[str, str], bool]:
+    """(curiosity buffer, baseline) -> the curiosity buffer beats that baseline on its own: the lower end of
+    its interval lies above the upper end of the baseline's (each baseline tested separately)."""
+    return {(cb, base): stats[cb][1] > stats[base][2]
+            for cb in CURIOUS_BUFFERS if cb in stats for base in BASELINES if base in stats}
+
+
+def returns_verdict(beats: Mapping[tuple[str, str], bool]) -> str:
+    """Second half of (f), "do not beat FIFO or MTR": fails when a curiosity buffer beats either one."""
+    if not beats:
+        return NOT_RUN
+    return FAILS if any(beats.values()) else HOLDS
+
+
+def combine_halves(first: str, second: str) -> str:
+    """A conjunction: fails when either half fails, holds when both hold, else inconclusive."""
+    if FAILS in (first, second):
+        return FAILS
+    if first == second and first in (HOLDS, NOT_RUN):
+        return first
+    return UNCLEAR
 
 
 def claim_f(sine: SettingRuns | None) -> Claim:
@@ -250,51 +412,32 @@ def claim_f(sine: SettingRuns | None) -> Claim:
                    "FIFO or MTR.")
     if sine is None or _lacks(sine, PAPER_BUFFERS_ORDER, c):
         return c
-    n_det = {b: int(len(sine.bounds[sine.bounds["buffer"] == b])) if len(sine.bounds) else 0 for b in ("hrbts",)}
-    hrbts_seeds = sine.seeds_of("hrbts")
-    hrbts_bounds = sine.bounds[sine.bounds["buffer"] == "hrbts"] if len(sine.bounds) else sine.bounds
-    det_per_seed = {s: int((hrbts_bounds["seed"] == s).sum()) if len(hrbts_bounds) else 0 for s in hrbts_seeds}
+    c.runs.append(sine)
+    bounds = sine.bounds[sine.bounds["buffer"] == "hrbts"] if len(sine.bounds) else sine.bounds
+    det_per_seed = {s: int((bounds["seed"] == s).sum()) if len(bounds) else 0 for s in sine.seeds_of("hrbts")}
     curve = metrics.eval_curve(sine.evals)
     last = sorted(curve["step"].unique())[-3:]
     final = curve[curve["step"].isin(last)].groupby(["buffer", "seed"], as_index=False)["return"].mean()
     stats = {b: ci(v) for b, v in _per_seed(final, "return").items()}
-    curious_best = max(stats[b][0] for b in ("hrbts", "hcb") if b in stats) if stats else np.nan
-    base = [b for b in ("fifo", "mtr") if b in stats]
-    base_top = max((stats[b][2] for b in base), default=np.inf)
-    # the curiosity buffers whose interval lies clear above FIFO's and MTR's
-    winners = [buffer_label(cb) for cb in ("hrbts", "hcb") if cb in stats and stats[cb][1] > base_top]
-    beats = bool(winners)
-    no_detection = n_det["hrbts"] == 0
-    # The claim is a conjunction. Detections are counts, not estimates: when HRBTS detects boundaries on
-    # every one of at least MIN_SEEDS seeds, its first half fails whatever the returns say.
-    detects_always = len(det_per_seed) >= MIN_SEEDS and all(n > 0 for n in det_per_seed.values())
-    if detects_always:
-        c.verdict = FAILS
-        c.gated_by = ("hrbts",)
-    elif not base or not any(b in stats for b in ("hrbts", "hcb")):
-        c.verdict = UNCLEAR
-    elif no_detection and not beats:
-        c.verdict = HOLDS
-    elif beats:
-        c.verdict = FAILS
-    else:
-        c.verdict = UNCLEAR
+    beats = beats_table(stats)
+    first, second = detection_verdict(det_per_seed), returns_verdict(beats)
+    c.verdict = combine_halves(first, second)
+    # A refutation by a count needs no interval: one seed with a detection suffices.
+    c.count_based = first == FAILS
     per_seed = ", ".join(f"seed {s}: {n}" for s, n in det_per_seed.items())
-    c.evidence += [f"Boundaries detected by HRBTS over all its sine runs: {n_det['hrbts']} "
-                   f"({len(hrbts_seeds)} seeds; {per_seed})."
-                   + (" It detects boundaries on every seed, so the claim's first half (no detections) does "
-                      "not hold, whatever the returns below say." if detects_always else ""), "",
-                   f"Final performance: mean return over the three test tasks and the last 3 evaluations "
-                   f"(steps {', '.join(map(str, last))}); best curiosity buffer {curious_best:.1f}:", "",
-                   *stats_table(stats, "final mean return", digits=1)]
-    if base and winners:
-        c.evidence += ["", f"Beats FIFO and MTR (lower end of its interval above the upper ends of theirs): "
-                       f"{', '.join(winners)}. So the claim's second half (no gain over FIFO or MTR) does not "
-                       "hold either."]
-    elif base:
-        c.evidence += ["", "No curiosity-based buffer's interval lies clear above FIFO's and MTR's: the "
-                       "returns do not contradict the claim's second half."]
-    if sine.ctx is not None and det_per_seed:
+    rows = ["| curiosity buffer | vs FIFO | vs MTR |", "|---|---|---|"]
+    for cb in CURIOUS_BUFFERS:
+        cells = [("beats" if beats[(cb, b)] else "does not beat") if (cb, b) in beats else "–" for b in BASELINES]
+        rows.append(f"| {buffer_label(cb)} | {' | '.join(cells)} |")
+    c.evidence += [f"First half, no detections ({first}; it fails if HRBTS detects any boundary on any seed): "
+                   f"boundaries detected by HRBTS per seed: {per_seed} ({sum(det_per_seed.values())} in all over "
+                   f"{len(det_per_seed)} seeds).", "",
+                   f"Second half, no gain over FIFO or MTR ({second}; each baseline on its own: a curiosity "
+                   "buffer beats it when the lower end of its interval lies above the upper end of the "
+                   "baseline's). Final performance: mean return over the three test tasks and the last 3 "
+                   f"evaluations (steps {', '.join(map(str, last))}):", "",
+                   *stats_table(stats, "final mean return", digits=1, seeds=sine.seed_counts), "", *rows]
+    if sine.ctx is not None and any(det_per_seed.values()):
         c.evidence += ["", *sine_detection_checks(sine)]
     return c
 
@@ -349,10 +492,93 @@ def sine_detection_checks(sine: SettingRuns) -> list[str]:
             "", *rows]
 
 
-def claim_g(pro: SettingRuns | None) -> Claim:
+CONTROL_SETTINGS_G = ("prolonged_stationary", "prolonged_shifted")
+#: A stationary stream with at least this many false detections per 100 000 steps makes a prolonged
+#: "holds" inconclusive: the true-boundary rate of the prolonged setting is 2 per 150 000 steps (1.3).
+FALSE_RATE_LIMIT = 1.0
+SWEEP_COMMAND = ("python -m curiosity_replay sweep --env pendulum --setting {setting} --buffers hrbts --seeds 0 "
+                 "--profile {profile} --workers 1 --results results --checkpoint-every 10000")
+
+
+@dataclass
+class ControlRuns:
+    """The HRBTS runs of one detector control (issue 12) that exist: config, seeds, run ids, boundaries."""
+
+    setting: str
+    cfg: RunConfig
+    seeds: list[int]
+    run_ids: list[str]
+    bounds: pd.DataFrame  # columns seed, step (one row per detection)
+
+
+def load_control(setting: str, profile: str, seeds: Sequence[int], results: str | Path | None,
+                 shipped: str | Path | None) -> ControlRuns | None:
+    """The finished HRBTS runs of control ``setting`` at ``profile`` in the stores (``None`` if none)."""
+    from curiosity_replay.config import load_config
+    from curiosity_replay.experiment import RunSpec
+    from curiosity_replay.reproduce import LOCAL_RESULTS_DIR, REPO_DIR, shipped_results_dir
+    from curiosity_replay.results import ResultsStore
+
+    def where(p: str | Path | None, default: Path) -> Path:
+        return default if p is None else (Path(p) if Path(p).is_absolute() else REPO_DIR / p)
+
+    stores = [ResultsStore(where(shipped, shipped_results_dir())), ResultsStore(where(results, LOCAL_RESULTS_DIR))]
+    found, rids, frames = [], [], []
+    for seed in seeds:
+        rid = RunSpec("pendulum", setting, "hrbts", int(seed), profile).run_id()
+        store = next((st for st in stores if st.is_complete(rid)), None)
+        if store is None:
+            continue
+        run = store.load(rid)
+        found.append(int(seed))
+        rids.append(rid)
+        if "boundaries" in run.tables:
+            frames.append(run.table("boundaries")[["step"]].assign(seed=int(seed)))
+    if not found:
+        return None
+    bounds = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["step", "seed"])
+    return ControlRuns(setting, load_config("pendulum", setting, profile), found, rids, bounds)
+
+
+def false_detection_rates(ctrl: ControlRuns) -> dict[int, float]:
+    """Per seed: detections on the stationary stream per 100 000 env steps (every one is false)."""
+    T = ctrl.cfg.total_steps
+    return {s: int((ctrl.bounds["seed"] == s).sum()) * 100_000 / T for s in ctrl.seeds}
+
+
+def follows_shift(ctrl: ControlRuns, original_change_points: Sequence[int], window: int) -> dict[int, bool]:
+    """Per seed: the detections follow the moved change point: every true change point of the shifted
+    stream is matched within [g, g + window) and none falls in the window of the original first change
+    point (where nothing changes any more)."""
+    moved = [g for g in ctrl.cfg.schedule.change_points[1:] if g not in original_change_points]
+    old = [g for g in original_change_points[1:] if g not in ctrl.cfg.schedule.change_points]
+    out = {}
+    for seed in ctrl.seeds:
+        steps = ctrl.bounds.loc[ctrl.bounds["seed"] == seed, "step"].to_numpy()
+        hit = all(((steps >= g) & (steps < g + window)).any() for g in ctrl.cfg.schedule.change_points[1:])
+        ghost = any(((steps >= g) & (steps < g + window)).any() for g in old)
+        out[seed] = bool(hit and not ghost and moved)
+    return out
+
+
+def control_verdict(base: str, rates: Mapping[int, float] | None, follows: Mapping[int, bool] | None) -> str:
+    """(g) with its controls: a shifted stream whose detections do not follow the moved change point
+    refutes the claim (the prolonged detections were not caused by the change); false detections on
+    the stationary stream at :data:`FALSE_RATE_LIMIT` per 100 000 steps or more leave a "holds"
+    inconclusive. A control with no runs changes nothing (the report says so)."""
+    if follows and not all(follows.values()):
+        return FAILS
+    if base == HOLDS and rates and max(rates.values()) >= FALSE_RATE_LIMIT:
+        return UNCLEAR
+    return base
+
+
+def claim_g(pro: SettingRuns | None, controls: Mapping[str, ControlRuns | None] | None = None) -> Claim:
     c = Claim("g", "The detector finds the true boundaries in the prolonged setting.")
     if pro is None or _lacks(pro, ["hrbts"], c):
         return c
+    c.runs.append(pro)
+    c.gated_by = ("hrbts",)
     cfg = pro.cfg
     window = scaled_detection_window(cfg)
     runs = pro.index.loc[pro.index["buffer"] == "hrbts", ["buffer", "seed"]]
@@ -362,11 +588,11 @@ def claim_g(pro: SettingRuns | None) -> Claim:
     recall = table["recall"].to_numpy(float)
     precision = table["precision"].to_numpy(float)
     if np.all(recall == 1) and np.all(np.nan_to_num(precision) >= 0.5):
-        c.verdict = HOLDS
+        base = HOLDS
     elif np.nanmean(recall) < 0.5:
-        c.verdict = FAILS
+        base = FAILS
     else:
-        c.verdict = UNCLEAR
+        base = UNCLEAR
     rows = ["| seed | detections (step of the triggering transition) | precision | recall | mean latency | "
             "decision latency (+C_f) |", "|---|---|---|---|---|---|"]
     for _, r in table.sort_values("seed").iterrows():
@@ -374,8 +600,42 @@ def claim_g(pro: SettingRuns | None) -> Claim:
         rows.append(f"| {r['seed']} | {', '.join(map(str, steps)) or 'none'} | {r['precision']:.2f} | "
                     f"{r['recall']:.2f} | {r['mean_latency']:.0f} | {r.get('mean_decision_latency', np.nan):.0f} |")
     c.evidence += [f"True change points {list(cfg.schedule.change_points[1:])}; a detection matches the first one "
-                   f"in [g, g + {window}) (SPEC §7 item 5, W = 10 000 paper steps scaled):", "", *rows]
+                   f"in [g, g + {window}) (SPEC §7 item 5, W = 10 000 paper steps scaled); HRBTS seeds: "
+                   f"{len(runs)}; on the prolonged stream alone: {base}.", "", *rows, ""]
+    rates, follows, lines = _control_evidence(cfg, window, controls or {})
+    c.verdict = control_verdict(base, rates, follows)
+    c.evidence += lines
     return c
+
+
+def _control_evidence(cfg: RunConfig, window: int, controls: Mapping[str, ControlRuns | None]
+                      ) -> tuple[dict[int, float] | None, dict[int, bool] | None, list[str]]:
+    lines = ["Controls (issue 12; HRBTS, same profile): `prolonged_stationary` is the prolonged stream with no "
+             "change (l = 1.0 for the whole T, so every detection is false) and `prolonged_shifted` moves the "
+             "first change point from 20 000 to 60 000 paper steps (the second stays at 120 000), so the first "
+             "detection must move with it. Rule: a shifted run whose detections miss a true change point or "
+             "fire in the window of the old one refutes the claim; a stationary false-detection rate of "
+             f"{FALSE_RATE_LIMIT:g} per 100 000 steps or more leaves a prolonged \"holds\" inconclusive.", ""]
+    rates = follows = None
+    for setting in CONTROL_SETTINGS_G:
+        ctrl = controls.get(setting)
+        if ctrl is None:
+            command = SWEEP_COMMAND.format(setting=setting, profile=cfg.profile)
+            lines += [f"- `{setting}`: no runs yet. Run: `{command}`"]
+            continue
+        per_seed = {s: ctrl.bounds.loc[ctrl.bounds["seed"] == s, "step"].tolist() for s in ctrl.seeds}
+        det = "; ".join(f"seed {s}: {', '.join(map(str, v)) or 'none'}" for s, v in per_seed.items())
+        if setting == "prolonged_stationary":
+            rates = false_detection_rates(ctrl)
+            lines += [f"- `{setting}` (T = {ctrl.cfg.total_steps}, {len(ctrl.seeds)} seeds; detections {det}): "
+                      "false detections per 100 000 steps: "
+                      + ", ".join(f"seed {s}: {r:.2f}" for s, r in rates.items()) + "."]
+        else:
+            follows = follows_shift(ctrl, cfg.schedule.change_points, window)
+            lines += [f"- `{setting}` (true change points {list(ctrl.cfg.schedule.change_points[1:])}, "
+                      f"{len(ctrl.seeds)} seeds; detections {det}): the detections follow the moved change "
+                      "point: " + ", ".join(f"seed {s}: {'yes' if f else 'no'}" for s, f in follows.items()) + "."]
+    return rates, follows, lines
 
 
 # ----------------------------------------------------------------------------- beyond the paper
@@ -470,19 +730,23 @@ def phase_table_with_ci(runs: SettingRuns, reported_file: str) -> list[str]:
     paper = read_reported(reported_file)
     labels = task_labels(runs.cfg)
     lines = []
+    n = runs.seed_counts
     for phase, (start, end, task) in enumerate(runs.cfg.schedule.phases, start=1):
         lines += [f"**Phase {phase}** [{start}, {end}), learner on {labels[task]}", "",
-                  "| test task | " + " | ".join(buffer_label(b) for b in PAPER_BUFFERS_ORDER) + " |",
+                  "| test task | " + " | ".join(f"{buffer_label(b)} ({n.get(b, 0)} seeds)"
+                                               for b in PAPER_BUFFERS_ORDER) + " |",
                   "|---|" + "---|" * len(PAPER_BUFFERS_ORDER)]
         for eval_task in range(3):
             per = _phase_per_seed(runs, phase, eval_task)
+            late = _phase_per_seed(runs, phase, eval_task, "end")
             cells = []
             for b in PAPER_BUFFERS_ORDER:
                 p = paper[(paper["phase"] == phase) & (paper["eval_task"] == eval_task + 1)
                           & (paper["buffer"] == buffer_label(b))]
                 ptxt = f"{p['mean'].iloc[0]:.1f} ± {p['std'].iloc[0]:.1f}" if len(p) else "–"
                 ours = fmt_ci(*ci(per[b])) if b in per else "–"
-                cells.append(f"{ours}<br>paper {ptxt}")
+                end = fmt_ci(*ci(late[b])) if b in late else "–"
+                cells.append(f"{ours}<br>end {end}<br>paper {ptxt}")
             lines.append(f"| {labels[eval_task]} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines
@@ -494,72 +758,160 @@ def deviations_summary() -> list[str]:
     return [f"The runs follow `paper/DEVIATIONS.md` (sections: {'; '.join(heads)})."]
 
 
-def build_report(profile: str, seeds: list[int], results: str | Path | None = None,
-                 shipped: str | Path | None = None) -> str:
-    """The whole Markdown report (see the module docstring)."""
+#: The scales the report sets side by side (smoke runs mean nothing and get a report of their own).
+SCALES = ("quick", "paper")
+SETTING_OF = dict(zip("abcdefg", ["prolonged"] * 4 + ["frequent", "sine", "prolonged"], strict=True))
+
+
+def gate_on_seeds(c: Claim) -> None:
+    """An interval needs two seeds: a holds / does not hold on fewer is reported as inconclusive, with what
+    the verdict would read. Verdicts from counts (:attr:`Claim.count_based`) are exempt."""
+    if c.verdict not in (HOLDS, FAILS) or c.count_based or not c.runs:
+        return
+    counts = []
+    for runs in c.runs:
+        idx = runs.index if c.gated_by is None else runs.index[runs.index["buffer"].isin(c.gated_by)]
+        if len(idx):
+            counts.append(int(idx.groupby("buffer")["seed"].nunique().min()))
+    fewest = min(counts, default=0)
+    if fewest < MIN_SEEDS:
+        c.evidence.append(f"Only {fewest} seed so far: its interval is a point, so the verdict stays "
+                          f"inconclusive (on this seed the claim would read: {c.verdict}).")
+        c.verdict = UNCLEAR
+
+
+@dataclass
+class ScaleReport:
+    """Everything the report says about one profile: its runs, the controls and the claims."""
+
+    profile: str
+    seeds: list[int]
+    loaded: dict[str, SettingRuns | None]
+    controls: dict[str, ControlRuns | None]
+    claims: list[Claim]
+
+    @property
+    def has_runs(self) -> bool:
+        return any(r is not None for r in self.loaded.values()) or any(c is not None for c in self.controls.values())
+
+
+def evaluate_scale(profile: str, seeds: list[int], results: str | Path | None = None,
+                   shipped: str | Path | None = None) -> ScaleReport:
+    """Load the runs of one profile that exist and evaluate claims (a)-(g) on them."""
     loaded = {s: load_setting(s, profile, seeds, results, shipped) for s in ("prolonged", "frequent", "sine")}
-    claims = [claim_a(loaded["prolonged"]), claim_b(loaded["prolonged"]), claim_c(loaded["prolonged"]),
-              claim_d(loaded["prolonged"]), claim_e(loaded["frequent"]), claim_f(loaded["sine"]),
-              claim_g(loaded["prolonged"])]
-    settings = dict(zip("abcdefg", ["prolonged"] * 4 + ["frequent", "sine", "prolonged"], strict=True))
+    controls = {s: load_control(s, profile, seeds, results, shipped) for s in CONTROL_SETTINGS_G}
+    pro, freq = loaded["prolonged"], loaded["frequent"]
+    claims = [claim_a(pro), claim_b(pro), claim_c(pro, freq), claim_d(pro), claim_e(freq), claim_f(loaded["sine"]),
+              claim_g(pro, controls)]
     for c in claims:
-        runs = loaded[settings[c.key]]
-        if runs is not None and c.verdict in (HOLDS, FAILS):
-            gate = runs.index if c.gated_by is None else runs.index[runs.index["buffer"].isin(c.gated_by)]
-            fewest = int(gate.groupby("buffer")["seed"].nunique().min())
-            if fewest < MIN_SEEDS:
-                c.evidence.append(f"Only {fewest} seed so far: its interval is a point, so the verdict stays "
-                                  f"inconclusive (on this seed the claim would read: {c.verdict}).")
-                c.verdict = UNCLEAR
-    out = ["# Reproduction report: Pendulum", "",
-           f"Generated by `python -m curiosity_replay report --profile {profile} --seeds "
-           f"{','.join(map(str, seeds))}` at commit `{git_commit()}` on "
-           f"{time.strftime('%Y-%m-%d', time.gmtime())}. Every number below is computed from the runs listed "
-           "at the end (their run ids name directories of `paper/results/`, each with a `run.json` holding "
-           "the resolved config, its hash, the seed, the commit and the package versions). Intervals are 95 % "
-           f"percentile-bootstrap intervals of the mean over seeds ({REPS} resamples); with 3 seeds they are "
-           "wide, and a verdict is `holds` only when the intervals separate.", "",
-           f"Profile `{profile}`: see `paper/profiles/{profile}.toml` for what it cuts relative to the paper. "
-           + PROFILE_NOTES.get(profile, ""), "", "## Verdicts", "", "| claim | verdict |", "|---|---|"]
-    out += [f"| ({c.key}) {c.text} | **{c.verdict}** |" for c in claims]
-    out.append("")
-    for c in claims:
-        out += [f"### ({c.key}) {c.text}", "", f"Verdict: **{c.verdict}**.", ""]
-        out += c.evidence or ["No runs of this setting exist yet at this profile."]
-        out.append("")
+        gate_on_seeds(c)
+    return ScaleReport(profile, seeds, loaded, controls, claims)
+
+
+def verdict_table(scales: Sequence[ScaleReport]) -> list[str]:
+    """One row per claim, one column per profile (scale) that has runs."""
+    lines = ["| claim | " + " | ".join(f"`{sc.profile}`" for sc in scales) + " |", "|---|" + "---|" * len(scales)]
+    for i, c in enumerate(scales[0].claims):
+        lines.append(f"| ({c.key}) {c.text} | " + " | ".join(f"**{sc.claims[i].verdict}**" for sc in scales) + " |")
+    return lines
+
+
+def _scale_sections(sc: ScaleReport) -> list[str]:
+    """Tables 5 / 8, beyond-the-paper tables, bug checks and runs used, for one profile."""
+    out = []
     for setting, file, name in (("prolonged", "table5_pendulum_prolonged.csv", "Table 5"),
                                 ("frequent", "table8_pendulum_frequent.csv", "Table 8")):
-        runs = loaded[setting]
-        out += [f"## {name}: Pendulum {setting}, ours beside the paper's", ""]
+        runs = sc.loaded[setting]
+        out += [f"## {name}: Pendulum {setting}, ours beside the paper's (`{sc.profile}` profile)", ""]
         if runs is None:
             out += ["No runs yet.", ""]
             continue
-        out += ["Ours: per seed the mean evaluation return inside the phase window (SPEC §2 v), then the mean "
-                "over seeds [95 % CI]. The paper's: mean ± std over 8 seeds, as printed.", ""]
+        out += ["Ours: per seed the whole-window mean of the evaluation return inside the phase window (SPEC §2 "
+                "v; the statistic the verdicts use) and, below it, `end`, the late-phase statistic (the last "
+                "evaluation at or before the window's end); then the mean over seeds [95 % CI]. The column "
+                "heads give the seeds per buffer. The paper's: mean ± std over 8 seeds, as printed.", ""]
         out += phase_table_with_ci(runs, file)
-    for setting, runs in loaded.items():
+    for setting, runs in sc.loaded.items():
         if runs is not None:
-            out += [f"## Beyond the paper: Pendulum {setting}", "", *beyond_paper_table(runs), ""]
-    out += ["## Checks against bugs", "", *consistency_checks(loaded), ""]
-    out += ["## Deviations", "", *deviations_summary(), "", "## Runs used", ""]
-    for setting, runs in loaded.items():
+            out += [f"## Beyond the paper: Pendulum {setting} (`{sc.profile}` profile)", "",
+                    *beyond_paper_table(runs), ""]
+    if any(r is not None for r in sc.loaded.values()):
+        out += [f"## Checks against bugs (`{sc.profile}` profile)", "", *consistency_checks(sc.loaded), ""]
+    out += [f"## Runs used (`{sc.profile}` profile)", ""]
+    for setting, runs in sc.loaded.items():
         if runs is None:
             out.append(f"- {setting}: none")
             continue
-        idx = runs.index
-        groups = idx.groupby("buffer", sort=False)
+        groups = runs.index.groupby("buffer", sort=False)
         out.append(f"- {setting} (config hash `{runs.cfg.config_hash()}`): "
                    + "; ".join(f"{buffer_label(b)} seeds {sorted(g['seed'])} "
                                f"({', '.join(g.sort_values('seed')['run_id'])})" for b, g in groups))
-    out.append("")
+    for setting, ctrl in sc.controls.items():
+        out.append(f"- {setting}: " + (f"HRBTS seeds {ctrl.seeds} ({', '.join(ctrl.run_ids)}), config hash "
+                                       f"`{ctrl.cfg.config_hash()}`" if ctrl is not None else "none"))
+    return [*out, ""]
+
+
+def build_report(profiles: Sequence[str] | str, seeds: Mapping[str, list[int]] | list[int] | None = None,
+                 results: str | Path | None = None, shipped: str | Path | None = None) -> str:
+    """The whole Markdown report (see the module docstring): the verdict of each claim at each profile.
+
+    Args:
+        profiles: the profiles (scales) to set side by side; one that has no run at all is left out
+            (and said so), unless it is the only one.
+        seeds: per profile (a mapping) or for all of them (a list); ``None``: each profile's default.
+    """
+    profiles = [profiles] if isinstance(profiles, str) else list(profiles)
+    if not isinstance(seeds, Mapping):
+        seeds = {p: list(seeds) if seeds is not None else parse_seed_list(DEFAULT_SEEDS.get(p, "0")) for p in profiles}
+    evaluated = [evaluate_scale(p, seeds[p], results, shipped) for p in profiles]
+    scales = [sc for sc in evaluated if sc.has_runs] or evaluated[:1]
+    empty = [sc.profile for sc in evaluated if sc not in scales]
+    seed_text = "; ".join(f"{sc.profile}: {','.join(map(str, sc.seeds))}" for sc in scales)
+    out = ["# Reproduction report: Pendulum", "",
+           f"Generated by `python -m curiosity_replay report --profiles {','.join(profiles)}` (seeds asked for: "
+           f"{seed_text}) at commit `{git_commit()}` on {time.strftime('%Y-%m-%d', time.gmtime())}. Every number "
+           "below is computed from the runs listed at the end of each profile's part (their run ids name "
+           "directories of `paper/results/`, each with a `run.json` holding the resolved config, its hash, the "
+           "seed, the commit and the package versions). Intervals are 95 % percentile-bootstrap intervals of "
+           f"the mean over seeds ({REPS} resamples); with 3 seeds they are wide, and a verdict is `holds` only "
+           "when the intervals separate. Every table states the seeds per buffer it rests on.", ""]
+    for sc in scales:
+        out += [f"Profile `{sc.profile}`: see `paper/profiles/{sc.profile}.toml` for what it cuts relative to the "
+                f"paper. " + PROFILE_NOTES.get(sc.profile, ""), ""]
+    if empty:
+        out += [f"No runs yet at the profile(s) {', '.join(f'`{p}`' for p in empty)}: left out.", ""]
+    out += ["## Verdicts", "", "One column per profile (scale) that has runs.", "", *verdict_table(scales), ""]
+    for i, claim in enumerate(scales[0].claims):
+        out += [f"### ({claim.key}) {claim.text}", ""]
+        for sc in scales:
+            c = sc.claims[i]
+            out += [f"#### At the `{sc.profile}` profile: **{c.verdict}**", ""]
+            out += c.evidence or ["No runs of this setting exist yet at this profile."]
+            out.append("")
+    for sc in scales:
+        out += _scale_sections(sc)
+    out += ["## Deviations", "", *deviations_summary(), ""]
     return "\n".join(out)
+
+
+def report_profiles(profile: str, profiles: str | None) -> list[str]:
+    """The profiles a report covers: ``profiles`` (comma-separated) when given; else, for a scale of
+    :data:`SCALES`, every scale (those without runs are left out when the report is built), so that the
+    report sets the verdicts at each scale side by side; else ``profile`` alone (smoke)."""
+    if profiles:
+        return [p.strip() for p in profiles.split(",") if p.strip()]
+    return list(SCALES) if profile in SCALES else [profile]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m curiosity_replay report",
                                      description="Write the reproduction report (never trains).")
-    parser.add_argument("--profile", default="quick")
-    parser.add_argument("--seeds", default=None, help="default: the profile's (0-2 for quick)")
+    parser.add_argument("--profile", default="quick",
+                        help="quick or paper: the report covers both scales that have runs; smoke: its own report")
+    parser.add_argument("--profiles", default=None, help="comma-separated profiles to set side by side instead")
+    parser.add_argument("--seeds", default=None,
+                        help="seeds of --profile (of every one of --profiles); the others take their default")
     parser.add_argument("--results", default=None, help="local results cache (default: results/)")
     parser.add_argument("--shipped", default=None, help="shipped results (default: paper/results/)")
     parser.add_argument("--out", default=None,
@@ -567,18 +919,18 @@ def main(argv: list[str] | None = None) -> int:
                              "for the smoke profile, whose numbers mean nothing)")
     args = parser.parse_args(argv)
     try:
-        seeds = parse_seed_list(args.seeds if args.seeds is not None else DEFAULT_SEEDS.get(args.profile, "0"))
-        text = build_report(args.profile, seeds, args.results, args.shipped)
+        profiles = report_profiles(args.profile, args.profiles)
+        seeds = {p: parse_seed_list(args.seeds if args.seeds is not None and (args.profiles or p == args.profile)
+                                    else DEFAULT_SEEDS.get(p, "0")) for p in profiles}
+        text = build_report(profiles, seeds, args.results, args.shipped)
     except ValueError as err:
         parser.exit(2, f"error: {err}\n")
     from curiosity_replay.reproduce import FIGURES_DIR
     from curiosity_replay.results import atomic_write_bytes
 
-    default = (paper_dir() / "REPRODUCTION.md" if args.profile != "smoke"
-               else FIGURES_DIR / f"REPRODUCTION-{args.profile}.md")
+    default = (paper_dir() / "REPRODUCTION.md" if any(p in SCALES for p in profiles)
+               else FIGURES_DIR / f"REPRODUCTION-{'-'.join(profiles)}.md")
     out = Path(args.out) if args.out else default
     atomic_write_bytes(out, text.encode())
     print(f"wrote {out}")
     return 0
-
-

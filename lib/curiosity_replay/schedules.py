@@ -530,9 +530,10 @@ class ProlongedSchedule(_PiecewiseSchedule):
         super().__init__(env, variant=variant, time_scale=time_scale)
         if self.variant not in PROLONGED_VARIANTS:
             raise ValueError(
-                f"schedule_variant={variant!r} does not exist for the prolonged setting; it has "
-                f"{', '.join(PROLONGED_VARIANTS)} (the authors' code ran Table 2's change points, SPEC §2 n; "
-                "stationary and shifted are the detector controls of issue 12)"
+                f"schedule_variant={variant!r} is not a variant of the prolonged setting (as_run exists only for "
+                f"the frequent setting); the prolonged setting has {', '.join(PROLONGED_VARIANTS)} (the authors' "
+                "code ran Table 2's change points, SPEC §2 n; stationary and shifted are the detector controls "
+                "of issue 12)"
             )
         if self.variant == "table4":
             cps, values = PROLONGED_SEGMENTS[env]

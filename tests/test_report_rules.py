@@ -1,0 +1,163 @@
+"""Issue 12's verdict rules on synthetic inputs: each can come out either way.
+
+Also the control settings of claim (g): they resolve to new configs while every shipped run keeps its
+run id, and the report's side-by-side layout and seed counts.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from curiosity_replay import report, views
+from curiosity_replay.config import load_config
+from curiosity_replay.experiment import RunSpec
+from curiosity_replay.reproduce import FIGURES_DIR, profile_figures_dir, run_commit
+
+SHIPPED = Path(__file__).resolve().parents[1] / "paper" / "results"
+
+
+# ------------------------------------------------------------------------------------------- (c)
+@pytest.mark.parametrize(("stats", "expected"), [
+    ({"hrb": (0.6, 0.55, 0.65), "mtr": (0.9, 0.85, 0.95), "hrbts": (0.4, 0.3, 0.5)}, report.HOLDS),
+    ({"hrb": (0.6, 0.55, 0.87), "mtr": (0.9, 0.85, 0.95), "hrbts": (0.4, 0.3, 0.5)}, report.UNCLEAR),
+    ({"hrb": (0.7, 0.65, 0.75), "mtr": (0.2, 0.15, 0.25), "hrbts": (0.4, 0.3, 0.5)}, report.FAILS),
+])
+def test_claim_c_snapshot_rule_asks_whether_mtr_holds_the_largest_share(stats, expected):
+    assert report.snapshot_share_verdict(stats) == expected
+
+
+@pytest.mark.parametrize(("verdicts", "expected"), [
+    ([report.HOLDS, report.HOLDS], report.HOLDS),
+    ([report.HOLDS, report.UNCLEAR], report.UNCLEAR),
+    ([report.HOLDS, report.FAILS], report.FAILS),
+    ([], report.NOT_RUN),
+])
+def test_claim_c_holds_only_when_it_holds_at_every_snapshot(verdicts, expected):
+    assert report.combine_snapshots(verdicts) == expected
+
+
+# ------------------------------------------------------------------------------------------- (f)
+@pytest.mark.parametrize(("per_seed", "expected"), [
+    ({0: 0, 1: 0, 2: 0}, report.HOLDS),
+    ({0: 0, 1: 1, 2: 0}, report.FAILS),   # one detection on one seed refutes "detects no boundaries"
+    ({0: 2}, report.FAILS),               # a count: one seed suffices
+    ({0: 0}, report.UNCLEAR),             # no detection on a single seed is not yet evidence
+    ({}, report.NOT_RUN),
+])
+def test_claim_f_detections_fail_on_any_boundary_of_any_seed(per_seed, expected):
+    assert report.detection_verdict(per_seed) == expected
+
+
+def test_claim_f_tests_each_baseline_on_its_own():
+    # HRBTS is clear above MTR but not above FIFO: under "beats both" it would pass, each on its own it fails.
+    stats = {"fifo": (-700.0, -760.0, -640.0), "mtr": (-800.0, -820.0, -780.0),
+             "hrbts": (-720.0, -740.0, -700.0), "hcb": (-790.0, -830.0, -750.0)}
+    beats = report.beats_table(stats)
+    assert beats == {("hrbts", "fifo"): False, ("hrbts", "mtr"): True, ("hcb", "fifo"): False, ("hcb", "mtr"): False}
+    assert report.returns_verdict(beats) == report.FAILS
+    stats["hrbts"] = (-760.0, -790.0, -730.0)
+    assert report.returns_verdict(report.beats_table(stats)) == report.HOLDS
+    assert report.returns_verdict({}) == report.NOT_RUN
+
+
+@pytest.mark.parametrize(("first", "second", "expected"), [
+    (report.HOLDS, report.HOLDS, report.HOLDS), (report.FAILS, report.HOLDS, report.FAILS),
+    (report.HOLDS, report.FAILS, report.FAILS), (report.UNCLEAR, report.HOLDS, report.UNCLEAR),
+    (report.NOT_RUN, report.NOT_RUN, report.NOT_RUN),
+])
+def test_claim_f_is_a_conjunction(first, second, expected):
+    assert report.combine_halves(first, second) == expected
+
+
+# ------------------------------------------------------------------------------------------- (g)
+def _control(setting: str, detections: dict[int, list[int]], profile: str = "quick") -> report.ControlRuns:
+    rows = [(s, step) for s, steps in detections.items() for step in steps]
+    bounds = pd.DataFrame(rows, columns=["seed", "step"]) if rows else pd.DataFrame(columns=["seed", "step"])
+    return report.ControlRuns(setting, load_config("pendulum", setting, profile), sorted(detections),
+                              ["x"] * len(detections), bounds)
+
+
+def test_false_detection_rate_is_per_100000_steps_of_the_stationary_stream():
+    ctrl = _control("prolonged_stationary", {0: [], 1: [9000, 30000, 40000]})  # quick: T = 45 000
+    rates = report.false_detection_rates(ctrl)
+    assert rates[0] == 0.0 and rates[1] == pytest.approx(3 * 100_000 / 45_000)
+
+
+def test_shifted_control_follows_only_when_the_first_detection_moves():
+    original = load_config("pendulum", "prolonged", "quick").schedule.change_points  # (0, 6000, 36000)
+    window = 3000
+    follows = report.follows_shift(_control("prolonged_shifted", {0: [18100, 36100], 1: [6100, 18100, 36100],
+                                                                   2: [36100]}), original, window)
+    assert follows == {0: True, 1: False, 2: False}  # seed 1 fires at the old change; seed 2 misses 18 000
+
+
+@pytest.mark.parametrize(("base", "rates", "follows", "expected"), [
+    (report.HOLDS, None, None, report.HOLDS),                       # no control runs: unchanged
+    (report.HOLDS, {0: 0.0}, {0: True}, report.HOLDS),
+    (report.HOLDS, {0: 0.0}, {0: False}, report.FAILS),
+    (report.HOLDS, {0: 2.0}, {0: True}, report.UNCLEAR),
+    (report.UNCLEAR, {0: 0.0}, {0: True}, report.UNCLEAR),
+])
+def test_claim_g_control_rule(base, rates, follows, expected):
+    assert report.control_verdict(base, rates, follows) == expected
+
+
+# --------------------------------------------------------------------------------- control settings
+def test_control_settings_are_new_configs_of_the_prolonged_setting():
+    pro = load_config("pendulum", "prolonged", "paper")
+    stat = load_config("pendulum", "prolonged_stationary", "paper")
+    shift = load_config("pendulum", "prolonged_shifted", "paper")
+    assert stat.setting == shift.setting == "prolonged"
+    assert (stat.total_steps, stat.change_points, stat.values) == (150_000, (0,), (1.0,))
+    assert (shift.total_steps, shift.change_points) == (150_000, (0, 60_000, 120_000))
+    assert stat.detector == shift.detector == pro.detector and stat.curiosity == pro.curiosity
+    assert len({pro.config_hash(), stat.config_hash(), shift.config_hash()}) == 3
+    with pytest.raises(ValueError, match="does not exist for the frequent setting"):
+        load_config("pendulum", "frequent", overrides={"schedule_variant": "stationary"})
+    with pytest.raises(ValueError, match="drop one of them"):
+        load_config("pendulum", "prolonged_shifted", overrides={"schedule_variant": "table4"})
+
+
+def test_every_shipped_run_still_resolves_to_its_run_id():
+    dirs = sorted(p for p in SHIPPED.iterdir() if (p / "run.json").is_file())
+    assert dirs, "no shipped runs found"
+    for d in dirs:
+        meta = json.loads((d / "run.json").read_text())
+        spec = RunSpec(meta["env"], meta["setting"], meta["buffer"], meta["seed"], meta["profile"],
+                       tuple(sorted(meta.get("overrides", {}).items())))
+        assert spec.run_id() == d.name, d.name
+        assert len(run_commit(meta)) == 40  # the sidecars' run_commits (was "None": a missing key)
+
+
+# ------------------------------------------------------------------------------------ layout helpers
+def test_seed_counts_state_unequal_counts_per_buffer():
+    runs = pd.DataFrame({"buffer": ["fifo"] * 3 + ["hrb"] * 2, "seed": [0, 1, 2, 0, 1]})
+    assert views.seed_counts(runs) == "seeds per buffer: FIFO 3, HRB 2"
+    assert views.seed_counts(runs[runs["buffer"] == "fifo"]) == "3 seeds per buffer"
+    with pytest.raises(ValueError, match="columns buffer and seed"):
+        views.seed_counts(pd.DataFrame())
+
+
+def test_phase_tables_both_put_the_late_phase_statistic_beside_the_mean():
+    steps = np.array([0, 10, 20, 30])
+    ev = pd.DataFrame({"buffer": "fifo", "seed": 0, "eval_task": 0, "step": steps, "episode": 0,
+                       "return": [1.0, 2.0, 3.0, 10.0]})
+    table = views.phase_tables_both(ev, [(0, 30, 0)])
+    row = table.iloc[0]
+    assert row["mean"] == pytest.approx(2.0) and row["end_mean"] == pytest.approx(10.0)  # last eval <= 30
+
+
+def test_non_quick_profiles_render_into_their_own_folder():
+    assert profile_figures_dir(FIGURES_DIR, "quick") == FIGURES_DIR
+    assert profile_figures_dir(FIGURES_DIR, "paper") == FIGURES_DIR / "paper"
+
+
+def test_report_covers_every_scale_unless_profiles_are_given():
+    assert report.report_profiles("paper", None) == ["quick", "paper"]
+    assert report.report_profiles("smoke", None) == ["smoke"]
+    assert report.report_profiles("quick", "quick,smoke") == ["quick", "smoke"]
