@@ -9,6 +9,14 @@ A verdict is ``holds`` when the claimed ordering is there and the 95 % intervals
 buffers do not overlap, ``does not hold`` when the ordering is reversed with separated intervals or a
 claimed fact is plainly absent, and ``inconclusive`` otherwise (including too few seeds). A claim whose
 runs do not exist yet is ``not evaluated``.
+
+Issue 12: the report sets the verdict of each claim at each scale (``quick``, ``paper``) that has runs
+side by side; (c) is tested in the paper's words, per snapshot of Figs. 10 and 18
+(:func:`snapshot_share_verdict`, :func:`combine_snapshots`; the recency table is a labelled extra); (f)
+fails on any HRBTS detection on any seed (:func:`detection_verdict`) and tests "do not beat FIFO or MTR"
+against each baseline on its own (:func:`beats_table`); (g) reads the detector controls
+``prolonged_stationary`` and ``prolonged_shifted`` (:func:`control_verdict`). Phase verdicts use the
+whole-window mean (Tables 5-9 as printed), with the late-phase statistic (``stat="end"``) beside it.
 """
 
 from __future__ import annotations
