@@ -187,7 +187,7 @@ def claim_a(pro: SettingRuns | None) -> Claim:
     mid = _snapshot_evenness(pro, second)
     if mid:
         c.evidence += ["", f"The same at s = {second}, the end of the dominant task (two tasks seen):", "",
-                       *stats_table(mid, f"E at {second}")]
+                       *stats_table(mid, f"E at {second}", seeds=pro.seed_counts)]
     return c
 
 
@@ -209,7 +209,7 @@ def claim_b(pro: SettingRuns | None) -> Claim:
     c.verdict = HOLDS if worst < 0.03 else (FAILS if worst > 0.08 else UNCLEAR)
     c.runs.append(pro)
     c.gated_by = ("hrb",)
-    c.evidence += [f"HRB seeds: {len(pro.seeds_of('hrb'))}."]
+    c.evidence += [f"HRB seeds: {len(pro.seeds_of('hrb'))}.", ""]
     c.evidence += [f"Non-FIFO shares of HRB at s = T = {T} against the share of time each task had among the "
                    f"{len(offered)} transitions offered to its reservoir (largest gap {worst:.3f}; holds below "
                    "0.03):", "", "| task | time share | HRB share |", "|---|---|---|", *rows]
@@ -663,7 +663,7 @@ def beyond_paper_table(runs: SettingRuns) -> list[str]:
     forget = metrics.forgetting(runs.evals, exposures, T) if exposures else pd.DataFrame()
     even = (metrics.evenness_table(runs.comp, list(zip(sched.change_points, _segment_tasks(cfg), strict=True)))
             if sched.change_points else pd.DataFrame())
-    head = ["| buffer | final IQM [CI] | AUC [CI] |"]
+    head = ["| buffer | seeds | final IQM [CI] | AUC [CI] |"]
     if len(forget):
         head[0] += " forgetting of l = 1.0 [CI] | mean forgetting |"
     if len(even):
@@ -673,7 +673,7 @@ def beyond_paper_table(runs: SettingRuns) -> list[str]:
         X = at_t[at_t["buffer"] == b].pivot_table(index="seed", columns="eval_task", values="smoothed").to_numpy()
         iqm = metrics.stratified_bootstrap_ci(X, reps=REPS, seed=0)
         auc = curve[curve["buffer"] == b].groupby("seed")["return"].mean().to_numpy()
-        row = f"| {buffer_label(b)} | {fmt_ci(*iqm)} | {fmt_ci(*ci(auc))} |"
+        row = f"| {buffer_label(b)} | {runs.seed_counts.get(b, 0)} | {fmt_ci(*iqm)} | {fmt_ci(*ci(auc))} |"
         if len(forget):
             fb = forget[forget["buffer"] == b]
             f0 = fb.loc[fb["eval_task"] == 0, "forgetting"].to_numpy()
@@ -713,7 +713,8 @@ def consistency_checks(loaded: dict[str, SettingRuns | None]) -> list[str]:
             ref = synthetic_composition(runs.cfg, b).query("step == @T").set_index("task")["share"]
             ref = ref.reindex(range(3), fill_value=0.0)
             gap = float((ours - ref).abs().max())
-            lines.append(f"| {setting} | {buffer_label(b)} | {', '.join(f'{v:.3f}' for v in ours)} | "
+            lines.append(f"| {setting} | {buffer_label(b)} ({runs.seed_counts.get(b, 0)} seeds) | "
+                         f"{', '.join(f'{v:.3f}' for v in ours)} | "
                          f"{', '.join(f'{v:.3f}' for v in ref)} | {gap:.3f} |")
         if not runs.cfg.schedule.change_points:
             continue  # sine: no boundaries to tell an oracle
