@@ -616,6 +616,10 @@ def claim_g(pro: SettingRuns | None, controls: Mapping[str, ControlRuns | None] 
     return c
 
 
+def _seeds(seeds: Sequence[int]) -> str:
+    return f"{len(seeds)} seed{'s' if len(seeds) != 1 else ''}"
+
+
 def _control_evidence(cfg: RunConfig, window: int, controls: Mapping[str, ControlRuns | None]
                       ) -> tuple[dict[int, float] | None, dict[int, bool] | None, list[str]]:
     lines = ["Controls (issue 12; HRBTS, same profile): `prolonged_stationary` is the prolonged stream with no "
@@ -635,13 +639,13 @@ def _control_evidence(cfg: RunConfig, window: int, controls: Mapping[str, Contro
         det = "; ".join(f"seed {s}: {', '.join(map(str, v)) or 'none'}" for s, v in per_seed.items())
         if setting == "prolonged_stationary":
             rates = false_detection_rates(ctrl)
-            lines += [f"- `{setting}` (T = {ctrl.cfg.total_steps}, {len(ctrl.seeds)} seeds; detections {det}): "
+            lines += [f"- `{setting}` (T = {ctrl.cfg.total_steps}, {_seeds(ctrl.seeds)}; detections {det}): "
                       "false detections per 100 000 steps: "
                       + ", ".join(f"seed {s}: {r:.2f}" for s, r in rates.items()) + "."]
         else:
             follows = follows_shift(ctrl, cfg.schedule.change_points, window)
             lines += [f"- `{setting}` (true change points {list(ctrl.cfg.schedule.change_points[1:])}, "
-                      f"{len(ctrl.seeds)} seeds; detections {det}): the detections follow the moved change "
+                      f"{_seeds(ctrl.seeds)}; detections {det}): the detections follow the moved change "
                       "point: " + ", ".join(f"seed {s}: {'yes' if f else 'no'}" for s, f in follows.items()) + "."]
     return rates, follows, lines
 
