@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from curiosity_replay.sac import FusedAdam, StackedMLP, _is_pos_int, torch_seed
+from curiosity_replay.sac import FusedAdam, StackedMLP, _is_pos_int, resolve_device, to_device, torch_seed
 
 #: Head names in the order of the weights tuple (w_f, w_inv, w_r) of SPEC §3.5.
 HEADS = ("forward", "inverse", "reward")
@@ -75,6 +75,11 @@ class CuriosityEnsemble:
             authors' code trains all heads). They never contribute to the curiosity value.
         seed: an int or a SeedSequence (SPEC §3.12: the "curiosity batches" child). It seeds the
             initial weights (a torch Generator) and the batch indices (a numpy Generator).
+        device: ``"cpu"`` (default) or ``"cuda"`` / ``"cuda:N"``: where the models and their optimisers
+            live. The curiosity FIFO and the batch indices stay on the host (the same draws on every
+            device); each training batch is gathered there and handed over pinned. Initial weights are
+            drawn on the CPU, so they are the same on every device. :meth:`update` never waits for the
+            device; :meth:`score_details` returns host arrays, so it does (the buffer needs the value now).
 
     Raises:
         ValueError: a parameter is out of range; the message names it and the allowed values.
@@ -95,7 +100,9 @@ class CuriosityEnsemble:
         hidden: Sequence[int] = (256, 256),
         train_zero_weight_heads: bool = False,
         seed: int | np.random.SeedSequence = 0,
+        device: str = "cpu",
     ) -> None:
+        self.device = resolve_device(device, "CuriosityEnsemble device")
         self.weights = _validate(obs_dim, act_dim, members, weights, fifo_capacity, batch_size, lr, hidden,
                                  train_zero_weight_heads)
         self.obs_dim, self.act_dim, self.members = int(obs_dim), int(act_dim), int(members)
@@ -112,7 +119,7 @@ class CuriosityEnsemble:
         dims = {"forward": (s + a, s), "inverse": (2 * s, a), "reward": (s + a, 1)}
         # All three heads always exist (so the weights drawn for one head do not depend on the others'
         # weights); only the active ones are ever evaluated or stepped.
-        self.nets = {h: StackedMLP(i, self.hidden, o, self.members, gen) for h, (i, o) in dims.items()}
+        self.nets = {h: StackedMLP(i, self.hidden, o, self.members, gen).to(self.device) for h, (i, o) in dims.items()}
         shared: dict[tuple[Any, ...], Tensor] = {}
         for net in self.nets.values():  # heads run one after another: one set of scratch buffers
             net.workspace = shared
@@ -162,7 +169,7 @@ class CuriosityEnsemble:
         e_f = mean_dims (F(s,a) − s')², e_inv = mean_dims (G(s,s') − a)², e_r = (H(s,a) − r)²;
         cur = (1/M) Σ_i (w_f e_f[i] + w_inv e_inv[i] + w_r e_r[i]).
         """
-        o, act, r, o2 = (torch.from_numpy(x) for x in self._rows(obs, action, reward, next_obs))
+        o, act, r, o2 = (to_device(x, self.device) for x in self._rows(obs, action, reward, next_obs))
         errors: dict[str, np.ndarray] = {}
         cur = torch.zeros(len(r), dtype=torch.float64)
         with torch.no_grad():
@@ -170,6 +177,8 @@ class CuriosityEnsemble:
                 inputs, target = self._head_io(head, o, act, r, o2)
                 pred, _ = self.nets[head].forward_cached(inputs)
                 err = (pred - target).square().mean(dim=-1).double()  # (M, k)
+                if self.device.type != "cpu":
+                    err = err.cpu()
                 errors[head] = err.numpy()
                 cur += self.weights[HEADS.index(head)] * err.mean(dim=0)
         return CuriosityScore(curiosity=cur.numpy(), errors=errors)
@@ -181,7 +190,8 @@ class CuriosityEnsemble:
         member and head draws ``batch_size`` rows uniformly with replacement.
 
         Returns:
-            ``"<head>_loss"`` -> detached (M,) tensor of the members' losses before the step.
+            ``"<head>_loss"`` -> detached (M,) tensor of the members' losses before the step, on the
+            ensemble's device.
 
         Raises:
             RuntimeError: the curiosity FIFO is empty.
@@ -192,7 +202,7 @@ class CuriosityEnsemble:
         with torch.no_grad():
             for head in self.active_heads:
                 idx = self.rng.integers(0, self._size, size=(self.members, self.batch_size))
-                o, act, r, o2 = (torch.from_numpy(x[idx])
+                o, act, r, o2 = (to_device(x[idx], self.device)
                                  for x in (self._obs, self._action, self._reward, self._next_obs))
                 inputs, target = self._head_io(head, o, act, r, o2)
                 pred, cache = self.nets[head].forward_cached(inputs)

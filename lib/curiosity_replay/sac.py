@@ -46,6 +46,7 @@ import contextlib
 import copy
 import itertools
 import math
+import os
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
@@ -57,6 +58,8 @@ from torch import Tensor, nn
 from curiosity_replay.buffers.storage import Batch
 
 PRECISIONS = ("fp32", "bf16")
+#: Device types the learners run on (``"cuda"`` also as ``"cuda:N"``).
+DEVICE_TYPES = ("cpu", "cuda")
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 #: Added inside the log of the tanh Jacobian, SPEC §3.10 (as in the authors' code).
 TANH_EPS = 1e-6
@@ -93,6 +96,12 @@ class SACConfig:
         num_threads: if set, ``torch.set_num_threads(num_threads)`` is called when the learner is built
             (a process-wide setting). ``None`` leaves torch's setting alone. See the module docstring
             for the measured 1-versus-2-thread trade-off.
+        device: ``"cpu"`` (default) or ``"cuda"`` / ``"cuda:N"``: where parameters, optimiser states and
+            the update run. Batches stay on the host and are handed over pinned (:func:`to_device`); the
+            update never synchronises with the host (its losses are device tensors). Initial weights are
+            drawn on the CPU from the seeded generator whatever the device, so a run starts from the same
+            weights everywhere; only the sampling noise comes from a generator on the device. Not part of
+            any run id: a device changes the arithmetic's rounding, not what a run is.
 
     Raises:
         ValueError: a field is out of range; the message names the field and the allowed values.
@@ -111,6 +120,7 @@ class SACConfig:
     timeout_terminal: bool = False
     precision: str = "fp32"
     num_threads: int | None = None
+    device: str = "cpu"
 
     def __post_init__(self) -> None:
         hidden = tuple(self.hidden) if isinstance(self.hidden, Sequence) else self.hidden
@@ -140,6 +150,69 @@ class SACConfig:
             raise ValueError(f"SACConfig.precision={self.precision!r}: allowed values are {PRECISIONS}")
         if self.num_threads is not None and not _is_pos_int(self.num_threads):
             raise ValueError(f"SACConfig.num_threads={self.num_threads!r}: expected None or a positive int")
+        parse_device(self.device, "SACConfig.device")
+
+
+def parse_device(device: Any, name: str = "device") -> torch.device:
+    """A ``torch.device`` of a supported type from a string such as ``"cpu"``, ``"cuda"`` or ``"cuda:1"``.
+
+    Only the spelling is checked here; :func:`resolve_device` also checks that the device exists.
+
+    Raises:
+        ValueError: not a string, not a device, or a device type other than cpu and cuda.
+    """
+    if isinstance(device, torch.device):
+        device = str(device)
+    if not isinstance(device, str):
+        raise ValueError(f"{name}={device!r}: expected a string such as 'cpu', 'cuda' or 'cuda:0'")  # noqa: TRY004
+    try:
+        dev = torch.device(device)
+    except RuntimeError:
+        raise ValueError(f"{name}={device!r} is not a device name; use 'cpu', 'cuda' or 'cuda:N'") from None
+    if dev.type not in DEVICE_TYPES:
+        raise ValueError(f"{name}={device!r}: device type {dev.type!r} is not supported; use 'cpu' or 'cuda'")
+    return dev
+
+
+def resolve_device(device: Any, name: str = "device") -> torch.device:
+    """:func:`parse_device`, then check that the device is there (CUDA built in, a GPU visible).
+
+    For CUDA it also sets ``CUBLAS_WORKSPACE_CONFIG=:4096:8`` unless already set: the runner asks for
+    deterministic algorithms, and cuBLAS refuses them without a fixed workspace (it must be set before
+    the first cuBLAS call of the process, so it is set here, before any tensor is on the device).
+
+    Raises:
+        ValueError: a bad spelling, or CUDA asked for where torch cannot use it (the message says why).
+    """
+    dev = parse_device(device, name)
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            built = torch.version.cuda
+            why = (f"this torch ({torch.__version__}) was built without CUDA" if built is None
+                   else f"torch {torch.__version__} (CUDA {built}) sees no GPU")
+            raise ValueError(f"{name}={device!r}, but {why}; run on a machine with an NVIDIA GPU and a CUDA "
+                             "build of torch, or use device 'cpu' (--device cpu)")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise ValueError(f"{name}={device!r}, but only {torch.cuda.device_count()} CUDA device(s) are visible")
+        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
+    return dev
+
+
+def to_device(array: Any, device: torch.device, dtype: torch.dtype | None = None) -> Tensor:
+    """A host array as a tensor on ``device``: zero-copy on the CPU; pinned, then copied asynchronously
+    (``non_blocking``) to an accelerator, so the host never waits for the transfer.
+
+    Shape: as ``array``.
+    """
+    tensor = torch.as_tensor(array, dtype=dtype)
+    if device.type == "cpu":
+        return tensor
+    return _pinned(tensor).to(device, non_blocking=True)
+
+
+def _pinned(tensor: Tensor) -> Tensor:
+    """Page-locked copy of a host tensor (only ever called for an accelerator; tests patch it)."""
+    return tensor.pin_memory()
 
 
 def _is_pos_int(value: Any) -> bool:
@@ -289,7 +362,7 @@ class StackedMLP(nn.Module):
         key = (kind, layer, shape, dtype)
         buf = self.workspace.get(key)
         if buf is None:
-            buf = self.workspace[key] = torch.empty(shape, dtype=dtype)
+            buf = self.workspace[key] = torch.empty(shape, dtype=dtype, device=self.weights[0].device)
         return buf
 
     def __deepcopy__(self, memo: dict[int, Any]) -> StackedMLP:
@@ -304,7 +377,7 @@ class StackedMLP(nn.Module):
     @staticmethod
     def _scratch_ok() -> bool:
         # Under bf16 autocast the products allocate their bf16 outputs themselves (out= is not autocast).
-        return not torch.is_autocast_enabled("cpu")
+        return not (torch.is_autocast_enabled("cpu") or torch.is_autocast_enabled("cuda"))
 
     def _run(self, x: Tensor, params: list[Tensor], cache: list[Tensor] | None, scratch: bool = False) -> Tensor:
         if x.dim() == 2:
@@ -427,7 +500,7 @@ class FusedAdam:
         # A float32 step counter per parameter, as torch.optim.Adam keeps them for its fused kernel. All
         # parameters step together, so one tensor serves them all: one increment per step, not one per
         # parameter (the kernel only reads the counters).
-        self._step = torch.zeros((), dtype=torch.float32)
+        self._step = torch.zeros((), dtype=torch.float32, device=self.params[0].device)
         self.steps = [self._step] * len(self.params)
 
     def step(self, grads: Sequence[Tensor]) -> None:
@@ -618,15 +691,23 @@ class SAC:
         cfg = self.config
         self.scale = float(cfg.action_limit)
         self.target_entropy = float(-act_dim if cfg.target_entropy is None else cfg.target_entropy)
+        self.device = resolve_device(cfg.device, "SACConfig.device")
         self.generator = torch.Generator().manual_seed(torch_seed(seed))
+        # Initial weights come from the CPU generator on every device; the sampling noise from one on the
+        # device (the same generator on the CPU), so acting and updating never touch the host.
+        self.noise_generator = self.generator
+        if self.device.type != "cpu":
+            self.noise_generator = torch.Generator(device=self.device).manual_seed(torch_seed(seed))
 
         self.policy = StackedMLP(obs_dim, cfg.hidden, 2 * act_dim, 1, self.generator, out_groups=(act_dim, act_dim))
         self.critic = StackedMLP(obs_dim + act_dim, cfg.hidden, 1, 2, self.generator)
+        self.policy.to(self.device)  # in place: the Parameter objects stay, their data move
+        self.critic.to(self.device)
         self.critic_target = copy.deepcopy(self.critic)  # hard copy at initialisation (SPEC §3.10)
         self.critic_target.requires_grad_(False)
         # The target critics run (step 1) strictly before the critics (steps 2, 6): one set of buffers.
         self.critic_target.workspace = self.critic.workspace
-        self.log_alpha = nn.Parameter(torch.full((1,), float(cfg.init_log_alpha)))
+        self.log_alpha = nn.Parameter(torch.full((1,), float(cfg.init_log_alpha), device=self.device))
 
         self.policy_opt = FusedAdam(self.policy.parameter_list(), lr=cfg.lr)
         # One Adam over the stacked (Q1, Q2) parameters == one Adam per critic (element-wise update).
@@ -644,7 +725,8 @@ class SAC:
     @contextlib.contextmanager
     def _numerics(self) -> Iterator[None]:
         """No autograd (gradients are explicit); bf16 autocast of the matrix products if configured."""
-        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.config.precision == "bf16"):
+        with torch.no_grad(), torch.autocast(self.device.type, dtype=torch.bfloat16,
+                                             enabled=self.config.precision == "bf16"):
             yield
 
     def _policy_head(self, obs: Tensor) -> tuple[Tensor, Tensor, list[Tensor]]:
@@ -661,7 +743,7 @@ class SAC:
         """Reparameterised a = scale·tanh(μ + σε) with ε from the learner's generator (SPEC §3.10)."""
         mean, raw_log_std, cache = self._policy_head(obs)
         log_std = raw_log_std.clamp(self.config.log_std_min, self.config.log_std_max)
-        noise = torch.randn(mean.shape, generator=self.generator)
+        noise = torch.randn(mean.shape, generator=self.noise_generator, device=self.device)
         std = log_std.exp()
         pre_tanh = mean + std * noise
         tanh = torch.tanh(pre_tanh)
@@ -678,6 +760,8 @@ class SAC:
         x = torch.as_tensor(np.asarray(obs, dtype=np.float32))
         if x.dim() not in (1, 2) or x.shape[-1] != self.obs_dim:
             raise ValueError(f"obs has shape {tuple(x.shape)}; expected ({self.obs_dim},) or (n, {self.obs_dim})")
+        if self.device.type != "cpu":
+            x = x.to(self.device)
         single = x.dim() == 1
         with self._numerics():
             xb = x.unsqueeze(0) if single else x
@@ -686,9 +770,9 @@ class SAC:
                 action = self.scale * torch.tanh(mean)
             else:  # as _sample, without the log-probability acting does not need
                 std = raw_log_std.clamp(self.config.log_std_min, self.config.log_std_max).exp()
-                noise = torch.randn(mean.shape, generator=self.generator)
+                noise = torch.randn(mean.shape, generator=self.noise_generator, device=self.device)
                 action = self.scale * torch.tanh(mean + std * noise)
-        out = action.numpy()
+        out = action.numpy() if self.device.type == "cpu" else action.cpu().numpy()  # the env needs it now
         return out[0] if single else out
 
     def update(self, batch: Batch) -> dict[str, Tensor]:
@@ -697,16 +781,20 @@ class SAC:
         Step 3 (curiosity) belongs to the caller. The bootstrap mask is the batch's ``terminated``
         field (SPEC §2 g; the caller stores terminated ∨ truncated there under ``timeout_terminal``).
 
+        On an accelerator the batch (host arrays) is pinned and copied asynchronously, and nothing in the
+        update waits for the device: no ``.item()``, no host branch on a tensor.
+
         Returns:
-            Detached 0-d tensors (``float()`` them when logging): q1_loss, q2_loss, pi_loss, alpha_loss,
-            alpha (after this update's temperature step), mean_q (mean of Q1 and Q2 before the critic step).
+            Detached 0-d tensors on the learner's device (``float()`` them when logging, which is when a
+            GPU run synchronises): q1_loss, q2_loss, pi_loss, alpha_loss, alpha (after this update's
+            temperature step), mean_q (mean of Q1 and Q2 before the critic step).
         """
-        cfg = self.config
-        obs = torch.as_tensor(batch.obs, dtype=torch.float32)
-        action = torch.as_tensor(batch.action, dtype=torch.float32)
-        reward = torch.as_tensor(batch.reward, dtype=torch.float32)
-        next_obs = torch.as_tensor(batch.next_obs, dtype=torch.float32)
-        terminated = torch.as_tensor(batch.terminated)
+        cfg, dev = self.config, self.device
+        obs = to_device(batch.obs, dev, torch.float32)
+        action = to_device(batch.action, dev, torch.float32)
+        reward = to_device(batch.reward, dev, torch.float32)
+        next_obs = to_device(batch.next_obs, dev, torch.float32)
+        terminated = to_device(batch.terminated, dev)
         with self._numerics():
             # 1. Target with the current temperature, policy and target critics.
             alpha = self.log_alpha.exp()
@@ -774,6 +862,8 @@ class SAC:
             "alpha_opt": self.alpha_opt.state_dict(),
             "generator": self.generator.get_state(),
         }
+        if self.noise_generator is not self.generator:  # an accelerator's own noise stream
+            state["noise_generator"] = self.noise_generator.get_state()
         return copy.deepcopy(state)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -801,6 +891,8 @@ class SAC:
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.alpha_opt.load_state_dict(state["alpha_opt"])
         self.generator.set_state(state["generator"])
+        if self.noise_generator is not self.generator and "noise_generator" in state:
+            self.noise_generator.set_state(state["noise_generator"])
 
 
 def update_flops(obs_dim: int, act_dim: int, hidden: Sequence[int], batch_size: int) -> int:
