@@ -35,7 +35,7 @@ from curiosity_replay.config import RunConfig, load_config
 from curiosity_replay.curiosity import CuriosityEnsemble
 from curiosity_replay.envs import make_env
 from curiosity_replay.results import ResultsStore, StoredRun, atomic_write_bytes, provenance, run_id
-from curiosity_replay.sac import SAC, SACConfig
+from curiosity_replay.sac import SAC, SACConfig, resolve_device
 
 #: Buffers that compute curiosity for every transition and train the ensemble (SPEC §3.6).
 CURIOSITY_BUFFERS = ("hrbts", "hcb", "hcb_ts")
@@ -113,9 +113,15 @@ class RunLogs:
 
 # ---------------------------------------------------------------------------------------- the run
 class Experiment:
-    """A resumable run of SAC + one buffer on one non-stationary stream."""
+    """A resumable run of SAC + one buffer on one non-stationary stream.
 
-    def __init__(self, spec: RunSpec, store: ResultsStore | None = None) -> None:
+    ``device`` (``"cpu"`` or ``"cuda"``) is where SAC and the curiosity ensemble compute; buffers and
+    envs stay on the host. It is recorded in ``run.json`` but is not part of the run id or the config
+    hash: it changes the rounding of the arithmetic, not what the run is (CPU runs keep their ids).
+    """
+
+    def __init__(self, spec: RunSpec, store: ResultsStore | None = None, device: str = "cpu") -> None:
+        self.device = str(resolve_device(device))
         self.spec = spec
         self.cfg = spec.config()
         self.store = store or ResultsStore()
@@ -139,7 +145,8 @@ class Experiment:
         self.act_low = np.asarray(act_space.low, np.float64)
         self.act_high = np.asarray(act_space.high, np.float64)
         self.action_rng = np.random.default_rng(s["actions"])
-        self.agent = SAC(self.obs_dim, self.act_dim, SACConfig(**cfg.sac_kwargs()), seed=s["torch"])
+        self.agent = SAC(self.obs_dim, self.act_dim, SACConfig(**cfg.sac_kwargs(), device=self.device),
+                         seed=s["torch"])
         self.buffer: ReplayBuffer = make_buffer(
             self.spec.buffer, obs_dim=self.obs_dim, act_dim=self.act_dim,
             seed=int(s["buffer"].generate_state(1)[0]), record_trace=True, **cfg.buffer_kwargs())
@@ -151,7 +158,7 @@ class Experiment:
                 self.obs_dim, self.act_dim, members=cur.members, weights=tuple(cur.weights),
                 fifo_capacity=cfg.curiosity_fifo_size, batch_size=cfg.batch_size,
                 train_zero_weight_heads=cur.train_zero_weight_heads,
-                seed=int(s["curiosity"].generate_state(1)[0]))
+                seed=int(s["curiosity"].generate_state(1)[0]), device=self.device)
         # Delay line equal to the main front FIFO: its head is the front's eviction (curiosity_feed="evicted").
         self.delay: deque[tuple[np.ndarray, np.ndarray, float, np.ndarray]] = deque()
         self.logs = RunLogs()
@@ -406,7 +413,8 @@ class Experiment:
             "env": self.spec.env, "setting": self.spec.setting, "buffer": self.spec.buffer,
             "seed": int(self.spec.seed), "profile": self.spec.profile, "overrides": dict(self.spec.overrides),
             "config": self.cfg.to_dict(), "config_hash": self.cfg.config_hash(),
-            "wall_time_s": self.elapsed_s, "provenance": provenance(), "torch_threads": torch.get_num_threads(),
+            "wall_time_s": self.elapsed_s, "provenance": {**provenance(), "device": self.device},
+            "torch_threads": torch.get_num_threads(),
         }
         return self.store.save(self.rid, meta, tables)
 
@@ -423,8 +431,12 @@ def _progress(total: int, initial: int, label: str, enabled: bool):
 def run_experiment(env: str, setting: str, buffer: str, seed: int, profile: str = "quick", *,
                    results: str | os.PathLike[str] = "results", checkpoint_every: int | None = None,
                    overrides: dict[str, Any] | None = None, progress: bool = True,
-                   threads: int = 1) -> StoredRun:
-    """Run (or resume, or load if finished) one experiment and return its stored results."""
+                   threads: int = 1, device: str = "cpu") -> StoredRun:
+    """Run (or resume, or load if finished) one experiment and return its stored results.
+
+    ``device``: ``"cpu"`` or ``"cuda"`` for SAC and the curiosity ensemble (not part of the run id).
+    """
     torch.set_num_threads(threads)
     spec = RunSpec(env, setting, buffer, int(seed), profile, tuple(sorted((overrides or {}).items())))
-    return Experiment(spec, ResultsStore(results)).run(checkpoint_every=checkpoint_every, progress=progress)
+    return Experiment(spec, ResultsStore(results), device=device).run(checkpoint_every=checkpoint_every,
+                                                                     progress=progress)

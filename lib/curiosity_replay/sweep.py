@@ -68,6 +68,7 @@ class Job:
     results: str
     checkpoint_every: int | None
     overrides: tuple[tuple[str, Any], ...] = ()
+    device: str = "cpu"  # SAC and curiosity; workers on one GPU each open their own CUDA context
 
     def spec(self):
         from curiosity_replay.experiment import RunSpec
@@ -83,18 +84,21 @@ def run_job(job: Job) -> dict[str, Any]:
     start = time.perf_counter()
     stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
                             checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
-                            progress=False, threads=1)
+                            progress=False, threads=1, device=job.device)
     return {"run_id": stored.run_id, "label": job.spec().label(), "wall_s": time.perf_counter() - start,
             "run_wall_s": stored.meta["wall_time_s"]}
 
 
 def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[int], profile: str,
               results: str | os.PathLike[str], checkpoint_every: int | None = None,
-              overrides: dict[str, Any] | None = None) -> list[Job]:
-    """The grid, validated up front (unknown env/setting/profile fail here, before any work starts)."""
+              overrides: dict[str, Any] | None = None, device: str = "cpu") -> list[Job]:
+    """The grid, validated up front (unknown env/setting/profile/device fail here, before any work starts)."""
+    from curiosity_replay.sac import resolve_device
+
+    resolve_device(device)  # e.g. cuda without a GPU: one clear error now, not one per worker
     root = str(Path(results).resolve())  # absolute: Ray workers do not share the driver's cwd
     jobs = [Job(env, setting, b, int(s), profile, root, checkpoint_every,
-                tuple(sorted((overrides or {}).items()))) for b in buffers for s in seeds]
+                tuple(sorted((overrides or {}).items())), device) for b in buffers for s in seeds]
     if jobs:
         jobs[0].spec().config()  # raises a ValueError naming what is allowed
     return jobs

@@ -41,7 +41,7 @@ import torch
 
 from curiosity_replay.buffers.storage import Batch
 from curiosity_replay.curiosity import CuriosityEnsemble
-from curiosity_replay.sac import SAC, SACConfig, update_flops
+from curiosity_replay.sac import SAC, SACConfig, resolve_device, update_flops
 
 ENV_ID = "Pendulum-v1"
 CAPACITY = 20_000
@@ -49,6 +49,10 @@ BATCH = 512
 WARMUP = 1024
 HIDDEN = (256, 256)
 LR = 3e-4
+#: Parts of an env step in ``step_ms_breakdown``.
+PARTS = ("env", "act", "buffer", "update", "curiosity")
+#: Targets of issue 17, printed beside the measured values (never asserted in a timed test).
+TARGETS = {"step_roofline": 0.85, "step_roofline_curiosity": 0.85, "ratio": 2.2, "curiosity_ratio": 1.4}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -170,40 +174,68 @@ class OursEngine:
     SAC update.
     """
 
-    def __init__(self, seed: int, precision: str, curiosity_members: int = 0, action_limit: float = 1.0) -> None:
+    def __init__(self, seed: int, precision: str, curiosity_members: int = 0, action_limit: float = 1.0,
+                 device: str = "cpu") -> None:
         ss = np.random.SeedSequence(seed).spawn(6)  # SPEC §3.12 order
         self.env = gym.make(ENV_ID)
         self.env.action_space.seed(_seed_int(ss[1]))
         self.obs, _ = self.env.reset(seed=_seed_int(ss[2]))
         s, a = _dims(self.env)
         self.ring = UniformRing(CAPACITY, s, a, np.random.default_rng(ss[4]))
-        cfg = SACConfig(hidden=HIDDEN, lr=LR, batch_size=BATCH, action_limit=action_limit, precision=precision)
+        cfg = SACConfig(hidden=HIDDEN, lr=LR, batch_size=BATCH, action_limit=action_limit, precision=precision,
+                        device=device)
         self.sac = SAC(s, a, cfg, seed=ss[0])
         self.ensemble = (
             CuriosityEnsemble(s, a, members=curiosity_members, weights=(0.0, 1.0, 0.0),
-                              fifo_capacity=CAPACITY * 34 // 100, batch_size=BATCH, lr=LR, hidden=HIDDEN, seed=ss[5])
+                              fifo_capacity=CAPACITY * 34 // 100, batch_size=BATCH, lr=LR, hidden=HIDDEN, seed=ss[5],
+                              device=device)
             if curiosity_members else None
         )
         self.steps = 0
         self.last_info: dict[str, torch.Tensor] = {}
+        #: Seconds spent in each part of the step since the warm-up (see :data:`PARTS`).
+        self.part_s = dict.fromkeys(PARTS, 0.0)
 
     def step(self, random_action: bool) -> None:
+        """One env step. Each part's wall time goes to :attr:`part_s` (on a GPU, work queued without a
+        wait is charged to the part that next waits for the device: ``act`` or the curiosity score)."""
+        clock, part = time.perf_counter, self.part_s
+        t0 = clock()
         action = self.env.action_space.sample() if random_action else self.sac.act(self.obs)
+        t1 = clock()
         next_obs, reward, terminated, truncated, _ = self.env.step(action)
+        t2 = clock()
         if self.ensemble is not None:
             self.ensemble.score(self.obs, action, reward, next_obs)
             self.ensemble.push(self.obs, action, reward, next_obs)
+        t3 = clock()
         self.ring.add(self.obs, action, float(reward), next_obs, terminated)
+        t5 = t6 = clock()
         if not random_action and len(self.ring) >= BATCH:
-            self.last_info = self.sac.update(self.ring.sample(BATCH))
+            batch = self.ring.sample(BATCH)
+            t5 = clock()
+            self.last_info = self.sac.update(batch)
+            t6 = clock()
             if self.ensemble is not None:
                 self.ensemble.update()
+        t7 = clock()
         self.obs = self.env.reset()[0] if terminated or truncated else next_obs
+        t8 = clock()
+        part["act"] += t1 - t0
+        part["env"] += (t2 - t1) + (t8 - t7)
+        part["curiosity"] += (t3 - t2) + (t7 - t6)
+        part["buffer"] += t5 - t3
+        part["update"] += t6 - t5
         self.steps += 1
 
     def warmup(self, n: int) -> None:
         for _ in range(n):
             self.step(random_action=True)
+        self.part_s = dict.fromkeys(PARTS, 0.0)
+
+    def step_ms(self, steps: int) -> dict[str, float]:
+        """Mean milliseconds per step of each part over the ``steps`` timed steps."""
+        return {k: 1e3 * v / steps for k, v in self.part_s.items()}
 
     def run(self, n: int) -> None:
         for _ in range(n):
@@ -213,13 +245,13 @@ class OursEngine:
 class SB3Engine:
     """Stable-Baselines3's SAC with the same networks and schedule, advanced slice by slice."""
 
-    def __init__(self, seed: int, warmup: int = WARMUP) -> None:
+    def __init__(self, seed: int, warmup: int = WARMUP, device: str = "cpu") -> None:
         from stable_baselines3 import SAC as SB3SAC
 
         self.model = SB3SAC(
             "MlpPolicy", gym.make(ENV_ID), learning_rate=LR, buffer_size=CAPACITY, learning_starts=warmup,
             batch_size=BATCH, train_freq=1, gradient_steps=1, policy_kwargs={"net_arch": list(HIDDEN)},
-            device="cpu", seed=seed, verbose=0,
+            device=device, seed=seed, verbose=0,
         )
 
     def warmup(self, n: int) -> None:
@@ -257,21 +289,47 @@ def _timed(timing: Timing, fn: Callable[[int], None], n: int) -> None:
 # --------------------------------------------------------------------------------------------------
 
 
-def matmul_peak_gflops(m: int = 512, k: int = 256, n: int = 256, reps: int = 200, trials: int = 5) -> float:
-    """Best-of-``trials`` float32 rate of ``(m, k) @ (k, n)`` products at the current thread count."""
+def matmul_peak_gflops(m: int = 512, k: int = 256, n: int = 256, reps: int = 200, trials: int = 5,
+                       members: int = 0, device: str = "cpu") -> float:
+    """Best-of-``trials`` float32 rate of ``(m, k) @ (k, n)`` products at the current thread count:
+    ``torch.matmul`` if ``members`` is 0, else ``torch.bmm`` over ``members`` stacked products (the
+    critics' and the curiosity members' layout). On a GPU each trial ends with a synchronisation."""
+    dev = torch.device(device)
     gen = torch.Generator().manual_seed(0)
-    a = torch.randn(m, k, generator=gen)
-    b = torch.randn(k, n, generator=gen)
-    out = torch.empty(m, n)
+    lead = (members,) if members else ()
+    a = torch.randn(*lead, m, k, generator=gen).to(dev)
+    b = torch.randn(*lead, k, n, generator=gen).to(dev)
+    out = torch.empty(*lead, m, n, device=dev)
+    product = torch.bmm if members else torch.matmul
+    sync = torch.cuda.synchronize if dev.type == "cuda" else (lambda: None)
     best = 0.0
     for _ in range(trials):
         for _ in range(10):
-            torch.matmul(a, b, out=out)
+            product(a, b, out=out)
+        sync()
         t0 = time.perf_counter()
         for _ in range(reps):
-            torch.matmul(a, b, out=out)
-        best = max(best, 2.0 * m * k * n * reps / (time.perf_counter() - t0) / 1e9)
+            product(a, b, out=out)
+        sync()
+        best = max(best, 2.0 * max(members, 1) * m * k * n * reps / (time.perf_counter() - t0) / 1e9)
     return best
+
+
+def product_peak_gflops(device: str = "cpu", members: int = 3) -> float:
+    """The peak of the step's dominant product shape, 512x256x256 in float32: the best of ``mm``, ``bmm``
+    of the twin critics (2) and ``bmm`` of ``members`` curiosity members, as issue 17 defines it."""
+    return max(matmul_peak_gflops(device=device), matmul_peak_gflops(members=2, device=device),
+               matmul_peak_gflops(members=max(members, 1), device=device))
+
+
+def act_flops(obs_dim: int, act_dim: int, hidden: Sequence[int]) -> int:
+    """Matrix-product FLOPs of one ``SAC.act`` on one observation (the policy forward)."""
+    return sum(2 * i * o for i, o in itertools.pairwise([obs_dim, *hidden, 2 * act_dim]))
+
+
+def score_flops(obs_dim: int, act_dim: int, hidden: Sequence[int], members: int) -> int:
+    """Matrix-product FLOPs of scoring one transition with ``members`` inverse models (forward only)."""
+    return members * sum(2 * i * o for i, o in itertools.pairwise([2 * obs_dim, *hidden, act_dim]))
 
 
 def ensemble_update_flops(obs_dim: int, act_dim: int, hidden: Sequence[int], batch: int, members: int) -> int:
@@ -285,11 +343,14 @@ def ensemble_update_flops(obs_dim: int, act_dim: int, hidden: Sequence[int], bat
 def update_only_rate(engine: OursEngine, n: int, trials: int = 3) -> float:
     """Best-of-``trials`` SAC updates per second on batches drawn from the engine's filled ring."""
     batches = [engine.ring.sample(BATCH) for _ in range(8)]
+    sync = torch.cuda.synchronize if engine.sac.device.type == "cuda" else (lambda: None)
     best = 0.0
     for _ in range(trials):
+        sync()
         t0 = time.perf_counter()
         for i in range(n):
             engine.sac.update(batches[i % len(batches)])
+        sync()
         best = max(best, n / (time.perf_counter() - t0))
     return best
 
@@ -318,6 +379,7 @@ def _parser() -> argparse.ArgumentParser:
                         "page-faults its activations in afresh on every update; ours reuses its buffers)")
     p.add_argument("--update-reps", type=int, default=100, help="updates per trial of the update-only rate")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.add_argument("--device", default="cpu", help="cpu (default) or cuda: where every engine computes")
     return p
 
 
@@ -328,14 +390,20 @@ def main(argv: list[str]) -> int:
         print(f"need --rounds >= 1, --steps >= --rounds, --threads >= 1, --update-reps >= 1 and --warmup >= {BATCH}",
               file=sys.stderr)
         return 2
+    try:
+        device = str(resolve_device(args.device, "--device"))
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     malloc_tuned = keep_freed_memory() if args.keep_freed_memory else False
     torch.set_num_threads(args.threads)
 
-    engines: dict[str, Any] = {"ours": OursEngine(args.seed, args.precision)}
+    engines: dict[str, Any] = {"ours": OursEngine(args.seed, args.precision, device=device)}
     if not args.no_curiosity:
-        engines["ours+curiosity"] = OursEngine(args.seed, args.precision, curiosity_members=args.members)
+        engines["ours+curiosity"] = OursEngine(args.seed, args.precision, curiosity_members=args.members,
+                                               device=device)
     if not args.no_sb3:
-        engines["sb3"] = SB3Engine(args.seed, args.warmup)
+        engines["sb3"] = SB3Engine(args.seed, args.warmup, device=device)
     for eng in engines.values():
         eng.warmup(args.warmup)
 
@@ -345,10 +413,14 @@ def main(argv: list[str]) -> int:
         for name, eng in engines.items():
             _timed(timings[name], eng.run, n)
 
-    peak = matmul_peak_gflops()
+    peak = matmul_peak_gflops(device=device)
+    step_peak = max(peak, product_peak_gflops(device, args.members))  # mm measured twice: keep the best
     ups = update_only_rate(engines["ours"], n=args.update_reps)
     flops = update_flops(3, 1, HIDDEN, BATCH)
+    breakdown = {name: eng.step_ms(timings[name].steps) for name, eng in engines.items()
+                 if isinstance(eng, OursEngine)}
     result = _result(args, timings, peak, ups, flops, malloc_tuned)
+    result.update(_roofline(args, timings, step_peak, breakdown, device))
     print(json.dumps(_json_safe(result)) if args.json else _table(result))
     return 0
 
@@ -388,6 +460,29 @@ def _result(args: argparse.Namespace, timings: dict[str, Timing], peak: float, u
     }
 
 
+def _roofline(args: argparse.Namespace, timings: dict[str, Timing], step_peak: float,
+              breakdown: dict[str, dict[str, float]], device: str) -> dict[str, Any]:
+    """Issue 17's step roofline: the matrix-product FLOPs of one whole env step (act, update; with
+    curiosity also the score and the ensemble step) over (the measured peak x the measured step time)."""
+    sac_step = update_flops(3, 1, HIDDEN, BATCH) + act_flops(3, 1, HIDDEN)
+    cur_step = sac_step + ensemble_update_flops(3, 1, HIDDEN, BATCH, args.members) + score_flops(3, 1, HIDDEN,
+                                                                                                  args.members)
+
+    def roofline(name: str, flops: int) -> float:
+        rate = timings[name].steps_per_s if name in timings else math.nan
+        return flops * rate / (step_peak * 1e9)
+
+    return {
+        "step_gflop": sac_step / 1e9, "step_gflop_curiosity": cur_step / 1e9,
+        "step_peak_gflops": step_peak,
+        "step_roofline": roofline("ours", sac_step),
+        "step_roofline_curiosity": roofline("ours+curiosity", cur_step),
+        "step_ms_breakdown": breakdown.get("ours", {}),
+        "step_ms_breakdown_curiosity": breakdown.get("ours+curiosity", {}),
+        "targets": TARGETS, "device": device,
+    }
+
+
 def _table(r: dict[str, Any]) -> str:
     load = r["other_load_cores"]
     rows = [
@@ -409,7 +504,20 @@ def _table(r: dict[str, Any]) -> str:
         (f"update alone: {r['update_only_per_s']:.1f} updates/s x {r['update_gflop']:.3f} GFLOP = "
          f"{r['achieved_gflops']:.1f} GFLOP/s; float32 matmul 512x256x256 peak {r['matmul_peak_gflops']:.1f} "
          f"GFLOP/s ({100 * r['achieved_gflops'] / r['matmul_peak_gflops']:.0f} %)"),
+        (f"step roofline: {r['step_roofline']:.2f} ({r['step_gflop']:.3f} GFLOP/step), with curiosity "
+         f"{r['step_roofline_curiosity']:.2f} ({r['step_gflop_curiosity']:.3f} GFLOP/step); peak of the "
+         f"512x256x256 products (mm, bmm) {r['step_peak_gflops']:.1f} GFLOP/s"),
     ]
+    for key, label in (("step_ms_breakdown", "ours"), ("step_ms_breakdown_curiosity", "ours + curiosity")):
+        if r.get(key):
+            parts = ", ".join(f"{k} {v:.2f}" for k, v in r[key].items())
+            lines.append(f"ms/step, {label}: {parts}")
+    checks = []
+    for key, target in r["targets"].items():
+        value = r[key]
+        verdict = "n/a" if not math.isfinite(value) else ("met" if value >= target else "not met")
+        checks.append(f"{key} {value:.2f} >= {target} {verdict}")
+    lines.append("targets (issue 17): " + "; ".join(checks))
     return "\n".join(lines)
 
 
