@@ -555,6 +555,7 @@ def learn_pendulum(
     stop_at: float | None = None,
     precision: str = "fp32",
     threads: int | None = None,
+    device: str = "cpu",
 ) -> dict[str, Any]:
     """Train SAC on stationary ``Pendulum-v1`` (SPEC §3.11 without task changes) and evaluate it.
 
@@ -562,9 +563,11 @@ def learn_pendulum(
     one update per step. Every ``eval_every`` env steps the deterministic policy runs ``eval_episodes``
     episodes on its own evaluation envs; the run stops early once their mean return is >= ``stop_at``.
 
+    ``device`` is where SAC computes (``"cuda"``: the learning check of ``paper/checks/gpu.sh``).
+
     Returns:
         ``{"seed", "evals": [[step, mean_return], ...], "best", "reached_at" (step or None),
-        "steps", "wall_s"}``.
+        "steps", "wall_s", "action_limit", "precision", "device"}``.
     """
     if threads is not None:
         torch.set_num_threads(threads)
@@ -581,7 +584,7 @@ def learn_pendulum(
         eval_envs[i].reset(seed=int(seed_i))
     s, a = _dims(env)
     ring = UniformRing(CAPACITY, s, a, np.random.default_rng(ss[4]))
-    sac = SAC(s, a, SACConfig(action_limit=action_limit, precision=precision), seed=ss[0])
+    sac = SAC(s, a, SACConfig(action_limit=action_limit, precision=precision, device=device), seed=ss[0])
 
     evals: list[list[float]] = []
     reached: int | None = None
@@ -601,7 +604,8 @@ def learn_pendulum(
                 break
     best = max((r for _, r in evals), default=-math.inf)
     return {"seed": seed, "evals": evals, "best": best, "reached_at": reached, "steps": step,
-            "wall_s": time.perf_counter() - t0, "action_limit": action_limit, "precision": precision}
+            "wall_s": time.perf_counter() - t0, "action_limit": action_limit, "precision": precision,
+            "device": device}
 
 
 if __name__ == "__main__":
