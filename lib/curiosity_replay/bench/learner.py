@@ -17,6 +17,15 @@ at 84.5 GFLOP/s (1 thread; matmul peak 153.6) and 148.8 GFLOP/s (2 threads; peak
 (Xeon @ 2.0 GHz, AVX-512, no AMX), 1 thread, ``--steps 1500``: ours 26.0, ours + curiosity 16.2, SB3 15.5 (1.68x;
 another run there 1.53x); updates alone 25.9 GFLOP/s against a matmul peak of 55.8.
 
+``--json`` also gives, for the same run (issue 17): ``step_roofline`` and ``step_roofline_curiosity``,
+the matrix-product FLOPs of one whole env step (act and update; with curiosity also the score and the
+ensemble step) over (the peak of the 512x256x256 float32 products, ``mm`` or ``bmm``, measured in the
+same run x the measured step time); ``step_ms_breakdown`` (and ``..._curiosity``), the milliseconds per
+timed step spent in env, act, buffer, update and curiosity; and ``targets``, issue 17's thresholds,
+which the table prints beside the measured values. ``--device cuda`` runs every engine on the GPU
+(our SAC, our curiosity ensemble and SB3); there the breakdown charges queued device work to the part
+that next waits for the device (``act``).
+
 The module also holds :func:`learn_pendulum`, the small seeded train-and-evaluate loop that the learning
 test (``tests/test_learning.py``) and the action-limit measurements use.
 """
