@@ -758,8 +758,8 @@ def phase_table_with_ci(runs: SettingRuns, reported_file: str) -> list[str]:
                           & (paper["buffer"] == buffer_label(b))]
                 ptxt = f"{p['mean'].iloc[0]:.1f} ± {p['std'].iloc[0]:.1f}" if len(p) else "–"
                 ours = fmt_ci(*ci(per[b])) if b in per else "–"
-                end = fmt_ci(*ci(late[b])) if b in late else "–"
-                cells.append(f"{ours}<br>end {end}<br>paper {ptxt}")
+                late_txt = fmt_ci(*ci(late[b])) if b in late else "–"
+                cells.append(f"{ours}<br>end {late_txt}<br>paper {ptxt}")
             lines.append(f"| {labels[eval_task]} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines

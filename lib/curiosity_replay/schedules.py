@@ -304,6 +304,11 @@ class Schedule:
 
     # -- validation ---------------------------------------------------------------------------------
 
+    @property
+    def dominant_task(self) -> int:
+        """The most-exposed task id; only the piecewise schedules (prolonged, frequent) have one."""
+        raise NotImplementedError(f"the {self.setting} schedule has no single most-exposed task")
+
     def _check_step(self, step: Any) -> int:
         if isinstance(step, bool) or not isinstance(step, numbers.Integral):
             # ValueError, not TypeError: every bad argument raises ValueError (one documented contract).
