@@ -6,12 +6,12 @@ STAMP := $(VENV)/.installed
 
 .PHONY: setup test bench reproduce figure report lock clean
 
-# make reproduce [PROFILE=quick|paper|smoke] [SEEDS=0-2] [WORKERS=2] [MISSING=train|skip]; make figure ID=fig10 [PROFILE=...]
+# make reproduce [PROFILE=quick|paper|smoke] [SEEDS=0-2] [WORKERS=2] [MISSING=skip|train]; make figure ID=fig10 [PROFILE=...]
 PROFILE ?= quick
 SEEDS ?=
 WORKERS ?= 2
 SEED_ARG = $(if $(SEEDS),--seeds $(SEEDS))
-MISSING ?= train
+MISSING ?= skip
 
 setup: $(STAMP)
 

@@ -34,8 +34,8 @@ Errors are :class:`ConfigError` (a ``ValueError``): unknown env / setting / prof
 did not run for that env, an unknown or missing key (naming the file, the key and the allowed keys), a
 wrong type or an out-of-range value (naming the field, its source and the allowed values).
 
-The paper directory is ``Path(__file__).parents[2] / "paper"`` (the repository root of an editable
-install) unless the environment variable ``CURIOSITY_REPLAY_PAPER_DIR`` names another one.
+The paper directory is found by :func:`curiosity_replay.paths.paper_dir`: ``$CURIOSITY_REPLAY_PAPER_DIR``,
+else the source checkout's ``paper/``, else the copy an installed wheel carries.
 """
 
 from __future__ import annotations
@@ -45,7 +45,6 @@ import hashlib
 import json
 import math
 import numbers
-import os
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -54,6 +53,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
+from curiosity_replay import paths
 from curiosity_replay.schedules import (
     ENVS,
     PARAM_NAMES,
@@ -89,7 +89,7 @@ __all__ = [
 ]
 
 #: Environment variable that relocates the ``paper/`` directory (hyperparams/ and profiles/).
-PAPER_DIR_ENV = "CURIOSITY_REPLAY_PAPER_DIR"
+PAPER_DIR_ENV = paths.PAPER_DIR_ENV
 
 #: The profile without overlay: the paper's settings as printed (plus SPEC §2 decisions).
 PAPER_PROFILE = "paper"
@@ -682,18 +682,15 @@ def _jsonable(x: Any) -> Any:
 
 
 def paper_dir() -> Path:
-    """The ``paper/`` directory: ``$CURIOSITY_REPLAY_PAPER_DIR`` or ``<repository root>/paper``.
+    """The ``paper/`` directory, as :func:`curiosity_replay.paths.paper_dir` finds it.
 
     Raises:
         ConfigError: the directory does not exist.
     """
-    env = os.environ.get(PAPER_DIR_ENV)
-    path = Path(env) if env else Path(__file__).resolve().parents[2] / "paper"
-    if not path.is_dir():
-        origin = f"${PAPER_DIR_ENV}" if env else "the repository (Path(__file__).parents[2] / 'paper')"
-        raise ConfigError(f"paper directory {path} (from {origin}) does not exist; set {PAPER_DIR_ENV} to the "
-                          "directory that holds hyperparams/ and profiles/")
-    return path
+    try:
+        return paths.paper_dir()
+    except FileNotFoundError as e:
+        raise ConfigError(str(e)) from None
 
 
 def available_profiles() -> tuple[str, ...]:

@@ -28,14 +28,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from curiosity_replay import paths
 from curiosity_replay.config import RunConfig, available_profiles, load_config, paper_dir
 from curiosity_replay.results import ResultsStore, atomic_write_bytes, git_commit
 from curiosity_replay.schedules import ENVS, SETTINGS_BY_ENV, check_env_setting
 
-REPO_DIR = Path(__file__).resolve().parents[2]
-NOTEBOOK_DIR = REPO_DIR / "notebooks"
-FIGURES_DIR = REPO_DIR / "figures"
-LOCAL_RESULTS_DIR = REPO_DIR / "results"
+#: Relative paths are taken from here: the checkout root, or the working directory of an installed package.
+REPO_DIR = paths.base_dir()
+NOTEBOOK_DIR = paths.notebook_dir()
+FIGURES_DIR = paths.figures_dir()
+LOCAL_RESULTS_DIR = paths.results_dir()
 
 #: Every figure and table id of the paper (Figs. 1-25, Tables 2-9; the paper has no Table 1 of data:
 #: its Table 1 is the algorithm summary, counted here among the tables not reproduced).
@@ -46,15 +48,14 @@ DEFAULT_SEEDS: dict[str, str] = {"paper": "0-7", "quick": "0-2", "smoke": "0"}
 
 ARTIFACT_KINDS = ("figure", "table")
 #: Env steps per second of one run on one core of the reference machine (SAC update dominated, SPEC
-#: §3.10 sizes; measured 55-70 for Pendulum): only for the time estimate printed before training.
+#: §3.10 sizes; measured 55-70 for Pendulum): the estimate of a notebook that trains by itself (ensure_runs).
 TYPICAL_STEPS_PER_S = 60
+#: What to do with runs no store holds: ``skip`` (the default of ``make reproduce``: print the command and the
+#: cost, draw what exists) or ``train`` (opt-in: train them first, with a progress bar per run).
 MISSING_POLICIES = ("train", "skip")
-_ENTRY_KEYS = {"id", "kind", "title", "notebook", "parameters", "outputs", "needs_runs"}
+_ENTRY_KEYS = {"id", "kind", "title", "notebook", "parameters", "outputs", "needs_runs", "requires"}
 
-
-def shipped_results_dir() -> Path:
-    """The committed compact results (``paper/results/``) that let the figures render without training."""
-    return paper_dir() / "results"
+shipped_results_dir = paths.shipped_results_dir
 
 
 # ------------------------------------------------------------------------------------------- manifest
@@ -74,6 +75,7 @@ class Artifact:
     parameters: Mapping[str, Any]
     outputs: tuple[str, ...]
     needs_runs: bool = True
+    requires: tuple[str, ...] = ()
 
     @property
     def notebook_path(self) -> Path:
@@ -131,8 +133,13 @@ def load_manifest(path: str | Path | None = None) -> Manifest:
                              f"allowed: {', '.join(sorted(_ENTRY_KEYS))}")
         if entry["kind"] not in ARTIFACT_KINDS:
             raise ValueError(f"{where}: kind {entry['kind']!r} is not one of {ARTIFACT_KINDS}")
+        requires = tuple(entry.get("requires", ()))
+        unknown_req = sorted(set(requires) - set(REQUIREMENTS))
+        if unknown_req:
+            raise ValueError(f"{where}: unknown requires {unknown_req}; allowed: {', '.join(REQUIREMENTS)}")
         art = Artifact(entry["id"], entry["kind"], entry["title"], entry["notebook"],
-                       dict(entry.get("parameters", {})), tuple(entry["outputs"]), bool(entry.get("needs_runs", True)))
+                       dict(entry.get("parameters", {})), tuple(entry["outputs"]), bool(entry.get("needs_runs", True)),
+                       requires)
         if not (NOTEBOOK_DIR / art.notebook).is_file():
             raise ValueError(f"{where}: notebook {art.notebook!r} does not exist in {NOTEBOOK_DIR}")
         if any(not o.startswith(art.id + ".") and not o.startswith(art.id + "_") for o in art.outputs):
@@ -387,38 +394,370 @@ def open_artifact(artifact_id: str, *, env: str, setting: str, profile: str = "q
 
 
 def _repo_path(p: str | Path) -> Path:
-    p = Path(p)
-    return p if p.is_absolute() else REPO_DIR / p
+    return paths.resolve(p)
+
+
+# ------------------------------------------------------------------------- what is missing, and its cost
+def _requirement_offscreen_gl() -> str | None:
+    from curiosity_replay.render import offscreen_backend_problem
+
+    return offscreen_backend_problem()
+
+
+#: What a manifest entry may require besides runs (``requires = [...]``): name -> check returning
+#: ``None`` when met, else the reason the entry is skipped.
+REQUIREMENTS = {"offscreen_gl": _requirement_offscreen_gl}
+
+
+@dataclass
+class MissingGrid:
+    """The runs of one (env, setting, profile) that no store holds, and the entries that need them.
+
+    ``runs`` are (buffer, seed) pairs; :meth:`commands` groups them into sweeps over exactly those runs
+    (a sweep only skips runs of its own ``--results`` store, so a command over the whole grid would
+    train the shipped runs again).
+    """
+
+    env: str
+    setting: str
+    profile: str
+    total_runs: int
+    runs: list[tuple[str, int]] = field(default_factory=list)
+    artifacts: list[str] = field(default_factory=list)
+
+    @property
+    def key(self) -> str:
+        return f"{self.env}/{self.setting}/{self.profile}"
+
+    def groups(self) -> list[tuple[list[str], list[int]]]:
+        """(buffers, seeds) rectangles covering :attr:`runs` exactly: buffers that miss the same seeds."""
+        by_buffer: dict[str, list[int]] = {}
+        for buffer, seed in self.runs:
+            by_buffer.setdefault(buffer, []).append(seed)
+        by_seeds: dict[tuple[int, ...], list[str]] = {}
+        for buffer, seeds in by_buffer.items():
+            by_seeds.setdefault(tuple(sorted(seeds)), []).append(buffer)
+        return [(buffers, list(seeds)) for seeds, buffers in by_seeds.items()]
+
+    def commands(self, results: Path, workers: int) -> list[str]:
+        return [f"{cli_prefix()} sweep --env {self.env} --setting {self.setting} --buffers {','.join(b)} "
+                f"--seeds {_seed_spec(seeds)} --profile {self.profile} --workers {workers} --results {_shown(results)}"
+                for b, seeds in self.groups()]
+
+
+def cli_prefix() -> str:
+    """How this program is called: ``curiosity-replay`` when installed, else ``<python> -m curiosity_replay``."""
+    import shlex
+    import sys
+
+    if paths.source_checkout() is None and Path(sys.argv[0]).name == "curiosity-replay":
+        return "curiosity-replay"
+    return f"{shlex.quote(_shown(Path(sys.executable)))} -m curiosity_replay"
+
+
+def _shown(p: Path) -> str:
+    """``p`` relative to the working directory when it lies below it (shorter commands), else absolute."""
+    try:
+        return str(Path(p).absolute().relative_to(Path.cwd()))
+    except ValueError:
+        return str(p)
+
+
+def _seed_spec(seeds: Sequence[int]) -> str:
+    """[0, 1, 2, 5] -> ``0-2,5`` (what ``--seeds`` parses)."""
+    parts, run = [], [seeds[0]]
+    for s in seeds[1:]:
+        if s == run[-1] + 1:
+            run.append(s)
+        else:
+            parts.append(run)
+            run = [s]
+    parts.append(run)
+    return ",".join(f"{r[0]}-{r[-1]}" if len(r) > 1 else str(r[0]) for r in parts)
+
+
+def plan_missing(selected: Sequence[Artifact], *, profile: str, seeds: str, results: Path,
+                 shipped: Path) -> dict[str, MissingGrid]:
+    """Every run the ``selected`` entries need that neither ``shipped`` nor ``results`` holds, by grid key.
+
+    Looks runs up by their run id only (no training, no table loading), so it takes a second.
+    """
+    from curiosity_replay.results import run_id
+    from curiosity_replay.sweep import parse_buffers
+
+    stores = [ResultsStore(shipped), ResultsStore(results)]
+    grids: dict[str, MissingGrid] = {}
+    configs: dict[str, dict[str, Any]] = {}
+    for art in selected:
+        params = art.parameters
+        if not art.needs_runs or "env" not in params:
+            continue
+        env, setting = check_env_and_setting(params["env"], params["setting"])
+        key = f"{env}/{setting}/{profile}"
+        if key not in configs:  # one resolution per grid: RunSpec.run_id of a run without overrides
+            configs[key] = load_config(env, setting, profile).to_dict()
+        grid_runs = [(b, s) for b in parse_buffers(params.get("buffers", "all"))
+                     for s in parse_seed_list(params.get("seeds", seeds))]
+        todo = [(b, s) for b, s in grid_runs
+                if not any(st.is_complete(run_id(configs[key], b, s)) for st in stores)]
+        grid = grids.setdefault(key, MissingGrid(env, setting, profile, len(grid_runs)))
+        grid.total_runs = max(grid.total_runs, len(grid_runs))
+        grid.runs.extend(r for r in todo if r not in grid.runs)
+        if todo:
+            grid.artifacts.append(art.id)
+    return {k: g for k, g in grids.items() if g.runs}
+
+
+@dataclass(frozen=True)
+class CostEstimate:
+    """Seconds of one run of (env, setting, profile) on this machine, one torch thread, and how it was found."""
+
+    steps_per_s: float
+    eval_s: float
+    run_s: float
+    source: str
+
+
+@dataclass(frozen=True)
+class Probe:
+    """What a timed probe of one env and profile measured: env steps per second with SAC and curiosity
+    updates, seconds per evaluation, and the sentence that says so."""
+
+    steps_per_s: float
+    steps: int
+    eval_s: float
+
+
+def probe_speed(env: str, profile: str, *, probe_s: float = 4.0) -> Probe:
+    """Time a short probe of a real run of ``env`` under ``profile`` on this machine, one torch thread.
+
+    The probe builds the run (prolonged setting, HRBTS: SAC plus the curiosity ensemble, the dearest per
+    step), fills the buffer to one batch and makes 10 updates without timing, then times SAC and curiosity
+    updates for about ``probe_s`` seconds, and env steps of a deterministic policy for the evaluations
+    (SPEC §3.11). The cost per step does not depend on the setting. Nothing is stored.
+    """
+    import tempfile
+
+    import torch
+
+    from curiosity_replay.experiment import Experiment, RunSpec
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as a sweep worker runs
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            exp = Experiment(RunSpec(env, "prolonged", "hrbts", 0, profile), ResultsStore(tmp))
+            cfg = exp.cfg
+            # Fill one batch and make a few untimed updates (torch's first calls allocate and dispatch).
+            while exp.t < min(cfg.batch_size + 10, cfg.total_steps - 1):
+                exp.step()
+            start, steps = time.perf_counter(), 0
+            while exp.t < cfg.total_steps - 1 and (steps < 20 or time.perf_counter() - start < probe_s):
+                exp.step()
+                steps += 1
+            rate = steps / max(time.perf_counter() - start, 1e-9)
+            eval_s = _time_evaluation(exp)
+    finally:
+        torch.set_num_threads(threads)
+    return Probe(rate, steps, eval_s)
+
+
+def estimate_cost(env: str, setting: str, profile: str, probe: Probe,
+                  stores: Sequence[ResultsStore] = ()) -> CostEstimate:
+    """One run of (env, setting, profile): ``total_steps / steps_per_s`` plus one evaluation per
+    ``eval_interval``, from ``probe``. Finished runs in ``stores`` of the same env and profile are quoted
+    beside it (their ``wall_time_s`` in run.json, from the machine that trained them)."""
+    cfg = load_config(env, setting, profile)
+    n_evals = cfg.total_steps // cfg.eval_interval + 1
+    run_s = cfg.total_steps / probe.steps_per_s + n_evals * probe.eval_s
+    source = (f"timed probe on this machine now: {probe.steps} env steps with SAC + curiosity updates at "
+              f"{probe.steps_per_s:.1f} steps/s (1 thread), {probe.eval_s:.1f} s per evaluation x {n_evals}, "
+              f"{cfg.total_steps} steps per run")
+    recorded = _recorded_rates(env, profile, stores)
+    if recorded:
+        source += (f"; {len(recorded)} finished {env}/{profile} runs in the stores recorded a median "
+                   f"{float(np.median(recorded)):.0f} steps/s (run.json wall_time_s, the machine that trained them)")
+    return CostEstimate(probe.steps_per_s, probe.eval_s, run_s, source)
+
+
+def _time_evaluation(exp: Any, steps: int = 20) -> float:
+    """Seconds of one evaluation (SPEC §3.11: every test episode stepped for ``episode_steps``), from ``steps``
+    timed deterministic steps of the probe's own env: building the evaluation envs of Meta-World alone
+    takes about a minute on a loaded 2-core machine, and one env step costs the same in any of them."""
+    cfg = exp.cfg
+    n_envs = len(exp.schedule.test_values) * cfg.eval_episodes
+    obs = exp.env.reset(seed=0)[0]
+    start = time.perf_counter()
+    for _ in range(steps):
+        action = exp.agent.act(np.asarray(obs, np.float32)[None], deterministic=True)[0]
+        obs, _, term, trunc, _ = exp.env.step(action)
+        if term or trunc:
+            obs = exp.env.reset()[0]
+    return (time.perf_counter() - start) / steps * cfg.episode_steps * n_envs
+
+
+def _recorded_rates(env: str, profile: str, stores: Sequence[ResultsStore]) -> list[float]:
+    rates = []
+    for store in stores:
+        root = Path(store.root)
+        for meta_path in root.glob("*/run.json") if root.is_dir() else ():
+            try:
+                meta = json.loads(meta_path.read_text())
+                if meta.get("env") == env and meta.get("profile") == profile and meta.get("wall_time_s"):
+                    rates.append(meta["config"]["total_steps"] / meta["wall_time_s"])
+            except (OSError, ValueError, KeyError, TypeError):
+                continue  # a run being written, or not a run: it only informs the estimate
+    return rates
+
+
+def _fmt_s(seconds: float) -> str:
+    return f"{seconds / 3600:.1f} h" if seconds >= 5400 else f"{seconds / 60:.0f} min"
+
+
+def batch_seconds(n_runs: int, run_s: float, workers: int) -> float:
+    """Seconds for ``n_runs`` runs of ``run_s`` each on ``workers`` parallel workers (whole rounds)."""
+    return math.ceil(n_runs / max(workers, 1)) * run_s
+
+
+def describe_missing(grids: Mapping[str, MissingGrid], costs: Mapping[str, CostEstimate], *, results: Path,
+                     workers: int, trained: bool = False) -> str:
+    """The list of grids with missing runs: entries, count, exact commands and the estimated cost."""
+    if not grids:
+        return "Every run the selected entries need exists: nothing to train."
+    total = sum(batch_seconds(len(g.runs), costs[k].run_s, workers) for k, g in grids.items() if k in costs)
+    n = sum(len(g.runs) for g in grids.values())
+    head = ("Trained" if trained else
+            "Not trained (the default MISSING=skip; entries were drawn from the runs that exist)")
+    lines = [f"{head}: {n} runs in {len(grids)} grids, about {_fmt_s(total)} on {workers} workers on this machine"]
+    for key, grid in grids.items():
+        cost = costs.get(key)
+        est = (f"~{_fmt_s(cost.run_s)} per run, ~{_fmt_s(batch_seconds(len(grid.runs), cost.run_s, workers))} "
+               f"on {workers} workers" if cost else "no estimate")
+        lines.append(f"  {key}: {len(grid.runs)} of {grid.total_runs} runs missing, needed by "
+                     f"{', '.join(grid.artifacts)}; {est}")
+        lines.extend(f"    {c}" for c in grid.commands(results, workers))
+        if cost:
+            lines.append(f"    estimate: {cost.source}")
+    if not trained:
+        lines.append("Train them all with `make reproduce MISSING=train` (or `reproduce --missing train`), or run the "
+                     "commands above (on a cluster: add --executor ray --address auto); the next `make reproduce` "
+                     "finds the runs.")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------------- training
+def _init_worker(slots: Any) -> None:
+    """Give each training worker its own line for its progress bar (tqdm reads TQDM_* defaults)."""
+    import os
+
+    os.environ["TQDM_POSITION"] = str(slots.get())
+    os.environ.pop("CURIOSITY_REPLAY_NO_PROGRESS", None)
+
+
+def _train_job(job: Any) -> dict[str, Any]:
+    """Run one job with its progress bar (env steps done / total, steps/s, time left) on the terminal."""
+    import os
+
+    os.environ.setdefault("TQDM_MININTERVAL", "2")  # a 2-core machine: do not redraw more than needed
+    from curiosity_replay.experiment import run_experiment
+
+    start = time.perf_counter()
+    stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
+                            checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
+                            progress=True, threads=1)
+    return {"label": job.spec().label(), "run_id": stored.run_id, "wall_s": time.perf_counter() - start}
+
+
+def train_missing(grid: MissingGrid, *, results: Path, workers: int, progress: bool = True,
+                  checkpoint_every: int | None = None) -> list[dict[str, Any]]:
+    """Train the runs of ``grid`` into ``results``, ``workers`` at a time, each with its own progress bar.
+
+    Runs checkpoint every tenth of their length by default, so an interrupted batch resumes.
+    """
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from multiprocessing import get_context
+
+    from curiosity_replay.sweep import Job
+
+    every = checkpoint_every or max(1, load_config(grid.env, grid.setting, grid.profile).total_steps // 10)
+    jobs = [Job(grid.env, grid.setting, b, s, grid.profile, str(Path(results).resolve()), every)
+            for b, s in grid.runs]
+    done: list[dict[str, Any]] = []
+
+    def report(summary: dict[str, Any]) -> None:
+        done.append(summary)
+        if progress:
+            print(f"[{len(done)}/{len(jobs)}] {summary['label']} done in {_fmt_s(summary['wall_s'])} "
+                  f"({summary['run_id']})", flush=True)
+
+    if not progress:
+        from curiosity_replay.sweep import run_sweep
+
+        return run_sweep(jobs, workers=workers, progress=False)
+    if workers == 1 or len(jobs) == 1:
+        for job in jobs:
+            report(_train_job(job))
+        return done
+    ctx = get_context("spawn")  # as the sweep: torch and MuJoCo do not survive a fork
+    slots = ctx.Queue()
+    for i in range(workers):
+        slots.put(i)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                             initargs=(slots,)) as pool:
+        pending = {pool.submit(_train_job, job) for job in jobs}
+        try:
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    report(future.result())
+        except BaseException:
+            for future in pending:
+                future.cancel()  # finished runs are stored, running ones keep their checkpoints
+            raise
+    return done
 
 
 # -------------------------------------------------------------------------------------- the batch
 @dataclass
 class ArtifactResult:
     id: str
-    status: str          # "ok", "failed" or "skipped" (no run exists and missing="skip")
+    status: str          # "ok", "failed" or "skipped" (no run exists and missing="skip", or a requirement unmet)
     seconds: float
     outputs: list[str]
     error: str = ""
 
 
+class BatchResult(list[ArtifactResult]):
+    """The :class:`ArtifactResult` list of :func:`reproduce`, with the missing runs and their estimates."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.missing: dict[str, MissingGrid] = {}
+        self.costs: dict[str, CostEstimate] = {}
+        self.trained = False
+
+
 def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds: str | None = None,
               figures: str | Path = FIGURES_DIR, results: str | Path = LOCAL_RESULTS_DIR,
               shipped: str | Path | None = None, workers: int = 2, executed: str | Path | None = None,
-              missing: str = "train", stop_on_error: bool = False, progress: bool = True) -> list[ArtifactResult]:
+              missing: str = "train", stop_on_error: bool = False, progress: bool = True,
+              estimate: bool = True) -> BatchResult:
     """Execute the notebooks of the manifest entries ``ids`` (all by default) with papermill, in order.
 
     Each notebook is executed into ``<executed>/<id>.ipynb`` (default ``<figures>/executed``) with the
     entry's parameters plus ``artifact_id``, ``profile``, ``seeds``, ``figures``, ``results``,
-    ``shipped`` and ``workers``. Runs that are missing are trained by the notebooks (cached, so each
-    run is trained once however many figures use it).
+    ``shipped``, ``workers`` and ``missing``. First the runs every entry needs are looked up in the stores
+    (by run id); what is missing is listed with the exact sweep commands and, with ``estimate``, its cost
+    on this machine from a timed probe (:func:`probe_speed`, one per env).
 
     Args:
-        missing: ``train`` the runs no store holds, or ``skip`` them (an artifact with no run at all is
-            then reported as ``skipped``).
+        missing: ``skip`` (``make reproduce``'s default): never train; an entry is drawn from the runs that
+            exist, and one with no run at all is reported as ``skipped``. ``train``: train each entry's missing
+            runs before its notebook, in this process's pool, with a progress bar per run.
 
     Returns:
-        One :class:`ArtifactResult` per artifact; a failed notebook is reported, and the batch goes on
-        unless ``stop_on_error``.
+        One :class:`ArtifactResult` per artifact (a :class:`BatchResult`, which also carries the missing runs
+        and their estimates); a failed notebook is reported, and the batch goes on unless ``stop_on_error``.
     """
     import papermill as pm
 
@@ -433,7 +772,21 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
     shipped_dir = _repo_path(shipped) if shipped is not None else shipped_results_dir()
     executed_dir = _repo_path(executed) if executed is not None else figures_dir / "executed"
     executed_dir.mkdir(parents=True, exist_ok=True)
-    out: list[ArtifactResult] = []
+    out = BatchResult()
+    out.trained = missing == "train"
+    out.missing = plan_missing(selected, profile=profile, seeds=seeds, results=results_dir, shipped=shipped_dir)
+    if estimate:
+        probes: dict[str, Probe] = {}
+        for key, grid in out.missing.items():
+            if grid.env not in probes:
+                if progress:
+                    print(f"timing a {grid.env}/{profile} probe run for the cost estimate ...", flush=True)
+                probes[grid.env] = probe_speed(grid.env, profile)
+            out.costs[key] = estimate_cost(grid.env, grid.setting, profile, probes[grid.env],
+                                           stores=[ResultsStore(shipped_dir), ResultsStore(results_dir)])
+    if progress and out.missing:
+        print(describe_missing(out.missing, out.costs, results=results_dir, workers=workers,
+                               trained=False).replace("Not trained", "Missing", 1), flush=True)
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -442,24 +795,39 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
     for art in selected:
         if bar is not None:
             bar.set_postfix_str(art.id)
+        start = time.perf_counter()
+        reason = next((r for r in (REQUIREMENTS[q]() for q in art.requires) if r), None)
+        if reason is not None:
+            out.append(ArtifactResult(art.id, "skipped", 0.0, [], reason))
+            if bar is not None:
+                bar.update(1)
+            continue
+        if missing == "train":
+            for grid in out.missing.values():
+                if art.id in grid.artifacts and not grid.artifacts.index(art.id):  # the grid's first entry
+                    if bar is not None:
+                        bar.write(f"{art.id}: training {len(grid.runs)} runs of {grid.key} into {results_dir}")
+                    train_missing(grid, results=results_dir, workers=workers, progress=progress)
         params = {**art.parameters, "artifact_id": art.id, "profile": profile, "seeds": seeds,
                   "figures": str(figures_dir), "results": str(results_dir), "shipped": str(shipped_dir),
                   "workers": workers, "missing": missing}
-        start = time.perf_counter()
         try:
             pm.execute_notebook(str(art.notebook_path), str(executed_dir / f"{art.id}.ipynb"), parameters=params,
                                 cwd=str(REPO_DIR), progress_bar=False, kernel_name="python3")
             outputs = [o for o in art.outputs if (figures_dir / o).is_file()]
             absent = sorted(set(art.outputs) - set(outputs))
             status, error = ("ok", "") if not absent else ("failed", f"outputs not written: {absent}")
+            partial = next((g for g in out.missing.values() if art.id in g.artifacts), None)
+            if status == "ok" and partial is not None and missing == "skip":
+                error = f"drawn from {partial.total_runs - len(partial.runs)} of {partial.total_runs} runs"
         except Exception as err:  # noqa: BLE001 - report and go on: one broken figure must not stop the rest
             status, error, outputs = "failed", _short_error(err), []
             if missing == "skip" and "no run of" in str(err):
-                status, error = "skipped", "no run exists yet (make figure ID=... trains them)"
+                status, error = "skipped", "no run exists yet (see the commands below)"
         out.append(ArtifactResult(art.id, status, time.perf_counter() - start, outputs, error))
         if bar is not None:
             bar.update(1)
-        if status != "ok" and stop_on_error:
+        if status == "failed" and stop_on_error:
             break
     if bar is not None:
         bar.close()
@@ -485,6 +853,18 @@ def summary_table(results: Sequence[ArtifactResult]) -> str:
     return "\n".join(lines)
 
 
+def closing_summary(results: BatchResult, *, results_dir: Path, workers: int) -> str:
+    """:func:`summary_table`, then what was skipped: the entries and the missing runs, with commands and costs."""
+    text = [summary_table(results)]
+    skipped = [r for r in results if r.status == "skipped"]
+    if skipped:
+        text.append("Skipped: " + "; ".join(f"{r.id} ({r.error})" for r in skipped))
+    if results.missing:
+        text.append(describe_missing(results.missing, results.costs, results=results_dir, workers=workers,
+                                     trained=results.trained))
+    return "\n".join(text)
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m curiosity_replay reproduce [--only fig10,table5] [--profile quick] [--seeds 0-2]``."""
     import argparse
@@ -494,15 +874,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", default=None, help="comma-separated artifact ids (default: every manifest entry)")
     parser.add_argument("--profile", default="quick", help=f"one of {', '.join(available_profiles())}")
     parser.add_argument("--seeds", default=None, help="e.g. 0-2 (default: 0-2 for quick, 0-7 for paper, 0 for smoke)")
-    parser.add_argument("--figures", default=str(FIGURES_DIR), help="output directory (default: figures/)")
-    parser.add_argument("--results", default=str(LOCAL_RESULTS_DIR), help="local results cache (default: results/)")
+    parser.add_argument("--figures", default=str(FIGURES_DIR), help=f"output directory (default: {FIGURES_DIR})")
+    parser.add_argument("--results", default=str(LOCAL_RESULTS_DIR),
+                        help=f"local results cache (default: {LOCAL_RESULTS_DIR}; ${paths.RESULTS_DIR_ENV} moves it)")
     parser.add_argument("--shipped", default=None, help="shipped results (default: paper/results/)")
+    parser.add_argument("--paper-dir", default=None,
+                        help=f"paper directory (hyperparams/, profiles/, artifacts.toml; or ${paths.PAPER_DIR_ENV})")
     parser.add_argument("--workers", type=int, default=2, help="parallel training runs (default 2)")
-    parser.add_argument("--missing", default="train", choices=MISSING_POLICIES,
-                        help="runs no store holds: train them (default) or skip them and draw what exists")
+    parser.add_argument("--missing", default="skip", choices=MISSING_POLICIES,
+                        help="runs no store holds: skip them (default: draw what exists, print the command and the "
+                             "estimated cost of each) or train them (with a progress bar per run)")
+    parser.add_argument("--no-estimate", action="store_true",
+                        help="do not time a probe run per missing grid (no cost estimate)")
     parser.add_argument("--list", action="store_true", help="print the manifest and exit")
     args = parser.parse_args(argv)
     try:
+        if args.paper_dir:
+            paths.set_paper_dir(args.paper_dir)
         manifest = load_manifest()
         if args.list:
             for a in manifest.artifacts:
@@ -513,8 +901,8 @@ def main(argv: list[str] | None = None) -> int:
         ids = [i.strip() for i in args.only.split(",")] if args.only else None
         results = reproduce(ids, profile=args.profile, seeds=args.seeds, figures=args.figures,
                             results=args.results, shipped=args.shipped, workers=args.workers,
-                            missing=args.missing)
-    except ValueError as err:
+                            missing=args.missing, estimate=not args.no_estimate)
+    except (ValueError, FileNotFoundError) as err:
         parser.exit(2, f"error: {err}\n")
-    print(summary_table(results))
+    print(closing_summary(results, results_dir=_repo_path(args.results), workers=args.workers))
     return 0 if all(r.status != "failed" for r in results) else 1

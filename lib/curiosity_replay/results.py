@@ -95,7 +95,11 @@ OUTPUT_PATHS = ("figures", "results", "paper/results", "paper/REPRODUCTION.md")
 def git_commit(repo: Path | None = None) -> str:
     """HEAD's commit, with ``+dirty`` when tracked files other than :data:`OUTPUT_PATHS` have uncommitted
     changes; ``unknown`` outside git."""
-    cwd = repo or Path(__file__).resolve().parents[2]
+    from curiosity_replay.paths import source_checkout
+
+    cwd = repo or source_checkout()
+    if cwd is None:  # an installed wheel: no checkout to ask (a git repo above site-packages is not ours)
+        return "unknown"
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, timeout=10)
         if head.returncode:
