@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import tomllib
+from typing import Any
 
 BENCHES = {
     "buffers": "curiosity_replay.bench.buffers",
@@ -27,12 +29,78 @@ FORWARDED = {
 
 
 def _add_run_args(p: argparse.ArgumentParser) -> None:
+    from curiosity_replay import paths
+
     p.add_argument("--env", required=True, help="pendulum, hopper, walker2d or metaworld")
     p.add_argument("--setting", required=True, help="prolonged, frequent or sine")
     p.add_argument("--profile", default="quick", help="paper (Appendix B as printed), quick or smoke")
-    p.add_argument("--results", default="results", help="results directory (default: results/)")
+    p.add_argument("--results", default=None,
+                   help=f"results directory (default: {paths.results_dir()}: results/ in the source checkout, or in "
+                        f"the current directory when installed; ${paths.RESULTS_DIR_ENV} moves it)")
+    p.add_argument("--paper-dir", default=None,
+                   help=f"paper directory with hyperparams/ and profiles/ (default: the checkout's or the installed "
+                        f"package's; or ${paths.PAPER_DIR_ENV})")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field after the profile, e.g. --set eval_episodes=5 --set detector.k=3000 "
+                        "(repeatable; keys and checks as in paper/profiles/*.toml, VALUE in TOML syntax, a bare word "
+                        "is a string); the run id follows the resolved config")
     p.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
                    help="checkpoint at the first episode end after every STEPS env steps (resumable)")
+
+
+def parse_set(items: list[str]) -> dict[str, Any] | None:
+    """``["eval_episodes=5", "mtr.variant=kaplanis"]`` -> ``{"eval_episodes": 5, "mtr.variant": "kaplanis"}``.
+
+    VALUE is read as a TOML value (``5``, ``1.5``, ``true``, ``[1.0, 0.0, 0.0]``, ``"text"``); what is not
+    TOML is taken as the string given. Keys are checked by :func:`curiosity_replay.config.load_config`,
+    exactly as the keys of a profile overlay. Arrays become tuples (a run's overrides are hashed).
+
+    Returns:
+        ``None`` when no override was given (the run id of the plain profile), else the overrides.
+
+    Raises:
+        ValueError: an item without ``=``, an empty key, or a key given twice.
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"--set {item!r}: write KEY=VALUE, e.g. --set eval_episodes=5 or --set detector.k=3000")
+        if key in out:
+            raise ValueError(f"--set {key}: given twice ({out[key]!r} and {raw!r}); give each key once")
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw.strip()
+        out[key] = tuple(value) if isinstance(value, list) else value
+    return out or None
+
+
+def _check_overrides(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The --set overrides, validated against the (env, setting, profile) like a profile overlay."""
+    from curiosity_replay.config import load_config
+
+    overrides = parse_set(args.overrides)
+    if overrides is not None:
+        try:
+            load_config(args.env, args.setting, args.profile, overrides)
+        except ValueError as err:
+            raise ValueError(f"--set: {err}") from None
+    return overrides
+
+
+def _bench(argv: list[str]) -> int:
+    """``bench {buffers,learner} [ARGS...]``: the benchmark's own parser reads ARGS (``bench learner -h``)."""
+    parser = argparse.ArgumentParser(prog="python -m curiosity_replay bench",
+                                     description="Performance benchmarks against a peer measured in the same run. "
+                                                 "`bench <which> --help` lists the options of one benchmark.")
+    parser.add_argument("which", choices=sorted(BENCHES),
+                        help="buffers: insert / sample rates beside Stable-Baselines3's ReplayBuffer; learner: SAC "
+                             "env steps per second beside Stable-Baselines3's SAC")
+    parser.add_argument("args", nargs=argparse.REMAINDER, help="options of the benchmark")
+    args = parser.parse_args(argv)
+    return int(importlib.import_module(BENCHES[args.which]).main(args.args) or 0)
 
 
 def _positive(value: int | None, name: str, parser: argparse.ArgumentParser) -> None:
@@ -44,14 +112,14 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in FORWARDED:
         return int(importlib.import_module(FORWARDED[argv[0]]).main(argv[1:]) or 0)
+    if argv and argv[0] == "bench":
+        return _bench(argv[1:])
     parser = argparse.ArgumentParser(prog="python -m curiosity_replay", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    # add_help=False: `bench learner -h` is forwarded to the benchmark's own parser.
-    bench = sub.add_parser("bench", add_help=False,
-                           help="performance benchmarks against a peer measured in the same run")
-    bench.add_argument("which", choices=sorted(BENCHES), help="what to benchmark")
-    for name, helptext in (("reproduce", "rebuild figures and tables with papermill (see reproduce -h)"),
+    # Parsed by _bench / the forwarded modules before this parser runs; listed here for the top-level help.
+    for name, helptext in (("bench", "performance benchmarks against a peer measured in the same run (see bench -h)"),
+                           ("reproduce", "rebuild figures and tables with papermill (see reproduce -h)"),
                            ("report", "write paper/REPRODUCTION.md (see report -h)")):
         sub.add_parser(name, help=helptext, add_help=False)
     run = sub.add_parser("run", help="one run")
@@ -68,32 +136,36 @@ def main(argv: list[str] | None = None) -> int:
     sweep.add_argument("--address", default=None, help="Ray cluster address (e.g. ray://host:10001 or auto)")
 
     args, rest = parser.parse_known_args(argv)
-    if args.command == "bench":
-        module = importlib.import_module(BENCHES[args.which])
-        return int(module.main(rest) or 0)
     if rest:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     _positive(args.checkpoint_every, "--checkpoint-every", parser)
     try:
+        from curiosity_replay import paths
+
+        if args.paper_dir:
+            paths.set_paper_dir(args.paper_dir)
+        if args.results is None:
+            args.results = str(paths.results_dir())
+        overrides = _check_overrides(args)
         if args.command == "run":
             from curiosity_replay.experiment import run_experiment
 
             _positive(args.threads, "--threads", parser)
             stored = run_experiment(args.env, args.setting, args.buffer, args.seed, args.profile,
                                     results=args.results, checkpoint_every=args.checkpoint_every,
-                                    threads=args.threads)
+                                    overrides=overrides, threads=args.threads)
             print(f"{stored.path}  ({stored.meta['wall_time_s']:.1f} s)")
             return 0
         from curiosity_replay.sweep import make_jobs, parse_buffers, parse_seeds, run_sweep
 
         _positive(args.workers, "--workers", parser)
         jobs = make_jobs(args.env, args.setting, parse_buffers(args.buffers), parse_seeds(args.seeds),
-                         args.profile, args.results, args.checkpoint_every)
+                         args.profile, args.results, args.checkpoint_every, overrides)
         summaries = run_sweep(jobs, workers=args.workers, executor=args.executor, address=args.address)
         skipped = sum(1 for s in summaries if s.get("skipped"))
         print(f"{len(summaries)} runs in {args.results}: {len(summaries) - skipped} run now, {skipped} already done")
         return 0
-    except ValueError as err:
+    except (ValueError, FileNotFoundError) as err:
         parser.exit(2, f"error: {err}\n")
     return 2
 

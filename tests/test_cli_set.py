@@ -1,0 +1,103 @@
+"""CLI conveniences: ``--set key=value`` overrides on run / sweep, and ``bench --help``."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from curiosity_replay import __main__ as cli
+from curiosity_replay.experiment import RunSpec
+
+SHIPPED = Path(__file__).resolve().parents[1] / "paper" / "results"
+
+
+def test_parse_set_reads_toml_values_and_bare_words():
+    got = cli.parse_set(["eval_episodes=5", "detector.m=1.25", "mtr.variant=kaplanis", "timeout_terminal=true",
+                         "curiosity.weights=[1.0, 0.0, 0.0]", 'schedule_variant = "as_run"'])
+    assert got == {"eval_episodes": 5, "detector.m": 1.25, "mtr.variant": "kaplanis", "timeout_terminal": True,
+                   "curiosity.weights": (1.0, 0.0, 0.0), "schedule_variant": "as_run"}
+    assert cli.parse_set([]) is None
+
+
+@pytest.mark.parametrize("items, match", [
+    (["eval_episodes"], "write KEY=VALUE"),
+    (["=3"], "write KEY=VALUE"),
+    (["eval_episodes=3", "eval_episodes=4"], "given twice"),
+])
+def test_parse_set_rejects_malformed_items(items, match):
+    with pytest.raises(ValueError, match=match):
+        cli.parse_set(items)
+
+
+def _capture_run(monkeypatch):
+    calls = []
+
+    def fake_run_experiment(env, setting, buffer, seed, profile, **kw):
+        calls.append(RunSpec(env, setting, buffer, seed, profile, tuple(sorted((kw["overrides"] or {}).items()))))
+        return SimpleNamespace(path="x", meta={"wall_time_s": 0.0})
+
+    monkeypatch.setattr("curiosity_replay.experiment.run_experiment", fake_run_experiment)
+    return calls
+
+
+RUN = ["run", "--env", "pendulum", "--setting", "frequent", "--buffer", "hrbts", "--seed", "0", "--profile", "quick"]
+
+
+def test_run_without_set_keeps_the_shipped_run_id(monkeypatch, tmp_path):
+    meta = json.loads((SHIPPED / "00d12ddc48d5e761" / "run.json").read_text())
+    assert (meta["env"], meta["setting"], meta["buffer"], meta["seed"], meta["profile"]) == \
+        ("pendulum", "frequent", "hrbts", 0, "quick")
+    calls = _capture_run(monkeypatch)
+    assert cli.main([*RUN, "--results", str(tmp_path)]) == 0
+    assert calls[0].run_id() == "00d12ddc48d5e761"
+
+
+def test_run_with_set_resolves_the_override_and_changes_the_run_id(monkeypatch, tmp_path):
+    calls = _capture_run(monkeypatch)
+    assert cli.main([*RUN, "--results", str(tmp_path), "--set", "eval_episodes=5", "--set", "detector.k=3000"]) == 0
+    spec = calls[0]
+    cfg = spec.config()
+    assert cfg.eval_episodes == 5 and cfg.detector.k == 3000
+    assert spec.run_id() != "00d12ddc48d5e761"
+    # A --set equal to the profile's value resolves to the same config, hence the same run id.
+    calls.clear()
+    assert cli.main([*RUN, "--results", str(tmp_path), "--set", "eval_episodes=3"]) == 0
+    assert calls[0].run_id() == "00d12ddc48d5e761"
+
+
+def test_sweep_passes_the_overrides_to_every_job(monkeypatch, tmp_path):
+    seen = []
+    monkeypatch.setattr("curiosity_replay.sweep.run_sweep", lambda jobs, **kw: seen.extend(jobs) or [])
+    assert cli.main(["sweep", "--env", "pendulum", "--setting", "prolonged", "--buffers", "fifo,hrb", "--seeds", "0-1",
+                     "--profile", "smoke", "--results", str(tmp_path), "--set", "eval_episodes=2"]) == 0
+    assert len(seen) == 4 and all(dict(j.overrides) == {"eval_episodes": 2} for j in seen)
+    assert all(j.spec().config().eval_episodes == 2 for j in seen)
+
+
+@pytest.mark.parametrize("value, match", [
+    ("foo=1", "--set: overrides: unknown key 'foo'; allowed keys: action_limit"),
+    ("eval_episodes=many", "eval_episodes"),
+    ("detector.m=-1", "detector.m"),
+    ("total_steps=10", "cannot be set"),
+])
+def test_bad_set_fails_like_a_profile_overlay(value, match, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main([*RUN, "--results", str(tmp_path), "--set", value])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert match in err and "Traceback" not in err
+    assert not any(tmp_path.iterdir()), "nothing runs when an override is invalid"
+
+
+def test_bench_help_prints_help():
+    out = subprocess.run([sys.executable, "-m", "curiosity_replay", "bench", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "usage: python -m curiosity_replay bench" in out.stdout and "learner" in out.stdout
+    one = subprocess.run([sys.executable, "-m", "curiosity_replay", "bench", "buffers", "--help"],
+                         capture_output=True, text=True)
+    assert one.returncode == 0 and "--capacity" in one.stdout, one.stderr
