@@ -424,6 +424,8 @@ class MissingGrid:
     total_runs: int
     runs: list[tuple[str, int]] = field(default_factory=list)
     artifacts: list[str] = field(default_factory=list)
+    #: artifact id -> (runs it lacks, runs it needs)
+    needed: dict[str, tuple[int, int]] = field(default_factory=dict)
 
     @property
     def key(self) -> str:
@@ -505,6 +507,7 @@ def plan_missing(selected: Sequence[Artifact], *, profile: str, seeds: str, resu
         grid.runs.extend(r for r in todo if r not in grid.runs)
         if todo:
             grid.artifacts.append(art.id)
+            grid.needed[art.id] = (len(todo), len(grid_runs))
     return {k: g for k, g in grids.items() if g.runs}
 
 
@@ -802,6 +805,12 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
             if bar is not None:
                 bar.update(1)
             continue
+        lacking = next((g.needed[art.id] for g in out.missing.values() if art.id in g.needed), (0, 0))
+        if missing == "skip" and lacking[0] and lacking[0] == lacking[1]:  # nothing to draw: no kernel to start
+            out.append(ArtifactResult(art.id, "skipped", 0.0, [], "no run exists yet (see the commands below)"))
+            if bar is not None:
+                bar.update(1)
+            continue
         if missing == "train":
             for grid in out.missing.values():
                 if art.id in grid.artifacts and not grid.artifacts.index(art.id):  # the grid's first entry
@@ -817,9 +826,8 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
             outputs = [o for o in art.outputs if (figures_dir / o).is_file()]
             absent = sorted(set(art.outputs) - set(outputs))
             status, error = ("ok", "") if not absent else ("failed", f"outputs not written: {absent}")
-            partial = next((g for g in out.missing.values() if art.id in g.artifacts), None)
-            if status == "ok" and partial is not None and missing == "skip":
-                error = f"drawn from {partial.total_runs - len(partial.runs)} of {partial.total_runs} runs"
+            if status == "ok" and lacking[0] and missing == "skip":
+                error = f"drawn from {lacking[1] - lacking[0]} of {lacking[1]} runs"
         except Exception as err:  # noqa: BLE001 - report and go on: one broken figure must not stop the rest
             status, error, outputs = "failed", _short_error(err), []
             if missing == "skip" and "no run of" in str(err):
