@@ -13,7 +13,9 @@ WORKERS ?= 2
 SEED_ARG = $(if $(SEEDS),--seeds $(SEEDS))
 MISSING ?= skip
 
+# setup also says whether MuJoCo can render headless (Fig. 9), and how to install OSMesa when it cannot.
 setup: $(STAMP)
+	@$(PY) -m curiosity_replay.render --check
 
 # The venv is rebuilt whenever the lock or the package metadata changes.
 $(STAMP): environment.lock pyproject.toml
@@ -23,7 +25,7 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -m pip check
 	touch $(STAMP)
 
-test: $(STAMP)
+test: setup
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
@@ -31,8 +33,9 @@ bench: $(STAMP)
 	$(PY) -m curiosity_replay bench learner
 
 # Every manifest entry (paper/artifacts.toml), in order, then paper/REPRODUCTION.md. With the default
-# quick profile the shipped Pendulum results render at once; missing runs are trained and cached.
-reproduce: $(STAMP)
+# quick profile the shipped Pendulum results render at once. It never trains by default (MISSING=skip):
+# missing runs are listed with the exact command and the estimated cost; MISSING=train trains them.
+reproduce: setup
 	$(PY) -m curiosity_replay reproduce --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS) --missing $(MISSING)
 	$(PY) -m curiosity_replay report --profile $(PROFILE) $(SEED_ARG)
 

@@ -157,11 +157,20 @@ def _render_here(width: int, height: int, seed: int) -> dict[str, np.ndarray]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m curiosity_replay.render",
                                      description="Render the paper's Meta-World tasks into an .npz (MUJOCO_GL set).")
-    parser.add_argument("--out", required=True)
+    parser.add_argument("--check", action="store_true",
+                        help="only say which offscreen backend renders here, or how to install OSMesa (exit 0)")
+    parser.add_argument("--out", help="the .npz to write (one array per task)")
     parser.add_argument("--width", type=int, default=480)
     parser.add_argument("--height", type=int, default=480)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    if args.check:
+        backend = offscreen_backend()
+        print(f"headless MuJoCo rendering (Fig. 9): MUJOCO_GL={backend}" if backend else
+              f"note: Fig. 9 will be skipped: {offscreen_backend_problem()}")
+        return 0
+    if not args.out:
+        parser.error("--out is required (or --check)")
     np.savez_compressed(args.out, **_render_here(args.width, args.height, args.seed))
     return 0
 

@@ -1,0 +1,82 @@
+"""`make reproduce` never trains by itself: it finds what is missing and prints commands and cost estimates."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pandas as pd
+
+from curiosity_replay import reproduce
+from curiosity_replay.config import load_config
+from curiosity_replay.results import ResultsStore, run_id
+from curiosity_replay.sweep import parse_buffers, parse_seeds
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _fake_run(store: Path, env: str, setting: str, buffer: str, seed: int, profile: str = "smoke") -> str:
+    rid = run_id(load_config(env, setting, profile).to_dict(), buffer, seed)
+    ResultsStore(store).save(rid, {"env": env, "profile": profile, "wall_time_s": 10.0,
+                                   "config": {"total_steps": 1200}}, {"eval": pd.DataFrame({"step": [0]})})
+    return rid
+
+
+def test_plan_lists_exactly_the_runs_no_store_holds(tmp_path):
+    shipped, local = tmp_path / "shipped", tmp_path / "local"
+    _fake_run(shipped, "pendulum", "prolonged", "fifo", 0)
+    _fake_run(local, "pendulum", "prolonged", "hrb", 1)
+    arts = reproduce.load_manifest().select(["fig10", "fig12", "fig2"])
+    grids = reproduce.plan_missing(arts, profile="smoke", seeds="0-1", results=local, shipped=shipped)
+    [grid] = grids.values()
+    assert grid.key == "pendulum/prolonged/smoke" and grid.total_runs == 10
+    assert sorted(grid.runs) == sorted((b, s) for b in parse_buffers("all") for s in (0, 1)
+                                       if (b, s) not in {("fifo", 0), ("hrb", 1)})
+    assert grid.needed == {"fig10": (8, 10), "fig12": (8, 10), "fig2": (2, 2)}
+    # The commands cover exactly the missing runs (a sweep over the whole grid would retrain shipped ones).
+    cmds = grid.commands(local, workers=2)
+    covered = set()
+    for cmd in cmds:
+        assert re.search(r"-m curiosity_replay sweep --env pendulum --setting prolonged --buffers \S+ --seeds \S+ "
+                         r"--profile smoke --workers 2 --results ", cmd), cmd
+        buffers = cmd.split("--buffers ")[1].split()[0].split(",")
+        seeds = parse_seeds(cmd.split("--seeds ")[1].split()[0])
+        covered |= {(b, s) for b in buffers for s in seeds}
+    assert covered == set(grid.runs)
+
+
+def test_describe_missing_gives_commands_and_costs(tmp_path):
+    grid = reproduce.MissingGrid("hopper", "sine", "quick", 15, [("fifo", 0), ("fifo", 1), ("hrb", 0), ("hrb", 1)],
+                                 ["fig24"], {"fig24": (4, 15)})
+    probe = reproduce.Probe(steps_per_s=50.0, steps=100, eval_s=2.0)
+    cost = reproduce.estimate_cost("hopper", "sine", "quick", probe)
+    cfg = load_config("hopper", "sine", "quick")
+    assert cost.run_s == cfg.total_steps / 50.0 + (cfg.total_steps // cfg.eval_interval + 1) * 2.0
+    text = reproduce.describe_missing({grid.key: grid}, {grid.key: cost}, results=tmp_path, workers=2)
+    assert "--buffers fifo,hrb --seeds 0-1 --profile quick" in text
+    assert "4 of 15 runs missing, needed by fig24" in text and "timed probe on this machine" in text
+    assert "MISSING=train" in text
+    assert reproduce.batch_seconds(4, cost.run_s, 2) == 2 * cost.run_s
+
+
+def test_default_skip_never_trains_and_skips_entries_without_runs_without_a_kernel(tmp_path):
+    out = reproduce.reproduce(["fig11", "fig13"], profile="smoke", seeds="0", figures=tmp_path / "fig",
+                              results=tmp_path / "res", shipped=tmp_path / "none", missing="skip", progress=False,
+                              estimate=False)
+    assert [r.status for r in out] == ["skipped", "skipped"] and all(r.seconds == 0.0 for r in out)
+    assert not (tmp_path / "res").exists() or not any((tmp_path / "res").iterdir()), "nothing was trained"
+    summary = reproduce.closing_summary(out, results_dir=tmp_path / "res", workers=2)
+    assert "Skipped: fig11 (no run exists yet" in summary and "--env hopper --setting prolonged" in summary
+
+
+def test_make_and_the_cli_default_to_skip(monkeypatch):
+    assert re.search(r"^MISSING \?= skip$", (REPO / "Makefile").read_text(), flags=re.M)
+    seen: dict = {}
+
+    def fake(*args, **kw):
+        seen.update(kw)
+        return reproduce.BatchResult()
+
+    monkeypatch.setattr(reproduce, "reproduce", fake)
+    assert reproduce.main(["--only", "fig2", "--no-estimate"]) == 0
+    assert seen["missing"] == "skip" and seen["estimate"] is False
