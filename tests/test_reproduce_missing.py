@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from curiosity_replay import reproduce
 from curiosity_replay.config import load_config
@@ -80,3 +81,14 @@ def test_make_and_the_cli_default_to_skip(monkeypatch):
     monkeypatch.setattr(reproduce, "reproduce", fake)
     assert reproduce.main(["--only", "fig2", "--no-estimate"]) == 0
     assert seen["missing"] == "skip" and seen["estimate"] is False
+
+
+@pytest.mark.slow
+def test_train_missing_trains_with_a_progress_line_per_run(tmp_path, capsys):
+    grid = reproduce.MissingGrid("pendulum", "prolonged", "smoke", 1, [("fifo", 0)], ["fig12"], {"fig12": (1, 1)})
+    [summary] = reproduce.train_missing(grid, results=tmp_path, workers=2)
+    rid = run_id(load_config("pendulum", "prolonged", "smoke").to_dict(), "fifo", 0)
+    assert summary["run_id"] == rid and ResultsStore(tmp_path).is_complete(rid)
+    captured = capsys.readouterr()
+    assert "[1/1] pendulum/prolonged/fifo/seed0/smoke done in" in captured.out
+    assert "1200/1200" in captured.err and "step/s" in captured.err  # tqdm: steps, steps/s, time left

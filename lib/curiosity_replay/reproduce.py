@@ -661,13 +661,22 @@ def _train_job(job: Any) -> dict[str, Any]:
     """Run one job with its progress bar (env steps done / total, steps/s, time left) on the terminal."""
     import os
 
-    os.environ.setdefault("TQDM_MININTERVAL", "2")  # a 2-core machine: do not redraw more than needed
     from curiosity_replay.experiment import run_experiment
 
+    saved = {k: os.environ.get(k) for k in ("TQDM_MININTERVAL", "CURIOSITY_REPLAY_NO_PROGRESS")}
+    os.environ.setdefault("TQDM_MININTERVAL", "2")  # a 2-core machine: do not redraw more than needed
+    os.environ.pop("CURIOSITY_REPLAY_NO_PROGRESS", None)  # a sweep in this process may have set it
     start = time.perf_counter()
-    stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
-                            checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
-                            progress=True, threads=1)
+    try:
+        stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
+                                checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
+                                progress=True, threads=1)
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
     return {"label": job.spec().label(), "run_id": stored.run_id, "wall_s": time.perf_counter() - start}
 
 
