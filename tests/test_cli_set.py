@@ -101,3 +101,20 @@ def test_bench_help_prints_help():
     one = subprocess.run([sys.executable, "-m", "curiosity_replay", "bench", "buffers", "--help"],
                          capture_output=True, text=True)
     assert one.returncode == 0 and "--capacity" in one.stdout, one.stderr
+
+
+def test_paper_dir_option_relocates_the_tables(monkeypatch, tmp_path):
+    import shutil
+
+    from curiosity_replay.paths import PAPER_DIR_ENV
+
+    monkeypatch.delenv(PAPER_DIR_ENV, raising=False)  # restored after the test: --paper-dir sets it
+    copy = tmp_path / "paper"
+    for sub in ("hyperparams", "profiles"):
+        shutil.copytree(SHIPPED.parent / sub, copy / sub)
+    calls = _capture_run(monkeypatch)
+    assert cli.main([*RUN, "--results", str(tmp_path / "r"), "--paper-dir", str(copy)]) == 0
+    assert calls[0].run_id() == "00d12ddc48d5e761"  # same tables, same run id
+    with pytest.raises(SystemExit) as exc:
+        cli.main([*RUN, "--results", str(tmp_path / "r"), "--paper-dir", str(tmp_path / "nowhere")])
+    assert exc.value.code == 2

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -171,7 +172,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if not args.out:
         parser.error("--out is required (or --check)")
-    np.savez_compressed(args.out, **_render_here(args.width, args.height, args.seed))
+    images: dict[str, Any] = dict(_render_here(args.width, args.height, args.seed))
+    np.savez_compressed(args.out, **images)
     return 0
 
 
