@@ -108,7 +108,7 @@ def test_paper_dir_option_relocates_the_tables(monkeypatch, tmp_path):
 
     from curiosity_replay.paths import PAPER_DIR_ENV
 
-    monkeypatch.delenv(PAPER_DIR_ENV, raising=False)  # restored after the test: --paper-dir sets it
+    monkeypatch.setenv(PAPER_DIR_ENV, str(SHIPPED.parent))  # recorded, so undone after the test: --paper-dir sets it
     copy = tmp_path / "paper"
     for sub in ("hyperparams", "profiles"):
         shutil.copytree(SHIPPED.parent / sub, copy / sub)
