@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from curiosity_replay import statecheck as sc
 from curiosity_replay.sac import FusedAdam, StackedMLP, _is_pos_int, torch_seed
 
 #: Head names in the order of the weights tuple (w_f, w_inv, w_r) of SPEC §3.5.
@@ -256,10 +257,21 @@ class CuriosityEnsemble:
         Raises:
             ValueError: the saved ensemble has other dimensions, member count, widths or FIFO capacity.
         """
+        sc.check_keys("ensemble", state, ("obs_dim", "act_dim", "members", "hidden", "fifo_capacity"))
         for key in ("obs_dim", "act_dim", "members", "hidden", "fifo_capacity"):
             saved, mine = state[key], getattr(self, key)
-            if (tuple(saved) if key == "hidden" else saved) != mine:
+            if (tuple(saved) if key == "hidden" and isinstance(saved, (list, tuple)) else saved) != mine:
                 raise ValueError(f"state_dict has {key}={saved!r}; this CuriosityEnsemble has {key}={mine!r}")
+        # Whole state checked before anything is assigned (a rejected state leaves the ensemble untouched).
+        sc.check_like("ensemble", state, {k: v for k, v in self.state_dict().items() if k != "rng"})
+        sc.check_bit_generator_state("ensemble.rng", state["rng"])
+        fifo = state["fifo"]
+        sc.check_int("ensemble.fifo.size", fifo["size"], 0, self.fifo_capacity)
+        sc.check_int("ensemble.fifo.write", fifo["write"], 0, self.fifo_capacity - 1)
+        for h in self.nets:
+            steps = state["optimizers"][h]["steps"]
+            if any(not torch.equal(s, steps[0]) for s in steps):
+                raise ValueError(f"state entry 'ensemble.optimizers.{h}.steps' holds different step counts")
         for h, net in self.nets.items():
             net.load_state_dict(state["nets"][h])
             self.optimizers[h].load_state_dict(state["optimizers"][h])

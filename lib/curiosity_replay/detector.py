@@ -50,6 +50,8 @@ from typing import Any
 
 import numpy as np
 
+from curiosity_replay import statecheck as sc
+
 __all__ = [
     "DELTA",
     "TRACE_KEYS",
@@ -454,6 +456,71 @@ class SNRDetector:
             state["trace"] = self.trace()
         return state
 
+    def check_state(self, state: Any) -> dict[str, Any]:
+        """Validate a :meth:`state_dict` whole (nothing is assigned); return its entries converted.
+
+        Checks the parameters against this detector's, the types of every entry (counters are integers,
+        ``mu`` and ``m2`` finite reals, the window finite), their ranges (``0 <= pos < n``, zeros and
+        negatives counted in the window at most n, ``m2 >= 0`` up to rounding) and the trace's columns.
+
+        Raises:
+            ValueError: naming the entry and what was expected.
+        """
+        if not isinstance(state, dict):
+            raise ValueError(f"state must be a dict produced by SNRDetector.state_dict(); got {type(state).__name__}")
+        missing = [name for name in _STATE_KEYS if name not in state]
+        if missing:
+            raise ValueError(f"state is missing the entries {missing}")
+        params = (sc.check_int("n", state["n"], 1), sc.check_int("k", state["k"], 0), sc.check_real("m", state["m"]))
+        if params != (self._n, self._k, self._m):
+            raise ValueError(
+                f"state parameters (n, k, m) = ({state['n']}, {state['k']}, {state['m']}) differ from "
+                f"this detector's ({self._n}, {self._k}, {self._m})"
+            )
+        if not isinstance(state["record_trace"], (bool, np.bool_)) or bool(state["record_trace"]) != self._record:
+            raise ValueError(
+                f"state record_trace={state['record_trace']!r} differs from this detector's "
+                f"record_trace={self._record!r}"
+            )
+        window = state["window"]
+        window = np.asarray(window, np.float64) if isinstance(window, list) else window
+        window = sc.check_array("window", window, "f", None, finite=True).astype(np.float64)
+        if window.shape != (self._n,):
+            raise ValueError(f"state window has shape {window.shape}, expected ({self._n},)")
+        t = sc.check_int("t", state["t"], 0)
+        pos = sc.check_int("pos", state["pos"], 0, self._n - 1)
+        out: dict[str, Any] = {"window": window, "t": t, "pos": pos}
+        out["mu"], out["m2"] = sc.check_real("mu", state["mu"]), sc.check_real("m2", state["m2"])
+        out["since"] = sc.check_int("since", state["since"], 0)
+        out["nzero"] = sc.check_int("nzero", state["nzero"], 0, self._n)
+        out["nneg"] = sc.check_int("nneg", state["nneg"], 0, self._n)
+        out["K"] = sc.check_int("K", state["K"], 0)
+        for name in ("last_mean", "last_std", "last_snr"):  # NaN while the window fills; inf when std = 0
+            out[name] = sc.check_real(name, state[name], finite=False)
+        if not isinstance(state["last_candidate"], (bool, np.bool_)):
+            raise ValueError(f"state entry 'last_candidate' must be a bool; got {state['last_candidate']!r}")
+        out["last_candidate"] = bool(state["last_candidate"])
+        bounds = state["boundaries"]
+        if isinstance(bounds, list):
+            bounds = np.asarray(bounds, dtype=np.int64)
+        out["boundaries"] = sc.check_array("boundaries", bounds, "iu", (None,), lo=0, hi=max(t - 1, 0)) \
+            .astype(np.int64)
+        trace: dict[str, np.ndarray] | None = None
+        if self._record:
+            src = state.get("trace")
+            if not isinstance(src, dict) or set(src) != set(TRACE_KEYS):
+                raise ValueError(f"state trace must be a dict with keys {TRACE_KEYS}")
+            trace = {}
+            for key, dt in _TRACE_DTYPES.items():
+                col = np.asarray(src[key])
+                if col.shape != (t,):
+                    raise ValueError(f"state trace column {key!r} has shape {col.shape}, expected ({t},)")
+                if col.dtype.kind not in ("b" if dt is np.bool_ else "iuf" if dt is np.float64 else "iu"):
+                    raise ValueError(f"state trace column {key!r} has dtype {col.dtype}; expected {np.dtype(dt)}")
+                trace[key] = col.astype(dt, copy=True)
+        out["trace"] = trace
+        return out
+
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore a state produced by :meth:`state_dict` (of a detector with the same parameters).
 
@@ -468,53 +535,23 @@ class SNRDetector:
         Shape:
             state["window"]: (n,); state["trace"][key]: (state["t"],)
         """
-        missing = [name for name in _STATE_KEYS if name not in state]
-        if missing:
-            raise ValueError(f"state is missing the entries {missing}")
-        if int(state["n"]) != self._n or int(state["k"]) != self._k or float(state["m"]) != self._m:
-            raise ValueError(
-                f"state parameters (n, k, m) = ({state['n']}, {state['k']}, {state['m']}) differ from "
-                f"this detector's ({self._n}, {self._k}, {self._m})"
-            )
-        if bool(state["record_trace"]) != self._record:
-            raise ValueError(
-                f"state record_trace={state['record_trace']!r} differs from this detector's "
-                f"record_trace={self._record!r}"
-            )
-        window = np.asarray(state["window"], dtype=np.float64)
-        if window.shape != (self._n,):
-            raise ValueError(f"state window has shape {window.shape}, expected ({self._n},)")
-        t = int(state["t"])
-        pos = int(state["pos"])
-        if t < 0 or not 0 <= pos < self._n:
-            raise ValueError(f"state counters out of range: t={t}, pos={pos} (n={self._n})")
-        boundaries = np.asarray(state["boundaries"], dtype=np.int64).reshape(-1)
-        trace: dict[str, np.ndarray] | None = None
-        if self._record:
-            src = state.get("trace")
-            if not isinstance(src, dict) or set(src) != set(TRACE_KEYS):
-                raise ValueError(f"state trace must be a dict with keys {TRACE_KEYS}")
-            trace = {}
-            for key, dt in _TRACE_DTYPES.items():
-                col = np.asarray(src[key])
-                if col.shape != (t,):
-                    raise ValueError(f"state trace column {key!r} has shape {col.shape}, expected ({t},)")
-                trace[key] = col.astype(dt, copy=True)
-
+        parsed = self.check_state(state)
+        window, boundaries, trace = parsed["window"], parsed["boundaries"], parsed["trace"]
+        t, pos = parsed["t"], parsed["pos"]
         self._window = [float(v) for v in window]
         self._pos = pos
         self._t = t
-        self._mu = float(state["mu"])
-        self._m2 = float(state["m2"])
-        self._since = int(state["since"])
-        self._nzero = int(state["nzero"])
-        self._nneg = int(state["nneg"])
-        self._K = int(state["K"])
+        self._mu = parsed["mu"]
+        self._m2 = parsed["m2"]
+        self._since = parsed["since"]
+        self._nzero = parsed["nzero"]
+        self._nneg = parsed["nneg"]
+        self._K = parsed["K"]
         self._boundaries = [int(b) for b in boundaries]
-        self._last_mean = float(state["last_mean"])
-        self._last_std = float(state["last_std"])
-        self._last_snr = float(state["last_snr"])
-        self._last_cand = bool(state["last_candidate"])
+        self._last_mean = parsed["last_mean"]
+        self._last_std = parsed["last_std"]
+        self._last_snr = parsed["last_snr"]
+        self._last_cand = parsed["last_candidate"]
         if trace is not None:
             self._tr_len = 0
             self._tr = {key: np.empty(0, dtype=dt) for key, dt in _TRACE_DTYPES.items()}

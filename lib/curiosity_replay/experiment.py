@@ -18,10 +18,13 @@ evaluation episodes are seeded from (seed, evaluation index, task, episode) alon
 
 from __future__ import annotations
 
+import contextlib
+import math
 import os
+import sys
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -30,12 +33,14 @@ import numpy as np
 import pandas as pd
 import torch
 
+from curiosity_replay import checkpoint as ckpt
 from curiosity_replay.buffers import BUFFER_NAMES, ReplayBuffer, make_buffer
 from curiosity_replay.config import RunConfig, load_config
 from curiosity_replay.curiosity import CuriosityEnsemble
 from curiosity_replay.envs import make_env
 from curiosity_replay.results import ResultsStore, StoredRun, atomic_write_bytes, provenance, run_id
 from curiosity_replay.sac import SAC, SACConfig
+from curiosity_replay.statecheck import check_bit_generator_state
 
 #: Buffers that compute curiosity for every transition and train the ensemble (SPEC §3.6).
 CURIOSITY_BUFFERS = ("hrbts", "hcb", "hcb_ts")
@@ -84,7 +89,7 @@ def _int_seed(seq: np.random.SeedSequence, *extra: int) -> int:
 # -------------------------------------------------------------------------------------------- logs
 @dataclass
 class RunLogs:
-    """Everything logged during a run, as plain lists (pickled into checkpoints, tabled at the end)."""
+    """Everything logged during a run, as plain lists (checkpointed as plain data, tabled at the end)."""
 
     eval: list[tuple] = field(default_factory=list)          # step, eval_task, task_value, episode, return, success
     composition: list[tuple] = field(default_factory=list)   # step, part, is_fifo, task, count, mean_step, mean_cur
@@ -305,44 +310,80 @@ class Experiment:
         return self.store.checkpoint_dir(self.rid) / "checkpoint.pt"
 
     def state_dict(self) -> dict[str, Any]:
+        """Everything a resume needs, as tensors, numpy arrays and plain data (no objects of this code)."""
         env = self.env.unwrapped
         return {
             "run_id": self.rid, "t": self.t, "n_updates": self.n_updates, "task_value": self.task_value,
             "elapsed_s": self.elapsed_s,
             "agent": self.agent.state_dict(), "buffer": self.buffer.state_dict(),
             "ensemble": None if self.ensemble is None else self.ensemble.state_dict(),
-            "delay": list(self.delay), "logs": self.logs,
+            "delay": _pack_delay(self.delay, self.obs_dim, self.act_dim),
+            "logs": {f.name: getattr(self.logs, f.name) for f in fields(RunLogs)},
             "action_rng": self.action_rng.bit_generator.state,
             "env_rng": env.np_random.bit_generator.state, "torch_rng": torch.get_rng_state(),
         }
 
     def save_checkpoint(self) -> None:
-        """Atomic write (temporary name + rename); only at an episode boundary, so no env state is needed."""
-        assert self.episode_over, "checkpoints are taken at episode boundaries"
-        import io
+        """Atomic write (temporary name + rename); only at an episode boundary, so no env state is needed.
 
-        buf = io.BytesIO()
-        torch.save(self.state_dict(), buf)
-        atomic_write_bytes(self.checkpoint_path, buf.getvalue())
+        The file holds tensors and plain data only (:mod:`curiosity_replay.checkpoint`)."""
+        assert self.episode_over, "checkpoints are taken at episode boundaries"
+        atomic_write_bytes(self.checkpoint_path, ckpt.dumps(self.state_dict()))
 
     def load_checkpoint(self) -> bool:
+        """Resume from the checkpoint if there is a usable one; return whether it did.
+
+        The file is read without executing anything (``torch.load(weights_only=True)``), then checked
+        whole before this run resumes from it. One that is unreadable, of another run or inconsistent is
+        renamed to ``checkpoint.pt.corrupt-<timestamp>`` with a one-line message, and the run restarts
+        from step 0 (rebuilt from its seed, so the restart equals a fresh run).
+        """
         path = self.checkpoint_path
-        if not path.is_file():
+        if not path.exists():
             return False
-        state = torch.load(path, weights_only=False)
-        if state.get("run_id") != self.rid:
-            raise ValueError(f"{path} belongs to run {state.get('run_id')}, not {self.rid}; delete it to restart")
-        self.t, self.elapsed_s = int(state["t"]), float(state["elapsed_s"])
-        self.n_updates = int(state["n_updates"])
+        try:
+            state = ckpt.read(path, legacy_classes=(RunLogs,))
+            if state.get("run_id") != self.rid:
+                raise ckpt.CheckpointError(f"belongs to run {state.get('run_id')!r}, not {self.rid}")
+            self._restore(state)
+        except Exception as err:  # noqa: BLE001 - whatever is wrong with the file, the remedy is a fresh start
+            aside = ckpt.move_aside(path)
+            print(f"curiosity_replay: checkpoint {path} is unusable ({_one_line(err)}); moved it to {aside.name} "
+                  f"and restarting run {self.rid} from step 0", file=sys.stderr, flush=True)
+            self._build()  # nothing of the rejected state survives
+            return False
+        return True
+
+    def _restore(self, state: dict[str, Any]) -> None:
+        """Apply a checkpoint state; every part is validated before it is assigned (ValueError otherwise)."""
+        t, n_updates = _check_count("t", state.get("t")), _check_count("n_updates", state.get("n_updates"))
+        if t > self.cfg.total_steps:
+            raise ValueError(f"t={t} is beyond this run's {self.cfg.total_steps} steps")
+        elapsed = state.get("elapsed_s")
+        if isinstance(elapsed, bool) or not isinstance(elapsed, (int, float)) or not math.isfinite(elapsed) \
+                or elapsed < 0:
+            raise ValueError(f"elapsed_s={elapsed!r} is not a finite number >= 0")
+        value = state.get("task_value")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"task_value={value!r} is not a finite number")
+        logs = _logs_from_state(state.get("logs"))
+        delay = _unpack_delay(state.get("delay"), self.obs_dim, self.act_dim)
+        torch_rng = state.get("torch_rng")
+        if not isinstance(torch_rng, torch.Tensor) or torch_rng.dtype != torch.uint8 \
+                or torch_rng.shape != torch.get_rng_state().shape:
+            raise ValueError("torch_rng is not a torch CPU generator state (a uint8 tensor)")
+        for name in ("action_rng", "env_rng"):
+            check_bit_generator_state(name, state.get(name))
+        if (state.get("ensemble") is None) != (self.ensemble is None):
+            raise ValueError("the checkpoint's curiosity ensemble does not match this run's buffer")
         self.agent.load_state_dict(state["agent"])
         self.buffer.load_state_dict(state["buffer"])
         if self.ensemble is not None:
             self.ensemble.load_state_dict(state["ensemble"])
-        self.delay = deque(state["delay"])
-        self.logs = state["logs"]
+        self.t, self.elapsed_s, self.n_updates = t, float(elapsed), n_updates
+        self.delay, self.logs = delay, logs
         self.action_rng.bit_generator.state = state["action_rng"]
-        torch.set_rng_state(state["torch_rng"])
-        value = state["task_value"]
+        torch.set_rng_state(torch_rng)
         if value != self.task_value:
             self.env.set_task(value, task_id=self.schedule.task_id(max(self.t - 1, 0)))
             self.task_value = value
@@ -350,13 +391,32 @@ class Experiment:
         self.env.reset()
         self.env.unwrapped.np_random.bit_generator.state = state["env_rng"]
         self.episode_over = True
-        return True
+
+    def _finish_checkpoints(self) -> None:
+        """Remove the checkpoint and its folder (kept if something else, e.g. a moved-aside file, is in it)."""
+        self.checkpoint_path.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            self.checkpoint_path.parent.rmdir()
 
     # ----------------------------------------------------------------------------------- driver
-    def run(self, checkpoint_every: int | None = None, progress: bool = True) -> StoredRun:
-        """Run to the end (resuming from a checkpoint if there is one) and store the results."""
+    def run(self, checkpoint_every: int | None = None, progress: bool = True,
+            on_locked: str = "wait") -> StoredRun:
+        """Run to the end (resuming from a checkpoint if there is one) and store the results.
+
+        The results folder is checked first (before any compute). While it trains, the run holds its lock
+        file in the store, so a second process asked for the same run waits for it (``on_locked="wait"``,
+        then loads its result) or raises :class:`~curiosity_replay.results.RunLockedError` (``"skip"``).
+        """
+        self.store.check_writable()
         if self.store.is_complete(self.rid):
             return self.store.load(self.rid)
+        with self.store.lock(self.rid, on_locked=on_locked):
+            if self.store.is_complete(self.rid):  # another process finished it while this one waited
+                self._finish_checkpoints()
+                return self.store.load(self.rid)
+            return self._train(checkpoint_every, progress)
+
+    def _train(self, checkpoint_every: int | None, progress: bool) -> StoredRun:
         torch.use_deterministic_algorithms(True)
         resumed = self.load_checkpoint()
         if not resumed:
@@ -388,7 +448,7 @@ class Experiment:
                 bar.close()
         self.elapsed_s += time.perf_counter() - start
         stored = self._store()
-        self.checkpoint_path.unlink(missing_ok=True)
+        self._finish_checkpoints()
         return stored
 
     def _store(self) -> StoredRun:
@@ -411,6 +471,78 @@ class Experiment:
         return self.store.save(self.rid, meta, tables)
 
 
+def _check_count(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name}={value!r} is not an integer >= 0")
+    return int(value)
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split()) or type(err).__name__
+    return text if len(text) <= 240 else text[:237] + "..."
+
+
+#: RunLogs list fields of tuples and their row lengths (RunLogs' column comments).
+_LOG_ROWS = {"eval": 6, "composition": 7, "sac": 7, "episodes": 4}
+
+
+def _logs_from_state(saved: Any) -> RunLogs:
+    """A RunLogs from a checkpoint's logs (a dict, or a RunLogs object of the first checkpoint format).
+
+    Raises:
+        ValueError: a field is missing, of the wrong type, or has rows of the wrong length.
+    """
+    if isinstance(saved, RunLogs):
+        saved = dict(vars(saved))
+    if not isinstance(saved, dict) or set(saved) != {f.name for f in fields(RunLogs)}:
+        raise ValueError("logs must hold exactly the fields of RunLogs")
+    for name, width in _LOG_ROWS.items():
+        rows = saved[name]
+        if not isinstance(rows, list) or not all(isinstance(r, tuple) and len(r) == width and
+                                                 all(isinstance(v, (str, int, float)) for v in r) for r in rows):
+            raise ValueError(f"logs.{name} must be a list of {width}-tuples of numbers")
+    columns, rows = saved["curiosity_columns"], saved["curiosity"]
+    if not isinstance(columns, list) or not all(isinstance(c, str) for c in columns):
+        raise ValueError("logs.curiosity_columns must be a list of str")
+    if not isinstance(rows, list) or not all(isinstance(r, np.ndarray) and r.dtype == np.float64 and
+                                             r.shape == (len(columns),) for r in rows):
+        raise ValueError(f"logs.curiosity must be a list of float64 arrays of shape ({len(columns)},)")
+    return RunLogs(**{name: list(saved[name]) for name in saved})
+
+
+def _pack_delay(delay: deque, obs_dim: int, act_dim: int) -> dict[str, np.ndarray]:
+    """The curiosity delay line as four stacked arrays (one tensor each in the checkpoint, not one per row)."""
+    obs, action, reward, next_obs = zip(*delay) if delay else ((), (), (), ())
+    return {"obs": np.asarray(obs, np.float32).reshape(-1, obs_dim),
+            "action": np.asarray(action, np.float32).reshape(-1, act_dim),
+            "reward": np.asarray(reward, np.float64), "next_obs": np.asarray(next_obs, np.float32).reshape(-1, obs_dim)}
+
+
+def _unpack_delay(saved: Any, obs_dim: int, act_dim: int) -> deque:
+    """The delay line from :func:`_pack_delay`'s arrays or the first format's list of tuples (validated)."""
+    if isinstance(saved, list):  # first format: (obs, action, reward, next_obs) tuples
+        if not all(isinstance(r, tuple) and len(r) == 4 for r in saved):
+            raise ValueError("delay must be a list of (obs, action, reward, next_obs) tuples")
+        rows = saved
+    elif isinstance(saved, dict) and set(saved) == {"obs", "action", "reward", "next_obs"}:
+        n = len(saved["reward"]) if isinstance(saved["reward"], np.ndarray) else -1
+        rows = list(zip(saved["obs"], saved["action"], (float(r) for r in saved["reward"]), saved["next_obs"])) \
+            if n >= 0 and all(isinstance(v, np.ndarray) and len(v) == n for v in saved.values()) else None
+        if rows is None:
+            raise ValueError("delay arrays must all hold the same number of rows")
+    else:
+        raise ValueError("delay must be a dict of obs/action/reward/next_obs arrays")
+    shapes = ((obs_dim,), (act_dim,), None, (obs_dim,))
+    for row in rows:
+        for value, shape in zip(row, shapes):
+            ok = (isinstance(value, float) and math.isfinite(value)) if shape is None else (
+                isinstance(value, np.ndarray) and value.dtype == np.float32 and value.shape == shape
+                and bool(np.isfinite(value).all()))
+            if not ok:
+                raise ValueError("delay rows must be finite float32 obs/action/next_obs arrays and a float reward")
+    return deque(rows)
+
+
 def _progress(total: int, initial: int, label: str, enabled: bool):
     if not enabled:
         return None
@@ -423,8 +555,12 @@ def _progress(total: int, initial: int, label: str, enabled: bool):
 def run_experiment(env: str, setting: str, buffer: str, seed: int, profile: str = "quick", *,
                    results: str | os.PathLike[str] = "results", checkpoint_every: int | None = None,
                    overrides: dict[str, Any] | None = None, progress: bool = True,
-                   threads: int = 1) -> StoredRun:
-    """Run (or resume, or load if finished) one experiment and return its stored results."""
+                   threads: int = 1, on_locked: str = "wait") -> StoredRun:
+    """Run (or resume, or load if finished) one experiment and return its stored results.
+
+    ``on_locked``: what to do when another process is training this run: ``wait`` for it, or ``skip``
+    (raise :class:`~curiosity_replay.results.RunLockedError`)."""
     torch.set_num_threads(threads)
     spec = RunSpec(env, setting, buffer, int(seed), profile, tuple(sorted((overrides or {}).items())))
-    return Experiment(spec, ResultsStore(results)).run(checkpoint_every=checkpoint_every, progress=progress)
+    return Experiment(spec, ResultsStore(results)).run(checkpoint_every=checkpoint_every, progress=progress,
+                                                       on_locked=on_locked)

@@ -33,7 +33,6 @@ import io
 import json
 import math
 import os
-import tempfile
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
@@ -638,14 +637,10 @@ def plot_handover(states: Sequence[Mapping[str, Any]], *, task_labels: Sequence[
 
 # ------------------------------------------------------------------------------------------- saving
 def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    # The results store's writer: temporary name + rename, and mode 0644 (umask), not mkstemp's 0600.
+    from curiosity_replay.results import atomic_write_bytes
+
+    atomic_write_bytes(path, data)
 
 
 def axes_summary(fig: Figure) -> list[dict[str, str]]:

@@ -426,6 +426,9 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
         raise ValueError(f"missing must be one of {', '.join(MISSING_POLICIES)}; got {missing!r}")
     if profile not in available_profiles():
         raise ValueError(f"unknown profile {profile!r}; allowed: {', '.join(available_profiles())}")
+    # Up front, not in the first notebook that trains (after the ones before it ran).
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise ValueError(f"workers must be an integer >= 1 (parallel training runs); got {workers!r}")
     seeds = seeds if seeds is not None else DEFAULT_SEEDS.get(profile, "0")
     parse_seed_list(seeds)
     selected = load_manifest().select(ids)

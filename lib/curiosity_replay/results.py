@@ -14,6 +14,7 @@ not match its hash is reported as corrupt instead of being read.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -21,6 +22,7 @@ import platform
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from importlib import metadata
@@ -38,6 +40,14 @@ PROVENANCE_PACKAGES = ("numpy", "torch", "gymnasium", "mujoco", "metaworld", "pa
 
 class CorruptResultsError(ValueError):
     """A results file is missing, truncated or does not match the hash its sidecar recorded."""
+
+
+class ResultsPathError(ValueError):
+    """The results folder cannot be created, is not a directory, or cannot be written."""
+
+
+class RunLockedError(RuntimeError):
+    """Another live process holds the lock of a run (``on_locked="skip"``)."""
 
 
 def canonical_json(obj: Any) -> str:
@@ -60,8 +70,27 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def file_mode() -> int:
+    """The mode a new file gets from ``open()``: 0666 less the process umask (usually 0644).
+
+    ``tempfile.mkstemp`` creates 0600 files; results and figures are chmod-ed to this before the rename so
+    that they are as readable as any other file the user writes."""
+    # os.umask can only be read by setting it; /proc avoids even that brief change where it exists.
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same directory and an atomic rename."""
+    """Write ``data`` to ``path`` via a temporary file in the same directory and an atomic rename.
+
+    The file gets the mode of :func:`file_mode` (0644 under the usual umask), not mkstemp's 0600."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -69,6 +98,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+            os.fchmod(f.fileno(), file_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -81,6 +111,7 @@ def atomic_write_parquet(path: Path, frame: pd.DataFrame) -> None:
     os.close(fd)
     try:
         frame.to_parquet(tmp, index=False, compression="zstd")
+        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -168,11 +199,43 @@ class ResultsStore:
         return self.root / ".checkpoints" / rid
 
     def is_complete(self, rid: str) -> bool:
+        """Whether run ``rid`` finished here. A directory without ``run.json`` is an unfinished run (False).
+
+        Raises:
+            CorruptResultsError: ``run.json`` exists but is unreadable or describes another run: a damaged
+                result is reported, never mistaken for a missing one (which would quietly change a figure).
+        """
         try:
             self.load(rid)
-        except (FileNotFoundError, CorruptResultsError):
+        except FileNotFoundError:
             return False
         return True
+
+    def check_writable(self) -> None:
+        """Check, before any compute, that the root exists (or can be created), is a directory and is
+        writable, by creating and removing a probe file in it and in ``.checkpoints``.
+
+        Raises:
+            ResultsPathError: naming the path, what is wrong and how to fix it.
+        """
+        root = self.root
+        if root.exists() and not root.is_dir():
+            raise ResultsPathError(f"results path {root} exists but is not a directory; pass --results <a folder> "
+                                   "(it is created if missing)")
+        for folder in (root, root / ".checkpoints"):
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+                fd, probe = tempfile.mkstemp(dir=folder, prefix=".write-probe.")
+                os.close(fd)
+                os.unlink(probe)
+            except OSError as err:
+                raise ResultsPathError(
+                    f"results folder {folder} cannot be written ({err.strerror or err}); pass a writable "
+                    "--results folder or fix its permissions") from err
+
+    def lock(self, rid: str, on_locked: str = "wait", poll_s: float = 1.0) -> RunLock:
+        """The per-run lock file (``.checkpoints/<rid>.lock``) as a context manager; see :class:`RunLock`."""
+        return RunLock(self.root / ".checkpoints" / f"{rid}.lock", on_locked=on_locked, poll_s=poll_s)
 
     def save(self, rid: str, meta: Mapping[str, Any], tables: Mapping[str, pd.DataFrame]) -> StoredRun:
         """Write every table, then the sidecar (last, so a crash never leaves a run that looks complete).
@@ -212,7 +275,11 @@ class ResultsStore:
         return StoredRun(path.parent, meta)
 
     def runs(self) -> list[StoredRun]:
-        """Every finished run under the root (unfinished or corrupt directories are skipped)."""
+        """Every finished run under the root (directories without ``run.json`` are unfinished: skipped).
+
+        Raises:
+            CorruptResultsError: a ``run.json`` is unreadable or describes another run (named in the message).
+        """
         out: list[StoredRun] = []
         if not self.root.is_dir():
             return out
@@ -220,7 +287,7 @@ class ResultsStore:
             if child.is_dir() and not child.name.startswith("."):
                 try:
                     out.append(self.load(child.name))
-                except (FileNotFoundError, CorruptResultsError):
+                except FileNotFoundError:
                     continue
         return out
 
@@ -244,6 +311,134 @@ class ResultsStore:
                 table.insert(0, key, row[key])
             frames.append(table)
         return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+# ----------------------------------------------------------------------------------------- run locks
+LOCKED_POLICIES = ("wait", "skip")
+
+
+def _proc_start(pid: int) -> str | None:
+    """The start time of process ``pid`` in clock ticks (field 22 of /proc/<pid>/stat), None if unknown."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[-1].split()[19]
+
+
+def _pid_alive(pid: int, start: str | None) -> bool:
+    """Whether ``pid`` runs on this host and is the same process that wrote the lock (same start time)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass  # exists, owned by someone else
+    now = _proc_start(pid)
+    return start is None or now is None or now == start
+
+
+class RunLock:
+    """A lock file created with ``O_CREAT | O_EXCL`` holding ``{"pid", "host", "start", "time"}``.
+
+    Two processes training the same run (two sweeps on one results folder, a Ray cluster on a shared
+    filesystem) would both spend the compute and race to store it; the lock makes the second one wait
+    (``on_locked="wait"``, polling every ``poll_s`` seconds) or raise :class:`RunLockedError` (``"skip"``).
+    A lock whose process is dead on this host (a SIGKILL) is stale and taken over; a lock from another
+    host is respected (its owner cannot be checked from here). The file is removed on exit, also on an
+    exception. Taking over goes through a rename to a unique name, so two processes never both take it.
+    """
+
+    def __init__(self, path: Path, on_locked: str = "wait", poll_s: float = 1.0) -> None:
+        if on_locked not in LOCKED_POLICIES:
+            raise ValueError(f"on_locked must be one of {', '.join(LOCKED_POLICIES)}; got {on_locked!r}")
+        self.path, self.on_locked, self.poll_s = path, on_locked, poll_s
+        self.held = False
+
+    def _record(self) -> dict[str, Any]:
+        pid = os.getpid()
+        return {"pid": pid, "host": platform.node(), "start": _proc_start(pid), "time": time.time()}
+
+    def _try_create(self) -> bool:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            return False
+        with os.fdopen(fd, "w") as f:
+            json.dump(self._record(), f)
+        return True
+
+    def holder(self) -> dict[str, Any] | None:
+        """The lock file's record; ``{}`` when it is unreadable (being written or damaged), None if absent."""
+        try:
+            data = json.loads(self.path.read_text())
+        except FileNotFoundError:
+            return None
+        except (OSError, ValueError):
+            return {}
+        return data if isinstance(data, dict) else {}
+
+    def _stale(self, holder: dict[str, Any]) -> bool:
+        if not holder:
+            # Unreadable: a writer between O_EXCL and its write, or a torn file. Stale only once old.
+            try:
+                return time.time() - self.path.stat().st_mtime > 60
+            except FileNotFoundError:
+                return False
+        pid = holder.get("pid")
+        if holder.get("host") != platform.node() or not isinstance(pid, int) or pid <= 0:
+            return False
+        return pid != os.getpid() and not _pid_alive(pid, holder.get("start"))
+
+    def _take_over(self) -> None:
+        """Move a stale lock aside (atomically; only one contender's rename succeeds) and drop it."""
+        aside = self.path.with_name(f"{self.path.name}.stale-{os.getpid()}-{time.monotonic_ns()}")
+        try:
+            os.rename(self.path, aside)
+        except FileNotFoundError:
+            return
+        # Another contender may have replaced the stale lock with its live one just before the rename.
+        moved = None
+        with contextlib.suppress(OSError, ValueError):
+            moved = json.loads(aside.read_text())
+        if isinstance(moved, dict) and moved and not self._stale(moved):
+            with contextlib.suppress(OSError):
+                os.link(aside, self.path)  # put the live lock back (fails if yet another one exists)
+        aside.unlink(missing_ok=True)
+
+    def acquire(self) -> None:
+        announced = False
+        while not self._try_create():
+            holder = self.holder()
+            if holder is None:
+                continue  # released just now
+            if self._stale(holder):
+                self._take_over()
+                continue
+            if self.on_locked == "skip":
+                raise RunLockedError(f"{self.path} is held by pid {holder.get('pid')} on {holder.get('host')}; "
+                                     "that process is training this run")
+            if not announced:
+                print(f"curiosity_replay: waiting for {self.path} (pid {holder.get('pid')} on {holder.get('host')} "
+                      "is training this run)", file=sys.stderr, flush=True)
+                announced = True
+            time.sleep(self.poll_s)
+        self.held = True
+
+    def release(self) -> None:
+        if self.held:
+            holder = self.holder()
+            if holder and holder.get("pid") == os.getpid() and holder.get("host") == platform.node():
+                self.path.unlink(missing_ok=True)
+            self.held = False
+
+    def __enter__(self) -> RunLock:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
 
 
 def _filter(frame: pd.DataFrame, filters: Mapping[str, Any]) -> pd.DataFrame:

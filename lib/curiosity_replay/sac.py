@@ -54,6 +54,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from curiosity_replay import statecheck as sc
 from curiosity_replay.buffers.storage import Batch
 
 PRECISIONS = ("fp32", "bf16")
@@ -675,7 +676,10 @@ class SAC:
         Shape:
             obs (S,) -> (A,); obs (n, S) -> (n, A); float32 within ±action_limit
         """
-        x = torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        obs_np = np.asarray(obs, dtype=np.float32)
+        if not np.isfinite(obs_np).all():  # a NaN observation would give a NaN action without a word
+            raise ValueError("obs holds NaN or inf; SAC acts on finite observations only")
+        x = torch.as_tensor(obs_np)
         if x.dim() not in (1, 2) or x.shape[-1] != self.obs_dim:
             raise ValueError(f"obs has shape {tuple(x.shape)}; expected ({self.obs_dim},) or (n, {self.obs_dim})")
         single = x.dim() == 1
@@ -701,6 +705,7 @@ class SAC:
             Detached 0-d tensors (``float()`` them when logging): q1_loss, q2_loss, pi_loss, alpha_loss,
             alpha (after this update's temperature step), mean_q (mean of Q1 and Q2 before the critic step).
         """
+        _check_finite_batch(batch)  # before anything is modified: one NaN would poison every weight for good
         cfg = self.config
         obs = torch.as_tensor(batch.obs, dtype=torch.float32)
         action = torch.as_tensor(batch.action, dtype=torch.float32)
@@ -780,8 +785,13 @@ class SAC:
         """Restore a :meth:`state_dict` (same obs_dim, act_dim and network widths).
 
         Raises:
-            ValueError: the saved learner has other dimensions.
+            ValueError: the saved learner has other dimensions, or any entry has the wrong type, shape or
+                dtype, a non-finite weight or moment, or unequal Adam step counts. Checked whole before
+                anything is assigned, so a rejected state leaves the learner untouched.
         """
+        sc.check_keys("agent", state, ("obs_dim", "act_dim", "config"))
+        if not isinstance(state["config"], dict) or "hidden" not in state["config"]:
+            raise ValueError("state entry 'agent.config' must be a dict with 'hidden'")
         if (state["obs_dim"], state["act_dim"]) != (self.obs_dim, self.act_dim):
             raise ValueError(
                 f"state_dict is for obs_dim={state['obs_dim']}, act_dim={state['act_dim']}; this SAC has "
@@ -791,6 +801,12 @@ class SAC:
             raise ValueError(
                 f"state_dict has hidden={tuple(state['config']['hidden'])}; this SAC has {self.config.hidden}"
             )
+        sc.check_like("agent", state, self.state_dict())
+        for name in ("policy_opt", "critic_opt", "alpha_opt"):
+            steps = state[name]["steps"]
+            if any(not torch.equal(s, steps[0]) for s in steps):
+                raise ValueError(f"state entry 'agent.{name}.steps' holds different step counts; this optimiser "
+                                 "steps all parameters together")
         # In place, so the optimisers' and the Polyak step's references stay valid.
         self.policy.load_state_dict(state["policy"])
         self.critic.load_state_dict(state["critic"])
@@ -801,6 +817,15 @@ class SAC:
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.alpha_opt.load_state_dict(state["alpha_opt"])
         self.generator.set_state(state["generator"])
+
+
+def _check_finite_batch(batch: Batch) -> None:
+    """Raise ValueError if a float field of ``batch`` holds NaN or inf (host-side numpy / torch check)."""
+    for name in ("obs", "action", "reward", "next_obs"):
+        value = getattr(batch, name)
+        finite = bool(torch.isfinite(value).all()) if isinstance(value, Tensor) else bool(np.isfinite(value).all())
+        if not finite:
+            raise ValueError(f"batch.{name} holds NaN or inf; SAC.update needs finite batches (nothing was updated)")
 
 
 def update_flops(obs_dim: int, act_dim: int, hidden: Sequence[int], batch_size: int) -> int:

@@ -7,6 +7,7 @@ single-threaded runs side by side beat one run with two threads.
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import time
@@ -18,27 +19,36 @@ from pathlib import Path
 from typing import Any
 
 from curiosity_replay.buffers import BUFFER_NAMES, PAPER_BUFFERS
-from curiosity_replay.results import ResultsStore
+from curiosity_replay.results import ResultsStore, RunLockedError, run_id
 
 EXECUTORS = ("local", "ray")
+#: Bounds of a seed spec: a sweep of more runs than this is a typo (0-100000), and seeds are 32-bit.
+MAX_SEEDS = 10_000
+MAX_SEED = 2**32 - 1
 
 
 def parse_seeds(text: str) -> list[int]:
     """``"0-7"`` -> [0..7], ``"0,2,5"`` -> [0, 2, 5], ``"3"`` -> [3]; ranges are inclusive.
 
     Raises:
-        ValueError: a malformed item, a negative seed, or a descending range such as ``3-1``.
+        ValueError: a malformed item, a negative seed, a descending range such as ``3-1``, a seed above
+            :data:`MAX_SEED`, or more than :data:`MAX_SEEDS` seeds (checked before the list is built).
     """
     seeds: list[int] = []
     for item in str(text).split(","):
         item = item.strip()
-        match = re.fullmatch(r"(\d+)(?:-(\d+))?", item)
+        match = re.fullmatch(r"(\d{1,20})(?:-(\d{1,20}))?", item)
         if not match:
             raise ValueError(f"bad seed spec {item!r} in {text!r}; use e.g. '0-7', '0,2,5' or '3' (seeds >= 0)")
         lo = int(match.group(1))
         hi = int(match.group(2)) if match.group(2) is not None else lo
         if hi < lo:
             raise ValueError(f"seed range {item!r} runs backwards; write it low-high, e.g. '{hi}-{lo}'")
+        if hi > MAX_SEED:
+            raise ValueError(f"seed {hi} in {text!r} is above the largest seed {MAX_SEED} (seeds are 32-bit)")
+        if len(seeds) + hi - lo + 1 > MAX_SEEDS:
+            raise ValueError(f"seed spec {text!r} asks for more than {MAX_SEEDS} seeds ({len(seeds) + hi - lo + 1} "
+                             "so far); split the sweep or check the range")
         seeds.extend(range(lo, hi + 1))
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"seed spec {text!r} lists a seed twice")
@@ -46,14 +56,22 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def parse_buffers(text: str | Sequence[str]) -> list[str]:
-    """``"all"`` -> the paper's five buffers; otherwise a comma-separated list of buffer names."""
+    """``"all"`` -> the paper's five buffers; otherwise a comma-separated list of buffer names, each kept
+    once (``fifo,fifo`` is one buffer, not the same run twice).
+
+    Raises:
+        ValueError: an unknown name, an empty list, or ``all`` combined with other names.
+    """
     names = [n.strip() for n in (text.split(",") if isinstance(text, str) else text) if n.strip()]
     if names == ["all"]:
         return list(PAPER_BUFFERS)
+    if "all" in names:
+        raise ValueError(f"'all' stands for the paper's five buffers ({', '.join(PAPER_BUFFERS)}) and cannot be "
+                         f"combined with other names; got {','.join(names)}: pass 'all' alone or list the buffers")
     unknown = [n for n in names if n not in BUFFER_NAMES]
     if unknown or not names:
         raise ValueError(f"unknown buffer(s) {unknown or names}; allowed: all, {', '.join(BUFFER_NAMES)}")
-    return names
+    return list(dict.fromkeys(names))
 
 
 @dataclass(frozen=True)
@@ -75,29 +93,53 @@ class Job:
         return RunSpec(self.env, self.setting, self.buffer, self.seed, self.profile, self.overrides)
 
 
-def run_job(job: Job) -> dict[str, Any]:
-    """Worker entry point: run (or resume) one job with one torch thread; return a summary."""
+def run_job(job: Job, on_locked: str = "wait") -> dict[str, Any]:
+    """Worker entry point: run (or resume) one job with one torch thread; return a summary.
+
+    With ``on_locked="skip"``, a run that another process is training is not waited for: the summary
+    says ``"locked": True`` and the sweep comes back to it after its other jobs."""
     os.environ.setdefault("CURIOSITY_REPLAY_NO_PROGRESS", "1")
     from curiosity_replay.experiment import run_experiment
 
     start = time.perf_counter()
-    stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
-                            checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
-                            progress=False, threads=1)
+    try:
+        stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
+                                checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
+                                progress=False, threads=1, on_locked=on_locked)
+    except RunLockedError:
+        return {"job": job, "label": job.spec().label(), "locked": True, "run_wall_s": 0.0}
     return {"run_id": stored.run_id, "label": job.spec().label(), "wall_s": time.perf_counter() - start,
             "run_wall_s": stored.meta["wall_time_s"]}
+
+
+def _skip_locked(job: Job) -> dict[str, Any]:
+    return run_job(job, on_locked="skip")
 
 
 def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[int], profile: str,
               results: str | os.PathLike[str], checkpoint_every: int | None = None,
               overrides: dict[str, Any] | None = None) -> list[Job]:
-    """The grid, validated up front (unknown env/setting/profile fail here, before any work starts)."""
+    """The grid, validated up front (unknown env/setting/profile fail here, before any work starts);
+    a (buffer, seed) listed twice becomes one job."""
     root = str(Path(results).resolve())  # absolute: Ray workers do not share the driver's cwd
-    jobs = [Job(env, setting, b, int(s), profile, root, checkpoint_every,
-                tuple(sorted((overrides or {}).items()))) for b in buffers for s in seeds]
+    jobs = list(dict.fromkeys(Job(env, setting, b, int(s), profile, root, checkpoint_every,
+                                  tuple(sorted((overrides or {}).items()))) for b in buffers for s in seeds))
     if jobs:
         jobs[0].spec().config()  # raises a ValueError naming what is allowed
     return jobs
+
+
+def job_run_id(job: Job) -> str:
+    """``job.spec().run_id()``, resolving each (env, setting, profile, overrides) configuration once: a grid
+    of thousands of seeds differs only in (buffer, seed), and loading the config is the slow part."""
+    return run_id(_config_dict(job.env, job.setting, job.profile, job.overrides), job.buffer, int(job.seed))
+
+
+@functools.lru_cache(maxsize=64)
+def _config_dict(env: str, setting: str, profile: str, overrides: tuple[tuple[str, Any], ...]) -> dict[str, Any]:
+    from curiosity_replay.config import load_config
+
+    return load_config(env, setting, profile, dict(overrides) or None).to_dict()
 
 
 def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", address: str | None = None,
@@ -108,8 +150,11 @@ def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", ad
     if workers < 1:
         raise ValueError(f"workers must be >= 1; got {workers}")
     todo, done = [], []
+    jobs = list(dict.fromkeys(jobs))  # the same run twice would be trained once and then fail to store
+    for root in dict.fromkeys(job.results for job in jobs):
+        ResultsStore(root).check_writable()  # before any compute: a bad --results fails here, not after training
     for job in jobs:
-        rid = job.spec().run_id()
+        rid = job_run_id(job)
         if ResultsStore(job.results).is_complete(rid):
             done.append({"run_id": rid, "label": job.spec().label(), "skipped": True})
         else:
@@ -121,11 +166,22 @@ def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", ad
         bar = tqdm(total=len(jobs), initial=len(done), desc=f"sweep ({executor})", unit="run")
     try:
         runner = _run_ray if executor == "ray" else _run_local
+        # First pass: runs another process is training are put off, so this sweep goes on with the rest;
+        # second pass: wait for each of those (then load its result, or resume it if its trainer died).
+        later = []
         for summary in runner(todo, workers, address):
+            if summary.get("locked"):
+                later.append(summary["job"])
+                continue
             done.append(summary)
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix_str(f"{summary['label']} {summary['run_wall_s']:.0f}s")
+        for job in later:
+            summary = run_job(job, on_locked="wait")
+            done.append(summary)
+            if bar is not None:
+                bar.update(1)
     finally:
         if bar is not None:
             bar.close()
@@ -135,12 +191,12 @@ def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", ad
 def _run_local(jobs: Sequence[Job], workers: int, address: str | None):
     if workers == 1 or len(jobs) <= 1:
         for job in jobs:
-            yield run_job(job)
+            yield _skip_locked(job)
         return
     # spawn, not fork: torch and MuJoCo do not survive a fork of a process that already used them.
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
     try:
-        pending: set[Future] = {pool.submit(run_job, job) for job in jobs}
+        pending: set[Future] = {pool.submit(_skip_locked, job) for job in jobs}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
@@ -161,7 +217,7 @@ def _run_ray(jobs: Sequence[Job], workers: int, address: str | None):
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
     try:
-        remote = ray.remote(num_cpus=1)(run_job)
+        remote = ray.remote(num_cpus=1)(_skip_locked)
         pending = [remote.remote(job) for job in jobs]
         while pending:
             finished, pending = ray.wait(pending, num_returns=1)

@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from curiosity_replay import statecheck as sc
 from curiosity_replay.buffers.storage import Batch, Row, Storage, Transitions, make_row, make_transitions
 
 
@@ -207,8 +208,12 @@ class ReplayBuffer:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore a :meth:`state_dict` of a buffer of the same kind and configuration.
 
+        The whole state is checked first (types, shapes, finiteness, ranges, and that every slot is in
+        exactly one part or free); only then is anything assigned.
+
         Raises:
-            ValueError: the state comes from another buffer kind or configuration; the buffer is untouched.
+            ValueError: the state comes from another buffer kind or configuration, or is damaged; the
+                buffer is untouched.
         """
         if not isinstance(state, dict) or "kind" not in state or "config" not in state:
             raise ValueError("state_dict must be a dict produced by ReplayBuffer.state_dict()")
@@ -218,16 +223,40 @@ class ReplayBuffer:
                 f"build the buffer with make_buffer({state['kind']!r}, ...) to load it"
             )
         if state["config"] != self.config():
-            diff = {k: (v, self.config().get(k)) for k, v in state["config"].items() if self.config().get(k) != v}
+            saved = state["config"] if isinstance(state["config"], dict) else {}
+            diff = {k: (v, self.config().get(k)) for k, v in saved.items() if self.config().get(k) != v}
             raise ValueError(
                 f"state_dict configuration differs from this {self.kind!r} buffer's "
                 f"(saved, here): {diff}; build the buffer with the saved parameters"
             )
+        sc.check_keys("buffer", state, ("storage", "rng", "arrival", "n_added", "policy"))
+        self.storage.check_state(state["storage"])
+        sc.check_bit_generator_state("rng", state["rng"], type(self.rng.bit_generator).__name__)
+        arrival = sc.check_array("arrival", state["arrival"], "iu", self.arrival.shape, lo=0)
+        n_added = sc.check_int("n_added", state["n_added"], 0)
+        if arrival.size and arrival.max() >= max(n_added, 1):
+            raise ValueError(f"state entry 'arrival' holds {arrival.max()}, not below n_added={n_added}")
+        occupied = self._check_policy_state(sc.check_keys("policy", state["policy"], ()), n_added)
+        if occupied is not None:
+            self._check_slots(occupied, np.asarray(state["storage"]["free"]))
         self.storage.load_state_dict(state["storage"])
         self.rng.bit_generator.state = copy.deepcopy(state["rng"])
-        self.arrival[...] = state["arrival"]
-        self.n_added = int(state["n_added"])
+        self.arrival[...] = arrival
+        self.n_added = n_added
         self._load_policy_state(state["policy"])
+
+    def _check_slots(self, occupied: np.ndarray, free: np.ndarray) -> None:
+        """Every storage slot is held by exactly one part or is free (else the policy would overwrite live
+        rows or lose slots)."""
+        every = np.sort(np.concatenate([np.asarray(occupied, np.int64), free.astype(np.int64)]))
+        if not np.array_equal(every, np.arange(self.storage.capacity)):
+            raise ValueError("state_dict parts and free list do not partition the storage slots "
+                             "(a slot is held twice, lost, or out of range)")
+
+    def _check_policy_state(self, state: dict[str, Any], n_added: int) -> np.ndarray | None:
+        """Validate the policy part of a state; return the slots it occupies (None: it does not use the
+        free list) or raise ValueError."""
+        raise NotImplementedError
 
     def _policy_state(self) -> dict[str, Any]:
         raise NotImplementedError

@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from curiosity_replay.buffers.base import ReplayBuffer, check_int
+from curiosity_replay import statecheck as sc
+from curiosity_replay.buffers.base import ReplayBuffer
 from curiosity_replay.buffers.storage import Row, Transitions
 
 
@@ -57,6 +58,19 @@ class SlotRing:
 
     def state_dict(self) -> dict[str, Any]:
         return {"slots": self.slots.copy(), "head": self.head, "size": self.size}
+
+    def check_state(self, path: str, state: Any, n_slots: int) -> np.ndarray:
+        """Validate a :meth:`state_dict` (slots in [0, n_slots), head < capacity, size <= capacity); return
+        the occupied slots.
+
+        Raises:
+            ValueError: naming the entry.
+        """
+        sc.check_keys(path, state, ("slots", "head", "size"))
+        slots = sc.check_array(f"{path}.slots", state["slots"], "iu", (self.capacity,), lo=0, hi=n_slots - 1)
+        head = sc.check_int(f"{path}.head", state["head"], 0, self.capacity - 1)
+        size = sc.check_int(f"{path}.size", state["size"], 0, self.capacity)
+        return slots[(head + np.arange(size)) % self.capacity]
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.slots[...] = state["slots"]
@@ -112,6 +126,15 @@ class FIFOBuffer(ReplayBuffer):
     def _policy_state(self) -> dict[str, Any]:
         return {"pos": self._pos, "size": self._size}
 
+    def _check_policy_state(self, state: dict[str, Any], n_added: int) -> None:
+        # Rows are written at ring positions directly, so pos and size follow from n_added alone.
+        sc.check_keys("policy", state, ("pos", "size"))
+        pos = sc.check_int("policy.pos", state["pos"], 0, self._capacity - 1)
+        size = sc.check_int("policy.size", state["size"], 0, self._capacity)
+        if (pos, size) != (n_added % self._capacity, min(n_added, self._capacity)):
+            raise ValueError(f"state entries policy.pos={pos}, policy.size={size} do not match n_added={n_added} "
+                             f"(expected {n_added % self._capacity}, {min(n_added, self._capacity)})")
+
     def _load_policy_state(self, state: dict[str, Any]) -> None:
-        self._pos = check_int("pos", state["pos"], 0)
-        self._size = check_int("size", state["size"], 0)
+        self._pos = int(state["pos"])
+        self._size = int(state["size"])

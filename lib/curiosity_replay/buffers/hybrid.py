@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from curiosity_replay import statecheck as sc
 from curiosity_replay.buffers.base import ReplayBuffer, check_int
 from curiosity_replay.buffers.fifo import SlotRing
 from curiosity_replay.buffers.reservoir import KeyedReservoir, KeyPolicy
@@ -92,6 +93,11 @@ class HybridBuffer(ReplayBuffer):
 
     def _policy_state(self) -> dict[str, Any]:
         return {"front": self.front.state_dict(), "long": self.long.state_dict()}
+
+    def _check_policy_state(self, state: dict[str, Any], n_added: int) -> np.ndarray:
+        sc.check_keys("policy", state, ("front", "long"))
+        front = self.front.check_state("policy.front", state["front"], self.storage.capacity)
+        return np.concatenate([front, self.long.check_state("policy.long", state["long"])])
 
     def _load_policy_state(self, state: dict[str, Any]) -> None:
         self.front.load_state_dict(state["front"])

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from curiosity_replay import statecheck as sc
 from curiosity_replay.buffers.base import ReplayBuffer, check_int, largest_remainder_split
 from curiosity_replay.buffers.fifo import SlotRing
 from curiosity_replay.buffers.storage import Row
@@ -86,6 +87,15 @@ class MultiTimescaleBuffer(ReplayBuffer):
 
     def _policy_state(self) -> dict[str, Any]:
         return {"parts": [p.state_dict() for p in self._parts()]}
+
+    def _check_policy_state(self, state: dict[str, Any], n_added: int) -> np.ndarray:
+        parts = sc.check_keys("policy", state, ("parts",))["parts"]
+        if not isinstance(parts, list) or len(parts) != len(self._parts()):
+            raise ValueError(f"state entry 'policy.parts' must list {len(self._parts())} rings (overflow, then "
+                             f"{self.n_sub} sub-buffers)")
+        n = self.storage.capacity
+        return np.concatenate([ring.check_state(f"policy.parts[{i}]", saved, n)
+                               for i, (ring, saved) in enumerate(zip(self._parts(), parts))])
 
     def _load_policy_state(self, state: dict[str, Any]) -> None:
         for part, saved in zip(self._parts(), state["parts"]):

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from curiosity_replay import statecheck as sc
 from curiosity_replay.buffers.storage import Storage
 
 KEY_KINDS = ("uniform", "curiosity")
@@ -81,6 +82,32 @@ class SlotHeap:
             "members": self.occupied(),
         }
 
+    @staticmethod
+    def check_state(path: str, state: Any, n_slots: int, max_size: int | None = None) -> np.ndarray:
+        """Validate a :meth:`state_dict`: equal-length keys / arrivals / slots in heap order (no NaN key),
+        members the same slots, at most ``max_size`` entries; return the occupied slots.
+
+        Raises:
+            ValueError: naming the entry.
+        """
+        sc.check_keys(path, state, ("max_size", "keys", "arrivals", "slots", "members"))
+        cap = sc.check_int(f"{path}.max_size", state["max_size"], 1, None if max_size is None else max_size)
+        keys = sc.check_array(f"{path}.keys", state["keys"], "f", (None,), finite=True)
+        size = len(keys)
+        arrivals = sc.check_array(f"{path}.arrivals", state["arrivals"], "iu", (size,), lo=0)
+        slots = sc.check_array(f"{path}.slots", state["slots"], "iu", (size,), lo=0, hi=n_slots - 1)
+        members = sc.check_array(f"{path}.members", state["members"], "iu", (size,), lo=0, hi=n_slots - 1)
+        if size > cap:
+            raise ValueError(f"state entry {path!r} holds {size} entries, more than its max_size {cap}")
+        if not np.array_equal(np.sort(slots), np.sort(members)) or len(np.unique(slots)) != size:
+            raise ValueError(f"state entry {path!r}: members and heap slots differ or repeat a slot")
+        child = np.arange(1, size)
+        parent = (child - 1) // 2
+        ordered = (keys[parent] < keys[child]) | ((keys[parent] == keys[child]) & (arrivals[parent] <= arrivals[child]))
+        if not ordered.all():
+            raise ValueError(f"state entry {path!r} is not in min-heap order of (key, arrival)")
+        return np.asarray(members)
+
     @classmethod
     def from_state(cls, state: dict[str, Any], position: np.ndarray) -> SlotHeap:
         heap = cls(int(state["max_size"]), position)
@@ -89,6 +116,13 @@ class SlotHeap:
         heap.members[: len(members)] = members
         position[members] = np.arange(len(members))
         return heap
+
+
+def _check_keys_kind(path: str, keys: np.ndarray, kind: str) -> None:
+    """Uniform keys are draws of U(0, 1); curiosity keys are curiosities (>= 0, SPEC §3.5)."""
+    if keys.size and (keys.min() < 0.0 or (kind == "uniform" and keys.max() >= 1.0)):
+        raise ValueError(f"state entry {path!r} holds keys outside the range of {kind} keys "
+                         f"({'[0, 1)' if kind == 'uniform' else '>= 0'})")
 
 
 class KeyPolicy:
@@ -147,6 +181,16 @@ class KeyedReservoir:
 
     def state_dict(self) -> dict[str, Any]:
         return {"heap": self.heap.state_dict()}
+
+    def check_state(self, path: str, state: Any) -> np.ndarray:
+        """Validate a :meth:`state_dict` (uniform keys in [0, 1)); return the occupied slots."""
+        heap = sc.check_keys(path, state, ("heap",))["heap"]
+        slots = SlotHeap.check_state(f"{path}.heap", heap, len(self.heap.position), self.capacity)
+        if int(heap["max_size"]) != self.capacity:
+            raise ValueError(f"state entry '{path}.heap.max_size' is {heap['max_size']}; this reservoir holds "
+                             f"{self.capacity}")
+        _check_keys_kind(f"{path}.heap.keys", heap["keys"], self.key.kind)
+        return slots
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.heap = SlotHeap.from_state(state["heap"], self.heap.position)

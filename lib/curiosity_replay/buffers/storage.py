@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from curiosity_replay import statecheck as sc
+
 #: One validated transition as the policies pass it to :meth:`Storage.write`: the packed float32 learning
 #: row (obs | action | reward | next_obs | terminated), then curiosity, task, step and param.
 Row = tuple[np.ndarray, float, int, int, float]
@@ -331,14 +333,32 @@ class Storage:
         state["free"] = np.asarray(self._free, np.int64)
         return state
 
+    def check_state(self, state: dict[str, Any]) -> None:
+        """Validate a :meth:`state_dict` whole: dtypes, shapes (same capacity, obs_dim and act_dim), finite
+        learning rows with 0/1 ``terminated``, no inf curiosity or param (NaN marks "not given"), task
+        ids in the int16 range, steps >= 0, and distinct in-range free slots.
+
+        Raises:
+            ValueError: naming the field and what was expected.
+        """
+        sc.check_keys("storage", state, (*self._STATE_FIELDS, "free"))
+        rows = sc.check_array("storage.rows", state["rows"], "f", self.rows.shape, finite=True)
+        term = rows[:, -1]
+        if not np.isin(term, (0.0, 1.0)).all():
+            raise ValueError("state entry 'storage.rows' has a terminated column with values other than 0 and 1")
+        for name in ("curiosity", "param"):
+            arr = sc.check_array(f"storage.{name}", state[name], "f", getattr(self, name).shape)
+            if np.isinf(arr).any():
+                raise ValueError(f"state entry 'storage.{name}' holds inf (NaN marks a value not given)")
+        sc.check_array("storage.task", state["task"], "iu", self.task.shape, lo=0, hi=int(np.iinfo(np.int16).max))
+        sc.check_array("storage.step", state["step"], "iu", self.step.shape, lo=0)
+        free = sc.check_array("storage.free", state["free"], "iu", (None,), lo=0, hi=self.capacity - 1)
+        if len(np.unique(free)) != len(free):
+            raise ValueError("state entry 'storage.free' lists a slot twice")
+
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a :meth:`state_dict`; it is checked whole (:meth:`check_state`) before anything is assigned."""
+        self.check_state(state)
         for name in self._STATE_FIELDS:
-            current = getattr(self, name)
-            value = np.asarray(state[name])
-            if value.shape != current.shape:
-                raise ValueError(
-                    f"state_dict field {name!r} has shape {value.shape}; this buffer needs {current.shape} "
-                    "(same capacity, obs_dim and act_dim as the saved buffer)"
-                )
-            current[...] = value
+            getattr(self, name)[...] = state[name]
         self._free = [int(s) for s in state["free"]]

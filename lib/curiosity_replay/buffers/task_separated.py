@@ -17,8 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from curiosity_replay import statecheck as sc
 from curiosity_replay.buffers.base import check_int, largest_remainder_split
-from curiosity_replay.buffers.reservoir import KeyPolicy, SlotHeap
+from curiosity_replay.buffers.reservoir import KeyPolicy, SlotHeap, _check_keys_kind
 from curiosity_replay.buffers.storage import Storage
 from curiosity_replay.detector import SNRDetector
 
@@ -31,6 +32,10 @@ class BoundarySource:
 
     def state_dict(self) -> dict[str, Any]:
         return {}
+
+    def check_state(self, path: str, state: Any) -> None:
+        """Raise ValueError unless ``state`` is a valid :meth:`state_dict` of this source."""
+        sc.check_keys(path, state, ())
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         pass
@@ -48,6 +53,9 @@ class DetectorBoundaries(BoundarySource):
 
     def state_dict(self) -> dict[str, Any]:
         return {"detector": self.detector.state_dict()}
+
+    def check_state(self, path: str, state: Any) -> None:
+        self.detector.check_state(sc.check_keys(path, state, ("detector",))["detector"])
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.detector.load_state_dict(state["detector"])
@@ -68,6 +76,10 @@ class TaskChangeBoundaries(BoundarySource):
 
     def state_dict(self) -> dict[str, Any]:
         return {"last_task": self.last_task}
+
+    def check_state(self, path: str, state: Any) -> None:
+        sc.check_int(f"{path}.last_task", sc.check_keys(path, state, ("last_task",))["last_task"], -1,
+                     int(np.iinfo(np.int16).max))
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.last_task = int(state["last_task"])
@@ -198,6 +210,40 @@ class TaskSeparatedReservoir:
             "boundaries": self.boundaries.state_dict(),
             "offered_steps": None if self.offered_steps is None else np.asarray(self.offered_steps, np.int64),
         }
+
+    def check_state(self, path: str, state: Any) -> np.ndarray:
+        """Validate a :meth:`state_dict` whole; return the slots held by the sub-reservoirs and the residual.
+
+        Raises:
+            ValueError: naming the entry.
+        """
+        keys = ("subs", "cap", "residual", "n_offered", "boundary_log", "boundaries", "offered_steps")
+        sc.check_keys(path, state, keys)
+        subs = state["subs"]
+        if not isinstance(subs, list) or not subs:
+            raise ValueError(f"state entry '{path}.subs' must be a non-empty list of sub-reservoir states")
+        if self.max_subreservoirs is not None and len(subs) > self.max_subreservoirs:
+            raise ValueError(f"state entry '{path}.subs' holds {len(subs)} sub-reservoirs, more than "
+                             f"max_subreservoirs={self.max_subreservoirs}")
+        n = len(self.position)
+        held = []
+        for i, heap in enumerate(subs):
+            held.append(SlotHeap.check_state(f"{path}.subs[{i}]", heap, n, self.capacity))
+            _check_keys_kind(f"{path}.subs[{i}].keys", heap["keys"], self.key.kind)
+        cap = sc.check_int(f"{path}.cap", state["cap"], 0, self.capacity)
+        if cap != self.capacity // len(subs):
+            raise ValueError(f"state entry '{path}.cap'={cap} does not equal C_r // T = {self.capacity // len(subs)}")
+        held.append(sc.check_array(f"{path}.residual", state["residual"], "iu", (None,), lo=0, hi=n - 1))
+        offered = sc.check_int(f"{path}.n_offered", state["n_offered"], 0)
+        sc.check_array(f"{path}.boundary_log", state["boundary_log"], "iu", (len(subs) - 1, 3), lo=0)
+        self.boundaries.check_state(f"{path}.boundaries", state["boundaries"])
+        steps = state["offered_steps"]
+        if (steps is None) != (self.offered_steps is None):
+            raise ValueError(f"state entry '{path}.offered_steps' is {'absent' if steps is None else 'present'}, "
+                             f"but this buffer {'records' if steps is None else 'does not record'} a trace")
+        if steps is not None:
+            sc.check_array(f"{path}.offered_steps", steps, "iu", (offered,), lo=0)
+        return np.concatenate(held)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.subs = [SlotHeap.from_state(h, self.position) for h in state["subs"]]
