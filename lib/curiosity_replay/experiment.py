@@ -38,7 +38,14 @@ from curiosity_replay.buffers import BUFFER_NAMES, ReplayBuffer, make_buffer
 from curiosity_replay.config import RunConfig, load_config
 from curiosity_replay.curiosity import CuriosityEnsemble
 from curiosity_replay.envs import make_env
-from curiosity_replay.results import ResultsStore, StoredRun, atomic_write_bytes, provenance, run_id
+from curiosity_replay.results import (
+    ResultsStore,
+    StoredRun,
+    atomic_write_bytes,
+    provenance,
+    remove_temporaries,
+    run_id,
+)
 from curiosity_replay.sac import SAC, SACConfig
 from curiosity_replay.statecheck import check_bit_generator_state
 
@@ -395,6 +402,7 @@ class Experiment:
     def _finish_checkpoints(self) -> None:
         """Remove the checkpoint and its folder (kept if something else, e.g. a moved-aside file, is in it)."""
         self.checkpoint_path.unlink(missing_ok=True)
+        remove_temporaries(self.checkpoint_path.parent)
         with contextlib.suppress(OSError):
             self.checkpoint_path.parent.rmdir()
 
@@ -409,6 +417,7 @@ class Experiment:
         """
         self.store.check_writable()
         if self.store.is_complete(self.rid):
+            self.store.clear_leftovers(self.rid)
             return self.store.load(self.rid)
         with self.store.lock(self.rid, on_locked=on_locked):
             if self.store.is_complete(self.rid):  # another process finished it while this one waited

@@ -118,6 +118,15 @@ def atomic_write_parquet(path: Path, frame: pd.DataFrame) -> None:
         raise
 
 
+def remove_temporaries(folder: Path) -> None:
+    """Delete the ``.<name>.*.tmp`` files an atomic write killed half-way (SIGKILL) left in ``folder``.
+
+    Only the holder of the run's lock writes there, so no temporary of a live writer is removed."""
+    if folder.is_dir():
+        for tmp in folder.glob(".*.tmp"):
+            tmp.unlink(missing_ok=True)
+
+
 #: What the pipeline itself writes (figures, shipped results, the report): changes there are outputs, not code, so
 #: they do not make the commit that produced them ``+dirty`` (a batch of notebooks rewrites figures/ as it goes).
 OUTPUT_PATHS = ("figures", "results", "paper/results", "paper/REPRODUCTION.md")
@@ -211,6 +220,17 @@ class ResultsStore:
             return False
         return True
 
+    def clear_leftovers(self, rid: str) -> None:
+        """Remove what a process killed after storing a finished run left: its checkpoint, the checkpoint
+        folder when empty, temporaries, and its lock if that process is dead. Call only for a complete run."""
+        folder = self.checkpoint_dir(rid)
+        (folder / "checkpoint.pt").unlink(missing_ok=True)
+        remove_temporaries(folder)
+        with contextlib.suppress(OSError):
+            folder.rmdir()  # kept when it holds a moved-aside checkpoint, for the user to inspect
+        remove_temporaries(self.run_dir(rid))
+        self.lock(rid).clear_if_stale()
+
     def check_writable(self) -> None:
         """Check, before any compute, that the root exists (or can be created), is a directory and is
         writable, by creating and removing a probe file in it and in ``.checkpoints``.
@@ -247,6 +267,7 @@ class ResultsStore:
             raise FileExistsError(f"results for run {rid} already exist in {self.run_dir(rid)}; "
                                   "delete that directory to recompute it")
         path = self.run_dir(rid)
+        remove_temporaries(path)
         files = {}
         for name, frame in tables.items():
             target = path / f"{name}.parquet"
@@ -406,6 +427,12 @@ class RunLock:
             with contextlib.suppress(OSError):
                 os.link(aside, self.path)  # put the live lock back (fails if yet another one exists)
         aside.unlink(missing_ok=True)
+
+    def clear_if_stale(self) -> None:
+        """Remove the lock file if its process is dead (a live holder's lock is left alone)."""
+        holder = self.holder()
+        if holder and self._stale(holder):
+            self._take_over()
 
     def acquire(self) -> None:
         announced = False

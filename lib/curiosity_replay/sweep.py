@@ -156,6 +156,7 @@ def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", ad
     for job in jobs:
         rid = job_run_id(job)
         if ResultsStore(job.results).is_complete(rid):
+            ResultsStore(job.results).clear_leftovers(rid)  # of a process killed just after storing it
             done.append({"run_id": rid, "label": job.spec().label(), "skipped": True})
         else:
             todo.append(job)
