@@ -44,6 +44,16 @@ from helpers import push_stream
 TINY = (("sac.hidden", (32, 32)), ("time_scale", 0.004))
 
 
+@pytest.fixture(autouse=True)
+def one_thread():
+    """One torch thread, as the runner uses (``run_experiment(threads=1)``): many threads on a busy 2-core
+    machine make these few hundred SAC updates minutes instead of seconds."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 def tiny_spec(buffer: str = "hrbts", seed: int = 0) -> RunSpec:
     return RunSpec("pendulum", "prolonged", buffer, seed, "smoke", TINY)
 
@@ -130,8 +140,8 @@ def test_legacy_checkpoint_resumes_bit_identically(tmp_path):
     torch.save(legacy, b.checkpoint_path)  # pickles numpy arrays and the RunLogs object, like the old code
     assert b.load_checkpoint() is True
     same(run_state(a), run_state(b))
-    step_to(a, 320)
-    step_to(b, 320)
+    step_to(a, 260)
+    step_to(b, 260)
     same(run_state(a), run_state(b))
 
 

@@ -75,7 +75,14 @@ def test_corrupt_and_partial_results_are_reported(tmp_path):
     (run.path / "run.json").write_text("{not json")
     with pytest.raises(CorruptResultsError, match="not valid JSON"):
         store.load(rid)
-    assert not store.is_complete(rid) and store.index().empty
+    # A damaged sidecar is reported, not mistaken for a missing run (issue 15).
+    with pytest.raises(CorruptResultsError, match="not valid JSON"):
+        store.is_complete(rid)
+    with pytest.raises(CorruptResultsError, match="not valid JSON"):
+        store.index()
+    import shutil
+
+    shutil.rmtree(run.path)
     # A directory with tables but no sidecar is an unfinished run, not a result.
     partial = tmp_path / run_id(CONFIG, "fifo", 0)
     partial.mkdir()

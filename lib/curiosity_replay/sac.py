@@ -801,7 +801,9 @@ class SAC:
             raise ValueError(
                 f"state_dict has hidden={tuple(state['config']['hidden'])}; this SAC has {self.config.hidden}"
             )
-        sc.check_like("agent", state, self.state_dict())
+        # config is compared above (hidden); other settings such as num_threads may differ between learners.
+        mine = {k: v for k, v in self.state_dict().items() if k != "config"}
+        sc.check_like("agent", {k: state.get(k) for k in mine}, mine)
         for name in ("policy_opt", "critic_opt", "alpha_opt"):
             steps = state[name]["steps"]
             if any(not torch.equal(s, steps[0]) for s in steps):
