@@ -122,8 +122,9 @@ def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[in
     """The grid, validated up front (unknown env/setting/profile fail here, before any work starts);
     a (buffer, seed) listed twice becomes one job."""
     root = str(Path(results).resolve())  # absolute: Ray workers do not share the driver's cwd
-    jobs = list(dict.fromkeys(Job(env, setting, b, int(s), profile, root, checkpoint_every,
-                                  tuple(sorted((overrides or {}).items()))) for b in buffers for s in seeds))
+    pairs = dict.fromkeys((b, int(s)) for b in buffers for s in seeds)
+    jobs = [Job(env, setting, b, s, profile, root, checkpoint_every, tuple(sorted((overrides or {}).items())))
+            for b, s in pairs]
     if jobs:
         jobs[0].spec().config()  # raises a ValueError naming what is allowed
     return jobs
@@ -132,6 +133,10 @@ def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[in
 def job_run_id(job: Job) -> str:
     """``job.spec().run_id()``, resolving each (env, setting, profile, overrides) configuration once: a grid
     of thousands of seeds differs only in (buffer, seed), and loading the config is the slow part."""
+    try:
+        hash(job.overrides)
+    except TypeError:  # an override holds a list: not cacheable, resolve it for this job
+        return job.spec().run_id()
     return run_id(_config_dict(job.env, job.setting, job.profile, job.overrides), job.buffer, int(job.seed))
 
 
@@ -150,11 +155,14 @@ def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", ad
     if workers < 1:
         raise ValueError(f"workers must be >= 1; got {workers}")
     todo, done = [], []
-    jobs = list(dict.fromkeys(jobs))  # the same run twice would be trained once and then fail to store
     for root in dict.fromkeys(job.results for job in jobs):
         ResultsStore(root).check_writable()  # before any compute: a bad --results fails here, not after training
+    seen = set()
     for job in jobs:
         rid = job_run_id(job)
+        if (job.results, rid) in seen:  # the same run twice would be trained once and then fail to store
+            continue
+        seen.add((job.results, rid))
         if ResultsStore(job.results).is_complete(rid):
             ResultsStore(job.results).clear_leftovers(rid)  # of a process killed just after storing it
             done.append({"run_id": rid, "label": job.spec().label(), "skipped": True})
