@@ -49,6 +49,7 @@ def test_sweep_killed_at_random_moments_ends_bit_identical(tmp_path):
     span = time.perf_counter() - start
     rng = np.random.default_rng(15)
     moments = np.sort(rng.uniform(0.5, 0.9 * span, KILLS))
+    n_killed = 0
     for moment in moments:
         proc = subprocess.Popen(sweep_command(killed), env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         try:
@@ -56,6 +57,8 @@ def test_sweep_killed_at_random_moments_ends_bit_identical(tmp_path):
         except subprocess.TimeoutExpired:
             proc.send_signal(signal.SIGKILL)
             proc.wait()
+            n_killed += 1
+    assert n_killed >= 1, "no restart was killed: the test would check nothing"
     out = subprocess.run(sweep_command(killed), env=ENV, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert "Traceback" not in out.stderr
