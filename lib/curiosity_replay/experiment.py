@@ -543,10 +543,9 @@ def _unpack_delay(saved: Any, obs_dim: int, act_dim: int) -> deque:
         rows = saved
     elif isinstance(saved, dict) and set(saved) == {"obs", "action", "reward", "next_obs"}:
         n = len(saved["reward"]) if isinstance(saved["reward"], np.ndarray) else -1
-        rows = list(zip(saved["obs"], saved["action"], (float(r) for r in saved["reward"]), saved["next_obs"])) \
-            if n >= 0 and all(isinstance(v, np.ndarray) and len(v) == n for v in saved.values()) else None
-        if rows is None:
+        if n < 0 or not all(isinstance(v, np.ndarray) and len(v) == n for v in saved.values()):
             raise ValueError("delay arrays must all hold the same number of rows")
+        rows = list(zip(saved["obs"], saved["action"], (float(r) for r in saved["reward"]), saved["next_obs"]))
     else:
         raise ValueError("delay must be a dict of obs/action/reward/next_obs arrays")
     shapes = ((obs_dim,), (act_dim,), None, (obs_dim,))
