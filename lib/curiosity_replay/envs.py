@@ -46,7 +46,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.envs.registration import EnvSpec
 
-from curiosity_replay.schedules import ENVS, METAWORLD_TASKS, TEST_VALUES
+from curiosity_replay.schedules import (
+    ENVS,
+    METAWORLD_TASKS,
+    SETTINGS_BY_ENV,
+    TEST_VALUES,
+    TOTAL_STEPS,
+    make_schedule,
+    nearest_task,
+)
 
 __all__ = [
     "ENV_NAMES",
@@ -61,6 +69,9 @@ __all__ = [
     "NonStationaryMetaWorld",
     "NonStationaryPendulum",
     "NonStationaryWalker2d",
+    "SCHEDULED_IDS",
+    "ExplicitSchedule",
+    "ScheduledEnv",
     "gear_coefficients",
     "make_env",
     "metaworld_task_seed",
@@ -79,6 +90,15 @@ GYM_IDS: dict[str, str] = {
     "hopper": "curiosity_replay/NonStationaryHopper-v0",
     "walker2d": "curiosity_replay/NonStationaryWalker2d-v0",
     "metaworld": "curiosity_replay/NonStationaryMetaWorld-v0",
+}
+
+#: Gymnasium ids of the drifting tasks: one per (env, setting) the paper runs (:data:`SETTINGS_BY_ENV`), each
+#: a :class:`ScheduledEnv` whose schedule advances with the env steps taken.
+SCHEDULED_IDS: dict[tuple[str, str], str] = {
+    (env, setting): f"curiosity_replay/{title}-{setting}-v0"
+    for env, title in (("pendulum", "Pendulum"), ("hopper", "Hopper"), ("walker2d", "Walker2d"),
+                       ("metaworld", "MetaWorld"))
+    for setting in SETTINGS_BY_ENV[env]
 }
 
 #: Torque per unit power and unit action, by actuated joint: PyBullet's power_coef (SPEC §2 i, §4.2).
@@ -683,11 +703,15 @@ def make_env(
 
 
 def register_envs() -> None:
-    """Registers the ids of :data:`GYM_IDS` with Gymnasium (idempotent; run on import of this module).
+    """Registers the ids of :data:`GYM_IDS` and :data:`SCHEDULED_IDS` with Gymnasium (idempotent).
+
+    Run on import of this module, and by Gymnasium's plugin loader through the ``gymnasium.envs`` entry
+    point of the installed package (``pyproject.toml``).
 
     ``gymnasium.make(GYM_IDS[name], task_value=..., seed=..., task_id=...)`` then returns the
-    :class:`NonStationaryEnv` itself: the time limit, order enforcing and (by default) env checking are
-    already inside it, so Gymnasium adds no wrappers of its own.
+    :class:`NonStationaryEnv` itself, and ``gymnasium.make(SCHEDULED_IDS[(env, setting)], ...)`` a
+    :class:`ScheduledEnv`: the time limit, order enforcing and (by default) env checking are already
+    inside them, so Gymnasium adds no wrappers of its own.
     """
     for name, cls in _FAMILIES.items():
         if GYM_IDS[name] in gym.registry:
@@ -699,6 +723,170 @@ def register_envs() -> None:
             order_enforce=False,
             disable_env_checker=True,
         )
+    for (env, setting), gym_id in SCHEDULED_IDS.items():
+        if gym_id in gym.registry:
+            continue
+        gym.register(
+            id=gym_id,
+            entry_point=f"{__name__}:ScheduledEnv",
+            max_episode_steps=None,
+            order_enforce=False,
+            disable_env_checker=True,
+            kwargs={"env": env, "setting": setting},
+        )
+
+
+# --------------------------------------------------------------------------------- scheduled envs
+class ExplicitSchedule:
+    """A piecewise-constant schedule from explicit change points (for tests and custom streams).
+
+    Args:
+        env: one of :data:`ENV_NAMES` (its test values name the hidden task ids).
+        change_points: increasing env steps, the first 0; value i is in force on [c_i, c_{i+1}).
+        values: one task value per change point.
+        total_steps: length T of the stream (default: the paper's T of ``env``).
+
+    The task id of a value is the nearest test value (SPEC §2 dd), so it is always 0, 1 or 2.
+    """
+
+    def __init__(self, env: str, change_points: Any, values: Any, total_steps: int | None = None) -> None:
+        self.env = _check_name(env)
+        cps = tuple(int(c) for c in change_points)
+        vals = tuple(values)
+        if not cps or cps[0] != 0 or any(b <= a for a, b in zip(cps, cps[1:])) or len(vals) != len(cps):
+            raise ValueError(
+                f"change_points must be strictly increasing env steps starting at 0, with one value each; got "
+                f"change_points={change_points!r}, values={values!r} (e.g. change_points=(0, 3000), values=(1.0, 1.8))"
+            )
+        self.total_steps = int(TOTAL_STEPS[env] if total_steps is None else total_steps)
+        if self.total_steps <= cps[-1]:
+            raise ValueError(f"total_steps={self.total_steps} must exceed the last change point {cps[-1]}")
+        self.change_points, self.values = cps, vals
+        self.test_values = TEST_VALUES[env]
+        self._tasks = tuple(int(t) for t in nearest_task(np.asarray(vals, np.float64), self.test_values))
+
+    def _segment(self, step: int) -> int:
+        return int(np.searchsorted(self.change_points, step, side="right")) - 1
+
+    def value(self, step: int) -> Any:
+        return self.values[self._segment(step)]
+
+    def task_id(self, step: int) -> int:
+        return self._tasks[self._segment(step)]
+
+
+class ScheduledEnv(gym.Wrapper):
+    """A drifting task as one Gymnasium env: the (env, setting) schedule advances with the env steps taken.
+
+    The wrapper counts every ``step()`` over all episodes (a ``reset()`` without a seed does not rewind the
+    stream; a seeded one starts it again at step 0, so that a seeded env is deterministic) and,
+    before env step t, sets the task value of the schedule at t (SPEC §3.0; the runner's
+    ``Experiment._apply_schedule`` does the same). Past the schedule's T the last task stays. ``info``
+    of every ``reset`` and ``step`` carries the hidden ``task_id`` and ``task_value`` (SPEC §2 t) and the
+    ``schedule_step`` t. Meta-World switches task at the next reset (SPEC §2 h), as in the runner.
+
+    Args:
+        env: ``pendulum``, ``hopper``, ``walker2d`` or ``metaworld``.
+        setting: ``prolonged``, ``frequent`` or ``sine`` (Walker2d and Meta-World: prolonged only).
+        profile: take the schedule from this profile's configuration (``quick``, ``smoke``, ``paper``;
+            ``config.load_config``). Default ``None``: the paper's schedule (Appendix B, time scale 1).
+        time_scale: scale every time of the paper's schedule by this factor in (0, 1] (schedules.py).
+        change_points, values: an explicit piecewise schedule instead (:class:`ExplicitSchedule`), e.g.
+            an early change for a test; ``total_steps`` optionally sets its T.
+        schedule_variant, sine_freq: passed to :func:`~curiosity_replay.schedules.make_schedule`.
+        seed, render_mode: passed to :func:`make_env`.
+
+    Raises:
+        ValueError: an (env, setting) the paper did not run, or conflicting / invalid schedule arguments.
+    """
+
+    def __init__(self, env: str = "pendulum", setting: str = "prolonged", *, profile: str | None = None,
+                 time_scale: float | None = None, change_points: Any = None, values: Any = None,
+                 total_steps: int | None = None, schedule_variant: str = "table4", sine_freq: float | None = None,
+                 seed: int | None = None, render_mode: str | None = None) -> None:
+        self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        self.schedule = _scheduled_schedule(env, setting, profile, time_scale, change_points, values, total_steps,
+                                            schedule_variant, sine_freq)
+        self.env_name, self.setting = env, setting
+        inner = make_env(env, self.schedule.value(0), seed=seed, task_id=self.schedule.task_id(0),
+                         render_mode=render_mode)
+        super().__init__(inner)
+        self._t = 0
+
+    @property
+    def schedule_step(self) -> int:
+        """Env steps taken so far (the schedule's clock)."""
+        return self._t
+
+    @property
+    def spec(self) -> EnvSpec:  # type: ignore[override]
+        """The registered spec of this env, with the constructor arguments as kwargs."""
+        return EnvSpec(id=SCHEDULED_IDS[(self.env_name, self.setting)], entry_point=f"{__name__}:ScheduledEnv",
+                       max_episode_steps=None, order_enforce=False, disable_env_checker=True,
+                       kwargs=dict(self._init_kwargs))
+
+    def _apply(self) -> None:
+        t = min(self._t, self.schedule.total_steps - 1)
+        value = self.schedule.value(t)
+        if value != self.env.pending_task_value:  # type: ignore[attr-defined]
+            self.env.set_task(value, task_id=self.schedule.task_id(t))  # type: ignore[attr-defined]
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        """Start an episode; a ``seed`` also restarts the stream at step 0 (Gymnasium: a seeded reset fixes
+        everything that follows), a reset without one continues it (what SB3 and the runner do between episodes).
+        """
+        if seed is not None:
+            self._t = 0
+            if self.env_name == "metaworld":
+                self._reseed_metaworld(int(seed))
+        self._apply()
+        obs, info = self.env.reset(seed=seed, options=options)
+        info["schedule_step"] = self._t
+        return obs, info
+
+    def _reseed_metaworld(self, seed: int) -> None:
+        """Meta-World ignores reset(seed) (SPEC §3.12): reseed every task env built so far as construction would.
+
+        ``gymnasium.make("Meta-World/MT1", seed=s)`` seeds the Sawyer env (``unwrapped.seed(s)``), whose
+        ``np_random`` also drives the task-variation draw; the variation list itself stays the one of the
+        construction seed. Rebuilding instead would cost seconds per seeded reset.
+        """
+        inner = self.env
+        assert isinstance(inner, NonStationaryMetaWorld)
+        for index, task_env in inner._task_envs.items():
+            task_env.unwrapped.seed(metaworld_task_seed(seed, index))  # type: ignore[attr-defined]
+        inner.action_space.seed(seed)
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        self._apply()
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._t += 1
+        info["schedule_step"] = self._t
+        return obs, reward, terminated, truncated, info
+
+
+def _scheduled_schedule(env: str, setting: str, profile: str | None, time_scale: float | None, change_points: Any,
+                        values: Any, total_steps: int | None, variant: str, sine_freq: float | None) -> Any:
+    """The schedule a :class:`ScheduledEnv` follows (see its Args)."""
+    if (env, setting) not in SCHEDULED_IDS:
+        allowed = ", ".join(f"{e}/{s}" for e, s in SCHEDULED_IDS)
+        raise ValueError(f"no drifting task for env={env!r}, setting={setting!r}; the paper ran: {allowed}")
+    chosen = [name for name, v in (("profile", profile), ("time_scale", time_scale),
+                                   ("change_points", change_points)) if v is not None]
+    if len(chosen) > 1:
+        raise ValueError(f"give at most one of profile, time_scale, change_points; got {', '.join(chosen)}")
+    if (change_points is None) != (values is None):
+        raise ValueError("change_points and values go together: pass both (one value per change point) or neither")
+    if total_steps is not None and change_points is None:
+        raise ValueError("total_steps applies to an explicit schedule (change_points, values) only")
+    if change_points is not None:
+        return ExplicitSchedule(env, change_points, values, total_steps)
+    if profile is not None:
+        from curiosity_replay.config import load_config  # config imports this package's schedules only
+
+        return load_config(env, setting, profile).schedule
+    return make_schedule(env, setting, schedule_variant=variant, sine_freq=sine_freq,
+                         time_scale=1.0 if time_scale is None else time_scale)
 
 
 register_envs()
