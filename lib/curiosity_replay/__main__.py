@@ -33,6 +33,8 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--results", default="results", help="results directory (default: results/)")
     p.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
                    help="checkpoint at the first episode end after every STEPS env steps (resumable)")
+    p.add_argument("--tensorboard", default=None, metavar="DIR",
+                   help="also stream the scalars to TensorBoard under DIR/<run id> (needs tensorboard)")
 
 
 def _positive(value: int | None, name: str, parser: argparse.ArgumentParser) -> None:
@@ -81,14 +83,14 @@ def main(argv: list[str] | None = None) -> int:
             _positive(args.threads, "--threads", parser)
             stored = run_experiment(args.env, args.setting, args.buffer, args.seed, args.profile,
                                     results=args.results, checkpoint_every=args.checkpoint_every,
-                                    threads=args.threads)
+                                    threads=args.threads, tensorboard=args.tensorboard)
             print(f"{stored.path}  ({stored.meta['wall_time_s']:.1f} s)")
             return 0
         from curiosity_replay.sweep import make_jobs, parse_buffers, parse_seeds, run_sweep
 
         _positive(args.workers, "--workers", parser)
         jobs = make_jobs(args.env, args.setting, parse_buffers(args.buffers), parse_seeds(args.seeds),
-                         args.profile, args.results, args.checkpoint_every)
+                         args.profile, args.results, args.checkpoint_every, tensorboard=args.tensorboard)
         summaries = run_sweep(jobs, workers=args.workers, executor=args.executor, address=args.address)
         skipped = sum(1 for s in summaries if s.get("skipped"))
         print(f"{len(summaries)} runs in {args.results}: {len(summaries) - skipped} run now, {skipped} already done")

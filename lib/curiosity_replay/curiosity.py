@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -268,6 +269,27 @@ class CuriosityEnsemble:
         self._reward[...], self._next_obs[...] = fifo["reward"], fifo["next_obs"]
         self._write, self._size = int(fifo["write"]), int(fifo["size"])
         self.rng.bit_generator.state = copy.deepcopy(state["rng"])
+
+
+def push_feed(ensemble: CuriosityEnsemble, transition: tuple[np.ndarray, np.ndarray, float, np.ndarray], *,
+              feed: str, front_capacity: int, delay: deque) -> None:
+    """Push one step's ``curiosity_feed`` transition into the ensemble's FIFO (SPEC §2 b).
+
+    ``"evicted"`` with a front: ``delay`` is a delay line as long as the main buffer's FIFO front
+    (``front_capacity`` rows), so its head is what the front just evicted; until the front is full the new
+    transition itself is pushed. ``"new"`` (or a buffer without a front): the new transition. Shared by the
+    runner (``experiment.Experiment``) and the Stable-Baselines3 adapter, so both feed the models alike.
+
+    Shape:
+        transition: (obs (S,), action (A,), reward, next_obs (S,)), float32 arrays
+    """
+    pushed = transition
+    if feed == "evicted" and front_capacity:
+        delay.append(transition)
+        if len(delay) > front_capacity:
+            pushed = delay.popleft()  # what the main front FIFO just evicted
+    obs, action, reward, next_obs = pushed
+    ensemble.push(obs[None], action[None], np.array([reward], np.float32), next_obs[None])
 
 
 def _validate(

@@ -32,8 +32,9 @@ import torch
 
 from curiosity_replay.buffers import BUFFER_NAMES, ReplayBuffer, make_buffer
 from curiosity_replay.config import RunConfig, load_config
-from curiosity_replay.curiosity import CuriosityEnsemble
+from curiosity_replay.curiosity import CuriosityEnsemble, push_feed
 from curiosity_replay.envs import make_env
+from curiosity_replay.livelog import CSV_NAME, LiveLog
 from curiosity_replay.results import ResultsStore, StoredRun, atomic_write_bytes, provenance, run_id
 from curiosity_replay.sac import SAC, SACConfig
 
@@ -241,14 +242,8 @@ class Experiment:
 
     def _feed_curiosity(self, transition: tuple[np.ndarray, np.ndarray, float, np.ndarray]) -> None:
         assert self.ensemble is not None
-        feed = self.cfg.curiosity.feed
-        pushed = transition
-        if feed == "evicted" and self.front_capacity:
-            self.delay.append(transition)
-            if len(self.delay) > self.front_capacity:
-                pushed = self.delay.popleft()  # what the main front FIFO just evicted
-        obs, action, reward, next_obs = pushed
-        self.ensemble.push(obs[None], action[None], np.array([reward], np.float32), next_obs[None])
+        push_feed(self.ensemble, transition, feed=self.cfg.curiosity.feed, front_capacity=self.front_capacity,
+                  delay=self.delay)
 
     def step(self) -> bool:
         """Run env step ``self.t``; return whether an episode ended with it."""
@@ -353,8 +348,13 @@ class Experiment:
         return True
 
     # ----------------------------------------------------------------------------------- driver
-    def run(self, checkpoint_every: int | None = None, progress: bool = True) -> StoredRun:
-        """Run to the end (resuming from a checkpoint if there is one) and store the results."""
+    def run(self, checkpoint_every: int | None = None, progress: bool = True,
+            tensorboard: str | os.PathLike[str] | None = None) -> StoredRun:
+        """Run to the end (resuming from a checkpoint if there is one) and store the results.
+
+        The scalars stream to ``<run dir>/live.csv`` as they are logged, and to TensorBoard under
+        ``tensorboard/<run id>`` when ``tensorboard`` is given (:mod:`curiosity_replay.livelog`; output only).
+        """
         if self.store.is_complete(self.rid):
             return self.store.load(self.rid)
         torch.use_deterministic_algorithms(True)
@@ -362,6 +362,8 @@ class Experiment:
         if not resumed:
             self.evaluate(0)
             self.snapshot(0)
+        live = self._live_log(tensorboard)
+        live.open(self.logs, self.buffer, self.t, resumed)
         total = self.cfg.total_steps
         next_checkpoint = None
         if checkpoint_every:
@@ -372,6 +374,7 @@ class Experiment:
         try:
             while self.t < total:
                 ended = self.step()
+                live.sync(self.logs, self.buffer)
                 if next_checkpoint is not None and ended and self.t >= next_checkpoint and self.t < total:
                     self.elapsed_s += time.perf_counter() - start
                     start = time.perf_counter()
@@ -381,15 +384,23 @@ class Experiment:
                     now = time.perf_counter()
                     bar.update(self.t - last_t)
                     bar.set_postfix(task=self.schedule.task_id(self.t - 1),
-                                    steps_s=f"{(self.t - last_t) / max(now - last_time, 1e-9):.0f}")
+                                    steps_s=f"{(self.t - last_t) / max(now - last_time, 1e-9):.0f}",
+                                    **{f"R{k}": f"{v:.0f}" for k, v in sorted(live.latest_returns.items())})
                     last_t, last_time = self.t, now
         finally:
             if bar is not None:
                 bar.close()
+            live.close(*((self.logs, self.buffer) if self.t >= total else ()))
         self.elapsed_s += time.perf_counter() - start
         stored = self._store()
         self.checkpoint_path.unlink(missing_ok=True)
         return stored
+
+    def _live_log(self, tensorboard: str | os.PathLike[str] | None) -> LiveLog:
+        """The run's live stream: ``<run dir>/live.csv``, and ``<tensorboard>/<run id>`` when asked for."""
+        tb_dir = None if tensorboard is None else Path(tensorboard) / self.rid
+        return LiveLog(self.store.run_dir(self.rid) / CSV_NAME, tb_dir, curiosity_every=SAC_LOG_EVERY,
+                       with_success=self.spec.env == "metaworld")
 
     def _store(self) -> StoredRun:
         tables = self.logs.tables()
@@ -423,8 +434,12 @@ def _progress(total: int, initial: int, label: str, enabled: bool):
 def run_experiment(env: str, setting: str, buffer: str, seed: int, profile: str = "quick", *,
                    results: str | os.PathLike[str] = "results", checkpoint_every: int | None = None,
                    overrides: dict[str, Any] | None = None, progress: bool = True,
-                   threads: int = 1) -> StoredRun:
-    """Run (or resume, or load if finished) one experiment and return its stored results."""
+                   threads: int = 1, tensorboard: str | os.PathLike[str] | None = None) -> StoredRun:
+    """Run (or resume, or load if finished) one experiment and return its stored results.
+
+    ``tensorboard``: also stream the scalars to TensorBoard there (output only: not part of the run id).
+    """
     torch.set_num_threads(threads)
     spec = RunSpec(env, setting, buffer, int(seed), profile, tuple(sorted((overrides or {}).items())))
-    return Experiment(spec, ResultsStore(results)).run(checkpoint_every=checkpoint_every, progress=progress)
+    return Experiment(spec, ResultsStore(results)).run(checkpoint_every=checkpoint_every, progress=progress,
+                                                       tensorboard=tensorboard)

@@ -68,6 +68,7 @@ class Job:
     results: str
     checkpoint_every: int | None
     overrides: tuple[tuple[str, Any], ...] = ()
+    tensorboard: str | None = None  # output only, not part of the run id
 
     def spec(self):
         from curiosity_replay.experiment import RunSpec
@@ -83,18 +84,19 @@ def run_job(job: Job) -> dict[str, Any]:
     start = time.perf_counter()
     stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
                             checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
-                            progress=False, threads=1)
+                            progress=False, threads=1, tensorboard=job.tensorboard)
     return {"run_id": stored.run_id, "label": job.spec().label(), "wall_s": time.perf_counter() - start,
             "run_wall_s": stored.meta["wall_time_s"]}
 
 
 def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[int], profile: str,
               results: str | os.PathLike[str], checkpoint_every: int | None = None,
-              overrides: dict[str, Any] | None = None) -> list[Job]:
+              overrides: dict[str, Any] | None = None, tensorboard: str | os.PathLike[str] | None = None) -> list[Job]:
     """The grid, validated up front (unknown env/setting/profile fail here, before any work starts)."""
     root = str(Path(results).resolve())  # absolute: Ray workers do not share the driver's cwd
     jobs = [Job(env, setting, b, int(s), profile, root, checkpoint_every,
-                tuple(sorted((overrides or {}).items()))) for b in buffers for s in seeds]
+                tuple(sorted((overrides or {}).items())),
+                None if tensorboard is None else str(Path(tensorboard).resolve())) for b in buffers for s in seeds]
     if jobs:
         jobs[0].spec().config()  # raises a ValueError naming what is allowed
     return jobs

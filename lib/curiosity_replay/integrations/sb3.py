@@ -1,0 +1,288 @@
+"""The seven buffers as a Stable-Baselines3 replay buffer, with online curiosity (paper §2; SPEC §3.5).
+
+Usage::
+
+    from stable_baselines3 import SAC
+    from curiosity_replay.integrations.sb3 import CuriosityReplayBuffer
+
+    model = SAC("MlpPolicy", env, buffer_size=20_000, learning_starts=512,
+                replay_buffer_class=CuriosityReplayBuffer,
+                replay_buffer_kwargs=dict(kind="hrbts", paper=("pendulum", "prolonged")))
+
+:class:`CuriosityReplayBuffer` subclasses SB3's ``ReplayBuffer`` (so SB3's ``issubclass`` checks pass and it
+takes SB3's constructor arguments) but stores nothing in SB3's arrays: every transition goes into one
+:func:`~curiosity_replay.buffers.make_buffer` buffer of ``buffer_size`` rows in all. What SB3 hands to
+``add`` is, per env step, in the order of the runner (``experiment.Experiment.step``):
+
+1. scored by a :class:`~curiosity_replay.curiosity.CuriosityEnsemble` with its current models (curiosity
+   buffers only: ``hrbts``, ``hcb``, ``hcb_ts``),
+2. stored with the hidden task id ``info["task_id"]`` (0 when the env reports none; only ``oracle`` reads
+   it, and then requires it) and the global step (the adapter's count of transitions seen),
+3. pushed into the ensemble's FIFO by the ``curiosity_feed`` (:func:`~curiosity_replay.curiosity.push_feed`),
+4. once the buffer holds ``curiosity_start`` rows: one Adam step of every curiosity net (one per env step, as
+   the runner pairs it with each SAC update).
+
+``terminated`` is ``done`` and not a time-limit truncation (``info["TimeLimit.truncated"]``) when
+``handle_timeout_termination`` is on, as SB3's own buffer computes ``dones * (1 - timeouts)``. With
+``n_envs`` > 1 the envs' transitions of one step are taken in env order, each a step of the stream.
+
+Saving: SB3's ``save_replay_buffer`` pickles the object; pickling goes through the buffer's and the
+ensemble's ``state_dict`` (storage, RNG, detector, networks, optimisers, curiosity FIFO, delay line), so a
+``load_replay_buffer``-ed adapter continues, and samples, exactly as the saved one.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from collections import deque
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.buffers import BaseBuffer, ReplayBuffer
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+from curiosity_replay.buffers import BUFFER_NAMES, make_buffer
+from curiosity_replay.buffers.storage import Batch
+from curiosity_replay.curiosity import CURIOSITY_FEEDS, CuriosityEnsemble, push_feed
+
+__all__ = ["CuriosityReplayBuffer"]
+
+#: make_buffer's parameters that replay_buffer_kwargs may set (capacity, dims and seed come from SB3 / ``seed``).
+BUFFER_PARAMS = tuple(p for p in inspect.signature(make_buffer).parameters
+                      if p not in ("name", "capacity", "obs_dim", "act_dim", "seed"))
+#: CuriosityEnsemble parameters that ``curiosity=dict(...)`` may set (dims, FIFO size and seed are derived).
+ENSEMBLE_PARAMS = ("members", "weights", "batch_size", "lr", "hidden", "train_zero_weight_heads")
+#: The paper's curiosity-FIFO fraction of N (SPEC §2 w: N·34 // 100).
+CURIOSITY_FIFO_FRAC = 0.34
+_STATE_VERSION = 1
+
+
+def _box_dim(space: Any, what: str) -> int:
+    if not isinstance(space, spaces.Box) or space.shape is None:
+        raise ValueError(f"CuriosityReplayBuffer needs a Box {what} space (the buffers store flat float32 rows); "
+                         f"got {space!r}")
+    return int(np.prod(space.shape))
+
+
+def _paper_defaults(paper: Any) -> tuple[dict[str, Any], dict[str, Any], str, float]:
+    """Buffer and curiosity parameters of the paper's Appendix B for ``paper = (env, setting)``."""
+    from curiosity_replay.config import load_config
+
+    if not (isinstance(paper, (tuple, list)) and len(paper) == 2):
+        raise ValueError(f"paper must be (env, setting), e.g. ('pendulum', 'prolonged'); got {paper!r}")
+    cfg = load_config(str(paper[0]), str(paper[1]), "paper")
+    buf = cfg.buffer_kwargs()
+    buf.pop("capacity")  # SB3's buffer_size is the budget
+    cur = cfg.curiosity
+    ens = {"members": cur.members, "weights": tuple(cur.weights), "batch_size": cfg.batch_size,
+           "train_zero_weight_heads": cur.train_zero_weight_heads}
+    return buf, ens, cur.feed, cur.fifo_frac
+
+
+class CuriosityReplayBuffer(ReplayBuffer):
+    """Any of the seven buffers (``kind``) behind SB3's ``ReplayBuffer`` face.
+
+    Args:
+        buffer_size: total budget N (SB3's ``buffer_size``; not divided by ``n_envs``).
+        observation_space, action_space: Box spaces (flattened).
+        device: where ``sample`` puts its tensors (SB3 sets it).
+        n_envs: parallel envs; their transitions are stored in env order.
+        optimize_memory_usage: must be False (the buffers store ``next_obs`` in every row).
+        handle_timeout_termination: a time-limit truncation is not terminal (SB3's default, True).
+        kind: one of :data:`~curiosity_replay.buffers.BUFFER_NAMES`.
+        seed: seeds the buffer (``make_buffer(seed=seed)``) and, through a child SeedSequence, the ensemble.
+        paper: ``(env, setting)``: take every default (detector n, k, m, fifo_frac, MTR, curiosity members,
+            weights, feed, FIFO fraction) from the paper's Appendix B table of that pair.
+        curiosity: CuriosityEnsemble overrides (:data:`ENSEMBLE_PARAMS`); default members 1, weights
+            (0, 1, 0) (inverse model only, Pendulum / Hopper), batch 512, lr 3e-4, [256, 256].
+        curiosity_feed: ``evicted`` (as the authors ran it) or ``new`` (SPEC §2 b).
+        curiosity_fifo_frac: curiosity-FIFO rows as a fraction of N (0.34; SPEC §2 w).
+        curiosity_start: train the ensemble once the buffer holds this many rows (default: its batch size,
+            as the runner starts updates once the buffer holds a batch).
+        **buffer_params: :func:`~curiosity_replay.buffers.make_buffer` parameters (:data:`BUFFER_PARAMS`),
+            e.g. ``n=600, k=8000, m=1.5``; they win over ``paper``.
+
+    Raises:
+        ValueError: an unknown kind or parameter, non-Box spaces, ``optimize_memory_usage=True``, or a
+            buffer parameter the buffer rejects; the message names the allowed values.
+    """
+
+    def __init__(self, buffer_size: int, observation_space: spaces.Space, action_space: spaces.Space,
+                 device: torch.device | str = "auto", n_envs: int = 1, optimize_memory_usage: bool = False,
+                 handle_timeout_termination: bool = True, *, kind: str = "hrbts", seed: int = 0,
+                 paper: tuple[str, str] | None = None, curiosity: dict[str, Any] | None = None,
+                 curiosity_feed: str | None = None, curiosity_fifo_frac: float | None = None,
+                 curiosity_start: int | None = None, **buffer_params: Any) -> None:
+        self._init_args = {
+            "buffer_size": buffer_size, "observation_space": observation_space, "action_space": action_space,
+            "device": str(device), "n_envs": n_envs, "optimize_memory_usage": optimize_memory_usage,
+            "handle_timeout_termination": handle_timeout_termination, "kind": kind, "seed": seed, "paper": paper,
+            "curiosity": dict(curiosity or {}), "curiosity_feed": curiosity_feed,
+            "curiosity_fifo_frac": curiosity_fifo_frac, "curiosity_start": curiosity_start, **buffer_params,
+        }
+        if kind not in BUFFER_NAMES:
+            raise ValueError(f"unknown kind {kind!r}; allowed: {', '.join(BUFFER_NAMES)}")
+        if optimize_memory_usage:
+            raise ValueError("optimize_memory_usage=True is not supported: the curiosity_replay buffers store "
+                             "next_obs in every row; pass optimize_memory_usage=False (SB3's default)")
+        unknown = sorted(set(buffer_params) - set(BUFFER_PARAMS))
+        if unknown:
+            raise ValueError(f"unknown replay_buffer_kwargs {unknown}; buffer parameters: {', '.join(BUFFER_PARAMS)}; "
+                             "adapter parameters: kind, seed, paper, curiosity, curiosity_feed, curiosity_fifo_frac, "
+                             "curiosity_start")
+        bad = sorted(set(curiosity or {}) - set(ENSEMBLE_PARAMS))
+        if bad:
+            raise ValueError(f"unknown curiosity parameters {bad}; allowed: {', '.join(ENSEMBLE_PARAMS)}")
+        # BaseBuffer only: SB3's ReplayBuffer.__init__ would allocate arrays that are never used.
+        BaseBuffer.__init__(self, buffer_size, observation_space, action_space, device, n_envs=n_envs)
+        self.optimize_memory_usage = False
+        self.handle_timeout_termination = bool(handle_timeout_termination)
+        self.kind, self.seed = kind, int(seed)
+        self.obs_dim = _box_dim(observation_space, "observation")
+        self.act_dim = _box_dim(action_space, "action")
+        buf_defaults, ens_defaults, feed, fifo_frac = ({}, {}, "evicted", CURIOSITY_FIFO_FRAC) if paper is None \
+            else _paper_defaults(paper)
+        self._buffer_params = {**buf_defaults, **buffer_params}
+        self._ensemble_params = {**ens_defaults, **(curiosity or {})}
+        self.curiosity_feed = feed if curiosity_feed is None else curiosity_feed
+        if self.curiosity_feed not in CURIOSITY_FEEDS:
+            raise ValueError(f"curiosity_feed={self.curiosity_feed!r}; allowed: {', '.join(CURIOSITY_FEEDS)}")
+        self.curiosity_fifo_frac = fifo_frac if curiosity_fifo_frac is None else float(curiosity_fifo_frac)
+        if not 0.0 < self.curiosity_fifo_frac <= 1.0:
+            raise ValueError(f"curiosity_fifo_frac={curiosity_fifo_frac!r}: expected a fraction in (0, 1] (paper 0.34)")
+        self._curiosity_start = curiosity_start
+        self._build()
+
+    # ------------------------------------------------------------------------------------ construction
+    def _build(self) -> None:
+        """A fresh buffer, ensemble and delay line (construction and :meth:`reset`)."""
+        self.buffer = make_buffer(self.kind, capacity=self.buffer_size, obs_dim=self.obs_dim, act_dim=self.act_dim,
+                                  seed=self.seed, **self._buffer_params)
+        self.front_capacity = int(getattr(self.buffer, "front_capacity", 0))
+        self.ensemble: CuriosityEnsemble | None = None
+        if self.buffer.needs_curiosity:
+            fifo = max(1, math.floor(self.buffer_size * self.curiosity_fifo_frac))
+            ens_seed = np.random.SeedSequence(self.seed).spawn(1)[0]
+            self.ensemble = CuriosityEnsemble(self.obs_dim, self.act_dim, fifo_capacity=fifo, seed=ens_seed,
+                                              **self._ensemble_params)
+        start = self._curiosity_start
+        self.curiosity_start = int(self.ensemble.batch_size if start is None and self.ensemble else start or 1)
+        self.delay: deque[tuple[np.ndarray, np.ndarray, float, np.ndarray]] = deque()
+        self.n_seen = 0  # transitions added so far = the global step of the next one
+
+    def reset(self) -> None:
+        """Empty the buffer and start the curiosity models afresh."""
+        super().reset()
+        self._build()
+
+    # -------------------------------------------------------------------------------------------- add
+    def size(self) -> int:
+        """Transitions stored (at most ``buffer_size``)."""
+        return len(self.buffer)
+
+    def _task(self, info: dict[str, Any]) -> int:
+        task = info.get("task_id")
+        if task is None or int(task) < 0:
+            if self.kind == "oracle":
+                raise ValueError("kind='oracle' splits its reservoir at the true task changes, so the env must report "
+                                 "info['task_id'] (an int >= 0; the curiosity_replay/... Gymnasium ids do); "
+                                 f"got info keys {sorted(info)}")
+            return 0
+        return int(task)
+
+    def add(self, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray, reward: np.ndarray, done: np.ndarray,
+            infos: list[dict[str, Any]]) -> None:
+        """Store one vectorised env step: ``n_envs`` transitions, in env order (SB3's argument order).
+
+        Shape:
+            obs, next_obs: (n_envs, *obs_shape); action: (n_envs, *act_shape); reward, done: (n_envs,)
+        """
+        n = self.n_envs
+        if len(infos) != n:
+            raise ValueError(f"add() got {len(infos)} infos for n_envs={n}; pass one info dict per env")
+        o = np.asarray(obs, np.float32).reshape(n, self.obs_dim)
+        o2 = np.asarray(next_obs, np.float32).reshape(n, self.obs_dim)
+        act = np.asarray(action, np.float32).reshape(n, self.act_dim)
+        rew = np.asarray(reward, np.float32).reshape(n)
+        terminated = np.asarray(done, bool).reshape(n)
+        if self.handle_timeout_termination:
+            terminated = terminated & ~np.array([bool(i.get("TimeLimit.truncated", False)) for i in infos])
+        for i, info in enumerate(infos):
+            self._add_one((o[i], act[i], float(rew[i]), o2[i]), bool(terminated[i]), info)
+
+    def _add_one(self, transition: tuple[np.ndarray, np.ndarray, float, np.ndarray], terminated: bool,
+                 info: dict[str, Any]) -> None:
+        obs, action, reward, next_obs = transition
+        cur = None
+        if self.ensemble is not None:
+            cur = float(self.ensemble.score(obs, action, np.float32(reward), next_obs)[0])
+        value = info.get("task_value")
+        self.buffer.add(obs, action, reward, next_obs, terminated, task=self._task(info), step=self.n_seen,
+                        curiosity=cur, param=None if value is None else float(value))
+        self.n_seen += 1
+        if self.ensemble is not None:
+            push_feed(self.ensemble, transition, feed=self.curiosity_feed, front_capacity=self.front_capacity,
+                      delay=self.delay)
+            if len(self.buffer) >= self.curiosity_start:
+                self.ensemble.update()
+
+    # ----------------------------------------------------------------------------------------- sample
+    def sample(self, batch_size: int, env: Any = None) -> ReplayBufferSamples:
+        """``batch_size`` transitions as SB3 tensors on :attr:`device` (rewards / dones of shape (B, 1)).
+
+        Drawn by the buffer's own policy and RNG. While it holds fewer than ``batch_size`` rows (SB3 starts
+        training after ``learning_starts`` steps), rows are drawn uniformly with replacement from all stored
+        ones, as SB3's buffer does; the buffers' part-wise split needs at least a batch.
+        """
+        n = len(self.buffer)
+        if n == 0:
+            raise ValueError("sample() on an empty CuriosityReplayBuffer; add transitions first (learning_starts >= 1)")
+        if batch_size <= n:
+            batch = self.buffer.sample(batch_size)
+        else:
+            slots = np.concatenate(list(self.buffer.part_slots().values()))
+            batch = self.buffer.storage.gather(slots[self.buffer.rng.integers(0, n, size=batch_size)])
+        return self._to_samples(batch, env)
+
+    def _to_samples(self, batch: Batch, env: Any) -> ReplayBufferSamples:
+        shape = self.obs_shape
+        data = (
+            self._normalize_obs(batch.obs.reshape(-1, *shape), env),
+            batch.action.reshape(-1, *self.action_space.shape),
+            self._normalize_obs(batch.next_obs.reshape(-1, *shape), env),
+            batch.terminated.astype(np.float32).reshape(-1, 1),
+            self._normalize_reward(batch.reward.reshape(-1, 1), env),
+        )
+        return ReplayBufferSamples(*tuple(map(self.to_torch, data)))
+
+    def _get_samples(self, batch_inds: np.ndarray, env: Any = None) -> ReplayBufferSamples:
+        raise NotImplementedError("CuriosityReplayBuffer draws its batches with its buffer's policy; call sample()")
+
+    # ------------------------------------------------------------------------------------------ state
+    def __getstate__(self) -> dict[str, Any]:
+        """What SB3's ``save_replay_buffer`` pickles: construction arguments and every state_dict."""
+        return {
+            "version": _STATE_VERSION, "init": {**self._init_args, "device": str(self.device)},
+            "buffer": self.buffer.state_dict(),
+            "ensemble": None if self.ensemble is None else self.ensemble.state_dict(),
+            "delay": list(self.delay), "n_seen": self.n_seen,
+        }
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        if state.get("version") != _STATE_VERSION:
+            raise ValueError(f"saved CuriosityReplayBuffer has state version {state.get('version')!r}; this code reads "
+                             f"version {_STATE_VERSION}")
+        init = dict(state["init"])
+        self.__init__(init.pop("buffer_size"), init.pop("observation_space"), init.pop("action_space"),  # type: ignore[misc]
+                      **init)
+        self.buffer.load_state_dict(state["buffer"])
+        if self.ensemble is not None:
+            self.ensemble.load_state_dict(state["ensemble"])
+        self.delay = deque(state["delay"])
+        self.n_seen = int(state["n_seen"])
+
+    def __repr__(self) -> str:
+        return f"CuriosityReplayBuffer(kind={self.kind!r}, {self.buffer!r}, n_envs={self.n_envs})"

@@ -1,0 +1,188 @@
+"""The buffers as a Stable-Baselines3 replay buffer (curiosity_replay.integrations.sb3)."""
+
+from __future__ import annotations
+
+import pickle
+import re
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from stable_baselines3 import SAC
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import curiosity_replay.envs  # noqa: F401  (registers the ids in this interpreter)
+from curiosity_replay.buffers import BUFFER_NAMES
+from curiosity_replay.integrations.sb3 import CuriosityReplayBuffer
+
+PENDULUM = "curiosity_replay/Pendulum-prolonged-v0"
+DETECTOR = dict(n=50, k=200, m=3.0)  # SB3 stores actions scaled to [-1, 1]: a quarter of Pendulum's squared error
+SMALL = dict(curiosity=dict(batch_size=32, hidden=(32, 32)), **DETECTOR)
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _space_pair():
+    env = gym.make(PENDULUM)
+    return env.observation_space, env.action_space
+
+
+def _rollout(buf, steps: int, seed: int = 0, change: int | None = None, n_envs: int = 1):
+    """Random-action transitions of the scheduled Pendulum, handed to ``buf.add`` in SB3's order."""
+    kwargs = {} if change is None else dict(change_points=(0, change), values=(1.0, 1.8), total_steps=steps + 1)
+    envs = [gym.make(PENDULUM, **kwargs) for _ in range(n_envs)]
+    obs = np.stack([e.reset(seed=seed + i)[0] for i, e in enumerate(envs)])
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        action = rng.uniform(-1, 1, (n_envs, 1)).astype(np.float32)
+        out = [e.step(2 * a) for e, a in zip(envs, action)]
+        next_obs = np.stack([o[0] for o in out])
+        infos = [dict(o[4], **{"TimeLimit.truncated": bool(o[3] and not o[2])}) for o in out]
+        done = np.array([o[2] or o[3] for o in out])
+        buf.add(obs, next_obs, action, np.array([o[1] for o in out], np.float32), done, infos)
+        obs = np.stack([e.reset()[0] if d else o for e, d, o in zip(envs, done, next_obs)])
+
+
+def _same_samples(a: ReplayBufferSamples, b: ReplayBufferSamples) -> bool:
+    return all(torch.equal(x, y) for x, y in zip(a, b) if x is not None)
+
+
+@pytest.mark.parametrize("kind", BUFFER_NAMES)
+def test_every_buffer_is_an_sb3_replay_buffer(kind):
+    assert issubclass(CuriosityReplayBuffer, ReplayBuffer)
+    obs_space, act_space = _space_pair()
+    buf = CuriosityReplayBuffer(300, obs_space, act_space, device="cpu", n_envs=1, optimize_memory_usage=False,
+                                handle_timeout_termination=True, kind=kind, **SMALL)
+    _rollout(buf, 400)
+    assert buf.size() == len(buf.buffer) <= 300 and buf.size() >= 280  # MTR rounds its budget down
+    batch = buf.sample(64)
+    assert isinstance(batch, ReplayBufferSamples)
+    assert batch.observations.shape == (64, 3) and batch.next_observations.shape == (64, 3)
+    assert batch.actions.shape == (64, 1) and batch.rewards.shape == (64, 1) and batch.dones.shape == (64, 1)
+    assert batch.observations.dtype == torch.float32 and batch.observations.device.type == "cpu"
+    assert (buf.ensemble is not None) == (kind in ("hrbts", "hcb", "hcb_ts"))
+    # SB3's pickle (save_replay_buffer) keeps buffer, RNG and ensemble: both continue identically.
+    clone = pickle.loads(pickle.dumps(buf))
+    assert _same_samples(buf.sample(64), clone.sample(64))
+    _rollout(buf, 50, seed=7)
+    _rollout(clone, 50, seed=7)
+    assert _same_samples(buf.sample(64), clone.sample(64))
+    if buf.ensemble is not None:
+        np.testing.assert_array_equal(buf.buffer.storage.curiosity, clone.buffer.storage.curiosity)
+
+
+def test_timeouts_are_not_terminal_unless_asked():
+    obs_space, act_space = _space_pair()
+    o, a = np.zeros((1, 3), np.float32), np.zeros((1, 1), np.float32)
+    for handle, want in ((True, [False, True]), (False, [True, True])):
+        buf = CuriosityReplayBuffer(100, obs_space, act_space, device="cpu", kind="fifo",
+                                    handle_timeout_termination=handle)
+        buf.add(o, o, a, np.zeros(1), np.array([True]), [{"TimeLimit.truncated": True}])
+        buf.add(o, o, a, np.zeros(1), np.array([True]), [{"TimeLimit.truncated": False}])
+        assert buf.buffer.storage.gather(np.arange(2)).terminated.tolist() == want
+
+
+def test_task_and_step_come_from_info_and_the_adapter():
+    obs_space, act_space = _space_pair()
+    buf = CuriosityReplayBuffer(400, obs_space, act_space, device="cpu", kind="oracle")
+    _rollout(buf, 300, change=120)
+    store = buf.buffer.storage
+    slots = np.concatenate(list(buf.buffer.part_slots().values()))
+    order = np.argsort(store.step[slots])
+    assert store.step[slots][order].tolist() == list(range(300))
+    assert store.task[slots][order].tolist() == [0] * 120 + [2] * 180
+    assert sorted(buf.buffer.composition()) == [0, 2]
+    with pytest.raises(ValueError, match="info\\['task_id'\\]"):
+        buf.add(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 1)), np.zeros(1), np.array([False]), [{}])
+
+
+def test_vectorised_envs_store_every_env_in_order():
+    obs_space, act_space = _space_pair()
+    buf = CuriosityReplayBuffer(600, obs_space, act_space, device="cpu", n_envs=3, kind="hrbts", **SMALL)
+    _rollout(buf, 100, n_envs=3)
+    assert buf.size() == 300 and buf.n_seen == 300
+    with pytest.raises(ValueError, match="one info dict per env"):
+        buf.add(np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 1)), np.zeros(3), np.zeros(3, bool), [{}])
+
+
+def test_sample_before_a_full_batch_draws_from_what_is_stored():
+    obs_space, act_space = _space_pair()
+    buf = CuriosityReplayBuffer(1000, obs_space, act_space, device="cpu", kind="hrb")
+    _rollout(buf, 30)
+    batch = buf.sample(256)  # SB3 trains from learning_starts (100 by default) with batches of 256
+    assert batch.observations.shape == (256, 3)
+    stored = buf.buffer.storage.gather(np.concatenate(list(buf.buffer.part_slots().values()))).obs
+    assert {tuple(r) for r in batch.observations.numpy()} <= {tuple(r) for r in stored}
+
+
+def test_bad_arguments_are_clear_errors():
+    obs_space, act_space = _space_pair()
+    with pytest.raises(ValueError, match="optimize_memory_usage=False"):
+        CuriosityReplayBuffer(100, obs_space, act_space, optimize_memory_usage=True, kind="fifo")
+    with pytest.raises(ValueError, match="unknown replay_buffer_kwargs \\['window'\\]"):
+        CuriosityReplayBuffer(100, obs_space, act_space, kind="hrbts", window=3)
+    with pytest.raises(ValueError, match="unknown kind 'lifo'"):
+        CuriosityReplayBuffer(100, obs_space, act_space, kind="lifo")
+    with pytest.raises(ValueError, match="needs the detector parameters"):
+        CuriosityReplayBuffer(100, obs_space, act_space, kind="hrbts")
+    with pytest.raises(ValueError, match="Box observation"):
+        CuriosityReplayBuffer(100, gym.spaces.Dict({"x": obs_space}), act_space, kind="fifo")
+
+
+def test_paper_defaults_come_from_appendix_b():
+    obs_space, act_space = _space_pair()
+    buf = CuriosityReplayBuffer(20_000, obs_space, act_space, kind="hrbts", paper=("pendulum", "prolonged"))
+    det = buf.buffer.detector
+    assert (det.n, det.k, det.m) == (600, 8000, 1.5)
+    assert buf.ensemble.members == 3 and buf.ensemble.fifo_capacity == 6800 and buf.curiosity_feed == "evicted"
+    assert buf.ensemble.weights == (0.0, 1.0, 0.0)
+
+
+@pytest.mark.slow
+def test_sb3_sac_with_hrbts_detects_the_change_and_round_trips(tmp_path):
+    change, total = 1000, 2000
+    env = gym.make(PENDULUM, change_points=(0, change), values=(1.0, 1.8), total_steps=total)
+    model = SAC("MlpPolicy", env, buffer_size=1000, batch_size=64, learning_starts=200, seed=0,
+                policy_kwargs=dict(net_arch=[64, 64]), replay_buffer_class=CuriosityReplayBuffer,
+                replay_buffer_kwargs=dict(kind="hrbts", record_trace=True, curiosity=dict(batch_size=64,
+                                          hidden=(64, 64)), **DETECTOR))
+    model.learn(total)
+    rb = model.replay_buffer
+    assert isinstance(rb, CuriosityReplayBuffer) and rb.size() == 1000 and rb.n_seen == total
+    fired = [step for _, step, _ in rb.buffer.boundaries]
+    assert fired and all(step >= change for step in fired), f"boundaries at steps {fired}, change at {change}"
+    comp = rb.buffer.composition(exclude_fifo=True)
+    assert set(comp) == {0, 2} and min(comp.values()) > 0.2, comp
+    model.save_replay_buffer(tmp_path / "rb.pkl")
+    again = SAC("MlpPolicy", env, buffer_size=1000, seed=1)
+    again.load_replay_buffer(tmp_path / "rb.pkl")
+    loaded = again.replay_buffer
+    assert isinstance(loaded, CuriosityReplayBuffer) and loaded.size() == 1000
+    assert loaded.buffer.boundaries == rb.buffer.boundaries
+    assert _same_samples(rb.sample(64), loaded.sample(64))
+
+
+def readme_example() -> str:
+    text = README.read_text()
+    section = text.split("## Use the buffers in Stable-Baselines3", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    assert len(blocks) == 1, "the section holds one complete example"
+    return blocks[0]
+
+
+@pytest.mark.slow
+def test_readme_example_runs_as_written(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    exec(compile(readme_example(), "README.md", "exec"), {"__name__": "__readme__"})
+
+
+def test_vec_env_smoke_with_sb3():
+    venv = DummyVecEnv([lambda: gym.make(PENDULUM)] * 2)
+    model = SAC("MlpPolicy", venv, buffer_size=400, batch_size=32, learning_starts=50, seed=0,
+                policy_kwargs=dict(net_arch=[16]), replay_buffer_class=CuriosityReplayBuffer,
+                replay_buffer_kwargs=dict(kind="hcb", curiosity=dict(batch_size=32, hidden=(16,))))
+    model.learn(120)
+    assert model.replay_buffer.size() == 120 and model.replay_buffer.n_seen == 120
