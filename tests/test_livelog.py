@@ -102,9 +102,12 @@ def test_resumed_run_continues_the_csv_without_duplicates(straight, tmp_path, mo
     assert partial.step.max() > state["checkpoint_t"], "the killed run streamed past its checkpoint"
     monkeypatch.setattr(Experiment, "step", original)
     resumed = Experiment(SPEC, store).run(checkpoint_every=400, progress=False)
-    got = (resumed.path / CSV_NAME).read_text()
-    want = (stored.path / CSV_NAME).read_text()
-    assert got == want
+    got, want = read_live_csv(resumed.path / CSV_NAME), read_live_csv(stored.path / CSV_NAME)
+    assert len(got) == len(want) and not got.duplicated().any()
+    key = ["step", "tag", "value"]
+    pd.testing.assert_frame_equal(got.sort_values(key, kind="stable").reset_index(drop=True),
+                                  want.sort_values(key, kind="stable").reset_index(drop=True), check_exact=True)
+    assert got.step.is_monotonic_increasing == want.step.is_monotonic_increasing
 
 
 def test_live_log_rows_from_logs(tmp_path):

@@ -92,7 +92,8 @@ class LiveLog:
             # purge_step drops events a killed run wrote after its checkpoint (TensorBoard's resume contract).
             self._writer = SummaryWriter(str(self.tensorboard_dir), purge_step=step + 1 if resumed else None)
         self._cursor.clear()
-        rows = list(self._new_rows(logs, buffer))
+        # In time order (stable), as they were streamed: per step eval, sac, curiosity, boundary, composition.
+        rows = sorted(self._new_rows(logs, buffer), key=lambda row: row[0])
         self._write(rows, to_tensorboard=not resumed)  # a resumed run's rows are in TensorBoard already
 
     def sync(self, logs: Any, buffer: Any) -> None:
