@@ -248,15 +248,15 @@ class CuriosityReplayBuffer(ReplayBuffer):
         return self._to_samples(batch, env)
 
     def _to_samples(self, batch: Batch, env: Any) -> ReplayBufferSamples:
-        shape = self.obs_shape
-        data = (
-            self._normalize_obs(batch.obs.reshape(-1, *shape), env),
-            batch.action.reshape(-1, *self.action_space.shape),
-            self._normalize_obs(batch.next_obs.reshape(-1, *shape), env),
+        shape, act_shape = self.obs_shape, tuple(self.action_space.shape or (self.act_dim,))
+        data: list[np.ndarray] = [
+            np.asarray(self._normalize_obs(batch.obs.reshape(-1, *shape), env)),
+            batch.action.reshape(-1, *act_shape),
+            np.asarray(self._normalize_obs(batch.next_obs.reshape(-1, *shape), env)),
             batch.terminated.astype(np.float32).reshape(-1, 1),
             self._normalize_reward(batch.reward.reshape(-1, 1), env),
-        )
-        return ReplayBufferSamples(*tuple(map(self.to_torch, data)))
+        ]
+        return ReplayBufferSamples(*[self.to_torch(x) for x in data])
 
     def _get_samples(self, batch_inds: np.ndarray, env: Any = None) -> ReplayBufferSamples:
         raise NotImplementedError("CuriosityReplayBuffer draws its batches with its buffer's policy; call sample()")
