@@ -87,6 +87,7 @@ class Job:
     checkpoint_every: int | None
     overrides: tuple[tuple[str, Any], ...] = ()
     device: str = "cpu"  # SAC and curiosity; workers on one GPU each open their own CUDA context
+    tensorboard: str | None = None  # output only, not part of the run id
 
     def spec(self):
         from curiosity_replay.experiment import RunSpec
@@ -106,7 +107,8 @@ def run_job(job: Job, on_locked: str = "wait") -> dict[str, Any]:
     try:
         stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
                                 checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
-                                progress=False, threads=1, device=job.device, on_locked=on_locked)
+                                progress=False, threads=1, device=job.device, on_locked=on_locked,
+                                tensorboard=job.tensorboard)
     except RunLockedError:
         return {"job": job, "label": job.spec().label(), "locked": True, "run_wall_s": 0.0}
     return {"run_id": stored.run_id, "label": job.spec().label(), "wall_s": time.perf_counter() - start,
@@ -119,7 +121,8 @@ def _skip_locked(job: Job) -> dict[str, Any]:
 
 def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[int], profile: str,
               results: str | os.PathLike[str], checkpoint_every: int | None = None,
-              overrides: dict[str, Any] | None = None, device: str = "cpu") -> list[Job]:
+              overrides: dict[str, Any] | None = None, device: str = "cpu",
+              tensorboard: str | os.PathLike[str] | None = None) -> list[Job]:
     """The grid, validated up front (unknown env/setting/profile/device fail here, before any work starts);
     a (buffer, seed) listed twice becomes one job."""
     from curiosity_replay.sac import resolve_device
@@ -128,7 +131,7 @@ def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[in
     root = str(Path(results).resolve())  # absolute: Ray workers do not share the driver's cwd
     pairs = dict.fromkeys((b, int(s)) for b in buffers for s in seeds)
     jobs = [Job(env, setting, b, s, profile, root, checkpoint_every, tuple(sorted((overrides or {}).items())),
-                device) for b, s in pairs]
+                device, None if tensorboard is None else str(Path(tensorboard).resolve())) for b, s in pairs]
     if jobs:
         jobs[0].spec().config()  # raises a ValueError naming what is allowed
     return jobs
