@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test bench reproduce figure report lock clean
+.PHONY: setup check test bench reproduce figure report lock clean
 
 # make reproduce [PROFILE=quick|paper|smoke] [SEEDS=0-2] [WORKERS=2] [MISSING=skip|train]; make figure ID=fig10 [PROFILE=...]
 PROFILE ?= quick

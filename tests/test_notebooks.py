@@ -91,6 +91,7 @@ def test_notebooks_are_stored_without_outputs_and_take_literal_parameters(path):
     ({"profile": "huge"}, r"unknown profile 'huge'; allowed: paper, quick, smoke"),
     ({"panels": [5]}, r"panels must be distinct test-task indices from 0 \(l = 1.0\)"),
 ])
+@pytest.mark.notebook
 def test_bad_notebook_parameters_fail_in_the_first_cell_with_what_is_allowed(params, message, tmp_path):
     with pytest.raises(pm.PapermillExecutionError) as info:
         pm.execute_notebook(str(reproduce.NOTEBOOK_DIR / "rewards.ipynb"), str(tmp_path / "out.ipynb"),
