@@ -25,6 +25,13 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -m pip check
 	touch $(STAMP)
 
+# The fast loop: lint, types and the unit tests (no learning runs, papermill kernels or wheel builds).
+check: $(STAMP)
+	$(VENV)/bin/ruff check lib tests
+	$(VENV)/bin/mypy
+	$(PY) -m pytest -q -m "not slow and not integration and not notebook"
+
+# Everything, the fast tier included: what CI runs (.ci/run).
 test: setup
 	$(PY) -m pytest -q
 
