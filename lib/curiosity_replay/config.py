@@ -54,6 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from curiosity_replay import paths
+from curiosity_replay.buffers import MTR_VARIANTS
 from curiosity_replay.schedules import (
     CONTROL_SETTINGS,
     ENVS,
@@ -110,11 +111,8 @@ HYPERPARAM_FILES: dict[tuple[str, str], str] = {
 #: Feeds of the curiosity-training FIFO (SPEC §2 b).
 CURIOSITY_FEEDS: tuple[str, ...] = ("evicted", "new")
 
-#: MTR presets (SPEC §2 o); they mirror ``curiosity_replay.buffers.MTR_VARIANTS``.
-MTR_PRESETS: dict[str, dict[str, Any]] = {
-    "default": {"n_sub": 3, "beta": 0.5},
-    "kaplanis": {"n_sub": 20, "beta": 0.85},
-}
+#: MTR presets (SPEC §2 o): the buffers' own table, so the config and the buffer cannot disagree.
+MTR_PRESETS: dict[str, dict[str, Any]] = MTR_VARIANTS
 
 _CURIOSITY_HEADS = ("w_fwd", "w_inv", "w_rew")
 

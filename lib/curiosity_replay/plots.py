@@ -48,9 +48,11 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter
 
+from curiosity_replay.buffers import BUFFER_NAMES
+
 # ------------------------------------------------------------------------------------------- buffers
 #: Display order of the buffers in every legend and bar chart: the paper's five, then the extras.
-BUFFER_ORDER: tuple[str, ...] = ("fifo", "hrb", "mtr", "hrbts", "hcb", "hcb_ts", "oracle")
+BUFFER_ORDER: tuple[str, ...] = BUFFER_NAMES  # the library's order: one home (curiosity_replay.buffers)
 
 _BUFFER_NAMES: dict[str, str] = {"fifo": "FIFO", "hrb": "HRB", "mtr": "MTR", "hrbts": "HRBTS", "hcb": "HCB",
                                  "hcb_ts": "HCB-TS", "oracle": "Oracle"}

@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from curiosity_replay import metrics
+from curiosity_replay.buffers import PAPER_BUFFERS
 from curiosity_replay.config import RunConfig, paper_dir
 from curiosity_replay.plots import buffer_label
 from curiosity_replay.reproduce import DEFAULT_SEEDS, ArtifactContext, open_artifact, parse_seed_list
@@ -41,7 +42,7 @@ from curiosity_replay.views import read_reported, scaled_detection_window, task_
 HOLDS, FAILS, UNCLEAR, NOT_RUN = "holds", "does not hold", "inconclusive", "not evaluated"
 REPS = 5000
 MIN_SEEDS = 2  # a verdict other than inconclusive needs an interval, so at least 2 seeds per buffer
-PAPER_BUFFERS_ORDER = ("fifo", "hrb", "mtr", "hrbts", "hcb")
+PAPER_BUFFERS_ORDER = PAPER_BUFFERS  # the paper's five, in its order (curiosity_replay.buffers)
 PROFILE_NOTES = {
     "quick": ("For Pendulum: T, every change point, N and k at 0.3 of the paper's; 1 curiosity network; 3 "
               "evaluation episodes every 1 500 steps. Each task is therefore learned for fewer updates than in "
