@@ -15,7 +15,7 @@ MISSING ?= skip
 
 # setup also says whether MuJoCo can render headless (Fig. 9), and how to install OSMesa when it cannot.
 setup: $(STAMP)
-	@$(PY) -m curiosity_replay.render --check
+	@$(PY) -m curiosity_paper.render --check
 
 # The venv is rebuilt whenever the lock or the package metadata changes.
 $(STAMP): environment.lock pyproject.toml
@@ -27,7 +27,7 @@ $(STAMP): environment.lock pyproject.toml
 
 # The fast loop: lint, types and the unit tests (no learning runs, papermill kernels or wheel builds).
 check: $(STAMP)
-	$(VENV)/bin/ruff check lib tests
+	$(VENV)/bin/ruff check lib tests benchmarks paper/checks
 	$(VENV)/bin/mypy
 	$(PY) -m pytest -q -m "not slow and not integration and not notebook"
 
@@ -36,23 +36,23 @@ test: setup
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
-	$(PY) -m curiosity_replay bench buffers
-	$(PY) -m curiosity_replay bench learner
+	$(PY) -m benchmarks buffers
+	$(PY) -m benchmarks learner
 
 # Every manifest entry (paper/artifacts.toml), in order, then paper/REPRODUCTION.md. With the default
 # quick profile the shipped Pendulum results render at once. It never trains by default (MISSING=skip):
 # missing runs are listed with the exact command and the estimated cost; MISSING=train trains them.
 reproduce: setup
-	$(PY) -m curiosity_replay reproduce --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS) --missing $(MISSING)
-	$(PY) -m curiosity_replay report --profile $(PROFILE) $(SEED_ARG)
+	$(PY) -m curiosity_paper reproduce --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS) --missing $(MISSING)
+	$(PY) -m curiosity_paper report --profile $(PROFILE) $(SEED_ARG)
 
 figure: $(STAMP)
 	@test -n "$(ID)" || { echo "usage: make figure ID=fig10 [PROFILE=quick] (ids: make figure ID=list)"; exit 2; }
-	@if [ "$(ID)" = list ]; then $(PY) -m curiosity_replay reproduce --list; \
-	else $(PY) -m curiosity_replay reproduce --only $(ID) --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS); fi
+	@if [ "$(ID)" = list ]; then $(PY) -m curiosity_paper reproduce --list; \
+	else $(PY) -m curiosity_paper reproduce --only $(ID) --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS); fi
 
 report: $(STAMP)
-	$(PY) -m curiosity_replay report --profile $(PROFILE) $(SEED_ARG)
+	$(PY) -m curiosity_paper report --profile $(PROFILE) $(SEED_ARG)
 
 # Re-resolve the lock from the top-level requirements (needs the package registries).
 lock:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from curiosity_replay.buffers import ReplayBuffer
+from curiosity_replay.algos.buffers import ReplayBuffer
 
 
 def push_stream(buf: ReplayBuffer, start: int, stop: int, *, task_of=None, curiosity=None, chunk: int = 0) -> None:

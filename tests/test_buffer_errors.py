@@ -7,7 +7,7 @@ import copy
 import numpy as np
 import pytest
 
-from curiosity_replay.buffers import BUFFER_NAMES, make_buffer
+from curiosity_replay.algos.buffers import BUFFER_NAMES, make_buffer
 from helpers import push_stream, random_curiosity
 
 DETECTOR = dict(n=20, k=50, m=1.5)

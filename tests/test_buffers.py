@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from curiosity_replay.buffers import BUFFER_NAMES, largest_remainder_split, make_buffer
+from curiosity_replay.algos.buffers import BUFFER_NAMES, largest_remainder_split, make_buffer
 from helpers import push_stream, random_curiosity, stored_indices
 
 DETECTOR = dict(n=20, k=50, m=1.5)

@@ -10,10 +10,11 @@ from types import SimpleNamespace
 
 import pytest
 
-from curiosity_replay import __main__ as cli
-from curiosity_replay.experiment import RunSpec
+from curiosity_replay.experiments import cli
+from curiosity_replay.experiments.runner import RunSpec
 
-SHIPPED = Path(__file__).resolve().parents[1] / "paper" / "results"
+REPO = Path(__file__).resolve().parents[1]
+SHIPPED = REPO / "paper" / "results"
 
 
 def test_parse_set_reads_toml_values_and_bare_words():
@@ -41,7 +42,7 @@ def _capture_run(monkeypatch):
         calls.append(RunSpec(env, setting, buffer, seed, profile, tuple(sorted((kw["overrides"] or {}).items()))))
         return SimpleNamespace(path="x", meta={"wall_time_s": 0.0})
 
-    monkeypatch.setattr("curiosity_replay.experiment.run_experiment", fake_run_experiment)
+    monkeypatch.setattr("curiosity_replay.experiments.cli.run_experiment", fake_run_experiment)
     return calls
 
 
@@ -72,7 +73,7 @@ def test_run_with_set_resolves_the_override_and_changes_the_run_id(monkeypatch, 
 
 def test_sweep_passes_the_overrides_to_every_job(monkeypatch, tmp_path):
     seen = []
-    monkeypatch.setattr("curiosity_replay.sweep.run_sweep", lambda jobs, **kw: seen.extend(jobs) or [])
+    monkeypatch.setattr("curiosity_replay.experiments.cli.run_sweep", lambda jobs, **kw: seen.extend(jobs) or [])
     assert cli.main(["sweep", "--env", "pendulum", "--setting", "prolonged", "--buffers", "fifo,hrb", "--seeds", "0-1",
                      "--profile", "smoke", "--results", str(tmp_path), "--set", "eval_episodes=2"]) == 0
     assert len(seen) == 4 and all(dict(j.overrides) == {"eval_episodes": 2} for j in seen)
@@ -95,12 +96,20 @@ def test_bad_set_fails_like_a_profile_overlay(value, match, tmp_path, capsys):
 
 
 def test_bench_help_prints_help():
-    out = subprocess.run([sys.executable, "-m", "curiosity_replay", "bench", "--help"], capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-m", "benchmarks", "--help"], capture_output=True, text=True, cwd=REPO)
     assert out.returncode == 0, out.stderr
-    assert "usage: python -m curiosity_replay bench" in out.stdout and "learner" in out.stdout
-    one = subprocess.run([sys.executable, "-m", "curiosity_replay", "bench", "buffers", "--help"],
-                         capture_output=True, text=True)
+    assert "usage: python -m benchmarks" in out.stdout and "learner" in out.stdout
+    one = subprocess.run([sys.executable, "-m", "benchmarks", "buffers", "--help"], capture_output=True, text=True,
+                         cwd=REPO)
     assert one.returncode == 0 and "--capacity" in one.stdout, one.stderr
+
+
+@pytest.mark.parametrize("command", ["bench", "reproduce", "report"])
+def test_commands_of_the_layers_above_say_where_they_went(command, capsys):
+    """The library's CLI has run and sweep only; the artifact's and the benchmarks' commands name their home."""
+    assert cli.main([command, "--help"]) == 2
+    err = capsys.readouterr().err
+    assert "not a library command" in err and ("benchmarks" if command == "bench" else "curiosity_paper") in err
 
 
 def test_paper_dir_option_relocates_the_tables(monkeypatch, tmp_path):

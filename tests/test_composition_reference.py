@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from curiosity_replay.buffers import make_buffer
+from curiosity_replay.algos.buffers import make_buffer
 from helpers import pendulum_task, push_stream
 
 TOLERANCE = 0.03

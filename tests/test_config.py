@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from curiosity_replay.buffers import BUFFER_NAMES, make_buffer
-from curiosity_replay.config import (
+from curiosity_replay.algos.buffers import BUFFER_NAMES, make_buffer
+from curiosity_replay.experiments.config import (
     PAPER_DIR_ENV,
     ConfigError,
     RunConfig,
@@ -25,7 +25,7 @@ from curiosity_replay.config import (
     load_config,
     paper_dir,
 )
-from curiosity_replay.schedules import ENVS, SETTINGS_BY_ENV, scale_time
+from curiosity_replay.tasks.schedules import ENVS, SETTINGS_BY_ENV, scale_time
 from helpers import push_stream
 
 REPO = Path(__file__).resolve().parents[1]
@@ -161,8 +161,8 @@ def test_hash_is_sha256_of_the_canonical_json():
 
 def test_hash_is_stable_across_fresh_processes():
     code = (
-        "from curiosity_replay.config import load_config\n"
-        "from curiosity_replay.schedules import ENVS, SETTINGS_BY_ENV\n"
+        "from curiosity_replay.experiments.config import load_config\n"
+        "from curiosity_replay.tasks.schedules import ENVS, SETTINGS_BY_ENV\n"
         "for p in ('paper', 'quick', 'smoke'):\n"
         "    for e in ENVS:\n"
         "        for s in SETTINGS_BY_ENV[e]:\n"
@@ -345,7 +345,7 @@ def test_smoke_profile_is_tiny_and_every_buffer_fits(env, setting):
 
 def test_sac_kwargs_build_the_learner_config():
     pytest.importorskip("torch")
-    from curiosity_replay.sac import SACConfig
+    from curiosity_replay.algos.sac import SACConfig
 
     cfg = load_config("pendulum", "prolonged", overrides={"action_limit": 2.0, "timeout_terminal": True})
     sc = SACConfig(**cfg.sac_kwargs())
@@ -494,7 +494,7 @@ def test_unknown_section_and_bad_rows_in_a_hyperparam_file(paper_copy):
 
 @pytest.mark.parametrize(("file", "old", "new", "pattern"), [
     ("table4_frequent.toml", "118155, 123155, 141158, 146158]", "118155, 123155, 141158, 141158, 146158]",
-     r"table4_frequent.toml \[pendulum\]: variable_changed_at = .* does not match curiosity_replay.schedules"),
+     r"table4_frequent.toml \[pendulum\]: variable_changed_at = .* does not match curiosity_replay.tasks.schedules"),
     ("table4_frequent.toml", "0, 86067, 111067,", "0, 86067, 111068,",
      r"\[hopper.as_run\]: variable_changed_at"),
     ("table2_prolonged.toml", "total_no_steps = 150000", "total_no_steps = 30000",

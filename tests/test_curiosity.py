@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from curiosity_replay.curiosity import HEADS, CuriosityEnsemble
+from curiosity_replay.algos.curiosity import HEADS, CuriosityEnsemble
 
 S, A = 3, 1
 

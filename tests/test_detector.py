@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from curiosity_replay.detector import (
+from curiosity_replay.algos.detector import (
     DELTA,
     TRACE_KEYS,
     SNRDetector,

@@ -17,14 +17,14 @@ import numpy as np
 import pytest
 import torch
 
-from curiosity_replay import sac as sac_module
-from curiosity_replay.__main__ import main as cli_main
-from curiosity_replay.buffers.storage import Batch
-from curiosity_replay.curiosity import CuriosityEnsemble
-from curiosity_replay.experiment import Experiment, RunSpec
-from curiosity_replay.results import ResultsStore
-from curiosity_replay.sac import SAC, SACConfig, parse_device, resolve_device, to_device
-from curiosity_replay.sweep import make_jobs
+from curiosity_replay.algos import sac as sac_module
+from curiosity_replay.algos.buffers.storage import Batch
+from curiosity_replay.algos.curiosity import CuriosityEnsemble
+from curiosity_replay.algos.sac import SAC, SACConfig, parse_device, resolve_device, to_device
+from curiosity_replay.experiments.cli import main as cli_main
+from curiosity_replay.experiments.results import ResultsStore
+from curiosity_replay.experiments.runner import Experiment, RunSpec
+from curiosity_replay.experiments.sweep import make_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
 NO_CUDA = not torch.cuda.is_available()
@@ -162,7 +162,7 @@ def test_cli_device_cuda_without_a_gpu_is_a_clear_error(command: str, tmp_path: 
 
 @pytest.mark.skipif(not NO_CUDA, reason="checks the message shown where CUDA is missing")
 def test_bench_learner_device_cuda_without_a_gpu_is_a_clear_error() -> None:
-    proc = subprocess.run([sys.executable, "-m", "curiosity_replay", "bench", "learner", "--device", "cuda"],
+    proc = subprocess.run([sys.executable, "-m", "benchmarks", "learner", "--device", "cuda"], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "device='cuda', but" in proc.stderr

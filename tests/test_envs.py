@@ -16,8 +16,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from curiosity_replay import envs as E
-from curiosity_replay.envs import (
+from curiosity_replay.tasks import envs as E
+from curiosity_replay.tasks.envs import (
     ENV_NAMES,
     EPISODE_STEPS,
     GYM_IDS,

@@ -18,11 +18,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_replay.buffers import PAPER_BUFFERS
-from curiosity_replay.experiment import RunSpec
-from curiosity_replay.results import ResultsStore
-from curiosity_replay.schedules import SETTINGS_BY_ENV
-from curiosity_replay.sweep import make_jobs, run_sweep
+from curiosity_replay.algos.buffers import PAPER_BUFFERS
+from curiosity_replay.experiments.results import ResultsStore
+from curiosity_replay.experiments.runner import RunSpec
+from curiosity_replay.experiments.sweep import make_jobs, run_sweep
+from curiosity_replay.tasks.schedules import SETTINGS_BY_ENV
 
 PAPER_GRID = [(env, setting) for env, settings in SETTINGS_BY_ENV.items() for setting in settings]
 ENV = {**os.environ, "CURIOSITY_REPLAY_NO_PROGRESS": "1"}
@@ -140,7 +140,7 @@ def test_unknown_names_fail_before_any_work(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("buffer", ["oracle", "hcb_ts"])
 def test_variant_buffers_run_end_to_end(buffer, tmp_path):
-    from curiosity_replay.experiment import run_experiment
+    from curiosity_replay.experiments.runner import run_experiment
 
     run = run_experiment("pendulum", "prolonged", buffer, 0, "smoke", results=tmp_path, progress=False)
     bounds = run.table("boundaries")

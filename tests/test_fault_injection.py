@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_replay.results import ResultsStore
+from curiosity_replay.experiments.results import ResultsStore
 
 TINY = {"sac.hidden": [32, 32], "time_scale": 0.004}
 KILLS = 4
@@ -29,7 +29,7 @@ ENV = {**os.environ, "CURIOSITY_REPLAY_NO_PROGRESS": "1"}
 
 
 def sweep_command(root: Path) -> list[str]:
-    code = ("from curiosity_replay.sweep import make_jobs, run_sweep; "
+    code = ("from curiosity_replay.experiments.sweep import make_jobs, run_sweep; "
             f"jobs = make_jobs('pendulum', 'prolonged', ['fifo', 'hrbts'], [0], 'smoke', {str(root)!r}, "
             f"checkpoint_every=100, overrides={TINY!r}); run_sweep(jobs, workers=1, progress=False)")
     return [sys.executable, "-c", code]

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_replay import render, reproduce
+from curiosity_paper import render, reproduce
 
 
 @pytest.mark.integration

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from curiosity_replay.envs import SCHEDULED_IDS, ScheduledEnv
-from curiosity_replay.schedules import SETTINGS_BY_ENV, make_schedule
+from curiosity_replay.tasks.envs import SCHEDULED_IDS, ScheduledEnv
+from curiosity_replay.tasks.schedules import SETTINGS_BY_ENV, make_schedule
 
 # Run in a fresh interpreter that never imports curiosity_replay itself: what a user gets after installing.
 FRESH = textwrap.dedent("""
@@ -33,7 +33,7 @@ FRESH = textwrap.dedent("""
         envs = [gym.make(i) for i in ids]
     else:
         # Gymnasium >= 1.0 has no plugin loader: its own "module:id" form imports the registering module.
-        envs = [gym.make("curiosity_replay.envs:" + ids[0])]
+        envs = [gym.make("curiosity_replay.tasks.envs:" + ids[0])]
         # ... and the installed entry point is what a plugin loader would call.
         found[0].load()()
         envs += [gym.make(i) for i in ids[1:]]
@@ -58,7 +58,7 @@ def test_make_works_in_a_fresh_interpreter_from_the_installed_entry_point():
                           timeout=300, cwd="/")  # "/": the checkout is not on sys.path, only the installed package
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert out["entry_points"] == ["curiosity_replay.envs:register_envs"], (
+    assert out["entry_points"] == ["curiosity_replay.tasks.envs:register_envs"], (
         "the package's gymnasium.envs entry point is not installed: reinstall it (pip install --no-deps "
         f"--no-build-isolation -e .); found {out['entry_points']}")
     assert not out["imported_before_make"]

@@ -26,7 +26,7 @@ TIMEOUT_S = 1200
 
 _CHILD = f"""
 import json, sys
-from curiosity_replay.bench.learner import learn_pendulum
+from benchmarks.learner import learn_pendulum
 r = learn_pendulum(int(sys.argv[1]), total_steps={MAX_STEPS}, action_limit=2.0, eval_every=1000,
                    eval_episodes=10, stop_at={THRESHOLD}, threads=1)
 print(json.dumps(r))
@@ -42,7 +42,7 @@ def _start(seed: int) -> subprocess.Popen[str]:
 def test_learner_bench_runs_and_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
     import torch
 
-    from curiosity_replay.bench.learner import main
+    from benchmarks.learner import main
 
     threads = torch.get_num_threads()
     try:

@@ -1,4 +1,4 @@
-"""Live logging (curiosity_replay.livelog): the CSV stream of a smoke run, TensorBoard, resume."""
+"""Live logging (curiosity_replay.experiments.livelog): the CSV stream of a smoke run, TensorBoard, resume."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_replay import experiment
-from curiosity_replay.experiment import Experiment, RunSpec, run_experiment
-from curiosity_replay.livelog import CSV_NAME, LiveLog, read_live_csv, tensorboard_available
-from curiosity_replay.results import ResultsStore
+from curiosity_replay.experiments import runner as experiment
+from curiosity_replay.experiments.livelog import CSV_NAME, LiveLog, read_live_csv, tensorboard_available
+from curiosity_replay.experiments.results import ResultsStore
+from curiosity_replay.experiments.runner import Experiment, RunSpec, run_experiment
 
 SPEC = RunSpec("pendulum", "prolonged", "hrbts", 0, "smoke")
 
@@ -132,7 +132,7 @@ def test_live_log_rows_from_logs(tmp_path):
 
 
 def test_tensorboard_dir_without_the_package_is_a_clear_error(tmp_path, monkeypatch):
-    import curiosity_replay.livelog as livelog
+    import curiosity_replay.experiments.livelog as livelog
 
     monkeypatch.setattr(livelog, "tensorboard_available", lambda: False)
     with pytest.raises(ValueError, match="needs the 'tensorboard' package"):
@@ -140,7 +140,7 @@ def test_tensorboard_dir_without_the_package_is_a_clear_error(tmp_path, monkeypa
 
 
 def test_run_id_does_not_depend_on_tensorboard(tmp_path):
-    from curiosity_replay.sweep import make_jobs
+    from curiosity_replay.experiments.sweep import make_jobs
 
     [a] = make_jobs("pendulum", "prolonged", ["hrbts"], [0], "smoke", tmp_path)
     [b] = make_jobs("pendulum", "prolonged", ["hrbts"], [0], "smoke", tmp_path, tensorboard=tmp_path / "tb")

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_replay.metrics import (
+from curiosity_replay.analysis.metrics import (
     bootstrap_mean_ci,
     composition_shares,
     detection_scores,

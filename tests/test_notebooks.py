@@ -16,7 +16,7 @@ import pandas as pd
 import papermill as pm
 import pytest
 
-from curiosity_replay import reproduce
+from curiosity_paper import reproduce
 
 MANIFEST = reproduce.load_manifest()
 #: SPEC §5.3 / issue: the figures and tables that come from data or the code's state.
@@ -156,9 +156,9 @@ def test_manifest_entry_reproduces_at_the_smoke_profile(artifact_id, smoke_resul
 
 @pytest.mark.slow
 def test_report_reads_the_smoke_runs_and_gives_a_verdict_per_claim(smoke_results, tmp_path, tmp_path_factory):
-    from curiosity_replay import report
-    from curiosity_replay.buffers import PAPER_BUFFERS
-    from curiosity_replay.sweep import make_jobs, run_sweep
+    from curiosity_paper import report
+    from curiosity_replay.algos.buffers import PAPER_BUFFERS
+    from curiosity_replay.experiments.sweep import make_jobs, run_sweep
 
     # In the full suite these runs exist already (test_experiment's grid); alone, this trains them.
     run_sweep(make_jobs("pendulum", "prolonged", PAPER_BUFFERS, [0], "smoke", smoke_results), workers=2,

@@ -14,7 +14,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from curiosity_replay import plots
+from curiosity_paper import plots
 
 KEY = {"run_id": "r", "env": "pendulum", "setting": "prolonged", "profile": "smoke"}
 LABELS = ["l = 1.0", "l = 1.4", "l = 1.8"]

@@ -21,12 +21,12 @@ import pandas as pd
 import pytest
 import torch
 
-from curiosity_replay.buffers import make_buffer
-from curiosity_replay.buffers.storage import Batch
-from curiosity_replay.curiosity import CuriosityEnsemble
-from curiosity_replay.detector import SNRDetector
-from curiosity_replay.experiment import Experiment, RunSpec, run_experiment
-from curiosity_replay.results import (
+from curiosity_replay.algos.buffers import make_buffer
+from curiosity_replay.algos.buffers.storage import Batch
+from curiosity_replay.algos.curiosity import CuriosityEnsemble
+from curiosity_replay.algos.detector import SNRDetector
+from curiosity_replay.algos.sac import SAC
+from curiosity_replay.experiments.results import (
     CorruptResultsError,
     ResultsPathError,
     ResultsStore,
@@ -36,8 +36,8 @@ from curiosity_replay.results import (
     atomic_write_parquet,
     run_id,
 )
-from curiosity_replay.sac import SAC
-from curiosity_replay.sweep import Job, make_jobs, parse_buffers, parse_seeds, run_job
+from curiosity_replay.experiments.runner import Experiment, RunSpec, run_experiment
+from curiosity_replay.experiments.sweep import Job, make_jobs, parse_buffers, parse_seeds, run_job
 from helpers import push_stream
 
 #: A tiny run: the smoke profile at T = 600 with narrow networks (seconds; its numbers mean nothing).
@@ -167,7 +167,7 @@ def test_unwritable_results_path_fails_before_compute(tmp_path, monkeypatch):
             run_experiment("pendulum", "prolonged", "fifo", 0, "smoke", results=bad, overrides=dict(TINY))
         with pytest.raises(ResultsPathError, match=match):
             jobs = make_jobs("pendulum", "prolonged", ["fifo"], [0], "smoke", bad, overrides=dict(TINY))
-            from curiosity_replay.sweep import run_sweep
+            from curiosity_replay.experiments.sweep import run_sweep
 
             run_sweep(jobs, workers=1, progress=False)
     assert not trained
@@ -195,13 +195,13 @@ def _corrupt(kind: str, path: Path, exp: Experiment) -> None:
     elif kind == "wrong_run_id":
         state = exp.state_dict()
         state["run_id"] = "0" * 16
-        from curiosity_replay.checkpoint import dumps
+        from curiosity_replay.experiments.checkpoint import dumps
 
         path.write_bytes(dumps(state))
     elif kind == "nan_weights":
         state = exp.state_dict()
         state["agent"]["policy"]["weights.0"][0, 0, 0] = float("nan")
-        from curiosity_replay.checkpoint import dumps
+        from curiosity_replay.experiments.checkpoint import dumps
 
         path.write_bytes(dumps(state))
 
@@ -304,7 +304,7 @@ def test_sweep_buffers_listed_twice_yield_one_job(tmp_path):
 
 @pytest.mark.slow
 def test_two_concurrent_sweep_processes_train_each_run_once(tmp_path):
-    code = ("import sys; from curiosity_replay.sweep import make_jobs, run_sweep; "
+    code = ("import sys; from curiosity_replay.experiments.sweep import make_jobs, run_sweep; "
             f"jobs = make_jobs('pendulum', 'prolonged', ['fifo', 'mtr'], [0], 'smoke', {str(tmp_path)!r}, "
             f"overrides={dict(TINY)!r}); "
             "out = run_sweep(jobs, workers=1, progress=False); print(len(out))")
@@ -408,7 +408,7 @@ def _batch(rng, n=32, obs_dim=3, act_dim=1):
 
 @pytest.mark.parametrize("how", ["nan_weight", "wrong_shape", "missing", "steps_differ"])
 def test_tampered_sac_state_leaves_the_learner_untouched(how):
-    from curiosity_replay.sac import SACConfig
+    from curiosity_replay.algos.sac import SACConfig
 
     cfg = SACConfig(hidden=(16, 16))
     sac, other = SAC(3, 1, cfg, seed=0), SAC(3, 1, cfg, seed=1)
@@ -450,7 +450,7 @@ def test_tampered_curiosity_state_leaves_the_ensemble_untouched(how):
 
 # ---------------------------------------------------------------------------------- defect 6
 def test_corrupt_run_json_is_reported_not_treated_as_missing(tmp_path):
-    from curiosity_replay.reproduce import open_artifact
+    from curiosity_paper.reproduce import open_artifact
 
     shipped, local = tmp_path / "shipped", tmp_path / "local"
     ctx = open_artifact("t", env="pendulum", setting="prolonged", profile="smoke", seeds="0", buffers="fifo",
@@ -469,7 +469,7 @@ def test_corrupt_run_json_is_reported_not_treated_as_missing(tmp_path):
 
 # ---------------------------------------------------------------------------------- defect 7
 def test_sac_rejects_nan_observations_and_batches():
-    from curiosity_replay.sac import SACConfig
+    from curiosity_replay.algos.sac import SACConfig
 
     sac = SAC(3, 1, SACConfig(hidden=(16, 16)), seed=0)
     with pytest.raises(ValueError, match="obs holds NaN"):
@@ -506,7 +506,7 @@ def test_buffers_all_combined_with_a_name_gives_a_clear_message():
 
 
 def test_many_seeds_are_checked_quickly(tmp_path):
-    from curiosity_replay.sweep import job_run_id
+    from curiosity_replay.experiments.sweep import job_run_id
 
     jobs = make_jobs("pendulum", "prolonged", ["fifo", "hrb"], parse_seeds("0-2999"), "smoke", tmp_path)
     start = time.perf_counter()
@@ -518,7 +518,7 @@ def test_many_seeds_are_checked_quickly(tmp_path):
 def test_reproduce_workers_zero_is_checked_up_front(monkeypatch, capsys):
     import papermill
 
-    from curiosity_replay import reproduce
+    from curiosity_paper import reproduce
 
     monkeypatch.setattr(papermill, "execute_notebook", lambda *a, **k: pytest.fail("a notebook ran"))
     with pytest.raises(SystemExit) as exc:
@@ -537,7 +537,7 @@ def test_result_and_figure_files_are_not_private(tmp_path):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from curiosity_replay.plots import save_figure
+        from curiosity_paper.plots import save_figure
 
         paths = save_figure(plt.figure(), tmp_path / "fig", "f", {"x": 1})
         for path in [tmp_path / "a.json", tmp_path / "a.parquet", *paths.values()]:

@@ -13,10 +13,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_replay import report, views
-from curiosity_replay.config import load_config
-from curiosity_replay.experiment import RunSpec
-from curiosity_replay.reproduce import FIGURES_DIR, profile_figures_dir, run_commit
+from curiosity_paper import report, views
+from curiosity_paper.reproduce import FIGURES_DIR, profile_figures_dir, run_commit
+from curiosity_replay.experiments.config import load_config
+from curiosity_replay.experiments.runner import RunSpec
 
 SHIPPED = Path(__file__).resolve().parents[1] / "paper" / "results"
 

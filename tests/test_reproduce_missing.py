@@ -8,10 +8,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from curiosity_replay import reproduce
-from curiosity_replay.config import load_config
-from curiosity_replay.results import ResultsStore, run_id
-from curiosity_replay.sweep import parse_buffers, parse_seeds
+from curiosity_paper import reproduce
+from curiosity_replay.experiments.config import load_config
+from curiosity_replay.experiments.results import ResultsStore, run_id
+from curiosity_replay.experiments.sweep import parse_buffers, parse_seeds
 
 REPO = Path(__file__).resolve().parents[1]
 

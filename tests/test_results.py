@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_replay import results
-from curiosity_replay.results import CorruptResultsError, ResultsStore, provenance, run_id
+from curiosity_replay.experiments import results
+from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore, provenance, run_id
 
 CONFIG = {"env": "pendulum", "setting": "prolonged", "total_steps": 150_000, "detector": {"n": 600, "k": 8000}}
 
@@ -29,7 +29,7 @@ def eval_table(seed):
 
 def test_run_id_is_stable_across_processes_and_sensitive_to_every_part():
     rid = run_id(CONFIG, "hrb", 0)
-    code = ("from curiosity_replay.results import run_id; "
+    code = ("from curiosity_replay.experiments.results import run_id; "
             f"print(run_id({CONFIG!r}, 'hrb', 0))")
     other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert rid == other and len(rid) == 16

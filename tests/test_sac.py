@@ -12,8 +12,8 @@ import pytest
 import torch
 from scipy.stats import norm
 
-from curiosity_replay.buffers.storage import Batch
-from curiosity_replay.sac import (
+from curiosity_replay.algos.buffers.storage import Batch
+from curiosity_replay.algos.sac import (
     SAC,
     FusedAdam,
     PolicySample,

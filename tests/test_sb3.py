@@ -15,8 +15,8 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-import curiosity_replay.envs  # noqa: F401  (registers the ids in this interpreter)
-from curiosity_replay.buffers import BUFFER_NAMES
+import curiosity_replay.tasks.envs  # noqa: F401  (registers the ids in this interpreter)
+from curiosity_replay.algos.buffers import BUFFER_NAMES
 from curiosity_replay.integrations.sb3 import CuriosityReplayBuffer
 
 PENDULUM = "curiosity_replay/Pendulum-prolonged-v0"

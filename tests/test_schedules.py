@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from curiosity_replay.schedules import (
+from curiosity_replay.tasks.schedules import (
     ENVS,
     SETTINGS,
     SETTINGS_BY_ENV,

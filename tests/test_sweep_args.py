@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from curiosity_replay.sweep import parse_buffers, parse_seeds, run_sweep
+from curiosity_replay.experiments.sweep import parse_buffers, parse_seeds, run_sweep
 
 
 def test_parse_seeds():

@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_replay import report, views
-from curiosity_replay.config import hyperparameter_table, load_config
+from curiosity_paper import report, views
+from curiosity_replay.experiments.config import hyperparameter_table, load_config
 
 
 def test_handover_states_show_the_exact_hrbts_hand_over():
@@ -151,7 +151,7 @@ class _TraceContext:
 
 def _streaming_trace(signal, cfg, seed, tamper=False):
     """The detector table a run records: the streaming detector's trace over ``signal``."""
-    from curiosity_replay.detector import SNRDetector
+    from curiosity_replay.algos.detector import SNRDetector
 
     d = cfg.detector
     det = SNRDetector(d.n, d.k, d.m, record_trace=True)

@@ -69,7 +69,7 @@ def test_wheel_carries_every_package_and_the_paper_data(installed):
     assert not any(n.startswith("curiosity_replay/_paper/results/") for n in names), "shipped runs stay out"
     assert any(n.endswith("licenses/LICENSE") for n in names)
     entry_points = next(n for n in names if n.endswith("entry_points.txt"))
-    assert "curiosity-replay = curiosity_replay.__main__:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
+    assert "curiosity-replay = curiosity_paper.cli:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
 
 
 def test_installed_package_comes_from_the_wheel_and_finds_its_paper_data(installed):

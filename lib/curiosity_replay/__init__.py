@@ -1,0 +1,36 @@
+"""Curiosity-driven replay buffers for task-agnostic continual RL (Pathmanathan, Díaz-Rodríguez, Del Ser, 2023).
+
+The library, room by room (each imports only the rooms above it in this list):
+
+* ``curiosity_replay.paths``, ``curiosity_replay.statecheck``: where the project's files are; the checks
+  every module shares;
+* ``curiosity_replay.algos``: the replay buffers (FIFO, HRB, MTR, HRBTS, HCB and variants), the SNR
+  task-boundary detector, the curiosity ensemble and SAC;
+* ``curiosity_replay.tasks``: the paper's schedules and the drifting environments (Gymnasium ids);
+* ``curiosity_replay.experiments``: configuration from the Appendix B tables, resumable runs, sweeps, the
+  results store and the command line (``python -m curiosity_replay run|sweep``);
+* ``curiosity_replay.analysis``: phase statistics, buffer composition, detection scores, the bootstrap;
+* ``curiosity_replay.integrations``: Stable-Baselines3 (import ``curiosity_replay.integrations.sb3``).
+
+The paper artifact (manifest, notebooks, figures, report) is the separate package ``curiosity_paper``, and
+the benchmarks live in the repository's ``benchmarks/``. The names below are the public API. Importing the
+package registers the Gymnasium ids (``gymnasium.make("curiosity_replay:curiosity_replay/Pendulum-prolonged-v0")``).
+"""
+
+from curiosity_replay.algos.buffers import BUFFER_NAMES, PAPER_BUFFERS, Batch, ReplayBuffer, make_buffer
+from curiosity_replay.algos.curiosity import CuriosityEnsemble
+from curiosity_replay.algos.detector import SNRDetector, detect
+from curiosity_replay.algos.sac import SAC, SACConfig
+from curiosity_replay.experiments.config import RunConfig, load_config
+from curiosity_replay.experiments.results import ResultsStore
+from curiosity_replay.experiments.runner import run_experiment
+from curiosity_replay.experiments.sweep import make_jobs, run_sweep
+from curiosity_replay.tasks.envs import SCHEDULED_IDS, ScheduledEnv, make_env
+from curiosity_replay.tasks.schedules import Schedule, make_schedule
+
+__all__ = [
+    "BUFFER_NAMES", "PAPER_BUFFERS", "Batch", "ReplayBuffer", "make_buffer",
+    "CuriosityEnsemble", "SNRDetector", "detect", "SAC", "SACConfig",
+    "RunConfig", "load_config", "ResultsStore", "run_experiment", "make_jobs", "run_sweep",
+    "SCHEDULED_IDS", "ScheduledEnv", "make_env", "Schedule", "make_schedule",
+]

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from curiosity_replay.buffers.storage import Batch
+from curiosity_replay.algos.buffers.storage import Batch
 
 HERE = Path(__file__).resolve().parents[2]
 DIMS = ((3, 1), (11, 3), (17, 6))
@@ -100,18 +100,18 @@ def compare_curiosity(old: ModuleType, new: ModuleType, updates: int) -> list[st
 
 
 def main(argv: list[str]) -> int:
-    if not argv or not (Path(argv[0]) / "lib/curiosity_replay/sac.py").is_file():
+    if not argv or not (Path(argv[0]) / "lib/curiosity_replay/algos/sac.py").is_file():
         print(__doc__)
         return 2
     other, updates = Path(argv[0]).resolve(), int(argv[1]) if len(argv) > 1 else 300
     torch.set_num_threads(1)
     modules = {}
     for tag, root in (("other", other), ("this", HERE)):
-        sac = load(root / "lib/curiosity_replay/sac.py", f"sac_{tag}")
-        # curiosity.py imports the learner's pieces from curiosity_replay.sac: point it at this version
-        sys.modules["curiosity_replay.sac"] = sac
-        modules[tag] = (sac, load(root / "lib/curiosity_replay/curiosity.py", f"curiosity_{tag}"))
-    del sys.modules["curiosity_replay.sac"]
+        sac = load(root / "lib/curiosity_replay/algos/sac.py", f"sac_{tag}")
+        # curiosity.py imports the learner's pieces from curiosity_replay.algos.sac: point it at this version
+        sys.modules["curiosity_replay.algos.sac"] = sac
+        modules[tag] = (sac, load(root / "lib/curiosity_replay/algos/curiosity.py", f"curiosity_{tag}"))
+    del sys.modules["curiosity_replay.algos.sac"]
     failed = False
     for obs_dim, act_dim in DIMS:
         diffs = compare_sac(modules["other"][0], modules["this"][0], obs_dim, act_dim, updates)

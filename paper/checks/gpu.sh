@@ -61,12 +61,12 @@ stamp "environment: $(tail -2 "$OUTDIR/env.txt" | head -1)"
 
 # 2. bench learner on the device.
 t0=$(date +%s)
-"$PY" -m curiosity_replay bench learner --device "$DEVICE" --json "${BENCH_ARGS[@]}" >"$OUTDIR/bench_learner.json" \
+"$PY" -m benchmarks learner --device "$DEVICE" --json "${BENCH_ARGS[@]}" >"$OUTDIR/bench_learner.json" \
     2>"$OUTDIR/bench_learner.err"
 bench_rc=$?
 "$PY" - "$OUTDIR/bench_learner.json" >"$OUTDIR/bench_learner.txt" 2>&1 <<'PYEOF'
 import json, sys
-from curiosity_replay.bench.learner import _table
+from benchmarks.learner import _table
 r = json.load(open(sys.argv[1]))
 r = {k: (float("nan") if v is None else v) for k, v in r.items()}
 print(_table(r))
@@ -77,7 +77,7 @@ bench_s=$(( $(date +%s) - t0 )); stamp "bench learner rc=$bench_rc (${bench_s} s
 t0=$(date +%s)
 "$PY" - "$DEVICE" "$LEARN_STEPS" "$EVAL_EVERY" >"$OUTDIR/learn_pendulum.json" 2>"$OUTDIR/learn_pendulum.err" <<'PYEOF'
 import json, sys
-from curiosity_replay.bench.learner import learn_pendulum
+from benchmarks.learner import learn_pendulum
 device, steps, every = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 r = learn_pendulum(0, total_steps=steps, action_limit=2.0, eval_every=every, eval_episodes=10, stop_at=-250.0,
                    threads=1, device=device)
@@ -108,10 +108,10 @@ tar czf "$OUTDIR/results.tar.gz" -C "$OUTDIR" results
 import json, sys
 from pathlib import Path
 import torch
-from curiosity_replay.buffers import PAPER_BUFFERS
-from curiosity_replay.experiment import RunSpec
-from curiosity_replay.results import ResultsStore
-from curiosity_replay.sweep import parse_seeds
+from curiosity_replay.algos.buffers import PAPER_BUFFERS
+from curiosity_replay.experiments.runner import RunSpec
+from curiosity_replay.experiments.results import ResultsStore
+from curiosity_replay.experiments.sweep import parse_seeds
 out, profile, seeds, device = Path(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
 rc = dict(zip(("bench", "learn", "sweep"), map(int, sys.argv[5:8])))
 secs = dict(zip(("bench", "learn", "sweep", "total"), map(int, sys.argv[8:12])))

@@ -17,8 +17,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from curiosity_replay.buffers import make_buffer
-from curiosity_replay.sac import SAC, SACConfig
+from curiosity_replay.algos.buffers import make_buffer
+from curiosity_replay.algos.sac import SAC, SACConfig
 
 WARMUP, EVAL_EVERY, EVAL_EPISODES, BATCH = 1024, 5000, 10, 512
 

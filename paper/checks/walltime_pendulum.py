@@ -12,8 +12,8 @@ import time
 
 import torch
 
-from curiosity_replay.experiment import Experiment, RunSpec
-from curiosity_replay.results import ResultsStore
+from curiosity_replay.experiments.results import ResultsStore
+from curiosity_replay.experiments.runner import Experiment, RunSpec
 
 TIMED = 2500
 

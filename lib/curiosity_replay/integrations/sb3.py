@@ -11,14 +11,14 @@ Usage::
 
 :class:`CuriosityReplayBuffer` subclasses SB3's ``ReplayBuffer`` (so SB3's ``issubclass`` checks pass and it
 takes SB3's constructor arguments) but stores nothing in SB3's arrays: every transition goes into one
-:func:`~curiosity_replay.buffers.make_buffer` buffer of ``buffer_size`` rows in all. What SB3 hands to
+:func:`~curiosity_replay.algos.buffers.make_buffer` buffer of ``buffer_size`` rows in all. What SB3 hands to
 ``add`` is, per env step, in the order of the runner (``experiment.Experiment.step``):
 
-1. scored by a :class:`~curiosity_replay.curiosity.CuriosityEnsemble` with its current models (curiosity
+1. scored by a :class:`~curiosity_replay.algos.curiosity.CuriosityEnsemble` with its current models (curiosity
    buffers only: ``hrbts``, ``hcb``, ``hcb_ts``),
 2. stored with the hidden task id ``info["task_id"]`` (0 when the env reports none; only ``oracle`` reads
    it, and then requires it) and the global step (the adapter's count of transitions seen),
-3. pushed into the ensemble's FIFO by the ``curiosity_feed`` (:func:`~curiosity_replay.curiosity.push_feed`),
+3. pushed into the ensemble's FIFO by the ``curiosity_feed`` (:func:`~curiosity_replay.algos.curiosity.push_feed`),
 4. once the buffer holds ``curiosity_start`` rows: one Adam step of every curiosity net (one per env step, as
    the runner pairs it with each SAC update).
 
@@ -44,9 +44,9 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import BaseBuffer, ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
-from curiosity_replay.buffers import BUFFER_NAMES, make_buffer
-from curiosity_replay.buffers.storage import Batch
-from curiosity_replay.curiosity import CURIOSITY_FEEDS, CuriosityEnsemble, push_feed
+from curiosity_replay.algos.buffers import BUFFER_NAMES, make_buffer
+from curiosity_replay.algos.buffers.storage import Batch
+from curiosity_replay.algos.curiosity import CURIOSITY_FEEDS, CuriosityEnsemble, push_feed
 
 __all__ = ["CuriosityReplayBuffer"]
 
@@ -69,7 +69,7 @@ def _box_dim(space: Any, what: str) -> int:
 
 def _paper_defaults(paper: Any) -> tuple[dict[str, Any], dict[str, Any], str, float]:
     """Buffer and curiosity parameters of the paper's Appendix B for ``paper = (env, setting)``."""
-    from curiosity_replay.config import load_config
+    from curiosity_replay.experiments.config import load_config
 
     if not (isinstance(paper, (tuple, list)) and len(paper) == 2):
         raise ValueError(f"paper must be (env, setting), e.g. ('pendulum', 'prolonged'); got {paper!r}")
@@ -92,7 +92,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
         n_envs: parallel envs; their transitions are stored in env order.
         optimize_memory_usage: must be False (the buffers store ``next_obs`` in every row).
         handle_timeout_termination: a time-limit truncation is not terminal (SB3's default, True).
-        kind: one of :data:`~curiosity_replay.buffers.BUFFER_NAMES`.
+        kind: one of :data:`~curiosity_replay.algos.buffers.BUFFER_NAMES`.
         seed: seeds the buffer (``make_buffer(seed=seed)``) and, through a child SeedSequence, the ensemble.
         paper: ``(env, setting)``: take every default (detector n, k, m, fifo_frac, MTR, curiosity members,
             weights, feed, FIFO fraction) from the paper's Appendix B table of that pair.
@@ -102,7 +102,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
         curiosity_fifo_frac: curiosity-FIFO rows as a fraction of N (0.34; SPEC §2 w).
         curiosity_start: train the ensemble once the buffer holds this many rows (default: its batch size,
             as the runner starts updates once the buffer holds a batch).
-        **buffer_params: :func:`~curiosity_replay.buffers.make_buffer` parameters (:data:`BUFFER_PARAMS`),
+        **buffer_params: :func:`~curiosity_replay.algos.buffers.make_buffer` parameters (:data:`BUFFER_PARAMS`),
             e.g. ``n=600, k=8000, m=1.5``; they win over ``paper``.
 
     Raises:

@@ -4,7 +4,7 @@
 
 1. ``paper/hyperparams/<table>.toml``, the section of ``env``: Appendix B Table 2 (prolonged), Table 3
    (sine), Table 4 (frequent), or the Meta-World assumptions of SPEC §2 j. Its keys are the paper's row
-   labels; its schedule rows are checked against :mod:`curiosity_replay.schedules`.
+   labels; its schedule rows are checked against :mod:`curiosity_replay.tasks.schedules`.
 2. ``paper/profiles/<profile>.toml`` (not for ``profile="paper"``): top-level keys, then the ``[<env>]``
    section, then the ``[<env>.<setting>]`` section.
 3. ``overrides``: a dict with the same keys, nested (``{"detector": {"k": 100}}``) or dotted
@@ -15,7 +15,7 @@ Overlay and override keys are :class:`RunConfig` field names (``buffer_size``, `
 ``n_cur_networks``, ``cur_weights``, ``mtr_variant`` …; see :data:`ALIASES`), and two scale keys:
 
 * ``time_scale`` s ∈ (0, 1]: multiplies T, every change point, every phase bound and every snapshot
-  time (rounded half-up, :func:`curiosity_replay.schedules.scale_time`), divides the sine frequency by s,
+  time (rounded half-up, :func:`curiosity_replay.tasks.schedules.scale_time`), divides the sine frequency by s,
   and multiplies the detector's k.
 * ``buffer_scale`` b ∈ (0, 1]: multiplies the buffer budget N (rounded half-up).
 
@@ -54,8 +54,8 @@ from pathlib import Path
 from typing import Any
 
 from curiosity_replay import paths
-from curiosity_replay.buffers import MTR_VARIANTS
-from curiosity_replay.schedules import (
+from curiosity_replay.algos.buffers import MTR_VARIANTS
+from curiosity_replay.tasks.schedules import (
     CONTROL_SETTINGS,
     ENVS,
     PARAM_NAMES,
@@ -171,7 +171,7 @@ _ROW_TO_PATH: dict[str, tuple[str, ...]] = {
     **{k: v for k, v in ALIASES.items() if k not in ("n_cur_networks", "cur_weights")},
     "schedule_variant": ("schedule_variant",),
 }
-# Rows that are checked, not mapped (the schedule rows belong to curiosity_replay.schedules).
+# Rows that are checked, not mapped (the schedule rows belong to curiosity_replay.tasks.schedules).
 _CHECKED_ROWS = ("environment_variable_changed", "base_algorithm", "total_no_steps")
 
 
@@ -605,7 +605,7 @@ class RunConfig:
         return self.schedule.task_names
 
     def sac_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments for ``curiosity_replay.sac.SACConfig``."""
+        """Keyword arguments for ``curiosity_replay.algos.sac.SACConfig``."""
         return {
             "hidden": self.sac.hidden, "lr": self.sac.lr, "gamma": self.sac.gamma, "tau": self.sac.tau,
             "batch_size": self.batch_size, "action_limit": self.action_limit,
@@ -613,7 +613,7 @@ class RunConfig:
         }
 
     def buffer_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments for ``curiosity_replay.buffers.make_buffer`` (besides name, dims and seed)."""
+        """Keyword arguments for ``curiosity_replay.algos.buffers.make_buffer`` (besides name, dims and seed)."""
         return {
             "capacity": self.buffer_size, "fifo_frac": self.fifo_frac, "n_sub": self.mtr.n_sub,
             "beta": self.mtr.beta, "no_waste": self.mtr.no_waste, "n": self.detector.n, "k": self.detector.k,
@@ -775,7 +775,7 @@ def _paper_layer(env: str, setting: str) -> tuple[dict[tuple[str, ...], Any], st
     def check(row: str, got: Any, want: Any, table: Mapping[str, Any] = sec, at: str = where) -> None:
         if got != want:
             raise ConfigError(
-                f"{at}: {row} = {table[row]!r} does not match curiosity_replay.schedules ({want!r}); the "
+                f"{at}: {row} = {table[row]!r} does not match curiosity_replay.tasks.schedules ({want!r}); the "
                 "schedules module owns the paper's schedules (edit both together), and runs select a different "
                 "schedule with schedule_variant, sine_freq or time_scale"
             )
@@ -915,7 +915,7 @@ def load_config(env: str, setting: str, profile: str = PAPER_PROFILE,
     Returns:
         The frozen, validated :class:`RunConfig`.
 
-    A control setting of :data:`curiosity_replay.schedules.CONTROL_SETTINGS` (``prolonged_stationary``,
+    A control setting of :data:`curiosity_replay.tasks.schedules.CONTROL_SETTINGS` (``prolonged_stationary``,
     ``prolonged_shifted``; issue 12) loads its base setting with its ``schedule_variant``: the config says
     setting ``prolonged`` and the variant, so the paper's settings keep their configs and run ids.
 

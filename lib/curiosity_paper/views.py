@@ -1,7 +1,7 @@
 """What each figure family draws, derived from configs, schedules, buffers and the paper's tables.
 
-The notebooks (``notebooks/``) call these helpers between :mod:`curiosity_replay.reproduce` (which
-finds the runs) and :mod:`curiosity_replay.plots` (which draws): snapshot and detection times scaled
+The notebooks (``notebooks/``) call these helpers between :mod:`curiosity_paper.reproduce` (which
+finds the runs) and :mod:`curiosity_paper.plots` (which draws): snapshot and detection times scaled
 to the profile, the burst lines of the frequent setting, the schedule panels of Figs. 5-8, the
 HRBTS hand-over states of Fig. 3, and the paper-beside-ours phase tables (Tables 5-9) and
 hyper-parameter tables (Tables 2-4). Nothing here trains or plots.
@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from curiosity_replay.config import RunConfig, load_config, paper_dir
-from curiosity_replay.schedules import (
+from curiosity_replay.experiments.config import RunConfig, load_config, paper_dir
+from curiosity_replay.tasks.schedules import (
     CAPTION_SNAPSHOT_TIMES,
     ENVS,
     PROLONGED_SEGMENTS,
@@ -129,14 +129,14 @@ def thin_trace(trace: pd.DataFrame, max_rows: int = 5000) -> pd.DataFrame:
 def seed_counts(runs: pd.DataFrame) -> str:
     """The seeds behind a figure or table, per buffer, for its title (issue 12: state the real count).
 
-    ``runs`` is the index of :meth:`~curiosity_replay.reproduce.ArtifactContext.ensure_runs` (columns
+    ``runs`` is the index of :meth:`~curiosity_paper.reproduce.ArtifactContext.ensure_runs` (columns
     buffer, seed). Gives ``"3 seeds per buffer"`` when every buffer has the same count, else the count of
     each, e.g. ``"seeds per buffer: FIFO 3, HRB 2"``.
 
     Raises:
         ValueError: ``runs`` lacks the buffer or seed column, or is empty.
     """
-    from curiosity_replay.plots import buffer_label
+    from curiosity_paper.plots import buffer_label
 
     if not {"buffer", "seed"} <= set(runs.columns) or runs.empty:
         raise ValueError(f"runs must be a non-empty frame with columns buffer and seed; got columns "
@@ -154,9 +154,9 @@ def phase_tables_both(eval_df: pd.DataFrame, phases: Sequence[Sequence[int]]) ->
     ``mean``/``std`` are the whole-window statistic (``stat="mean"``: the mean over every evaluation in
     [start, end)); ``end_mean``/``end_std`` the late-phase one (``stat="end"``: the last evaluation at or
     before the window's end, which is what a task reached by the end of its phase). Shape: one row per
-    phase × test task × buffer, as :func:`curiosity_replay.metrics.phase_table`.
+    phase × test task × buffer, as :func:`curiosity_replay.analysis.metrics.phase_table`.
     """
-    from curiosity_replay import metrics
+    from curiosity_replay.analysis import metrics
 
     whole = metrics.phase_table(eval_df, phases, stat="mean")
     late = metrics.phase_table(eval_df, phases, stat="end").rename(columns={"mean": "end_mean", "std": "end_std"})
@@ -179,9 +179,9 @@ def read_reported(file_name: str) -> pd.DataFrame:
 
 
 def beside_paper(ours: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
-    """Our phase table (:func:`curiosity_replay.metrics.phase_table`) with the paper's mean and std of
+    """Our phase table (:func:`curiosity_replay.analysis.metrics.phase_table`) with the paper's mean and std of
     the same (phase, test task, buffer) beside each row (``paper_mean``, ``paper_std``, ``dominant``)."""
-    from curiosity_replay.plots import buffer_label
+    from curiosity_paper.plots import buffer_label
 
     left = ours.assign(buffer_label=ours["buffer"].map(buffer_label))
     right = paper.rename(columns={"mean": "paper_mean", "std": "paper_std", "buffer": "buffer_label",
@@ -194,7 +194,7 @@ def phase_table_markdown(table: pd.DataFrame, labels: Sequence[str], title: str)
     """Tables 5-9 as Markdown: one block per phase, a row per test task, a column per buffer; each cell
     is ``ours ± std`` over seeds (the whole-window mean; with an ``end_mean`` column, the late-phase
     statistic below it) with the paper's ``mean ± std`` below that."""
-    from curiosity_replay.plots import buffer_label
+    from curiosity_paper.plots import buffer_label
 
     buffers = list(dict.fromkeys(table["buffer"]))
     late = "end_mean" in table.columns
@@ -262,7 +262,7 @@ def schedule_view(view: str) -> tuple[Any, pd.DataFrame]:
 
     Returns:
         ``(panels, data)``: for ``fractions`` a list of ``(env label, [change points in % of T])``,
-        otherwise a list of panel dicts for :func:`curiosity_replay.plots.plot_schedules`; ``data`` has
+        otherwise a list of panel dicts for :func:`curiosity_paper.plots.plot_schedules`; ``data`` has
         one row per drawn point.
 
     Raises:
@@ -308,7 +308,7 @@ def handover_states(cfg: RunConfig | None = None, seed: int = 0) -> tuple[list[d
         ``(states, data)``: ``states`` is a list of ``{"label", "parts": {part: {task: count}}}``;
         ``data`` one row per (state, part, task) with the count.
     """
-    from curiosity_replay.buffers import make_buffer
+    from curiosity_replay.algos.buffers import make_buffer
 
     cfg = cfg if cfg is not None else load_config("pendulum", "prolonged", "quick")
     n = cfg.buffer_size
@@ -356,7 +356,7 @@ def synthetic_composition(cfg: RunConfig, buffer: str, seed: int = 0) -> pd.Data
     Raises:
         ValueError: ``buffer`` keeps transitions by curiosity or a detector (hrbts, hcb, hcb_ts).
     """
-    from curiosity_replay.buffers import make_buffer
+    from curiosity_replay.algos.buffers import make_buffer
 
     if buffer not in POLICY_FREE_BUFFERS:
         raise ValueError(f"{buffer!r} depends on the learner's curiosity; allowed: {', '.join(POLICY_FREE_BUFFERS)}")

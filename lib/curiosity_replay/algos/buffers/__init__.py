@@ -12,9 +12,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from curiosity_replay.buffers.base import ReplayBuffer, largest_remainder_split
-from curiosity_replay.buffers.fifo import FIFOBuffer
-from curiosity_replay.buffers.hybrid import (
+from curiosity_replay.algos.buffers.base import ReplayBuffer, largest_remainder_split
+from curiosity_replay.algos.buffers.fifo import FIFOBuffer
+from curiosity_replay.algos.buffers.hybrid import (
     CuriousTaskSeparatedBuffer,
     HybridBuffer,
     HybridCuriousBuffer,
@@ -22,8 +22,8 @@ from curiosity_replay.buffers.hybrid import (
     OracleTaskSeparatedBuffer,
     TaskSeparatedBuffer,
 )
-from curiosity_replay.buffers.mtr import KAPLANIS, MultiTimescaleBuffer
-from curiosity_replay.buffers.storage import Batch, Transitions
+from curiosity_replay.algos.buffers.mtr import KAPLANIS, MultiTimescaleBuffer
+from curiosity_replay.algos.buffers.storage import Batch, Transitions
 
 #: Every buffer name ``make_buffer`` accepts, in the paper's order, then the variants.
 BUFFER_NAMES = ("fifo", "hrb", "mtr", "hrbts", "hcb", "hcb_ts", "oracle")

@@ -1,6 +1,6 @@
 """The face every replay buffer shares, and the helpers the policies use.
 
-A buffer = one :class:`~curiosity_replay.buffers.storage.Storage` + a policy that decides which slots
+A buffer = one :class:`~curiosity_replay.algos.buffers.storage.Storage` + a policy that decides which slots
 survive. Subclasses implement ``_add_row``, ``_sample_slots``, ``part_slots`` and the policy part of the
 state; everything users touch (validation, ``add``, ``sample``, ``composition``, ``state_dict``) lives
 here so that every buffer behaves the same at its edges (DESIGN.md, "Every buffer has the same face").
@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.buffers.storage import Batch, Row, Storage, Transitions, make_row, make_transitions
+from curiosity_replay.algos.buffers.storage import Batch, Row, Storage, Transitions, make_row, make_transitions
 
 
 def check_int(name: str, value: Any, minimum: int) -> int:

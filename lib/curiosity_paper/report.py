@@ -1,6 +1,6 @@
 """``paper/REPRODUCTION.md``: our numbers beside the paper's, with intervals and a verdict per claim.
 
-``python -m curiosity_replay report --profile quick --seeds 0-2`` reads the runs that exist (the shipped
+``python -m curiosity_paper report --profile quick --seeds 0-2`` reads the runs that exist (the shipped
 ``paper/results/`` and the local ``results/``; it never trains), evaluates the paper's claims about
 Pendulum (issue 6, claims a-g below) on them, sets Tables 5 and 8 beside the paper's Appendix C
 numbers with 95 % bootstrap intervals over seeds, and lists the deviations of ``paper/DEVIATIONS.md``.
@@ -31,18 +31,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from curiosity_replay import metrics
-from curiosity_replay.buffers import PAPER_BUFFERS
-from curiosity_replay.config import RunConfig, paper_dir
-from curiosity_replay.plots import buffer_label
-from curiosity_replay.reproduce import DEFAULT_SEEDS, ArtifactContext, open_artifact, parse_seed_list
-from curiosity_replay.results import git_commit
-from curiosity_replay.views import read_reported, scaled_detection_window, task_labels
+from curiosity_paper.plots import buffer_label
+from curiosity_paper.reproduce import DEFAULT_SEEDS, ArtifactContext, open_artifact, parse_seed_list
+from curiosity_paper.views import read_reported, scaled_detection_window, task_labels
+from curiosity_replay.algos.buffers import PAPER_BUFFERS
+from curiosity_replay.analysis import metrics
+from curiosity_replay.experiments.config import RunConfig, paper_dir
+from curiosity_replay.experiments.results import git_commit
 
 HOLDS, FAILS, UNCLEAR, NOT_RUN = "holds", "does not hold", "inconclusive", "not evaluated"
 REPS = 5000
 MIN_SEEDS = 2  # a verdict other than inconclusive needs an interval, so at least 2 seeds per buffer
-PAPER_BUFFERS_ORDER = PAPER_BUFFERS  # the paper's five, in its order (curiosity_replay.buffers)
+PAPER_BUFFERS_ORDER = PAPER_BUFFERS  # the paper's five, in its order (curiosity_replay.algos.buffers)
 PROFILE_NOTES = {
     "quick": ("For Pendulum: T, every change point, N and k at 0.3 of the paper's; 1 curiosity network; 3 "
               "evaluation episodes every 1 500 steps. Each task is therefore learned for fewer updates than in "
@@ -244,8 +244,8 @@ def _task_shares(runs: SettingRuns, task: int, step: int) -> dict[str, tuple[flo
 
 
 def _caption_times(cfg: RunConfig) -> list[int]:
-    from curiosity_replay.schedules import CAPTION_SNAPSHOT_TIMES
-    from curiosity_replay.views import scaled_snapshot_times
+    from curiosity_paper.views import scaled_snapshot_times
+    from curiosity_replay.tasks.schedules import CAPTION_SNAPSHOT_TIMES
 
     return scaled_snapshot_times(cfg, CAPTION_SNAPSHOT_TIMES.get((cfg.env, cfg.setting, cfg.schedule_variant), ()))
 
@@ -319,7 +319,7 @@ def _phase_per_seed(runs: SettingRuns, phase: int, eval_task: int, stat: str = "
 
     ``stat="mean"``: the mean over every evaluation in [start, end) (the whole-window mean, Tables 5-9 and
     the verdicts); ``"end"``: the last evaluation at or before ``end`` (the late-phase statistic,
-    :func:`curiosity_replay.metrics.phase_table`), what the task reached by the end of its window.
+    :func:`curiosity_replay.analysis.metrics.phase_table`), what the task reached by the end of its window.
     """
     if stat not in PHASE_STATS:
         raise ValueError(f"stat must be one of {PHASE_STATS}; got {stat!r}")
@@ -457,12 +457,12 @@ def sine_detection_checks(sine: SettingRuns) -> list[str]:
     Per HRBTS run, from its recorded detector trace (the curiosity of every transition offered to the
     long-term part): each detection with the task value l there, the quiet count K it fired on and the
     window's σ (SPEC §3.7: a candidate is σ + δ > 1/m); whether the offline detector
-    (:func:`curiosity_replay.detector.detect`, an independent implementation) finds the same boundaries on
+    (:func:`curiosity_replay.algos.detector.detect`, an independent implementation) finds the same boundaries on
     the same stream; and what it finds there with the paper's unscaled k, since the profile scales k with
     time while the curiosity spikes that trigger a detection are not stretched by it.
     """
-    from curiosity_replay.config import load_config
-    from curiosity_replay.detector import detect
+    from curiosity_replay.algos.detector import detect
+    from curiosity_replay.experiments.config import load_config
 
     cfg = sine.cfg
     det = cfg.detector
@@ -523,10 +523,10 @@ class ControlRuns:
 def load_control(setting: str, profile: str, seeds: Sequence[int], results: str | Path | None,
                  shipped: str | Path | None) -> ControlRuns | None:
     """The finished HRBTS runs of control ``setting`` at ``profile`` in the stores (``None`` if none)."""
-    from curiosity_replay.config import load_config
-    from curiosity_replay.experiment import RunSpec
-    from curiosity_replay.reproduce import LOCAL_RESULTS_DIR, REPO_DIR, shipped_results_dir
-    from curiosity_replay.results import ResultsStore
+    from curiosity_paper.reproduce import LOCAL_RESULTS_DIR, REPO_DIR, shipped_results_dir
+    from curiosity_replay.experiments.config import load_config
+    from curiosity_replay.experiments.results import ResultsStore
+    from curiosity_replay.experiments.runner import RunSpec
 
     def where(p: str | Path | None, default: Path) -> Path:
         return default if p is None else (Path(p) if Path(p).is_absolute() else REPO_DIR / p)
@@ -698,9 +698,9 @@ def beyond_paper_table(runs: SettingRuns) -> list[str]:
 def consistency_checks(loaded: dict[str, SettingRuns | None]) -> list[str]:
     """What rules out a bug in the buffers or the runner behind a verdict: the policy-free buffers'
     composition in the runs against the same buffer fed the schedule's task sequence with no learner
-    (:func:`curiosity_replay.views.synthetic_composition`), and the ``oracle`` reference (HRBTS told the
+    (:func:`curiosity_paper.views.synthetic_composition`), and the ``oracle`` reference (HRBTS told the
     true boundaries) beside HRBTS's evenness."""
-    from curiosity_replay.views import synthetic_composition
+    from curiosity_paper.views import synthetic_composition
 
     lines = ["| setting | buffer | run shares at T (mean over seeds) | no-learner shares at T | largest gap |",
              "|---|---|---|---|---|"]
@@ -883,7 +883,7 @@ def build_report(profiles: Sequence[str] | str, seeds: Mapping[str, list[int]] |
     empty = [sc.profile for sc in evaluated if sc not in scales]
     seed_text = "; ".join(f"{sc.profile}: {','.join(map(str, sc.seeds))}" for sc in scales)
     out = ["# Reproduction report: Pendulum", "",
-           f"Generated by `python -m curiosity_replay report --profiles {','.join(profiles)}` (seeds asked for: "
+           f"Generated by `python -m curiosity_paper report --profiles {','.join(profiles)}` (seeds asked for: "
            f"{seed_text}) at commit `{git_commit()}` on {time.strftime('%Y-%m-%d', time.gmtime())}. Every number "
            "below is computed from the runs listed at the end of each profile's part (their run ids name "
            "directories of `paper/results/`, each with a `run.json` holding the resolved config, its hash, the "
@@ -919,7 +919,7 @@ def report_profiles(profile: str, profiles: str | None) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m curiosity_replay report",
+    parser = argparse.ArgumentParser(prog="python -m curiosity_paper report",
                                      description="Write the reproduction report (never trains).")
     parser.add_argument("--profile", default="quick",
                         help="quick or paper: the report covers both scales that have runs; smoke: its own report")
@@ -939,8 +939,8 @@ def main(argv: list[str] | None = None) -> int:
         text = build_report(profiles, seeds, args.results, args.shipped)
     except ValueError as err:
         parser.exit(2, f"error: {err}\n")
-    from curiosity_replay.reproduce import FIGURES_DIR
-    from curiosity_replay.results import atomic_write_bytes
+    from curiosity_paper.reproduce import FIGURES_DIR
+    from curiosity_replay.experiments.results import atomic_write_bytes
 
     default = (paper_dir() / "REPRODUCTION.md" if any(p in SCALES for p in profiles)
                else FIGURES_DIR / f"REPRODUCTION-{'-'.join(profiles)}.md")

@@ -25,7 +25,7 @@ This learner therefore computes the gradients of the SPEC §3.10 losses *explici
 literal autograd transcription of SPEC §3.10 with two separate critics and four ``torch.optim.Adam``.
 All randomness comes from the learner's own ``torch.Generator`` (no global RNG; SPEC §3.12).
 
-Measured (``python -m curiosity_replay bench learner``, Pendulum-v1, paper configuration, 2-core Xeon
+Measured (``python -m benchmarks learner``, Pendulum-v1, paper configuration, 2-core Xeon
 Sapphire Rapids VM, otherwise idle, two runs each): 74-77 env steps/s with 1 torch thread and 115-125
 with 2, against Stable-Baselines3's 50-55 and 77-82 in the same runs (1.41-1.54x). One update is
 1.09 GFLOP of matrix products; its large products run at the ``torch.matmul`` peak, the rest of the
@@ -56,7 +56,7 @@ import torch
 from torch import Tensor, nn
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.buffers.storage import Batch
+from curiosity_replay.algos.buffers.storage import Batch
 
 PRECISIONS = ("fp32", "bf16")
 #: Device types the learners run on (``"cuda"`` also as ``"cuda:N"``).

@@ -18,8 +18,8 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-from curiosity_replay.buffers import BUFFER_NAMES, PAPER_BUFFERS
-from curiosity_replay.results import ResultsStore, RunLockedError, run_id
+from curiosity_replay.algos.buffers import BUFFER_NAMES, PAPER_BUFFERS
+from curiosity_replay.experiments.results import ResultsStore, RunLockedError, run_id
 
 EXECUTORS = ("local", "ray")
 #: Bounds of a seed spec: a sweep of more runs than this is a typo (0-100000), and seeds are 32-bit.
@@ -90,7 +90,7 @@ class Job:
     tensorboard: str | None = None  # output only, not part of the run id
 
     def spec(self):
-        from curiosity_replay.experiment import RunSpec
+        from curiosity_replay.experiments.runner import RunSpec
 
         return RunSpec(self.env, self.setting, self.buffer, self.seed, self.profile, self.overrides)
 
@@ -101,7 +101,7 @@ def run_job(job: Job, on_locked: str = "wait") -> dict[str, Any]:
     With ``on_locked="skip"``, a run that another process is training is not waited for: the summary
     says ``"locked": True`` and the sweep comes back to it after its other jobs."""
     os.environ.setdefault("CURIOSITY_REPLAY_NO_PROGRESS", "1")
-    from curiosity_replay.experiment import run_experiment
+    from curiosity_replay.experiments.runner import run_experiment
 
     start = time.perf_counter()
     try:
@@ -125,7 +125,7 @@ def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[in
               tensorboard: str | os.PathLike[str] | None = None) -> list[Job]:
     """The grid, validated up front (unknown env/setting/profile/device fail here, before any work starts);
     a (buffer, seed) listed twice becomes one job."""
-    from curiosity_replay.sac import resolve_device
+    from curiosity_replay.algos.sac import resolve_device
 
     resolve_device(device)  # e.g. cuda without a GPU: one clear error now, not one per worker
     root = str(Path(results).resolve())  # absolute: Ray workers do not share the driver's cwd
@@ -149,7 +149,7 @@ def job_run_id(job: Job) -> str:
 
 @functools.lru_cache(maxsize=64)
 def _config_dict(env: str, setting: str, profile: str, overrides: tuple[tuple[str, Any], ...]) -> dict[str, Any]:
-    from curiosity_replay.config import load_config
+    from curiosity_replay.experiments.config import load_config
 
     return load_config(env, setting, profile, dict(overrides) or None).to_dict()
 

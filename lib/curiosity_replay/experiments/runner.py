@@ -33,13 +33,13 @@ import numpy as np
 import pandas as pd
 import torch
 
-from curiosity_replay import checkpoint as ckpt
-from curiosity_replay.buffers import BUFFER_NAMES, ReplayBuffer, make_buffer
-from curiosity_replay.config import RunConfig, load_config
-from curiosity_replay.curiosity import CuriosityEnsemble, push_feed
-from curiosity_replay.envs import make_env
-from curiosity_replay.livelog import CSV_NAME, LiveLog
-from curiosity_replay.results import (
+from curiosity_replay.algos.buffers import BUFFER_NAMES, ReplayBuffer, make_buffer
+from curiosity_replay.algos.curiosity import CuriosityEnsemble, push_feed
+from curiosity_replay.algos.sac import SAC, SACConfig, resolve_device
+from curiosity_replay.experiments import checkpoint as ckpt
+from curiosity_replay.experiments.config import RunConfig, load_config
+from curiosity_replay.experiments.livelog import CSV_NAME, LiveLog
+from curiosity_replay.experiments.results import (
     ResultsStore,
     StoredRun,
     atomic_write_bytes,
@@ -47,8 +47,8 @@ from curiosity_replay.results import (
     remove_temporaries,
     run_id,
 )
-from curiosity_replay.sac import SAC, SACConfig, resolve_device
 from curiosity_replay.statecheck import check_bit_generator_state
+from curiosity_replay.tasks.envs import make_env
 
 #: Buffers that compute curiosity for every transition and train the ensemble (SPEC §3.6).
 CURIOSITY_BUFFERS = ("hrbts", "hcb", "hcb_ts")
@@ -335,7 +335,7 @@ class Experiment:
     def save_checkpoint(self) -> None:
         """Atomic write (temporary name + rename); only at an episode boundary, so no env state is needed.
 
-        The file holds tensors and plain data only (:mod:`curiosity_replay.checkpoint`)."""
+        The file holds tensors and plain data only (:mod:`curiosity_replay.experiments.checkpoint`)."""
         assert self.episode_over, "checkpoints are taken at episode boundaries"
         atomic_write_bytes(self.checkpoint_path, ckpt.dumps(self.state_dict()))
 
@@ -415,9 +415,10 @@ class Experiment:
 
         The results folder is checked first (before any compute). While it trains, the run holds its lock
         file in the store, so a second process asked for the same run waits for it (``on_locked="wait"``,
-        then loads its result) or raises :class:`~curiosity_replay.results.RunLockedError` (``"skip"``).
+        then loads its result) or raises :class:`~curiosity_replay.experiments.results.RunLockedError` (``"skip"``).
         The scalars stream to ``<run dir>/live.csv`` as they are logged, and to TensorBoard under
-        ``tensorboard/<run id>`` when ``tensorboard`` is given (:mod:`curiosity_replay.livelog`; output only).
+        ``tensorboard/<run id>`` when ``tensorboard`` is given
+        (:mod:`~curiosity_replay.experiments.livelog`, output only).
         """
         self.store.check_writable()
         if self.store.is_complete(self.rid):
@@ -586,7 +587,7 @@ def run_experiment(env: str, setting: str, buffer: str, seed: int, profile: str 
 
     ``device``: ``"cpu"`` or ``"cuda"`` for SAC and the curiosity ensemble (not part of the run id).
     ``on_locked``: what to do when another process is training this run: ``wait`` for it, or ``skip``
-    (raise :class:`~curiosity_replay.results.RunLockedError`).
+    (raise :class:`~curiosity_replay.experiments.results.RunLockedError`).
     ``tensorboard``: also stream the scalars to TensorBoard there (output only: not part of the run id).
     """
     torch.set_num_threads(threads)

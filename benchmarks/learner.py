@@ -8,7 +8,7 @@ fluctuating machine load, the timed steps are split into ``--rounds`` slices and
 the load that *other* processes put on the machine during each engine's slices is reported beside its
 rate. The update's arithmetic rate is set against a plain ``torch.matmul`` peak measured in the same run.
 
-Usage: ``python -m curiosity_replay bench learner [--steps 3000] [--threads 1] [--json]``.
+Usage: ``python -m benchmarks learner [--steps 3000] [--threads 1] [--json]``.
 
 Measured on the 2-core development VM (Xeon Sapphire Rapids, otherwise idle, torch 2.13.0+cpu, SB3 2.9.2),
 env steps/s: 1 thread: ours 74.0, ours + 3 inverse models 45.7, SB3 49.8 (1.49x); 2 threads: ours 125.3,
@@ -48,9 +48,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from curiosity_replay.buffers.storage import Batch
-from curiosity_replay.curiosity import CuriosityEnsemble
-from curiosity_replay.sac import SAC, SACConfig, resolve_device, update_flops
+from curiosity_replay.algos.buffers.storage import Batch
+from curiosity_replay.algos.curiosity import CuriosityEnsemble
+from curiosity_replay.algos.sac import SAC, SACConfig, resolve_device, update_flops
 
 ENV_ID = "Pendulum-v1"
 CAPACITY = 20_000
@@ -370,7 +370,7 @@ def update_only_rate(engine: OursEngine, n: int, trials: int = 3) -> float:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m curiosity_replay bench learner", description=__doc__,
+    p = argparse.ArgumentParser(prog="python -m benchmarks learner", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=3000, help="timed env steps per engine after the warm-up")
     p.add_argument("--warmup", type=int, default=WARMUP, help="uniform-random steps before the timed part")

@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.buffers.base import ReplayBuffer
-from curiosity_replay.buffers.storage import Row, Transitions
+from curiosity_replay.algos.buffers.base import ReplayBuffer
+from curiosity_replay.algos.buffers.storage import Row, Transitions
 
 
 class SlotRing:

@@ -46,7 +46,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.envs.registration import EnvSpec
 
-from curiosity_replay.schedules import (
+from curiosity_replay.tasks.schedules import (
     ENVS,
     METAWORLD_TASKS,
     SETTINGS_BY_ENV,
@@ -793,7 +793,7 @@ class ScheduledEnv(gym.Wrapper):
         time_scale: scale every time of the paper's schedule by this factor in (0, 1] (schedules.py).
         change_points, values: an explicit piecewise schedule instead (:class:`ExplicitSchedule`), e.g.
             an early change for a test; ``total_steps`` optionally sets its T.
-        schedule_variant, sine_freq: passed to :func:`~curiosity_replay.schedules.make_schedule`.
+        schedule_variant, sine_freq: passed to :func:`~curiosity_replay.tasks.schedules.make_schedule`.
         seed, render_mode: passed to :func:`make_env`.
 
     Raises:
@@ -882,7 +882,7 @@ def _scheduled_schedule(env: str, setting: str, profile: str | None, time_scale:
     if change_points is not None:
         return ExplicitSchedule(env, change_points, values, total_steps)
     if profile is not None:
-        from curiosity_replay.config import load_config  # config imports this package's schedules only
+        from curiosity_replay.experiments.config import load_config  # config imports this package's schedules only
 
         return load_config(env, setting, profile).schedule
     return make_schedule(env, setting, schedule_variant=variant, sine_freq=sine_freq,

@@ -6,10 +6,10 @@ the *executed* action, SPEC §2 aa) and a reward model H(s, a) -> r are combined
 (w_f, w_inv, w_r) of Appendix B (Pendulum and Hopper: (0, 1, 0), SPEC §2 k). The models see raw
 observations (no encoder, no normalisation, SPEC §2 aa).
 
-The M members of one head share a :class:`~curiosity_replay.sac.StackedMLP`, so a score or a training
+The M members of one head share a :class:`~curiosity_replay.algos.sac.StackedMLP`, so a score or a training
 step over all members is one batched matrix product per layer, and gradients are computed explicitly
-(:meth:`~curiosity_replay.sac.StackedMLP.backward`) as in the SAC learner. Each head has one
-:class:`~curiosity_replay.sac.FusedAdam` over its stacked members' parameters, which is exactly one Adam
+(:meth:`~curiosity_replay.algos.sac.StackedMLP.backward`) as in the SAC learner. Each head has one
+:class:`~curiosity_replay.algos.sac.FusedAdam` over its stacked members' parameters, which is exactly one Adam
 per (member, head) network: Adam is element-wise and every member steps together with the same
 hyper-parameters.
 
@@ -37,7 +37,7 @@ import torch
 from torch import Tensor
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.sac import FusedAdam, StackedMLP, _is_pos_int, resolve_device, to_device, torch_seed
+from curiosity_replay.algos.sac import FusedAdam, StackedMLP, _is_pos_int, resolve_device, to_device, torch_seed
 
 #: Head names in the order of the weights tuple (w_f, w_inv, w_r) of SPEC §3.5.
 HEADS = ("forward", "inverse", "reward")

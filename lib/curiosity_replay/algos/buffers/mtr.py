@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.buffers.base import ReplayBuffer, check_int, largest_remainder_split
-from curiosity_replay.buffers.fifo import SlotRing
-from curiosity_replay.buffers.storage import Row
+from curiosity_replay.algos.buffers.base import ReplayBuffer, check_int, largest_remainder_split
+from curiosity_replay.algos.buffers.fifo import SlotRing
+from curiosity_replay.algos.buffers.storage import Row
 
 #: The Kaplanis et al. defaults, offered as ``mtr_variant="kaplanis"`` (SPEC §2 o).
 KAPLANIS = {"n_sub": 20, "beta": 0.85}

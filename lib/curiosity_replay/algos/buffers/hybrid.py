@@ -19,18 +19,18 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.buffers.base import ReplayBuffer, check_int
-from curiosity_replay.buffers.fifo import SlotRing
-from curiosity_replay.buffers.reservoir import KeyedReservoir, KeyPolicy
-from curiosity_replay.buffers.storage import Row
-from curiosity_replay.buffers.task_separated import (
+from curiosity_replay.algos.buffers.base import ReplayBuffer, check_int
+from curiosity_replay.algos.buffers.fifo import SlotRing
+from curiosity_replay.algos.buffers.reservoir import KeyedReservoir, KeyPolicy
+from curiosity_replay.algos.buffers.storage import Row
+from curiosity_replay.algos.buffers.task_separated import (
     BoundarySource,
     DetectorBoundaries,
     StepBoundaries,
     TaskChangeBoundaries,
     TaskSeparatedReservoir,
 )
-from curiosity_replay.detector import SNRDetector
+from curiosity_replay.algos.detector import SNRDetector
 
 
 def fifo_fraction(fifo_frac: Any) -> Fraction:

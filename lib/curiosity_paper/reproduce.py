@@ -29,9 +29,9 @@ import numpy as np
 import pandas as pd
 
 from curiosity_replay import paths
-from curiosity_replay.config import RunConfig, available_profiles, load_config, paper_dir
-from curiosity_replay.results import ResultsStore, atomic_write_bytes, git_commit
-from curiosity_replay.schedules import ENVS, SETTINGS_BY_ENV, check_env_setting
+from curiosity_replay.experiments.config import RunConfig, available_profiles, load_config, paper_dir
+from curiosity_replay.experiments.results import ResultsStore, atomic_write_bytes, git_commit
+from curiosity_replay.tasks.schedules import ENVS, SETTINGS_BY_ENV, check_env_setting
 
 #: Relative paths are taken from here: the checkout root, or the working directory of an installed package.
 REPO_DIR = paths.base_dir()
@@ -163,7 +163,7 @@ def parse_seed_list(seeds: str | int | Sequence[int]) -> list[int]:
     Raises:
         ValueError: a negative, non-integer or repeated seed, or an empty list.
     """
-    from curiosity_replay.sweep import parse_seeds
+    from curiosity_replay.experiments.sweep import parse_seeds
 
     if isinstance(seeds, str):
         out = parse_seeds(seeds)
@@ -232,7 +232,7 @@ class ArtifactContext:
             ValueError: ``missing`` is not one of the three, or ``error`` and runs are missing.
             RuntimeError: ``skip`` and no run exists at all.
         """
-        from curiosity_replay.sweep import make_jobs, run_sweep
+        from curiosity_replay.experiments.sweep import make_jobs, run_sweep
 
         if missing not in ("train", "skip", "error"):
             raise ValueError(f"missing must be 'train', 'skip' or 'error'; got {missing!r}")
@@ -311,7 +311,7 @@ class ArtifactContext:
 
     def save_figure(self, fig: Any, data: pd.DataFrame, **extra: Any) -> dict[str, Path]:
         """Write ``<id>.png``, ``.pdf``, ``.json`` (sidecar) and ``<id>.csv`` (the plotted numbers)."""
-        from curiosity_replay.plots import save_figure
+        from curiosity_paper.plots import save_figure
 
         paths = save_figure(fig, self.figures_dir, self.artifact_id, self.provenance(**extra))
         paths["csv"] = self._write_csv(data)
@@ -367,7 +367,7 @@ def open_artifact(artifact_id: str, *, env: str, setting: str, profile: str = "q
             Walker2d and Meta-World: prolonged).
         profile: ``paper``, ``quick`` or ``smoke`` (``paper/profiles/``).
         seeds: ``"0-2"``, ``[0, 1, 2]``...; ``None`` takes :data:`DEFAULT_SEEDS` of the profile.
-        buffers: ``"all"`` (the paper's five) or a list of :data:`curiosity_replay.buffers.BUFFER_NAMES`.
+        buffers: ``"all"`` (the paper's five) or a list of :data:`curiosity_replay.algos.buffers.BUFFER_NAMES`.
         figures, results, shipped: output directory, local results cache, shipped results
             (``None`` = ``paper/results``); relative paths are taken from the repository root.
         workers: parallel runs for whatever is missing.
@@ -375,7 +375,7 @@ def open_artifact(artifact_id: str, *, env: str, setting: str, profile: str = "q
     Raises:
         ValueError: any parameter out of range, with the allowed values.
     """
-    from curiosity_replay.sweep import parse_buffers
+    from curiosity_replay.experiments.sweep import parse_buffers
 
     if not isinstance(artifact_id, str) or not artifact_id or not artifact_id.replace("_", "").isalnum():
         raise ValueError(f"artifact_id must be a non-empty name of letters, digits and '_' (e.g. 'fig12'); "
@@ -402,7 +402,7 @@ def run_commit(meta: Mapping[str, Any]) -> str:
     commit = meta.get("provenance", {}).get("git_commit")
     if not commit:
         raise ValueError(f"run {meta.get('run_id')!r} has no provenance.git_commit in its run.json; "
-                         "a run written by curiosity_replay.experiment always has one")
+                         "a run written by curiosity_replay.experiments.runner always has one")
     return str(commit)
 
 
@@ -422,7 +422,7 @@ def _repo_path(p: str | Path) -> Path:
 
 # ------------------------------------------------------------------------- what is missing, and its cost
 def _requirement_offscreen_gl() -> str | None:
-    from curiosity_replay.render import offscreen_backend_problem
+    from curiosity_paper.render import offscreen_backend_problem
 
     return offscreen_backend_problem()
 
@@ -507,8 +507,8 @@ def plan_missing(selected: Sequence[Artifact], *, profile: str, seeds: str, resu
 
     Looks runs up by their run id only (no training, no table loading), so it takes a second.
     """
-    from curiosity_replay.results import run_id
-    from curiosity_replay.sweep import parse_buffers
+    from curiosity_replay.experiments.results import run_id
+    from curiosity_replay.experiments.sweep import parse_buffers
 
     stores = [ResultsStore(shipped), ResultsStore(results)]
     grids: dict[str, MissingGrid] = {}
@@ -566,7 +566,7 @@ def probe_speed(env: str, profile: str, *, probe_s: float = 4.0) -> Probe:
 
     import torch
 
-    from curiosity_replay.experiment import Experiment, RunSpec
+    from curiosity_replay.experiments.runner import Experiment, RunSpec
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # as a sweep worker runs
@@ -684,7 +684,7 @@ def _train_job(job: Any) -> dict[str, Any]:
     """Run one job with its progress bar (env steps done / total, steps/s, time left) on the terminal."""
     import os
 
-    from curiosity_replay.experiment import run_experiment
+    from curiosity_replay.experiments.runner import run_experiment
 
     saved = {k: os.environ.get(k) for k in ("TQDM_MININTERVAL", "CURIOSITY_REPLAY_NO_PROGRESS")}
     os.environ.setdefault("TQDM_MININTERVAL", "2")  # a 2-core machine: do not redraw more than needed
@@ -712,7 +712,7 @@ def train_missing(grid: MissingGrid, *, results: Path, workers: int, progress: b
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from multiprocessing import get_context
 
-    from curiosity_replay.sweep import Job
+    from curiosity_replay.experiments.sweep import Job
 
     every = checkpoint_every or max(1, load_config(grid.env, grid.setting, grid.profile).total_steps // 10)
     jobs = [Job(grid.env, grid.setting, b, s, grid.profile, str(Path(results).resolve()), every)
@@ -726,7 +726,7 @@ def train_missing(grid: MissingGrid, *, results: Path, workers: int, progress: b
                   f"({summary['run_id']})", flush=True)
 
     if not progress:
-        from curiosity_replay.sweep import run_sweep
+        from curiosity_replay.experiments.sweep import run_sweep
 
         return run_sweep(jobs, workers=workers, progress=False)
     if workers == 1 or len(jobs) == 1:
@@ -915,10 +915,10 @@ def closing_summary(results: BatchResult, *, results_dir: Path, workers: int) ->
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m curiosity_replay reproduce [--only fig10,table5] [--profile quick] [--seeds 0-2]``."""
+    """``python -m curiosity_paper reproduce [--only fig10,table5] [--profile quick] [--seeds 0-2]``."""
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m curiosity_replay reproduce",
+    parser = argparse.ArgumentParser(prog="python -m curiosity_paper reproduce",
                                      description="Rebuild the paper's figures and tables with papermill.")
     parser.add_argument("--only", default=None, help="comma-separated artifact ids (default: every manifest entry)")
     parser.add_argument("--profile", default="quick", help=f"one of {', '.join(available_profiles())}")

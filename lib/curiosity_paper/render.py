@@ -6,8 +6,9 @@ already). The backends tried, in order: ``$MUJOCO_GL`` if set, else ``osmesa`` (
 ``libosmesa6``) and ``egl`` (a GPU driver's EGL). Where neither works, :func:`offscreen_backend_problem`
 says why, and ``make reproduce`` reports Fig. 9 as skipped with that reason.
 
-The images come from the same environments the runs train on (:class:`curiosity_replay.envs.NonStationaryMetaWorld`,
-the three tasks of the paper's Meta-World setting, SPEC §2 j, §4.3), right after ``reset``.
+The images come from the same environments the runs train on
+(:class:`~curiosity_replay.tasks.envs.NonStationaryMetaWorld`, the three tasks of the paper's Meta-World
+setting, SPEC §2 j, §4.3), right after ``reset``.
 """
 
 from __future__ import annotations
@@ -99,14 +100,14 @@ def render_metaworld_tasks(width: int = 480, height: int = 480, seed: int = 0,
         raise RuntimeError(offscreen_backend_problem())
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "images.npz"
-        proc = subprocess.run([sys.executable, "-m", "curiosity_replay.render", "--out", str(out), "--width",
+        proc = subprocess.run([sys.executable, "-m", "curiosity_paper.render", "--out", str(out), "--width",
                                str(width), "--height", str(height), "--seed", str(seed)],
                               capture_output=True, text=True, env=_backend_env(backend), timeout=1800)
         if proc.returncode:
             raise RuntimeError(f"rendering the Meta-World tasks with MUJOCO_GL={backend} failed:\n"
                                f"{proc.stderr[-2000:]}")
         with np.load(out) as data:
-            from curiosity_replay.envs import METAWORLD_TASKS
+            from curiosity_replay.tasks.envs import METAWORLD_TASKS
 
             return {name: data[name] for name in METAWORLD_TASKS}
 
@@ -140,7 +141,7 @@ def plot_task_images(images: dict[str, np.ndarray]):
 
 def _render_here(width: int, height: int, seed: int) -> dict[str, np.ndarray]:
     """In the child: build each task's env with ``render_mode="rgb_array"``, reset, render."""
-    from curiosity_replay.envs import METAWORLD_TASKS, make_env
+    from curiosity_replay.tasks.envs import METAWORLD_TASKS, make_env
 
     images = {}
     for index, name in enumerate(METAWORLD_TASKS):
@@ -156,7 +157,7 @@ def _render_here(width: int, height: int, seed: int) -> dict[str, np.ndarray]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m curiosity_replay.render",
+    parser = argparse.ArgumentParser(prog="python -m curiosity_paper.render",
                                      description="Render the paper's Meta-World tasks into an .npz (MUJOCO_GL set).")
     parser.add_argument("--check", action="store_true",
                         help="only say which offscreen backend renders here, or how to install OSMesa (exit 0)")

@@ -1,7 +1,7 @@
 """Live logging: a run's scalars streamed to ``<run dir>/live.csv`` (and TensorBoard) while it trains.
 
-The runner (:class:`~curiosity_replay.experiment.Experiment`) keeps every logged value in its
-:class:`~curiosity_replay.experiment.RunLogs` lists and writes the parquet tables only at the end (SPEC §5.1).
+The runner (:class:`~curiosity_replay.experiments.runner.Experiment`) keeps every logged value in its
+:class:`~curiosity_replay.experiments.runner.RunLogs` lists and writes the parquet tables only at the end (SPEC §5.1).
 :class:`LiveLog` turns what those lists gained since its last :meth:`LiveLog.sync` into rows
 ``step,tag,value`` appended to the CSV (flushed at once, so ``tail -f`` and pandas can watch it) and, with a
 TensorBoard directory, into scalar events of a ``SummaryWriter``. Tags:

@@ -1,6 +1,6 @@
 """Evaluation metrics: the paper's phase tables and the extra metrics of SPEC §7.
 
-All functions take the tidy frames that :meth:`curiosity_replay.results.ResultsStore.load_table` returns
+All functions take the tidy frames that :meth:`curiosity_replay.experiments.results.ResultsStore.load_table` returns
 (run key columns run_id, env, setting, buffer, seed, profile prepended to each run's table) and are pure:
 numpy / scipy / pandas only, no plotting, no I/O. A run is identified by (buffer, seed); filter the frame
 to one env, setting and profile first (a frame in which one (buffer, seed) maps to several run_ids is

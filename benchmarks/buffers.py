@@ -1,4 +1,4 @@
-"""``python -m curiosity_replay bench buffers``: insert and sample rates beside Stable-Baselines3.
+"""``python -m benchmarks buffers``: insert and sample rates beside Stable-Baselines3.
 
 Every buffer is filled past its capacity first (so inserts pay for evictions, heap replacements and
 boundaries), then timed in its steady state on the per-env-step hot path: one ``add`` of a single
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from curiosity_replay.buffers import BUFFER_NAMES, make_buffer
+from curiosity_replay.algos.buffers import BUFFER_NAMES, make_buffer
 
 BUDGET_MS = 0.45
 
@@ -119,7 +119,7 @@ def _table(rows: list[dict[str, Any]], sb3_step_us: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m curiosity_replay bench buffers", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m benchmarks buffers", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--capacity", type=int, default=100_000)
     parser.add_argument("--obs-dim", type=int, default=17, help="default: Walker2d-v5")

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.buffers.storage import Storage
+from curiosity_replay.algos.buffers.storage import Storage
 
 KEY_KINDS = ("uniform", "curiosity")
 

@@ -1,6 +1,6 @@
 """Figures of the paper from the tidy tables of the results store (SPEC §5.2, §5.3).
 
-Every function takes the frames that :meth:`curiosity_replay.results.ResultsStore.load_table` returns (the
+Every function takes the frames that :meth:`curiosity_replay.experiments.results.ResultsStore.load_table` returns (the
 run key columns ``run_id, env, setting, buffer, seed, profile`` prepended to the logged table) and returns
 a :class:`matplotlib.figure.Figure`; nothing is shown and no global state is touched. Figures are built
 with :class:`~matplotlib.figure.Figure` directly (no pyplot figure manager), inside a ``seaborn``
@@ -48,11 +48,11 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter
 
-from curiosity_replay.buffers import BUFFER_NAMES
+from curiosity_replay.algos.buffers import BUFFER_NAMES
 
 # ------------------------------------------------------------------------------------------- buffers
 #: Display order of the buffers in every legend and bar chart: the paper's five, then the extras.
-BUFFER_ORDER: tuple[str, ...] = BUFFER_NAMES  # the library's order: one home (curiosity_replay.buffers)
+BUFFER_ORDER: tuple[str, ...] = BUFFER_NAMES  # the library's order: one home (curiosity_replay.algos.buffers)
 
 _BUFFER_NAMES: dict[str, str] = {"fifo": "FIFO", "hrb": "HRB", "mtr": "MTR", "hrbts": "HRBTS", "hcb": "HCB",
                                  "hcb_ts": "HCB-TS", "oracle": "Oracle"}
@@ -603,7 +603,7 @@ def plot_handover(states: Sequence[Mapping[str, Any]], *, task_labels: Sequence[
     """HRBTS before and after a task separation, from a real buffer's parts (Fig. 3).
 
     ``states``: ``[{"label": str, "parts": {part: {task id: count}}}, ...]`` as
-    :func:`curiosity_replay.views.handover_states` returns them. One stacked bar per state; each segment
+    :func:`curiosity_paper.views.handover_states` returns them. One stacked bar per state; each segment
     is one part (front FIFO, ``sub0`` ... , ``residual``) of the height of its item count, coloured by
     the part's majority task, the residual hatched, and labelled with the part's name.
     """
@@ -640,7 +640,7 @@ def plot_handover(states: Sequence[Mapping[str, Any]], *, task_labels: Sequence[
 # ------------------------------------------------------------------------------------------- saving
 def _atomic_write(path: Path, data: bytes) -> None:
     # The results store's writer: temporary name + rename, and mode 0644 (umask), not mkstemp's 0600.
-    from curiosity_replay.results import atomic_write_bytes
+    from curiosity_replay.experiments.results import atomic_write_bytes
 
     atomic_write_bytes(path, data)
 

@@ -1,0 +1,27 @@
+"""``python -m benchmarks {buffers,learner} [ARGS...]`` from the repository root; the benchmark's own parser
+reads ARGS (``python -m benchmarks learner --help``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from benchmarks import buffers, learner
+
+BENCHES = {"buffers": buffers.main, "learner": learner.main}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks",
+                                     description="Performance benchmarks against a peer measured in the same run. "
+                                                 "`python -m benchmarks <which> --help` lists the options of one.")
+    parser.add_argument("which", choices=sorted(BENCHES),
+                        help="buffers: insert / sample rates beside Stable-Baselines3's ReplayBuffer; learner: SAC "
+                             "env steps per second beside Stable-Baselines3's SAC")
+    parser.add_argument("args", nargs=argparse.REMAINDER, help="options of the benchmark")
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    return int(BENCHES[args.which](args.args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

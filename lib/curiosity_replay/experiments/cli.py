@@ -1,0 +1,151 @@
+"""The library's command line: ``python -m curiosity_replay <command> ...``.
+
+Commands:
+    run             one run: (env, setting, buffer, seed, profile), resumable
+    sweep           a grid of runs on a local process pool or a Ray cluster; finished runs are skipped
+
+The paper artifact's commands (``reproduce``, ``report``) are ``python -m curiosity_paper ...`` and the
+benchmarks are ``python -m benchmarks buffers|learner`` (from the repository root).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tomllib
+from typing import Any
+
+from curiosity_replay import paths
+from curiosity_replay.experiments.config import load_config
+from curiosity_replay.experiments.runner import run_experiment
+from curiosity_replay.experiments.sweep import make_jobs, parse_buffers, parse_seeds, run_sweep
+
+#: Commands of the layers above the library, named so that a mistyped call says where they went.
+ARTIFACT_COMMANDS = {
+    "reproduce": "python -m curiosity_paper reproduce (or make reproduce): the paper artifact's command",
+    "report": "python -m curiosity_paper report (or make report): the paper artifact's command",
+    "bench": "python -m benchmarks buffers|learner, from the repository root (or make bench)",
+}
+
+
+def _add_run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--env", required=True, help="pendulum, hopper, walker2d or metaworld")
+    p.add_argument("--setting", required=True, help="prolonged, frequent or sine")
+    p.add_argument("--profile", default="quick", help="paper (Appendix B as printed), quick or smoke")
+    p.add_argument("--results", default=None,
+                   help=f"results directory (default: {paths.results_dir()}: results/ in the source checkout, or in "
+                        f"the current directory when installed; ${paths.RESULTS_DIR_ENV} moves it)")
+    p.add_argument("--paper-dir", default=None,
+                   help=f"paper directory with hyperparams/ and profiles/ (default: the checkout's or the installed "
+                        f"package's; or ${paths.PAPER_DIR_ENV})")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field after the profile, e.g. --set eval_episodes=5 --set detector.k=3000 "
+                        "(repeatable; keys and checks as in paper/profiles/*.toml, VALUE in TOML syntax, a bare word "
+                        "is a string); the run id follows the resolved config")
+    p.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
+                   help="checkpoint at the first episode end after every STEPS env steps (resumable)")
+    p.add_argument("--device", default="cpu",
+                   help="where SAC and the curiosity models compute: cpu (default) or cuda; not part of the run id")
+    p.add_argument("--tensorboard", default=None, metavar="DIR",
+                   help="also stream the scalars to TensorBoard under DIR/<run id> (needs tensorboard)")
+
+
+def parse_set(items: list[str]) -> dict[str, Any] | None:
+    """``["eval_episodes=5", "mtr.variant=kaplanis"]`` -> ``{"eval_episodes": 5, "mtr.variant": "kaplanis"}``.
+
+    VALUE is read as a TOML value (``5``, ``1.5``, ``true``, ``[1.0, 0.0, 0.0]``, ``"text"``); what is not
+    TOML is taken as the string given. Keys are checked by :func:`curiosity_replay.experiments.config.load_config`,
+    exactly as the keys of a profile overlay. Arrays become tuples (a run's overrides are hashed).
+
+    Returns:
+        ``None`` when no override was given (the run id of the plain profile), else the overrides.
+
+    Raises:
+        ValueError: an item without ``=``, an empty key, or a key given twice.
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"--set {item!r}: write KEY=VALUE, e.g. --set eval_episodes=5 or --set detector.k=3000")
+        if key in out:
+            raise ValueError(f"--set {key}: given twice ({out[key]!r} and {raw!r}); give each key once")
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw.strip()
+        out[key] = tuple(value) if isinstance(value, list) else value
+    return out or None
+
+
+def _check_overrides(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The --set overrides, validated against the (env, setting, profile) like a profile overlay."""
+    overrides = parse_set(args.overrides)
+    if overrides is not None:
+        try:
+            load_config(args.env, args.setting, args.profile, overrides)
+        except ValueError as err:
+            raise ValueError(f"--set: {err}") from None
+    return overrides
+
+
+def _positive(value: int | None, name: str, parser: argparse.ArgumentParser) -> None:
+    if value is not None and value < 1:
+        parser.error(f"{name} must be >= 1; got {value}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in ARTIFACT_COMMANDS:
+        print(f"error: {argv[0]} is not a library command; use {ARTIFACT_COMMANDS[argv[0]]}", file=sys.stderr)
+        return 2
+    parser = argparse.ArgumentParser(prog="python -m curiosity_replay", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="one run")
+    _add_run_args(run)
+    run.add_argument("--buffer", required=True, help="fifo, hrb, mtr, hrbts, hcb, hcb_ts or oracle")
+    run.add_argument("--seed", type=int, required=True)
+    run.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    sweep = sub.add_parser("sweep", help="a grid of runs")
+    _add_run_args(sweep)
+    sweep.add_argument("--buffers", default="all", help="'all' (the paper's five) or a comma-separated list")
+    sweep.add_argument("--seeds", default="0-7", help="e.g. 0-7, 0,2,5 (inclusive ranges)")
+    sweep.add_argument("--workers", type=int, default=2, help="parallel runs (one torch thread each)")
+    sweep.add_argument("--executor", default="local", choices=["local", "ray"])
+    sweep.add_argument("--address", default=None, help="Ray cluster address (e.g. ray://host:10001 or auto)")
+
+    args, rest = parser.parse_known_args(argv)
+    if rest:
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    _positive(args.checkpoint_every, "--checkpoint-every", parser)
+    try:
+        if args.paper_dir:
+            paths.set_paper_dir(args.paper_dir)
+        if args.results is None:
+            args.results = str(paths.results_dir())
+        overrides = _check_overrides(args)
+        if args.command == "run":
+            _positive(args.threads, "--threads", parser)
+            stored = run_experiment(args.env, args.setting, args.buffer, args.seed, args.profile,
+                                    results=args.results, checkpoint_every=args.checkpoint_every,
+                                    overrides=overrides, threads=args.threads, device=args.device,
+                                    tensorboard=args.tensorboard)
+            print(f"{stored.path}  ({stored.meta['wall_time_s']:.1f} s)")
+            return 0
+        _positive(args.workers, "--workers", parser)
+        jobs = make_jobs(args.env, args.setting, parse_buffers(args.buffers), parse_seeds(args.seeds),
+                         args.profile, args.results, args.checkpoint_every, overrides, device=args.device,
+                         tensorboard=args.tensorboard)
+        summaries = run_sweep(jobs, workers=args.workers, executor=args.executor, address=args.address)
+        skipped = sum(1 for s in summaries if s.get("skipped"))
+        print(f"{len(summaries)} runs in {args.results}: {len(summaries) - skipped} run now, {skipped} already done")
+        return 0
+    except (ValueError, FileNotFoundError) as err:
+        parser.exit(2, f"error: {err}\n")
+    return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
