@@ -32,8 +32,8 @@ FRESH = textwrap.dedent("""
         # Gymnasium < 1.0 ran the plugins at `import gymnasium`: the bare id works as it is.
         envs = [gym.make(i) for i in ids]
     else:
-        # Gymnasium >= 1.0 has no plugin loader: its own "module:id" form imports the registering module.
-        envs = [gym.make("curiosity_replay.tasks.envs:" + ids[0])]
+        # Gymnasium >= 1.0 has no plugin loader: its own "module:id" form imports the package, which registers.
+        envs = [gym.make("curiosity_replay:" + ids[0])]
         # ... and the installed entry point is what a plugin loader would call.
         found[0].load()()
         envs += [gym.make(i) for i in ids[1:]]
