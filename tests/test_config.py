@@ -454,7 +454,7 @@ def test_wrong_values_raise_with_the_field_its_source_and_the_allowed_values(ove
 
 
 def test_sine_setting_needs_a_valid_frequency():
-    with pytest.raises(ValueError, match=r"sine_freq must be a finite real number > 0 \(paper: 1e-4\); got -1.0"):
+    with pytest.raises(ValueError, match=r"sine_freq must be a finite real number > 0 \(Table 3: 0.0001\); got -1.0"):
         load_config("hopper", "sine", overrides={"sine_freq": -1.0})
     with pytest.raises(ValueError, match="sine_freq must be set for the sine setting"):
         load_config("hopper", "sine", overrides={"sine_freq": None})
@@ -493,16 +493,17 @@ def test_unknown_section_and_bad_rows_in_a_hyperparam_file(paper_copy):
 
 
 @pytest.mark.parametrize(("file", "old", "new", "pattern"), [
+    # the schedule rows are read (and checked) by curiosity_replay.tasks.schedules; its message reaches here
     ("table4_frequent.toml", "118155, 123155, 141158, 146158]", "118155, 123155, 141158, 141158, 146158]",
-     r"table4_frequent.toml \[pendulum\]: variable_changed_at = .* does not match curiosity_replay.tasks.schedules"),
-    ("table4_frequent.toml", "0, 86067, 111067,", "0, 86067, 111068,",
-     r"\[hopper.as_run\]: variable_changed_at"),
+     r"table4_frequent.toml \[pendulum\]: variable_changed_at = .*must be strictly increasing"),
+    ("table4_frequent.toml", "0, 86067, 111067,", "0, 86067, 1110670,", r"\[hopper.as_run\]: variable_changed_at"),
     ("table2_prolonged.toml", "total_no_steps = 150000", "total_no_steps = 30000",
-     r"\[pendulum\]: total_no_steps = 30000 does not match"),
+     r"\[pendulum\]: variable_changed_at = \[0, 20000, 120000\]: .* below total_no_steps = 30000"),
     ("table3_sine.toml", "min_and_max_values = [1.0, 1.8]", "min_and_max_values = [1.8, 1.0]",
-     r"min_and_max_values = \[1.8, 1.0\] does not match"),
-    ("metaworld_prolonged.toml", '"reach-v3"', '"reach-v2"', r"task_names"),
-    ("table2_prolonged.toml", 'base_algorithm = "SAC"', 'base_algorithm = "TD3"', r"base_algorithm"),
+     r"min_and_max_values = \[1.8, 1.0\]: must be \[min, max\]"),
+    ("metaworld_prolonged.toml", '"reach-v3", ', "", r"task_names = .*one task name per task index"),
+    ("table2_prolonged.toml", 'base_algorithm = "SAC"', 'base_algorithm = "TD3"',
+     r"\[pendulum\]: base_algorithm = 'TD3': this project implements 'SAC' only"),
     ("table2_prolonged.toml", "n_k_m = [600, 8000, 1.5]", "n_k_m = [600, 8000]", r"n_k_m must be a list \[n, k, m\]"),
     ("table2_prolonged.toml", "batch_size = 512", 'batch_size = "512"',
      r"batch_size must be an integer >= 1; got '512' \[batch_size from .*table2_prolonged.toml \[pendulum\]\]"),
@@ -517,6 +518,20 @@ def test_hyperparam_file_errors_name_the_file(paper_copy, file, old, new, patter
         env = "hopper"
     with pytest.raises(ValueError, match=pattern):
         load_config(env, setting)
+
+
+def test_the_tables_schedule_rows_are_the_runs_schedule(paper_copy):
+    """One home: editing a schedule row of a table changes the run's schedule, config and run id."""
+    before = {key: load_config(*key).config_hash() for key in (("hopper", "frequent"), ("metaworld", "prolonged"))}
+    edit(paper_copy / "hyperparams" / "table4_frequent.toml", "0, 86067, 111067,", "0, 86067, 111068,")
+    edit(paper_copy / "hyperparams" / "metaworld_prolonged.toml", '"reach-v3"', '"reach-v2"')
+    assert load_config("hopper", "frequent", overrides={"schedule_variant": "as_run"}).change_points[2] == 111068
+    assert load_config("hopper", "frequent").config_hash() == before[("hopper", "frequent")]  # table4 untouched
+    mw = load_config("metaworld", "prolonged")
+    assert mw.task_names[0] == "reach-v2" and mw.config_hash() == before[("metaworld", "prolonged")]
+    edit(paper_copy / "hyperparams" / "metaworld_prolonged.toml", "[0, 50000, 150000]", "[0, 60000, 150000]")
+    mw = load_config("metaworld", "prolonged")
+    assert mw.change_points == (0, 60000, 150000) and mw.config_hash() != before[("metaworld", "prolonged")]
 
 
 @pytest.mark.parametrize(("text", "pattern"), [

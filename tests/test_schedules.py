@@ -6,11 +6,20 @@ module under test.
 
 from __future__ import annotations
 
+import ast
 import math
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from curiosity_replay import paths
+from curiosity_replay.tasks import schedules as S
 from curiosity_replay.tasks.schedules import (
     ENVS,
     SETTINGS,
@@ -19,9 +28,11 @@ from curiosity_replay.tasks.schedules import (
     Phase,
     ProlongedSchedule,
     SineSchedule,
+    TableError,
     make_schedule,
     nearest_task,
     scale_time,
+    schedule_rows,
 )
 
 # --- Table 2 (prolonged), SPEC §4.4 and §2 j -----------------------------------------------------------
@@ -408,3 +419,196 @@ def test_every_setting_and_env_is_covered():
         (e, st) for e in ENVS for st in SETTINGS_BY_ENV[e]
     } == {("pendulum", "prolonged"), ("pendulum", "frequent"), ("pendulum", "sine"), ("hopper", "prolonged"),
           ("hopper", "frequent"), ("hopper", "sine"), ("walker2d", "prolonged"), ("metaworld", "prolonged")}
+
+
+# ---------------------------------------------------------------------------------------------------
+# The tables are the one source (issue 16)
+# ---------------------------------------------------------------------------------------------------
+
+HYPERPARAMS = Path(__file__).resolve().parents[1] / "paper" / "hyperparams"
+
+
+def _toml(name):
+    return tomllib.loads((HYPERPARAMS / name).read_text())
+
+
+@pytest.fixture
+def tables(tmp_path, monkeypatch):
+    """A writable copy of paper/hyperparams selected through $CURIOSITY_REPLAY_PAPER_DIR."""
+    dst = tmp_path / "paper" / "hyperparams"
+    shutil.copytree(HYPERPARAMS, dst)
+    monkeypatch.setenv(paths.PAPER_DIR_ENV, str(tmp_path / "paper"))
+    return dst
+
+
+def _edit(path, old, new):
+    text = path.read_text()
+    assert old in text, f"{old!r} not in {path}"
+    path.write_text(text.replace(old, new, 1))
+
+
+def test_module_constants_are_the_tables_rows():
+    t2, t3, t4, mw = (_toml(f) for f in ("table2_prolonged.toml", "table3_sine.toml", "table4_frequent.toml",
+                                         "metaworld_prolonged.toml"))
+    prolonged = {**t2, **mw}
+    for env in ENVS:
+        sec = prolonged[env]
+        assert S.TOTAL_STEPS[env] == sec["total_no_steps"]
+        assert S.PARAM_NAMES[env] == sec["environment_variable_changed"]
+        assert S.PROLONGED_SEGMENTS[env] == (tuple(sec["variable_changed_at"]), tuple(sec["changed_variable_value"]))
+        assert S.TEST_VALUES[env] == tuple(sorted(set(sec["changed_variable_value"])))
+    for env in ("pendulum", "hopper"):
+        assert S.TEST_VALUES[env] == tuple(t3[env]["test_values"])
+        assert S.SINE_FREQS[env] == t3[env]["sine_freq"]
+        assert (SineSchedule(env).min_value, SineSchedule(env).max_value) == tuple(t3[env]["min_and_max_values"])
+        for variant, sec in (("table4", t4[env]), ("as_run", t4[env]["as_run"])):
+            assert S.FREQUENT_SEGMENTS[(env, variant)] == (tuple(sec["variable_changed_at"]),
+                                                           tuple(sec["changed_variable_value"]))
+    assert S.METAWORLD_TASKS == tuple(mw["metaworld"]["task_names"])
+    assert S.SETTINGS_BY_ENV == {e: tuple(s for s in SETTINGS if (e, s) in S.HYPERPARAM_FILES) for e in ENVS}
+    # the types a run's config (and so its run id) is written with: int steps, float values, int task indices
+    assert all(type(v) is float for e in ("pendulum", "hopper", "walker2d") for v in S.TEST_VALUES[e])
+    assert all(type(v) is int for v in S.TEST_VALUES["metaworld"])
+
+
+def test_controls_are_edits_of_the_prolonged_table():
+    cps, values = S.PROLONGED_SEGMENTS["pendulum"]
+    assert S.PROLONGED_CONTROL_SEGMENTS[("pendulum", "stationary")] == ((0,), (1.0,)) == (cps[:1], values[:1])
+    assert S.PROLONGED_CONTROL_SEGMENTS[("pendulum", "shifted")] == ((0, 60_000, 120_000), (1.0, 1.4, 1.8))
+    assert ProlongedSchedule("pendulum", variant="shifted").change_points == (0, 60_000, 120_000)
+
+
+def test_caption_snapshot_times_are_change_points_or_T():
+    for (env, setting, variant), times in S.CAPTION_SNAPSHOT_TIMES.items():
+        s = make_schedule(env, setting, schedule_variant=variant)
+        assert set(times) <= {*s.change_points, s.total_steps}, (env, setting, variant)
+
+
+def test_schedules_module_holds_no_number_the_tables_print():
+    """Every numeric literal of schedules.py outside the caption times is not a table number."""
+    printed: set[float] = set()
+
+    def collect(x):
+        if isinstance(x, dict):
+            for k, v in x.items():
+                if k not in ("batch_size", "hidden_layer", "max_steps_per_episode") and not k.startswith(
+                        ("sac_", "mtr_", "eval_", "warmup", "curiosity_", "n_", "total_buffer", "fifo", "no_of",
+                         "forward", "action")):
+                    collect(v)
+        elif isinstance(x, list):
+            for v in x:
+                collect(v)
+        elif isinstance(x, (int, float)) and not isinstance(x, bool):
+            printed.add(x)
+
+    for f in sorted(HYPERPARAMS.glob("*.toml")):
+        collect(_toml(f.name))
+    printed -= {0, 1, 2}  # task indices, also every loop's and formula's 0, 1, 2
+    source = Path(S.__file__).read_text()
+    tree = ast.parse(source)
+    skip: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.AnnAssign) and getattr(node.target, "id", "") == "CAPTION_SNAPSHOT_TIMES":
+            skip.update(id(n) for n in ast.walk(node))
+    found = [(n.lineno, n.value) for n in ast.walk(tree)
+             if isinstance(n, ast.Constant) and id(n) not in skip and not isinstance(n.value, bool)
+             and isinstance(n.value, (int, float)) and n.value in printed]
+    assert not found, f"schedules.py repeats numbers of paper/hyperparams: {found}"
+    assert 150_000 in printed and 141158 in printed and 1e-4 in printed and 13.4 in printed  # the scan sees them
+
+
+def test_schedules_follow_the_tables_of_the_paper_dir(tables):
+    _edit(tables / "table4_frequent.toml", "0, 86067, 111067,", "0, 86067, 111069,")
+    _edit(tables / "table2_prolonged.toml", "variable_changed_at = [0, 20000, 120000]",
+          "variable_changed_at = [0, 30000, 130000]")
+    assert FrequentSchedule("hopper", "as_run").change_points[2] == 111069
+    assert FrequentSchedule("hopper", "as_run").phases[0] == Phase(86067, 111069, 0)
+    assert ProlongedSchedule("pendulum").change_points == (0, 30000, 130000)
+    assert ProlongedSchedule("pendulum", variant="shifted").change_points == (0, 60000, 130000)
+    # a second edit of the same file is read again (the cache follows the file's version)
+    _edit(tables / "table2_prolonged.toml", "[0, 30000, 130000]", "[0, 40000, 130000]")
+    assert ProlongedSchedule("pendulum").change_points == (0, 40000, 130000)
+    assert schedule_rows("pendulum", "prolonged").path == tables / "table2_prolonged.toml"
+
+
+def test_tables_are_read_once_per_version(tables, monkeypatch):
+    schedule_rows("hopper", "prolonged")
+    reads = []
+    real = S.tomllib.load
+    monkeypatch.setattr(S.tomllib, "load", lambda fh: reads.append(fh.name) or real(fh))
+    for _ in range(3):
+        ProlongedSchedule("hopper")
+        SineSchedule("pendulum")
+    assert reads == []
+
+
+TABLE_ERRORS = [
+    ("table2_prolonged.toml", "total_no_steps = 150000 ", "# total_no_steps = 150000 ",
+     r"table2_prolonged.toml \[pendulum\]: missing row 'total_no_steps'"),
+    ("table2_prolonged.toml", "total_no_steps = 150000", "total_no_steps = 30000",
+     r"\[pendulum\]: variable_changed_at = \[0, 20000, 120000\]: must be strictly increasing .* below "
+     r"total_no_steps = 30000"),
+    ("table2_prolonged.toml", "total_no_steps = 150000", "total_no_steps = 1.5e5",
+     r"\[pendulum\]: total_no_steps = 150000.0: must be an integer"),
+    ("table4_frequent.toml", "118155, 123155, 141158, 146158]", "118155, 123155, 141158, 141158, 146158]",
+     r"table4_frequent.toml \[pendulum\]: variable_changed_at = .*must be strictly increasing"),
+    ("table4_frequent.toml", "changed_variable_value = [1.4, 1.0,", "changed_variable_value = [1.0,",
+     r"\[pendulum\]: changed_variable_value = .*one per change point \(variable_changed_at has 13\)"),
+    ("table4_frequent.toml", "1.4, 1.8, 1.4, 1.8, 1.4]\n\n[hopper]", "1.4, 1.8, 1.4, 1.8, 1.5]\n\n[hopper]",
+     r"\[pendulum.as_run\]: changed_variable_value visits .* both variants must visit the same three tasks"),
+    ("table4_frequent.toml", "changed_variable_value = [4.75, 0.75,", 'changed_variable_value = ["4.75", 0.75,',
+     r"\[hopper\]: changed_variable_value = \['4.75'.*list of finite numbers"),
+    ("table3_sine.toml", "min_and_max_values = [1.0, 1.8]", "min_and_max_values = [1.8, 1.0]",
+     r"table3_sine.toml \[pendulum\]: min_and_max_values = \[1.8, 1.0\]: must be \[min, max\] with min < max"),
+    ("table3_sine.toml", "test_values = [1.0, 1.4, 1.8]", "test_values = [1.0, 1.8]",
+     r"\[pendulum\]: test_values = \[1.0, 1.8\]: must be \[min, mid, max\] of min_and_max_values"),
+    ("table3_sine.toml", "sine_freq = 1e-4 ", "sine_freq = -1e-4 ", r"\[pendulum\]: sine_freq = -0.0001: must be"),
+    ("table3_sine.toml", "min_and_max_values = [0.75, 8.75]", "min_and_max_values = [0.5, 8.75]",
+     r"\[hopper\]: test_values = \[0.75, 4.75, 8.75\]: must be \[min, mid, max\]"),
+    ("table3_sine.toml", "test_values = [0.75, 4.75, 8.75]", "test_values = [0.75, 4.5, 8.75]",
+     r"table3_sine.toml \[hopper\] and .*table2_prolonged.toml \[hopper\] disagree on the test values"),
+    ("table2_prolonged.toml", 'environment_variable_changed = "length"', 'environment_variable_changed = "mass"',
+     r"\[pendulum\]: environment_variable_changed = 'mass': must be one of length, power, task"),
+    ("metaworld_prolonged.toml", '"reach-v3", "button-press-topdown-v3", "push-v3"', '"reach-v3"',
+     r"metaworld_prolonged.toml \[metaworld\]: task_names = \['reach-v3'\]: must list one task name per task"),
+    ("metaworld_prolonged.toml", "changed_variable_value = [0, 1, 2]", "changed_variable_value = [0, 1.0, 2]",
+     r"\[metaworld\]: changed_variable_value = \[0, 1.0, 2\]: must be a list of integer task indices"),
+    ("table4_frequent.toml", "[pendulum.as_run]", "[pendulum.as_ran]", r"\[pendulum\]: missing row 'as_run'"),
+    ("table2_prolonged.toml", "[walker2d]", "[walker]", r"table2_prolonged.toml: missing section \[walker2d\]"),
+    ("table2_prolonged.toml", "batch_size = 512", "batch_size = = 512", r"table2_prolonged.toml: not valid TOML"),
+]
+
+
+@pytest.mark.parametrize(("file", "old", "new", "pattern"), TABLE_ERRORS)
+def test_a_missing_or_malformed_row_names_the_file_section_and_row(tables, file, old, new, pattern):
+    _edit(tables / file, old, new)
+    with pytest.raises(TableError, match=pattern):
+        S.paper_tables()
+    with pytest.raises(ValueError, match=pattern):  # every schedule: the tables are checked as one set
+        ProlongedSchedule("hopper")
+
+
+def test_a_missing_table_names_the_file_and_the_fix(tables):
+    (tables / "table3_sine.toml").unlink()
+    with pytest.raises(TableError, match=r"table3_sine.toml: file not found.*CURIOSITY_REPLAY_PAPER_DIR"):
+        SineSchedule("pendulum")
+
+
+def test_a_wheel_layout_reads_the_packaged_tables(tmp_path):
+    """An installed package (no checkout around it) reads curiosity_replay/_paper/hyperparams."""
+    site = tmp_path / "site"
+    shutil.copytree(Path(S.__file__).resolve().parents[1], site / "curiosity_replay",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(HYPERPARAMS, site / "curiosity_replay" / "_paper" / "hyperparams")
+    _edit(site / "curiosity_replay" / "_paper" / "hyperparams" / "table2_prolonged.toml",
+          "variable_changed_at = [0, 250000, 350000]", "variable_changed_at = [0, 250000, 360000]")
+    env = {k: v for k, v in os.environ.items() if k != paths.PAPER_DIR_ENV}
+    env["PYTHONPATH"] = str(site)
+    out = subprocess.run([sys.executable, "-c", "from curiosity_replay.tasks import schedules as s; "
+                          "print(s.schedule_rows('walker2d', 'prolonged').path); "
+                          "print(s.ProlongedSchedule('walker2d').change_points)"],
+                         capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert out.returncode == 0, out.stderr
+    where, cps = out.stdout.splitlines()
+    assert Path(where) == site / "curiosity_replay" / "_paper" / "hyperparams" / "table2_prolonged.toml"
+    assert cps == "(0, 250000, 360000)"

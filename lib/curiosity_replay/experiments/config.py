@@ -4,7 +4,8 @@
 
 1. ``paper/hyperparams/<table>.toml``, the section of ``env``: Appendix B Table 2 (prolonged), Table 3
    (sine), Table 4 (frequent), or the Meta-World assumptions of SPEC §2 j. Its keys are the paper's row
-   labels; its schedule rows are checked against :mod:`curiosity_replay.tasks.schedules`.
+   labels; its schedule rows (T, change points, values, test tasks, sine range) are read by
+   :mod:`curiosity_replay.tasks.schedules`, the schedule's only source, and the other rows here.
 2. ``paper/profiles/<profile>.toml`` (not for ``profile="paper"``): top-level keys, then the ``[<env>]``
    section, then the ``[<env>.<setting>]`` section.
 3. ``overrides``: a dict with the same keys, nested (``{"detector": {"k": 100}}``) or dotted
@@ -58,17 +59,17 @@ from curiosity_replay.algos.buffers import MTR_VARIANTS
 from curiosity_replay.tasks.schedules import (
     CONTROL_SETTINGS,
     ENVS,
-    PARAM_NAMES,
+    HYPERPARAM_FILES,
     SCHEDULE_VARIANTS,
     SETTINGS,
     SETTINGS_BY_ENV,
-    TOTAL_STEPS,
-    FrequentSchedule,
     Phase,
     Schedule,
+    TableError,
     check_env_setting,
     make_schedule,
     scale_time,
+    schedule_rows,
 )
 
 __all__ = [
@@ -95,18 +96,6 @@ PAPER_DIR_ENV = paths.PAPER_DIR_ENV
 
 #: The profile without overlay: the paper's settings as printed (plus SPEC §2 decisions).
 PAPER_PROFILE = "paper"
-
-#: The hyper-parameter file of each (env, setting).
-HYPERPARAM_FILES: dict[tuple[str, str], str] = {
-    ("pendulum", "prolonged"): "table2_prolonged.toml",
-    ("hopper", "prolonged"): "table2_prolonged.toml",
-    ("walker2d", "prolonged"): "table2_prolonged.toml",
-    ("metaworld", "prolonged"): "metaworld_prolonged.toml",
-    ("pendulum", "sine"): "table3_sine.toml",
-    ("hopper", "sine"): "table3_sine.toml",
-    ("pendulum", "frequent"): "table4_frequent.toml",
-    ("hopper", "frequent"): "table4_frequent.toml",
-}
 
 #: Feeds of the curiosity-training FIFO (SPEC §2 b).
 CURIOSITY_FEEDS: tuple[str, ...] = ("evicted", "new")
@@ -171,8 +160,11 @@ _ROW_TO_PATH: dict[str, tuple[str, ...]] = {
     **{k: v for k, v in ALIASES.items() if k not in ("n_cur_networks", "cur_weights")},
     "schedule_variant": ("schedule_variant",),
 }
-# Rows that are checked, not mapped (the schedule rows belong to curiosity_replay.tasks.schedules).
-_CHECKED_ROWS = ("environment_variable_changed", "base_algorithm", "total_no_steps")
+# Rows that are not config fields: the schedule rows, which curiosity_replay.tasks.schedules reads (T and the
+# changed variable here; the setting's own rows in _required_rows), and the base algorithm, checked below.
+_UNMAPPED_ROWS = ("environment_variable_changed", "base_algorithm", "total_no_steps")
+#: The only base algorithm this project implements (Tables 2-4 print "SAC" for every run).
+_BASE_ALGORITHM = "SAC"
 
 
 class ConfigError(ValueError):
@@ -597,7 +589,7 @@ class RunConfig:
     @property
     def param_name(self) -> str:
         """The changed environment variable: ``length``, ``power`` or ``task``."""
-        return PARAM_NAMES[self.env]
+        return self.schedule.param_name
 
     @property
     def task_names(self) -> tuple[str, ...]:
@@ -721,7 +713,7 @@ def allowed_keys() -> tuple[str, ...]:
 
 
 def _required_rows(env: str, setting: str) -> tuple[str, ...]:
-    rows = [*_ROW_TO_PATH, *_CHECKED_ROWS]
+    rows = [*_ROW_TO_PATH, *_UNMAPPED_ROWS]
     rows.append("n_k_m" if setting == "prolonged" else "n_l_m")
     if setting == "sine":
         rows += ["min_and_max_values", "test_values"]
@@ -769,27 +761,9 @@ def _paper_layer(env: str, setting: str) -> tuple[dict[tuple[str, ...], Any], st
         raise ConfigError(f"{where}: {nkm_row} must be a list [n, k, m]; got {nkm!r}")
     out[("detector", "n")], out[("detector", "k")], out[("detector", "m")] = nkm
 
-    # The paper's schedule (sine_freq does not enter the rows checked here; RunConfig validates it).
-    schedule = make_schedule(env, setting)
-
-    def check(row: str, got: Any, want: Any, table: Mapping[str, Any] = sec, at: str = where) -> None:
-        if got != want:
-            raise ConfigError(
-                f"{at}: {row} = {table[row]!r} does not match curiosity_replay.tasks.schedules ({want!r}); the "
-                "schedules module owns the paper's schedules (edit both together), and runs select a different "
-                "schedule with schedule_variant, sine_freq or time_scale"
-            )
-
-    check("environment_variable_changed", sec["environment_variable_changed"], PARAM_NAMES[env])
-    check("base_algorithm", sec["base_algorithm"], "SAC")
-    check("total_no_steps", sec["total_no_steps"], TOTAL_STEPS[env])
-    if setting == "sine":
-        check("test_values", _as_tuple(sec["test_values"]), schedule.test_values)
-        lo, hi = schedule.test_values[0], schedule.test_values[-1]
-        check("min_and_max_values", _as_tuple(sec["min_and_max_values"]), (lo, hi))
-    else:
-        check("variable_changed_at", _as_tuple(sec["variable_changed_at"]), schedule.change_points)
-        check("changed_variable_value", _as_tuple(sec["changed_variable_value"]), schedule.values)
+    if sec["base_algorithm"] != _BASE_ALGORITHM:
+        raise ConfigError(f"{where}: base_algorithm = {sec['base_algorithm']!r}: this project implements "
+                          f"{_BASE_ALGORITHM!r} only (paper §3.4)")
     if setting == "frequent":
         sub = sec["as_run"]
         at = f"{path} [{env}.as_run]"
@@ -802,16 +776,13 @@ def _paper_layer(env: str, setting: str) -> tuple[dict[tuple[str, ...], Any], st
         for row in rows:
             if row not in sub:
                 raise ConfigError(f"{at}: missing key {row!r}; required keys: {', '.join(rows)}")
-        as_run = FrequentSchedule(env, "as_run")
-        check("variable_changed_at", _as_tuple(sub["variable_changed_at"]), as_run.change_points, sub, at)
-        check("changed_variable_value", _as_tuple(sub["changed_variable_value"]), as_run.values, sub, at)
-    if env == "metaworld":
-        check("task_names", _as_tuple(sec["task_names"]), schedule.task_names)
+    # The schedule rows are the schedules module's to read and check (it caches them); reading them here
+    # names a malformed row before the schedule is built.
+    try:
+        schedule_rows(env, setting)
+    except TableError as e:
+        raise ConfigError(str(e)) from None
     return out, where
-
-
-def _as_tuple(x: Any) -> Any:
-    return tuple(x) if isinstance(x, list) else x
 
 
 # --------------------------------------------------------------------------------------------------

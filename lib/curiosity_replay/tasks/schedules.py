@@ -11,8 +11,8 @@ value):
   ``variant="table4"`` (default) is Table 4 with its duplicated 141 158 removed; ``variant="as_run"``
   is what the authors' code actually ran (SPEC §2 m).
 * :class:`SineSchedule`: the parameter drifts at every step, value(t) = min + (sin(f·t)+1)/2·(max−min)
-  with f = ``sine_freq`` = 1e-4 (Table 3 with the in-range formula; SPEC §2 l, §4.5). The hidden task id
-  is the nearest of the three test values, exact ties to the lower index (SPEC §2 dd).
+  with f = ``sine_freq``, Table 3's factor by default (Table 3 with the in-range formula; SPEC §2 l, §4.5).
+  The hidden task id is the nearest of the three test values, exact ties to the lower index (SPEC §2 dd).
 
 Every schedule offers the same face: ``value(step)``, ``task_id(step)`` (0-based; reports write "Task 1…3"
 for 0…2), the vectorised ``values_array(steps)`` / ``task_ids(steps)``, ``change_points`` (including 0),
@@ -20,6 +20,18 @@ for 0…2), the vectorised ``values_array(steps)`` / ``task_ids(steps)``, ``chan
 ``windows`` (every segment as [start, end)), ``phases`` (the windows of the paper's Tables 5-9 with
 their task), and ``snapshot_times`` (SPEC §2 cc: every change point, T and every figure-caption time of
 SPEC §5.3).
+
+Where the numbers live. Every number the hyper-parameter tables print (T, the change points and values,
+the test tasks, the sine range and frequency, the changed variable, the Meta-World task names) is read from
+``paper/hyperparams/*.toml`` (:data:`HYPERPARAM_FILES`; the directory is
+:func:`curiosity_replay.paths.paper_dir`'s, so an installed wheel reads its packaged copy) and is written
+nowhere else. :func:`schedule_rows` reads the schedule rows, checks their shape (a missing or malformed row
+raises :class:`TableError` naming the file, the section and the row) and caches them per version of the
+files. The module constants (:data:`TOTAL_STEPS`, :data:`PROLONGED_SEGMENTS`, :data:`FREQUENT_SEGMENTS`,
+:data:`TEST_VALUES` …) are views of the tables taken at import; a schedule reads the tables of the paper
+directory in force when it is built. What no table prints stays in this module, each with its reason: the
+segments the results Tables 8/9 report as phases, the figure-caption snapshot times, the detector controls
+of issue 12 and the symbols of the task names.
 
 Time scaling. ``time_scale`` s ∈ (0, 1] multiplies T, every change point, every phase bound and every
 snapshot time, each rounded half-up to an int (:func:`scale_time`, exact decimal arithmetic, so the same
@@ -32,26 +44,35 @@ frequency is divided by s, so a scaled sine run covers the same number of period
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 import numbers
-from collections.abc import Sequence
+import tomllib
+from collections.abc import Mapping, Sequence
 from decimal import ROUND_HALF_UP, Decimal
-from typing import Any, NamedTuple
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 
+from curiosity_replay import paths
+
+_T = TypeVar("_T")
+
 __all__ = [
     "CAPTION_SNAPSHOT_TIMES",
-    "DEFAULT_SINE_FREQ",
     "ENVS",
     "FREQUENT_PHASES",
     "FREQUENT_SEGMENTS",
+    "HYPERPARAM_FILES",
     "METAWORLD_TASKS",
     "PARAM_NAMES",
     "PROLONGED_SEGMENTS",
     "SCHEDULE_VARIANTS",
     "SETTINGS",
     "SETTINGS_BY_ENV",
+    "SINE_FREQS",
     "CONTROL_SETTINGS",
     "PROLONGED_CONTROL_SEGMENTS",
     "TEST_VALUES",
@@ -60,15 +81,19 @@ __all__ = [
     "Phase",
     "ProlongedSchedule",
     "Schedule",
+    "ScheduleRows",
     "SineSchedule",
+    "TableError",
     "check_env_setting",
     "make_schedule",
     "nearest_task",
+    "paper_tables",
     "scale_time",
+    "schedule_rows",
 ]
 
 # --------------------------------------------------------------------------------------------------
-# The paper's numbers
+# Names
 # --------------------------------------------------------------------------------------------------
 
 #: Environments, in the paper's order (Meta-World last: it has no Appendix B table; SPEC §2 j).
@@ -77,12 +102,22 @@ ENVS: tuple[str, ...] = ("pendulum", "hopper", "walker2d", "metaworld")
 #: The three drift settings of paper §3.2.
 SETTINGS: tuple[str, ...] = ("prolonged", "frequent", "sine")
 
-#: Which settings the paper ran per environment (SPEC §1, §4.7).
+#: The hyper-parameter table of each (env, setting) the paper ran, under ``paper/hyperparams``: Appendix B
+#: Table 2 (prolonged), Table 3 (sine), Table 4 (frequent), and the Meta-World assumptions of SPEC §2 j.
+HYPERPARAM_FILES: dict[tuple[str, str], str] = {
+    ("pendulum", "prolonged"): "table2_prolonged.toml",
+    ("hopper", "prolonged"): "table2_prolonged.toml",
+    ("walker2d", "prolonged"): "table2_prolonged.toml",
+    ("metaworld", "prolonged"): "metaworld_prolonged.toml",
+    ("pendulum", "sine"): "table3_sine.toml",
+    ("hopper", "sine"): "table3_sine.toml",
+    ("pendulum", "frequent"): "table4_frequent.toml",
+    ("hopper", "frequent"): "table4_frequent.toml",
+}
+
+#: Which settings the paper ran per environment (SPEC §1, §4.7): those with a table.
 SETTINGS_BY_ENV: dict[str, tuple[str, ...]] = {
-    "pendulum": SETTINGS,
-    "hopper": SETTINGS,
-    "walker2d": ("prolonged",),
-    "metaworld": ("prolonged",),
+    env: tuple(s for s in SETTINGS if (env, s) in HYPERPARAM_FILES) for env in ENVS
 }
 
 #: Variants of the schedules: ``table4`` (every setting), ``as_run`` (frequent; SPEC §2 m, §4.6), and the
@@ -91,79 +126,12 @@ SCHEDULE_VARIANTS: tuple[str, ...] = ("table4", "as_run", "stationary", "shifted
 FREQUENT_VARIANTS: tuple[str, ...] = ("table4", "as_run")
 PROLONGED_VARIANTS: tuple[str, ...] = ("table4", "stationary", "shifted")
 
-#: Controls for claim (g), "the detector finds the true boundaries" (issue 12): not settings of the paper.
-#: ``stationary`` is the prolonged stream with no change at all (its first task for the whole of T), so
-#: every detection on it is a false one; ``shifted`` moves the first change point from 20 000 to 60 000
-#: and keeps the second (120 000), so a detector that follows the stream must move its first detection
-#: with it. Both keep T, so every other quantity (N, k, evaluation cadence) is the prolonged setting's.
-#: Keyed by (env, variant) -> (change points, values) in paper steps; time_scale applies as usual.
-PROLONGED_CONTROL_SEGMENTS: dict[tuple[str, str], tuple[tuple[int, ...], tuple[float, ...]]] = {
-    ("pendulum", "stationary"): ((0,), (1.0,)),
-    ("pendulum", "shifted"): ((0, 60_000, 120_000), (1.0, 1.4, 1.8)),
-}
-
 #: Setting names that select a control: ``--setting prolonged_stationary`` is the prolonged setting with
 #: ``schedule_variant = "stationary"`` (its config says setting ``prolonged``; the variant is in the config
 #: and so in the run id, while every existing setting keeps its config and run id).
 CONTROL_SETTINGS: dict[str, tuple[str, str]] = {
     "prolonged_stationary": ("prolonged", "stationary"),
     "prolonged_shifted": ("prolonged", "shifted"),
-}
-
-#: The paper's sine factor (Table 3 formula, "sin(t·10⁻⁴)"; SPEC §2 l).
-DEFAULT_SINE_FREQ: float = 1e-4
-
-#: The parameter each environment changes (Appendix B row "Environment variable changed").
-PARAM_NAMES: dict[str, str] = {"pendulum": "length", "hopper": "power", "walker2d": "power", "metaworld": "task"}
-
-#: The three test (evaluation) tasks: minimum, middle and maximum of the range (Appendix B; SPEC §4.7).
-#: Meta-World's values are task indices into :data:`METAWORLD_TASKS`.
-TEST_VALUES: dict[str, tuple[float, ...]] = {
-    "pendulum": (1.0, 1.4, 1.8),
-    "hopper": (0.75, 4.75, 8.75),
-    "walker2d": (1.4, 7.4, 13.4),
-    "metaworld": (0, 1, 2),
-}
-
-#: Meta-World v3 tasks in schedule order (SPEC §2 j, §4.3; the paper used the v2 versions).
-METAWORLD_TASKS: tuple[str, ...] = ("reach-v3", "button-press-topdown-v3", "push-v3")
-
-#: T in env steps, warm-up included (Tables 2-4 "Total no steps"; SPEC §4.7; Meta-World SPEC §2 j).
-#: The sine and frequent settings use the same T as the prolonged one.
-TOTAL_STEPS: dict[str, int] = {"pendulum": 150_000, "hopper": 400_000, "walker2d": 400_000, "metaworld": 200_000}
-
-#: Prolonged setting: (change points, values), Table 2 rows "Variable changed at" / "Changed variable
-#: value" (SPEC §4.4); Meta-World from Fig. 15's snapshot times (SPEC §2 j).
-PROLONGED_SEGMENTS: dict[str, tuple[tuple[int, ...], tuple[float, ...]]] = {
-    "pendulum": ((0, 20_000, 120_000), (1.0, 1.4, 1.8)),
-    "hopper": ((0, 50_000, 350_000), (0.75, 4.75, 8.75)),
-    "walker2d": ((0, 250_000, 350_000), (1.4, 7.4, 13.4)),
-    "metaworld": ((0, 50_000, 150_000), (0, 1, 2)),
-}
-
-_PENDULUM_FREQUENT_VALUES = (1.4, 1.0, 1.4, 1.8, 1.4, 1.0, 1.4, 1.0, 1.4, 1.8, 1.4, 1.8, 1.4)
-_HOPPER_FREQUENT_VALUES = (4.75, 0.75, 4.75, 8.75, 4.75, 0.75, 4.75, 0.75, 4.75, 8.75, 4.75, 8.75, 4.75)
-
-#: Frequent setting: (change points, values) per (env, variant). ``table4`` is Table 4 with the
-#: duplicated Pendulum 141 158 removed (13 change points, 13 values); ``as_run`` is what the authors'
-#: code ran: the first burst doubled, and Pendulum bursts one step short (SPEC §2 m, §4.6).
-FREQUENT_SEGMENTS: dict[tuple[str, str], tuple[tuple[int, ...], tuple[float, ...]]] = {
-    ("pendulum", "table4"): (
-        (0, 32275, 37275, 56602, 61602, 81694, 86694, 105977, 110977, 118155, 123155, 141158, 146158),
-        _PENDULUM_FREQUENT_VALUES,
-    ),
-    ("pendulum", "as_run"): (
-        (0, 32275, 42274, 56602, 61601, 81694, 86693, 105977, 110976, 118155, 123154, 141158, 146157),
-        _PENDULUM_FREQUENT_VALUES,
-    ),
-    ("hopper", "table4"): (
-        (0, 86067, 98567, 150939, 163439, 217851, 230351, 282606, 295106, 315080, 327580, 376422, 388922),
-        _HOPPER_FREQUENT_VALUES,
-    ),
-    ("hopper", "as_run"): (
-        (0, 86067, 111067, 150939, 163439, 217851, 230351, 282606, 295106, 315080, 327580, 376422, 388922),
-        _HOPPER_FREQUENT_VALUES,
-    ),
 }
 
 
@@ -178,17 +146,20 @@ class Phase(NamedTuple):
     task: int
 
 
-#: Phases of Tables 8 (Pendulum) and 9 (Hopper), frequent setting (SPEC §4.6, §5.3). The as_run windows
-#: are Table 9's printed ones for Hopper.
-FREQUENT_PHASES: dict[tuple[str, str], tuple[Phase, ...]] = {
-    ("pendulum", "table4"): (Phase(56602, 61602, 2), Phase(105977, 110977, 0), Phase(123155, 141158, 1)),
-    ("pendulum", "as_run"): (Phase(56602, 61601, 2), Phase(105977, 110976, 0), Phase(123154, 141158, 1)),
-    ("hopper", "table4"): (Phase(86067, 98567, 0), Phase(98567, 150939, 1), Phase(315080, 327580, 2)),
-    ("hopper", "as_run"): (Phase(86067, 111067, 0), Phase(111067, 150939, 1), Phase(315080, 327580, 2)),
-}
+# --------------------------------------------------------------------------------------------------
+# What no hyper-parameter table prints (each with its reason)
+# --------------------------------------------------------------------------------------------------
+
+#: The segments that the results Tables 8 (Pendulum) and 9 (Hopper) report as phases, frequent setting
+#: (SPEC §4.6, §5.3), as 0-based segment numbers of the schedule: a results table is not a hyper-parameter
+#: table, so its choice of segments lives here, while the bounds are the segments' own (table4_frequent.toml;
+#: the as_run phases are the as_run segments, Table 9's printed windows for Hopper).
+RESULTS_TABLE_SEGMENTS: dict[str, tuple[int, ...]] = {"pendulum": (3, 7, 10), "hopper": (1, 2, 9)}
 
 #: Composition-snapshot times named in figure captions (SPEC §5.3): Figs. 10, 11, 15, 16 (prolonged) and
-#: 18, 19 (frequent), keyed by (env, setting, variant). The sine figures (22-25) name none.
+#: 18, 19 (frequent), keyed by (env, setting, variant). The sine figures (22-25) name none. They are what
+#: the captions print (the figures, not Appendix B), so they stay here; each is a change point or T of its
+#: schedule (tests/test_schedules.py checks it), and the as_run keys carry the as_run change points.
 CAPTION_SNAPSHOT_TIMES: dict[tuple[str, str, str], tuple[int, ...]] = {
     ("pendulum", "prolonged", "table4"): (20_000, 120_000, 150_000),  # Fig. 10
     ("hopper", "prolonged", "table4"): (50_000, 350_000, 400_000),  # Fig. 11
@@ -200,7 +171,315 @@ CAPTION_SNAPSHOT_TIMES: dict[tuple[str, str, str], tuple[int, ...]] = {
     ("hopper", "frequent", "as_run"): (150939, 217851, 376422),  # Fig. 19 (unchanged by as_run)
 }
 
-_TASK_SYMBOLS = {"pendulum": "l", "hopper": "p", "walker2d": "p"}
+#: Controls for claim (g), "the detector finds the true boundaries" (issue 12): not settings of the paper, so
+#: no table prints them; each is an edit of the env's prolonged table. ``stationary`` is the prolonged stream
+#: with no change at all (its first task for the whole of T), so every detection on it is a false one;
+#: ``shifted`` moves the first change point to the step given here (Table 2: 20 000) and keeps the others, so
+#: a detector that follows the stream must move its first detection with it. Both keep T, so every other
+#: quantity (N, k, evaluation cadence) is the prolonged setting's. Keyed by (env, variant) -> the moved first
+#: change point in paper steps (``None``: no change point).
+_CONTROLS: dict[tuple[str, str], int | None] = {
+    ("pendulum", "stationary"): None,
+    ("pendulum", "shifted"): 60_000,
+}
+
+#: The symbol of each changed variable in the task names (``l=1.0``, ``p=0.75``): the paper's notation of
+#: the formulas (Table 3), not a row. ``task`` (Meta-World) names its tasks by the table's ``task_names``.
+_PARAM_SYMBOLS: dict[str, str] = {"length": "l", "power": "p"}
+_PARAM_NAMES_KNOWN: tuple[str, ...] = (*_PARAM_SYMBOLS, "task")
+
+
+# --------------------------------------------------------------------------------------------------
+# Reading the tables
+# --------------------------------------------------------------------------------------------------
+
+
+class TableError(ValueError):
+    """A schedule row of a hyper-parameter table is missing or malformed; the message names the file, the
+    section and the row, and says what the row must hold."""
+
+
+class ScheduleRows(NamedTuple):
+    """The schedule rows of one (env, setting) section of its hyper-parameter table, checked.
+
+    Attributes:
+        env, setting: the section and the setting of its file.
+        path: the TOML file read.
+        total_steps: row ``total_no_steps``, T in env steps (warm-up included).
+        param_name: row ``environment_variable_changed``: ``length``, ``power`` or ``task``.
+        test_values: the three test tasks, ascending (min, mid, max; SPEC §4.7): Table 3's ``test_values``
+            row, else the distinct values of ``changed_variable_value``.
+        segments: variant -> (change points, values), from ``variable_changed_at`` / ``changed_variable_value``:
+            ``table4`` (the section's rows) and, for the frequent setting, ``as_run`` (``[<env>.as_run]``);
+            empty for the sine setting. Values are floats, Meta-World's task indices ints.
+        sine_freq: row ``sine_freq`` (sine setting; else ``None``).
+        sine_range: row ``min_and_max_values`` as (min, max) (sine setting; else ``None``).
+        task_names: row ``task_names`` (Meta-World; else ``None``).
+    """
+
+    env: str
+    setting: str
+    path: Path
+    total_steps: int
+    param_name: str
+    test_values: tuple[Any, ...]
+    segments: Mapping[str, tuple[tuple[int, ...], tuple[Any, ...]]]
+    sine_freq: float | None
+    sine_range: tuple[float, float] | None
+    task_names: tuple[str, ...] | None
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _is_real(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _row(table: Mapping[str, Any], row: str, where: str) -> Any:
+    if row not in table:
+        raise TableError(f"{where}: missing row {row!r}; the schedule of this section is read from it")
+    return table[row]
+
+
+def _bad(where: str, row: str, value: Any, must: str) -> TableError:
+    return TableError(f"{where}: {row} = {value!r}: {must}")
+
+
+def _reals(table: Mapping[str, Any], row: str, where: str) -> tuple[float, ...]:
+    value = _row(table, row, where)
+    if not isinstance(value, list) or not value or not all(_is_real(v) for v in value):
+        raise _bad(where, row, value, "must be a non-empty list of finite numbers")
+    return tuple(float(v) for v in value)
+
+
+def _segments(table: Mapping[str, Any], where: str, total: int,
+              task_indices: bool) -> tuple[tuple[int, ...], tuple[Any, ...]]:
+    """(change points, values) of rows ``variable_changed_at`` / ``changed_variable_value``, checked."""
+    cps = _row(table, "variable_changed_at", where)
+    if (not isinstance(cps, list) or not cps or not all(_is_int(c) for c in cps) or cps[0] != 0
+            or any(b <= a for a, b in zip(cps, cps[1:], strict=False)) or cps[-1] >= total):
+        raise _bad(where, "variable_changed_at", cps, f"must be strictly increasing integer env steps starting at 0, "
+                   f"each below total_no_steps = {total}")
+    values = _row(table, "changed_variable_value", where)
+    if task_indices:
+        ok = isinstance(values, list) and all(_is_int(v) for v in values)
+        vals: tuple[Any, ...] = tuple(values) if ok else ()
+        must = "must be a list of integer task indices into task_names, one per change point"
+    else:
+        ok = isinstance(values, list) and all(_is_real(v) for v in values)
+        vals = tuple(float(v) for v in values) if ok else ()
+        must = "must be a list of finite numbers, one per change point"
+    if not ok or len(vals) != len(cps):
+        raise _bad(where, "changed_variable_value", values, f"{must} (variable_changed_at has {len(cps)})")
+    return tuple(cps), vals
+
+
+def _sine_rows(sec: Mapping[str, Any], where: str) -> tuple[float, tuple[float, float], tuple[float, ...]]:
+    """(sine_freq, (min, max), test values) of a Table 3 section, checked."""
+    freq = _row(sec, "sine_freq", where)
+    if not _is_real(freq) or freq <= 0:
+        raise _bad(where, "sine_freq", freq, "must be a finite number > 0 (radians per env step)")
+    rng = _reals(sec, "min_and_max_values", where)
+    if len(rng) != 2 or not rng[0] < rng[1]:
+        raise _bad(where, "min_and_max_values", sec["min_and_max_values"], "must be [min, max] with min < max")
+    tests = _reals(sec, "test_values", where)
+    if len(tests) != 3 or not tests[0] < tests[1] < tests[2] or (tests[0], tests[2]) != rng:
+        raise _bad(where, "test_values", sec["test_values"], f"must be [min, mid, max] of min_and_max_values = "
+                   f"{list(rng)} (min < mid < max)")
+    return float(freq), (rng[0], rng[1]), tests
+
+
+def _read_section(path: Path, data: Mapping[str, Any], env: str, setting: str) -> ScheduleRows:
+    where = f"{path} [{env}]"
+    sec = data.get(env)
+    if not isinstance(sec, dict):
+        raise TableError(f"{path}: missing section [{env}] (the {env} {setting} schedule is read from it)")
+    param = _row(sec, "environment_variable_changed", where)
+    if param not in _PARAM_NAMES_KNOWN:
+        raise _bad(where, "environment_variable_changed", param,
+                   f"must be one of {', '.join(_PARAM_NAMES_KNOWN)} (what this project's environments change)")
+    total = _row(sec, "total_no_steps", where)
+    if not _is_int(total) or total < 1:
+        raise _bad(where, "total_no_steps", total, "must be an integer number of env steps >= 1")
+    freq = rng = None
+    segments: dict[str, tuple[tuple[int, ...], tuple[Any, ...]]] = {}
+    if setting == "sine":
+        freq, rng, tests = _sine_rows(sec, where)
+    else:
+        segments["table4"] = _segments(sec, where, total, param == "task")
+        tests = tuple(sorted(set(segments["table4"][1])))
+        if setting == "frequent":
+            sub = _row(sec, "as_run", where)
+            if not isinstance(sub, dict):
+                raise _bad(where, "as_run", sub, f"must be a table [{env}.as_run] of the segments the authors ran")
+            segments["as_run"] = _segments(sub, f"{path} [{env}.as_run]", total, param == "task")
+            if set(segments["as_run"][1]) != set(tests):
+                raise TableError(f"{path} [{env}.as_run]: changed_variable_value visits "
+                                 f"{sorted(set(segments['as_run'][1]))}, [{env}] visits {list(tests)}: both "
+                                 "variants must visit the same three tasks")
+    if len(tests) != 3:
+        raise TableError(f"{where}: the schedule visits {len(tests)} distinct values {list(tests)}; the paper's "
+                         "settings have three test tasks (min, mid, max; SPEC §4.7)")
+    names = _task_names(sec, where, param, tests)
+    return ScheduleRows(env, setting, path, total, param, tests, MappingProxyType(segments), freq, rng, names)
+
+
+def _task_names(sec: Mapping[str, Any], where: str, param: str, tests: tuple[Any, ...]) -> tuple[str, ...] | None:
+    if param != "task":
+        return None
+    names = _row(sec, "task_names", where)
+    if (not isinstance(names, list) or not all(isinstance(n, str) and n for n in names)
+            or tuple(range(len(names))) != tests):
+        raise _bad(where, "task_names", names, f"must list one task name per task index {list(tests)}")
+    return tuple(names)
+
+
+def _load(path: Path, stamp: tuple[int, int] | None) -> dict[str, Any]:
+    if stamp is None:
+        raise TableError(f"{path}: file not found; the schedules are read from paper/hyperparams/ "
+                         f"({', '.join(sorted(set(HYPERPARAM_FILES.values())))}); set {paths.PAPER_DIR_ENV} "
+                         "(or pass --paper-dir) to a directory that has them")
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise TableError(f"{path}: not valid TOML ({e})") from None
+
+
+def _stamp(path: Path) -> tuple[int, int] | None:
+    """(mtime in ns, size) of a file, or None when it is missing: the version a cached read belongs to."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return None
+    return st.st_mtime_ns, st.st_size
+
+
+@functools.lru_cache(maxsize=8)
+def _read_tables(hdir: Path, stamps: tuple[tuple[str, tuple[int, int] | None], ...]
+                 ) -> Mapping[tuple[str, str], ScheduleRows]:
+    """Every (env, setting) section of the tables in ``hdir``, checked; cached per version of the files."""
+    files = {name: _load(hdir / name, stamp) for name, stamp in stamps}
+    out = {key: _read_section(hdir / name, files[name], *key) for key, name in HYPERPARAM_FILES.items()}
+    for env in ENVS:
+        first, *others = (out[(env, s)] for s in SETTINGS_BY_ENV[env])
+        for rows in others:
+            for what in ("param_name", "test_values"):
+                if getattr(rows, what) != getattr(first, what):
+                    raise TableError(
+                        f"{rows.path} [{env}] and {first.path} [{env}] disagree on the {what.replace('_', ' ')} "
+                        f"({getattr(rows, what)!r} vs {getattr(first, what)!r}): every table of an env describes "
+                        "the same three tasks (the environments map a value to its task id through them)"
+                    )
+    for env, segs in RESULTS_TABLE_SEGMENTS.items():
+        for variant, (cps, _) in out[(env, "frequent")].segments.items():
+            if max(segs) >= len(cps):
+                raise TableError(f"{out[(env, 'frequent')].path}: the {variant} segments of [{env}] are "
+                                 f"{len(cps)}; the results tables report segments {segs} as phases")
+    return MappingProxyType(out)
+
+
+def paper_tables() -> Mapping[tuple[str, str], ScheduleRows]:
+    """The schedule rows of every (env, setting), read from the paper directory in force (cached).
+
+    The files are read again only when one of them changes (its mtime or size).
+
+    Raises:
+        TableError: a file is missing or not TOML, or a schedule row is missing or malformed.
+        FileNotFoundError: the paper directory does not exist (:func:`curiosity_replay.paths.paper_dir`).
+    """
+    hdir = paths.paper_dir() / "hyperparams"
+    names = sorted(set(HYPERPARAM_FILES.values()))
+    return _read_tables(hdir, tuple((name, _stamp(hdir / name)) for name in names))
+
+
+def schedule_rows(env: str, setting: str) -> ScheduleRows:
+    """The checked schedule rows of (env, setting) (see :class:`ScheduleRows`).
+
+    Raises:
+        ValueError: unknown env or setting, or one the paper did not run for that env.
+        TableError: a schedule row of the tables is missing or malformed (the message names file and row).
+    """
+    check_env_setting(env, setting)
+    return paper_tables()[(env, setting)]
+
+
+def _frequent_phases(rows: ScheduleRows, variant: str) -> tuple[Phase, ...]:
+    """The phases of Tables 8/9: the :data:`RESULTS_TABLE_SEGMENTS` of the variant's segments."""
+    cps, values = rows.segments[variant]
+    ends = cps[1:] + (rows.total_steps,)
+    return tuple(Phase(cps[i], ends[i], rows.test_values.index(values[i])) for i in RESULTS_TABLE_SEGMENTS[rows.env])
+
+
+def _control_segments(rows: ScheduleRows, variant: str) -> tuple[tuple[int, ...], tuple[Any, ...]]:
+    """(change points, values) of a detector control (:data:`_CONTROLS`), from the prolonged table's rows."""
+    cps, values = rows.segments["table4"]
+    first = _CONTROLS[(rows.env, variant)]
+    if first is None:
+        return cps[:1], values[:1]
+    if not cps[0] < first < (cps[2] if len(cps) > 2 else rows.total_steps):
+        raise TableError(f"{rows.path} [{rows.env}]: the {variant!r} control moves the first change point to "
+                         f"{first}, which must lie between 0 and the next change point of {list(cps)}")
+    return (cps[0], first, *cps[2:]), values
+
+
+def _present(value: _T | None) -> _T:
+    """``value``, which the section's setting guarantees (the sine rows of Table 3, Meta-World's task names)."""
+    if value is None:
+        raise AssertionError("a row that _read_section requires for this setting was not read")
+    return value
+
+
+# The tables as read at import: the module constants below are views of them (a schedule reads the tables
+# again, from the cache, when it is built).
+_AT_IMPORT = paper_tables()
+
+#: T in env steps, warm-up included (row ``total_no_steps`` of Table 2 / the Meta-World table; SPEC §4.7,
+#: §2 j). A schedule takes T from its own setting's table (Tables 3 and 4 print the same T).
+TOTAL_STEPS: dict[str, int] = {env: _AT_IMPORT[(env, "prolonged")].total_steps for env in ENVS}
+
+#: The parameter each environment changes (row ``environment_variable_changed``).
+PARAM_NAMES: dict[str, str] = {env: _AT_IMPORT[(env, "prolonged")].param_name for env in ENVS}
+
+#: The three test (evaluation) tasks: minimum, middle and maximum of the range (SPEC §4.7); every table of
+#: an env names the same three. Meta-World's values are task indices into :data:`METAWORLD_TASKS`.
+TEST_VALUES: dict[str, tuple[float, ...]] = {env: _AT_IMPORT[(env, "prolonged")].test_values for env in ENVS}
+
+#: Meta-World v3 tasks in schedule order (row ``task_names``; SPEC §2 j, §4.3; the paper used the v2 versions).
+METAWORLD_TASKS: tuple[str, ...] = _present(_AT_IMPORT[("metaworld", "prolonged")].task_names)
+
+#: Prolonged setting: (change points, values), Table 2 rows "Variable changed at" / "Changed variable
+#: value" (SPEC §4.4); Meta-World from its assumptions table (SPEC §2 j).
+PROLONGED_SEGMENTS: dict[str, tuple[tuple[int, ...], tuple[float, ...]]] = {
+    env: _AT_IMPORT[(env, "prolonged")].segments["table4"] for env in ENVS
+}
+
+#: Frequent setting: (change points, values) per (env, variant). ``table4`` is Table 4 with the
+#: duplicated Pendulum 141 158 removed; ``as_run`` is what the authors' code ran, ``[<env>.as_run]`` of
+#: table4_frequent.toml: the first burst doubled, and Pendulum bursts one step short (SPEC §2 m, §4.6).
+FREQUENT_SEGMENTS: dict[tuple[str, str], tuple[tuple[int, ...], tuple[float, ...]]] = {
+    (env, variant): _AT_IMPORT[(env, "frequent")].segments[variant]
+    for env in ENVS if "frequent" in SETTINGS_BY_ENV[env] for variant in FREQUENT_VARIANTS
+}
+
+#: Phases of Tables 8 (Pendulum) and 9 (Hopper), frequent setting (SPEC §4.6, §5.3): the segments
+#: :data:`RESULTS_TABLE_SEGMENTS` of each variant.
+FREQUENT_PHASES: dict[tuple[str, str], tuple[Phase, ...]] = {
+    key: _frequent_phases(_AT_IMPORT[(key[0], "frequent")], key[1]) for key in FREQUENT_SEGMENTS
+}
+
+#: The sine factor f of Table 3 per env (row ``sine_freq``, the formula's "sin(t·10⁻⁴)"; SPEC §2 l).
+SINE_FREQS: dict[str, float] = {
+    env: _present(_AT_IMPORT[(env, "sine")].sine_freq) for env in ENVS if "sine" in SETTINGS_BY_ENV[env]
+}
+
+#: The detector controls (issue 12) as (change points, values) in paper steps, keyed by (env, variant):
+#: edits of the prolonged table (see ``_CONTROLS``); time_scale applies as usual.
+PROLONGED_CONTROL_SEGMENTS: dict[tuple[str, str], tuple[tuple[int, ...], tuple[float, ...]]] = {
+    key: _control_segments(_AT_IMPORT[(key[0], "prolonged")], key[1]) for key in _CONTROLS
+}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -297,10 +576,12 @@ class Schedule:
         self.env, _ = check_env_setting(env, self.setting)
         self.variant = _check_variant(variant)
         self.time_scale = _check_time_scale(time_scale)
-        self.total_steps: int = scale_time(TOTAL_STEPS[env], self.time_scale)
-        self.test_values: tuple[float, ...] = TEST_VALUES[env]
-        self.param_name: str = PARAM_NAMES[env]
-        self._integer_values = env == "metaworld"
+        # Every number of the schedule comes from its table (read now: a relocated paper directory applies).
+        self._rows = schedule_rows(env, self.setting)
+        self.total_steps: int = scale_time(self._rows.total_steps, self.time_scale)
+        self.test_values: tuple[float, ...] = self._rows.test_values
+        self.param_name: str = self._rows.param_name
+        self._integer_values = self.param_name == "task"
 
     # -- validation ---------------------------------------------------------------------------------
 
@@ -408,9 +689,9 @@ class Schedule:
     @property
     def task_names(self) -> tuple[str, ...]:
         """Human-readable names of the three test tasks (``l=1.0``; Meta-World: the v3 task names)."""
-        if self.env == "metaworld":
-            return METAWORLD_TASKS
-        sym = _TASK_SYMBOLS[self.env]
+        if self._rows.task_names is not None:
+            return self._rows.task_names
+        sym = _PARAM_SYMBOLS[self.param_name]
         return tuple(f"{sym}={v}" for v in self.test_values)
 
     @property
@@ -515,10 +796,11 @@ class _PiecewiseSchedule(Schedule):
 class ProlongedSchedule(_PiecewiseSchedule):
     """Prolonged setting: three tasks in sequence, no revisits (Table 2; SPEC §4.4, §2 j, §2 n).
 
-    Pendulum l = 1.0 / 1.4 / 1.8 on [0, 20k) / [20k, 120k) / [120k, 150k); Hopper p = 0.75 / 4.75 / 8.75
-    on [0, 50k) / [50k, 350k) / [350k, 400k); Walker2d p = 1.4 / 7.4 / 13.4 on [0, 250k) / [250k, 350k) /
-    [350k, 400k); Meta-World reach → button-press-topdown → push (values 0 / 1 / 2) on [0, 50k) /
-    [50k, 150k) / [150k, 200k). The phases of Tables 5-7 are these windows (not Table 5's caption, SPEC §8.3).
+    The segments are the rows ``variable_changed_at`` / ``changed_variable_value`` of Table 2
+    (``table2_prolonged.toml``; Meta-World: ``metaworld_prolonged.toml``, SPEC §2 j): min → mid → max for
+    Pendulum and Hopper, and for Walker2d, whose dominant task is the first; Meta-World reach →
+    button-press-topdown → push (task indices 0 / 1 / 2). The phases of Tables 5-7 are these windows (not
+    Table 5's caption, SPEC §8.3). The controls ``stationary`` and ``shifted`` (issue 12) edit these rows.
 
     Args:
         env: any of :data:`ENVS`.
@@ -541,16 +823,16 @@ class ProlongedSchedule(_PiecewiseSchedule):
                 "of issue 12)"
             )
         if self.variant == "table4":
-            cps, values = PROLONGED_SEGMENTS[env]
-        elif (env, self.variant) in PROLONGED_CONTROL_SEGMENTS:
-            cps, values = PROLONGED_CONTROL_SEGMENTS[(env, self.variant)]
+            cps, values = self._rows.segments["table4"]
+        elif (env, self.variant) in _CONTROLS:
+            cps, values = _control_segments(self._rows, self.variant)
         else:
-            have = sorted({e for e, _ in PROLONGED_CONTROL_SEGMENTS})
+            have = sorted({e for e, _ in _CONTROLS})
             raise ValueError(f"the {self.variant!r} control of the prolonged setting is defined for "
                              f"{', '.join(have)} only; got env {env!r}")
         phases = tuple(
-            Phase(a, b, TEST_VALUES[env].index(v))
-            for a, b, v in zip(cps, cps[1:] + (TOTAL_STEPS[env],), values, strict=True)
+            Phase(a, b, self.test_values.index(v))
+            for a, b, v in zip(cps, cps[1:] + (self._rows.total_steps,), values, strict=True)
         )
         self._init_segments(cps, values, phases)
 
@@ -575,24 +857,24 @@ class FrequentSchedule(_PiecewiseSchedule):
         if self.variant not in FREQUENT_VARIANTS:
             raise ValueError(f"schedule_variant={variant!r} does not exist for the frequent setting; it has "
                              f"{', '.join(FREQUENT_VARIANTS)} (SPEC §2 m)")
-        cps, values = FREQUENT_SEGMENTS[(env, self.variant)]
-        self._init_segments(cps, values, FREQUENT_PHASES[(env, self.variant)])
+        cps, values = self._rows.segments[self.variant]
+        self._init_segments(cps, values, _frequent_phases(self._rows, self.variant))
 
 
 class SineSchedule(Schedule):
     """Every-timestep sine setting (Table 3 with the in-range formula; SPEC §2 l, §4.5).
 
     value(t) = min + (sin(f·t) + 1)/2 · (max − min), f = ``sine_freq`` / ``time_scale``. It starts at the
-    midpoint (Pendulum 1.4, Hopper 4.75) and stays inside [min, max] (the paper's printed formula
-    min + sin(1e-4·t)·(max − min) would leave the range). The hidden task id is the nearest of the three
-    test values (min, mid, max), exact ties to the lower index (SPEC §2 dd).
+    midpoint of Table 3's ``min_and_max_values`` and stays inside [min, max] (the paper's printed formula
+    min + sin(f·t)·(max − min) would leave the range). The hidden task id is the nearest of the three
+    test values (Table 3's ``test_values``: min, mid, max), exact ties to the lower index (SPEC §2 dd).
 
     The schedule has no change points, windows or phases (empty tuples); ``snapshot_times`` is (0, T).
 
     Args:
         env: ``pendulum`` or ``hopper``.
-        sine_freq: f in radians per paper-time step (default 1e-4, the paper's factor; the authors' latest
-            code used 4e-5 for Pendulum and 2e-5 for Hopper).
+        sine_freq: f in radians per paper-time step (``None``: Table 3's ``sine_freq`` row, the paper's
+            factor; the authors' latest code used 4e-5 for Pendulum and 2e-5 for Hopper).
         time_scale: factor on T; the frequency is divided by it so the number of periods is unchanged.
 
     Raises:
@@ -601,9 +883,12 @@ class SineSchedule(Schedule):
 
     setting = "sine"
 
-    def __init__(self, env: str, sine_freq: float = DEFAULT_SINE_FREQ, *, variant: str = "table4",
+    def __init__(self, env: str, sine_freq: float | None = None, *, variant: str = "table4",
                  time_scale: float = 1.0) -> None:
         super().__init__(env, variant=variant, time_scale=time_scale)
+        table_freq, (lo, hi) = _present(self._rows.sine_freq), _present(self._rows.sine_range)
+        if sine_freq is None:
+            sine_freq = table_freq
         if self.variant != "table4":
             raise ValueError(
                 f"schedule_variant={variant!r} exists only for the frequent setting; the sine setting has "
@@ -615,12 +900,12 @@ class SineSchedule(Schedule):
             or not math.isfinite(float(sine_freq))
             or float(sine_freq) <= 0.0
         ):
-            raise ValueError(f"sine_freq must be a finite real number > 0 (paper: 1e-4); got {sine_freq!r}")
+            raise ValueError(f"sine_freq must be a finite real number > 0 (Table 3: {table_freq!r}); got {sine_freq!r}")
         self.sine_freq: float = float(sine_freq)
         #: Effective angular frequency per (scaled) env step.
         self.freq: float = self.sine_freq / self.time_scale
-        self.min_value: float = float(self.test_values[0])
-        self.max_value: float = float(self.test_values[-1])
+        self.min_value: float = lo
+        self.max_value: float = hi
 
     def _values(self, arr: np.ndarray) -> np.ndarray:
         return self.min_value + (np.sin(self.freq * arr.astype(np.float64)) + 1.0) / 2.0 * (
@@ -674,7 +959,8 @@ def make_schedule(env: str, setting: str, *, schedule_variant: str = "table4", s
         env: any of :data:`ENVS`.
         setting: any of :data:`SETTINGS` that the paper ran for ``env`` (:data:`SETTINGS_BY_ENV`).
         schedule_variant: ``table4`` or (frequent only) ``as_run``.
-        sine_freq: sine setting only (``None`` = 1e-4); passing it for another setting is an error.
+        sine_freq: sine setting only (``None`` = Table 3's ``sine_freq``); passing it for another setting is
+            an error.
         time_scale: factor on every time, in (0, 1].
 
     Raises:
@@ -682,7 +968,7 @@ def make_schedule(env: str, setting: str, *, schedule_variant: str = "table4", s
     """
     check_env_setting(env, setting)
     if setting == "sine":
-        return SineSchedule(env, DEFAULT_SINE_FREQ if sine_freq is None else sine_freq,
+        return SineSchedule(env, sine_freq,
                             variant=schedule_variant, time_scale=time_scale)
     if sine_freq is not None:
         raise ValueError(f"sine_freq applies to the sine setting only; got sine_freq={sine_freq!r} for {setting!r}")
