@@ -16,12 +16,16 @@ import numpy as np
 import pytest
 
 from curiosity_replay.algos.buffers import BUFFER_NAMES, make_buffer
+from curiosity_replay.experiments import config as C
 from curiosity_replay.experiments.config import (
+    ALIASES,
     PAPER_DIR_ENV,
+    TABLE_ROWS,
     ConfigError,
     RunConfig,
     allowed_keys,
     available_profiles,
+    hyperparameter_table,
     load_config,
     paper_dir,
 )
@@ -269,6 +273,50 @@ def test_mtr_variant_selects_its_preset_and_explicit_values_win():
     assert (k.mtr.variant, k.mtr.n_sub, k.mtr.beta) == ("kaplanis", 20, 0.85)
     k5 = load_config("hopper", "prolonged", overrides={"mtr_variant": "kaplanis", "mtr_subbuffers": 5})
     assert (k5.mtr.n_sub, k5.mtr.beta) == (5, 0.85)
+
+
+def test_every_alias_is_documented_and_names_its_field():
+    """No alias beyond what paper/DEVIATIONS.md documents; each sets the same field as its field name."""
+    deviations = (PAPER / "DEVIATIONS.md").read_text()
+    values = {"feed": "new", "fifo_frac": 0.3, "members": 2, "weights": [0, 1, 0.5], "log_for_all": True,
+              "variant": "kaplanis", "n_sub": 4, "beta": 0.7, "no_waste": False}
+    for alias, field in ALIASES.items():
+        assert f"`{alias}`" in deviations, f"alias {alias!r} is not documented in paper/DEVIATIONS.md"
+        value = values[field[-1]]
+        by_alias = load_config("hopper", "prolonged", overrides={alias: value})
+        assert by_alias == load_config("hopper", "prolonged", overrides={".".join(field): value}), alias
+    # a row label of the tables is not an override key unless DEVIATIONS.md documents it as an alias
+    with pytest.raises(ValueError, match="unknown key 'train_zero_weight_heads'"):
+        load_config("hopper", "prolonged", overrides={"train_zero_weight_heads": True})
+    assert load_config("hopper", "prolonged", overrides={"curiosity.train_zero_weight_heads": True}).curiosity \
+        .train_zero_weight_heads
+
+
+def test_table_rows_is_the_one_map_from_row_labels_to_fields():
+    seen: set[str] = set()
+    for f in sorted((PAPER / "hyperparams").glob("*.toml")):
+        for sec in tomllib.loads(f.read_text()).values():
+            seen |= set(sec) | {k for v in sec.values() if isinstance(v, dict) for k in v}
+    assert seen == set(TABLE_ROWS)
+    fields = {(k,) for k in C._SCALAR_KEYS} | {(g, k) for g, ks in C._GROUP_KEYS.items() for k in ks}
+    for row, spec in TABLE_ROWS.items():
+        assert spec.field is None or spec.field == ("detector",) or spec.field in fields, row
+    # every field a table sets is set by one row per section (n, k, m by one triple row)
+    for env, setting in COMBOS:
+        mapped = [TABLE_ROWS[r].field for r in C._required_rows(env, setting) if TABLE_ROWS[r].field]
+        assert len(mapped) == len(set(mapped)), (env, setting)
+
+
+def test_hyperparameter_table_reads_no_data_from_comments(paper_copy):
+    before = hyperparameter_table("table4_frequent.toml")
+    path = paper_copy / "hyperparams" / "table4_frequent.toml"
+    path.write_text("\n".join(line for line in path.read_text().splitlines() if not line.lstrip().startswith("#")))
+    after = hyperparameter_table("table4_frequent.toml")
+    assert after.equals(before)
+    assert set(after[~after["printed"]]["row"]) == {r for r, spec in TABLE_ROWS.items() if not spec.printed}
+    edit(path, "batch_size = 512", "batch_size = 512\nbatch_sise = 512")
+    with pytest.raises(ValueError, match=r"unknown key 'batch_sise' in \[pendulum\]"):
+        hyperparameter_table("table4_frequent.toml")
 
 
 def test_time_scale_scales_schedule_and_k_and_buffer_scale_scales_n():

@@ -4,7 +4,8 @@
 
 1. ``paper/hyperparams/<table>.toml``, the section of ``env``: Appendix B Table 2 (prolonged), Table 3
    (sine), Table 4 (frequent), or the Meta-World assumptions of SPEC §2 j. Its keys are the paper's row
-   labels; its schedule rows (T, change points, values, test tasks, sine range) are read by
+   labels, each mapped to its RunConfig field by :data:`TABLE_ROWS` (the one table between the two
+   vocabularies); its schedule rows (T, change points, values, test tasks, sine range) are read by
    :mod:`curiosity_replay.tasks.schedules`, the schedule's only source, and the other rows here.
 2. ``paper/profiles/<profile>.toml`` (not for ``profile="paper"``): top-level keys, then the ``[<env>]``
    section, then the ``[<env>.<setting>]`` section.
@@ -12,8 +13,9 @@
    (``{"detector.k": 100}``).
 
 Overlay and override keys are :class:`RunConfig` field names (``buffer_size``, ``eval_episodes``,
-``detector.k``, ``curiosity.feed`` …), the SPEC §2 flag names as aliases (``curiosity_feed``,
-``n_cur_networks``, ``cur_weights``, ``mtr_variant`` …; see :data:`ALIASES`), and two scale keys:
+``detector.k``, ``curiosity.feed`` …), the SPEC §2 flag names that paper/DEVIATIONS.md documents as
+aliases (``curiosity_feed``, ``n_cur_networks``, ``cur_weights``, ``mtr_variant`` …; exactly
+:data:`ALIASES`), and two scale keys:
 
 * ``time_scale`` s ∈ (0, 1]: multiplies T, every change point, every phase bound and every snapshot
   time (rounded half-up, :func:`curiosity_replay.tasks.schedules.scale_time`), divides the sine frequency by s,
@@ -52,7 +54,7 @@ from dataclasses import dataclass
 from decimal import ROUND_HALF_UP, Decimal
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from curiosity_replay import paths
 from curiosity_replay.algos.buffers import MTR_VARIANTS
@@ -85,6 +87,8 @@ __all__ = [
     "MTRParams",
     "RunConfig",
     "SACParams",
+    "TABLE_ROWS",
+    "TableRow",
     "allowed_keys",
     "available_profiles",
     "load_config",
@@ -118,13 +122,13 @@ _GROUP_KEYS: dict[str, tuple[str, ...]] = {
     "mtr": ("variant", "n_sub", "beta", "no_waste"),
 }
 
-#: SPEC §2 flag names accepted as aliases of RunConfig fields (in profiles and overrides).
+#: The SPEC §2 flag names that profiles and overrides accept besides the RunConfig field names: exactly the
+#: ones paper/DEVIATIONS.md documents as aliases (tests/test_config.py checks that each is named there).
 ALIASES: dict[str, tuple[str, ...]] = {
     "curiosity_feed": ("curiosity", "feed"),
     "curiosity_fifo_frac": ("curiosity", "fifo_frac"),
     "n_cur_networks": ("curiosity", "members"),
     "cur_weights": ("curiosity", "weights"),
-    "train_zero_weight_heads": ("curiosity", "train_zero_weight_heads"),
     "log_curiosity_for_all": ("curiosity", "log_for_all"),
     "mtr_variant": ("mtr", "variant"),
     "mtr_subbuffers": ("mtr", "n_sub"),
@@ -138,31 +142,73 @@ _DERIVED_KEYS: tuple[str, ...] = (
     "snapshot_times",
 )
 
-# Hyper-parameter TOML: row label -> config path (printed rows, then the rows the paper does not print).
-_ROW_TO_PATH: dict[str, tuple[str, ...]] = {
-    "max_steps_per_episode": ("episode_steps",),
-    "batch_size": ("batch_size",),
-    "fifo_fraction": ("fifo_frac",),
-    "hidden_layer": ("sac", "hidden"),
-    "total_buffer_size": ("buffer_size",),
-    "no_of_curiosity_networks": ("curiosity", "members"),
-    "forward_inverse_reward_curiosity_weights": ("curiosity", "weights"),
-    "sine_freq": ("sine_freq",),
-    "sac_lr": ("sac", "lr"),
-    "sac_gamma": ("sac", "gamma"),
-    "sac_tau": ("sac", "tau"),
-    "action_limit": ("action_limit",),
-    "warmup_steps": ("warmup_steps",),
-    "eval_interval": ("eval_interval",),
-    "eval_episodes": ("eval_episodes",),
-    "timeout_terminal": ("timeout_terminal",),
-    # The SPEC §2 flags, spelled as in ALIASES (the curiosity network rows are printed above).
-    **{k: v for k, v in ALIASES.items() if k not in ("n_cur_networks", "cur_weights")},
-    "schedule_variant": ("schedule_variant",),
+
+class TableRow(NamedTuple):
+    """One row label of the hyper-parameter tables (``paper/hyperparams/*.toml``).
+
+    Attributes:
+        field: the RunConfig field the row sets (``("detector",)``: the triple n, k, m); ``None`` for the
+            rows that are no field: the schedule rows, read by :mod:`curiosity_replay.tasks.schedules`, and
+            ``base_algorithm``, checked.
+        printed: the paper's Appendix B prints the row (the other rows are SPEC decisions the files add,
+            each citing its SPEC row in a comment); shown by :func:`hyperparameter_table`.
+    """
+
+    field: tuple[str, ...] | None
+    printed: bool
+
+
+#: Every row label of the hyper-parameter tables, in the files' order, with the field it sets: the one
+#: mapping between the tables' vocabulary and RunConfig's (profiles and overrides use field names).
+TABLE_ROWS: dict[str, TableRow] = {
+    # Appendix B's rows (Tables 2-4; the Meta-World file uses Table 2's layout).
+    "max_steps_per_episode": TableRow(("episode_steps",), True),
+    "environment_variable_changed": TableRow(None, True),
+    "variable_changed_at": TableRow(None, True),
+    "changed_variable_value": TableRow(None, True),
+    "task_names": TableRow(None, True),
+    "sine_freq": TableRow(("sine_freq",), True),
+    "min_and_max_values": TableRow(None, True),
+    "test_values": TableRow(None, True),
+    "base_algorithm": TableRow(None, True),
+    "batch_size": TableRow(("batch_size",), True),
+    "fifo_fraction": TableRow(("fifo_frac",), True),
+    "hidden_layer": TableRow(("sac", "hidden"), True),
+    "total_no_steps": TableRow(None, True),
+    "total_buffer_size": TableRow(("buffer_size",), True),
+    "no_of_curiosity_networks": TableRow(("curiosity", "members"), True),
+    "forward_inverse_reward_curiosity_weights": TableRow(("curiosity", "weights"), True),
+    "n_k_m": TableRow(("detector",), True),  # Table 2
+    "n_l_m": TableRow(("detector",), True),  # Tables 3 and 4 print "n, l, m": l is Table 2's k (SPEC §8.7)
+    "as_run": TableRow(None, True),  # [<env>.as_run] of Table 4: the segments the authors ran (schedules)
+    # What every run also needs but the paper does not print (SPEC §2, §3.10).
+    "sac_lr": TableRow(("sac", "lr"), False),
+    "sac_gamma": TableRow(("sac", "gamma"), False),
+    "sac_tau": TableRow(("sac", "tau"), False),
+    "action_limit": TableRow(("action_limit",), False),
+    "warmup_steps": TableRow(("warmup_steps",), False),
+    "eval_interval": TableRow(("eval_interval",), False),
+    "eval_episodes": TableRow(("eval_episodes",), False),
+    "timeout_terminal": TableRow(("timeout_terminal",), False),
+    "curiosity_fifo_frac": TableRow(("curiosity", "fifo_frac"), False),
+    "curiosity_feed": TableRow(("curiosity", "feed"), False),
+    "train_zero_weight_heads": TableRow(("curiosity", "train_zero_weight_heads"), False),
+    "log_curiosity_for_all": TableRow(("curiosity", "log_for_all"), False),
+    "mtr_variant": TableRow(("mtr", "variant"), False),
+    "mtr_subbuffers": TableRow(("mtr", "n_sub"), False),
+    "mtr_beta": TableRow(("mtr", "beta"), False),
+    "mtr_no_waste": TableRow(("mtr", "no_waste"), False),
+    "schedule_variant": TableRow(("schedule_variant",), False),
 }
-# Rows that are not config fields: the schedule rows, which curiosity_replay.tasks.schedules reads (T and the
-# changed variable here; the setting's own rows in _required_rows), and the base algorithm, checked below.
-_UNMAPPED_ROWS = ("environment_variable_changed", "base_algorithm", "total_no_steps")
+#: The rows only some sections have (the rest of :data:`TABLE_ROWS` is in every section).
+_SETTING_ROWS: dict[str, tuple[str, ...]] = {
+    "prolonged": ("variable_changed_at", "changed_variable_value", "n_k_m"),
+    "frequent": ("variable_changed_at", "changed_variable_value", "n_l_m", "as_run"),
+    "sine": ("sine_freq", "min_and_max_values", "test_values", "n_l_m"),
+}
+_ENV_ROWS: dict[str, tuple[str, ...]] = {"metaworld": ("task_names",)}
+#: The rows of a ``[<env>.as_run]`` table.
+_AS_RUN_ROWS: tuple[str, ...] = ("variable_changed_at", "changed_variable_value")
 #: The only base algorithm this project implements (Tables 2-4 print "SAC" for every run).
 _BASE_ALGORITHM = "SAC"
 
@@ -713,18 +759,11 @@ def allowed_keys() -> tuple[str, ...]:
 
 
 def _required_rows(env: str, setting: str) -> tuple[str, ...]:
-    rows = [*_ROW_TO_PATH, *_UNMAPPED_ROWS]
-    rows.append("n_k_m" if setting == "prolonged" else "n_l_m")
-    if setting == "sine":
-        rows += ["min_and_max_values", "test_values"]
-    else:
-        rows.remove("sine_freq")
-        rows += ["variable_changed_at", "changed_variable_value"]
-    if setting == "frequent":
-        rows.append("as_run")
-    if env == "metaworld":
-        rows.append("task_names")
-    return tuple(rows)
+    """The rows of the [env] section of the setting's table: every row of :data:`TABLE_ROWS` but the ones of
+    other settings and envs, in :data:`TABLE_ROWS`' order."""
+    special = {r for rows in (*_SETTING_ROWS.values(), *_ENV_ROWS.values()) for r in rows}
+    own = {*_SETTING_ROWS[setting], *_ENV_ROWS.get(env, ())}
+    return tuple(r for r in TABLE_ROWS if r not in special or r in own)
 
 
 def _paper_layer(env: str, setting: str) -> tuple[dict[tuple[str, ...], Any], str]:
@@ -752,14 +791,15 @@ def _paper_layer(env: str, setting: str) -> tuple[dict[tuple[str, ...], Any], st
     where = f"{path} [{env}]"
 
     out: dict[tuple[str, ...], Any] = {}
-    for row, cfg_path in _ROW_TO_PATH.items():
-        if row in sec:
-            out[cfg_path] = sec[row]
-    nkm_row = "n_k_m" if setting == "prolonged" else "n_l_m"
-    nkm = sec[nkm_row]
-    if not isinstance(nkm, list) or len(nkm) != 3:
-        raise ConfigError(f"{where}: {nkm_row} must be a list [n, k, m]; got {nkm!r}")
-    out[("detector", "n")], out[("detector", "k")], out[("detector", "m")] = nkm
+    for row in _required_rows(env, setting):
+        field = TABLE_ROWS[row].field
+        if field == ("detector",):
+            nkm = sec[row]
+            if not isinstance(nkm, list) or len(nkm) != 3:
+                raise ConfigError(f"{where}: {row} must be a list [n, k, m]; got {nkm!r}")
+            out[("detector", "n")], out[("detector", "k")], out[("detector", "m")] = nkm
+        elif field is not None:
+            out[field] = sec[row]
 
     if sec["base_algorithm"] != _BASE_ALGORITHM:
         raise ConfigError(f"{where}: base_algorithm = {sec['base_algorithm']!r}: this project implements "
@@ -769,13 +809,12 @@ def _paper_layer(env: str, setting: str) -> tuple[dict[tuple[str, ...], Any], st
         at = f"{path} [{env}.as_run]"
         if not isinstance(sub, dict):
             raise ConfigError(f"{at}: must be a table")
-        rows = ("variable_changed_at", "changed_variable_value")
         for row in sub:
-            if row not in rows:
-                raise ConfigError(f"{at}: unknown key {row!r}; allowed keys: {', '.join(rows)}")
-        for row in rows:
+            if row not in _AS_RUN_ROWS:
+                raise ConfigError(f"{at}: unknown key {row!r}; allowed keys: {', '.join(_AS_RUN_ROWS)}")
+        for row in _AS_RUN_ROWS:
             if row not in sub:
-                raise ConfigError(f"{at}: missing key {row!r}; required keys: {', '.join(rows)}")
+                raise ConfigError(f"{at}: missing key {row!r}; required keys: {', '.join(_AS_RUN_ROWS)}")
     # The schedule rows are the schedules module's to read and check (it caches them); reading them here
     # names a malformed row before the schedule is built.
     try:
@@ -1008,11 +1047,12 @@ def hyperparameter_table(file_name: str) -> Any:
 
     Reads ``paper/hyperparams/<file_name>`` and returns one row per (key, section) with columns
     ``row`` (the paper's row label in snake_case), ``section`` (``pendulum``, ``hopper``, ...,
-    ``pendulum.as_run``), ``value`` (as a string) and ``printed`` (False for the rows under the file's
-    "Not printed in the paper" marker, which come from SPEC rows instead). Row order is the file's.
+    ``pendulum.as_run``), ``value`` (as a string) and ``printed`` (the row's :attr:`TableRow.printed`: False
+    for the rows the paper does not print, which come from SPEC rows instead). Row order is the file's.
 
     Raises:
-        ValueError: ``file_name`` is not one of the hyper-parameter files.
+        ValueError: ``file_name`` is not one of the hyper-parameter files, or the file has a row label that
+            :data:`TABLE_ROWS` does not know.
     """
     import pandas as pd  # here, not at the top: configs load without pandas
 
@@ -1020,28 +1060,19 @@ def hyperparameter_table(file_name: str) -> Any:
     if file_name not in files:
         raise ValueError(f"unknown hyper-parameter file {file_name!r}; allowed: {', '.join(files)}")
     path = paper_dir() / "hyperparams" / file_name
-    data = _load_toml(path)
-    printed: dict[str, set[str]] = {}
-    section, in_printed = "", True
-    for line in path.read_text().splitlines():
-        stripped = line.strip()
-        if stripped.startswith("[") and stripped.endswith("]"):
-            section, in_printed = stripped.strip("[]"), True
-        elif stripped.startswith("# --") and "Not printed" in stripped:
-            in_printed = False
-        elif in_printed and "=" in stripped and not stripped.startswith("#"):
-            printed.setdefault(section, set()).add(stripped.split("=", 1)[0].strip())
     rows = []
 
     def walk(mapping: Mapping[str, Any], prefix: str) -> None:
         for key, value in mapping.items():
+            if prefix and key not in TABLE_ROWS:
+                raise ConfigError(f"{path}: unknown key {key!r} in [{prefix}]; allowed keys: {', '.join(TABLE_ROWS)}")
             if isinstance(value, dict):
                 walk(value, f"{prefix}.{key}" if prefix else key)
             else:
                 rows.append({"row": key, "section": prefix, "value": _render_value(value),
-                             "printed": key in printed.get(prefix, set())})
+                             "printed": TABLE_ROWS[key].printed})
 
-    walk(data, "")
+    walk(_load_toml(path), "")
     return pd.DataFrame(rows, columns=["row", "section", "value", "printed"])
 
 
