@@ -597,9 +597,15 @@ def test_a_missing_table_names_the_file_and_the_fix(tables):
 def test_a_wheel_layout_reads_the_packaged_tables(tmp_path):
     """An installed package (no checkout around it) reads curiosity_replay/_paper/hyperparams."""
     site = tmp_path / "site"
-    shutil.copytree(Path(S.__file__).resolve().parents[1], site / "curiosity_replay",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(HYPERPARAMS, site / "curiosity_replay" / "_paper" / "hyperparams")
+    # Only what the import needs (the package __init__ files re-export every room, torch included): the
+    # paths module and this one, laid out as pip installs them.
+    pkg = site / "curiosity_replay"
+    (pkg / "tasks").mkdir(parents=True)
+    for init in (pkg / "__init__.py", pkg / "tasks" / "__init__.py"):
+        init.write_text("")
+    shutil.copy(paths.__file__, pkg / "paths.py")
+    shutil.copy(S.__file__, pkg / "tasks" / "schedules.py")
+    shutil.copytree(HYPERPARAMS, pkg / "_paper" / "hyperparams")
     _edit(site / "curiosity_replay" / "_paper" / "hyperparams" / "table2_prolonged.toml",
           "variable_changed_at = [0, 250000, 350000]", "variable_changed_at = [0, 250000, 360000]")
     env = {k: v for k, v in os.environ.items() if k != paths.PAPER_DIR_ENV}
