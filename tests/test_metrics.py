@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import math
-import time
 
-import numpy as np
 import pandas as pd
 import pytest
 
 from curiosity_replay.analysis.metrics import (
-    bootstrap_mean_ci,
     composition_shares,
     detection_scores,
     detection_table,
@@ -18,13 +15,9 @@ from curiosity_replay.analysis.metrics import (
     evenness,
     evenness_table,
     forgetting,
-    iqm,
     min_share_ratio,
     phase_table,
-    probability_of_improvement,
-    probability_of_improvement_ci,
     smoothed,
-    stratified_bootstrap_ci,
 )
 
 # --------------------------------------------------------------------------------------------------
@@ -131,79 +124,6 @@ def test_forgetting_on_a_tiny_curve():
     raw = forgetting(forgetting_frame(), exposures, total_steps=50, window=1)
     assert raw["forgetting"].item() == 28.0
     assert forgetting(forgetting_frame(), {1: [(0, 50)]}, total_steps=50).empty
-
-
-# --------------------------------------------------------------------------------------------------
-# IQM, bootstrap, probability of improvement
-# --------------------------------------------------------------------------------------------------
-
-
-def test_iqm_of_a_known_array():
-    assert iqm(np.array([1.0, 2.0, 3.0, 4.0, 100.0, 5.0, 6.0, 7.0]).reshape(4, 2)) == 4.5  # mean of 3..6
-    assert iqm(np.arange(8)) == 3.5
-
-
-def test_stratified_bootstrap_ci_point_determinism_and_speed():
-    rng = np.random.default_rng(1)
-    x = rng.normal(size=(8, 3))
-    t0 = time.perf_counter()
-    point, low, high = stratified_bootstrap_ci(x, reps=2000, seed=0)
-    assert time.perf_counter() - t0 < 1.0
-    assert point == iqm(x)
-    assert low < point < high
-    assert stratified_bootstrap_ci(x, reps=2000, seed=0) == (point, low, high)
-    assert stratified_bootstrap_ci(x, reps=2000, seed=1) != (point, low, high)
-    # The vectorised IQM path draws the same replicates as the generic per-replicate path.
-    generic = stratified_bootstrap_ci(x, statistic=lambda a: iqm(a), reps=300, seed=5)
-    fast = stratified_bootstrap_ci(x, reps=300, seed=5)
-    assert generic == pytest.approx(fast, abs=1e-12)
-
-
-def test_stratified_bootstrap_is_degenerate_for_constant_and_resamples_within_columns():
-    assert stratified_bootstrap_ci(np.full((8, 3), 2.5), reps=500) == (2.5, 2.5, 2.5)
-    # Each column constant: resampling within columns never changes the mean (pooling would).
-    cols = np.tile([0.0, 10.0], (4, 1))
-    assert stratified_bootstrap_ci(cols, statistic=np.mean, reps=500) == (5.0, 5.0, 5.0)
-    # Columns resampled independently: col0 mean − col1 mean varies (a joint row resample would give 0).
-    rows = np.array([[0.0, 0.0], [1.0, 1.0]])
-    _, low, high = stratified_bootstrap_ci(rows, statistic=lambda a: float(a[:, 0].mean() - a[:, 1].mean()),
-                                           reps=500)
-    assert low < 0.0 < high
-
-
-def test_probability_of_improvement_hand_values():
-    x = np.array([[1.0, 0.0], [3.0, 0.0]])
-    y = np.array([[2.0, 5.0], [3.0, 5.0], [0.0, 5.0]])
-    # Task 1: x=1 beats 0 (1); x=3 beats 2 and 0, ties 3 (2.5) -> 3.5/6. Task 2: 0. Mean over tasks.
-    assert probability_of_improvement(x, y) == pytest.approx(3.5 / 6 / 2)
-    z = np.random.default_rng(0).normal(size=(8, 3))
-    assert probability_of_improvement(z + 100.0, z) == 1.0
-    assert probability_of_improvement(z, z + 100.0) == 0.0
-    assert probability_of_improvement(z, z) == 0.5
-    with pytest.raises(ValueError, match="same number of tasks"):
-        probability_of_improvement(z, z[:, :2])
-
-
-def test_probability_of_improvement_ci():
-    z = np.random.default_rng(0).normal(size=(8, 3))
-    assert probability_of_improvement_ci(z + 100.0, z[:5], reps=200) == (1.0, 1.0, 1.0)
-    w = np.random.default_rng(1).normal(size=(6, 3))
-    point, low, high = probability_of_improvement_ci(z, w, reps=2000, seed=3)
-    assert point == probability_of_improvement(z, w)
-    assert low <= point <= high and low < high
-    assert probability_of_improvement_ci(z, w, reps=2000, seed=3) == (point, low, high)
-
-
-def test_bootstrap_mean_ci():
-    assert bootstrap_mean_ci([4.0]) == (4.0, 4.0, 4.0)
-    assert bootstrap_mean_ci([3.0, 3.0, 3.0]) == (3.0, 3.0, 3.0)
-    mean, low, high = bootstrap_mean_ci([0.0, 1.0, 2.0, 5.0], reps=2000, seed=0)
-    assert mean == 2.0 and 0.0 <= low < mean < high <= 5.0
-    assert bootstrap_mean_ci([0.0, 1.0, 2.0, 5.0], reps=2000, seed=0) == (mean, low, high)
-    with pytest.raises(ValueError, match="NaN"):
-        bootstrap_mean_ci([1.0, math.nan])
-    with pytest.raises(ValueError, match="non-empty"):
-        bootstrap_mean_ci([])
 
 
 # --------------------------------------------------------------------------------------------------

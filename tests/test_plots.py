@@ -1,6 +1,7 @@
-"""Figures (SPEC §5.2, §5.3): panel counts, one line per buffer with the right label and values, change-point
-and boundary lines where they belong, composition bars equal to hand-computed mean shares, and atomic
-PNG / PDF / JSON output. All frames are small synthetic tables shaped like the results store's."""
+"""Figures (SPEC §5.2, §5.3): panel counts, one line per buffer with the right label and values, bands that are
+the report's intervals, change-point and boundary lines where they belong, composition bars equal to
+hand-computed mean shares and to the rows of the figure's CSV, and atomic PNG / PDF / JSON output. All
+frames are small synthetic tables shaped like the results store's."""
 
 from __future__ import annotations
 
@@ -14,7 +15,10 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from curiosity_paper import plots
+from curiosity_paper import plots, report
+from curiosity_paper.labels import BUFFER_LABELS, buffer_label
+from curiosity_replay.algos.buffers import BUFFER_NAMES
+from curiosity_replay.analysis import metrics, stats
 
 KEY = {"run_id": "r", "env": "pendulum", "setting": "prolonged", "profile": "smoke"}
 LABELS = ["l = 1.0", "l = 1.4", "l = 1.8"]
@@ -48,8 +52,9 @@ def legend_texts(fig: Figure) -> list[str]:
 
 # ------------------------------------------------------------------------------------------- basics
 def test_buffer_names_order_and_fixed_distinct_colours():
-    assert [plots.buffer_label(b) for b in plots.BUFFER_ORDER] == ["FIFO", "HRB", "MTR", "HRBTS", "HCB", "HCB-TS",
-                                                                   "Oracle"]
+    assert [buffer_label(b) for b in plots.BUFFER_ORDER] == ["FIFO", "HRB", "MTR", "HRBTS", "HCB", "HCB-TS", "Oracle"]
+    assert set(BUFFER_LABELS) == set(BUFFER_NAMES)  # every buffer the library builds has its display name
+    assert buffer_label("zeta") == "ZETA"
     assert plots.BUFFER_ORDER[:5] == ("fifo", "hrb", "mtr", "hrbts", "hcb")
     assert set(plots.BUFFER_COLORS) == set(plots.BUFFER_ORDER)
     assert len(set(plots.BUFFER_COLORS.values())) == len(plots.BUFFER_COLORS)
@@ -62,25 +67,6 @@ def test_step_and_thousands_formatting():
         "0", "950", "2.5k", "50k", "150k", "1.2M"]
     assert plots.format_thousands(20_000) == "20\u2009000"
     assert plots.format_thousands(146_158) == "146\u2009158"
-
-
-def test_mean_band_deterministic_degenerate_and_matches_a_plain_bootstrap():
-    v = np.array([1.0, 4.0, 2.0, 8.0, 5.0, 3.0, 7.0, 6.0])
-    m, lo, hi = plots.mean_band(v, reps=2000, seed=3)
-    assert m == pytest.approx(v.mean())
-    assert lo < m < hi
-    assert plots.mean_band(v, reps=2000, seed=3) == (m, lo, hi)
-    assert plots.mean_band(v, reps=2000, seed=4) != (m, lo, hi)
-    idx = np.random.default_rng(3).integers(0, len(v), size=(2000, len(v)))
-    boots = v[idx].mean(axis=1)
-    assert (lo, hi) == pytest.approx(tuple(np.quantile(boots, [0.025, 0.975])))
-    wide = plots.mean_band(v, reps=2000, seed=3, level=0.99)
-    assert wide[1] <= lo and wide[2] >= hi
-    assert plots.mean_band([2.5]) == (2.5, 2.5, 2.5)
-    assert plots.mean_band([2.5, np.nan]) == (2.5, 2.5, 2.5)
-    assert all(np.isnan(plots.mean_band([])))
-    with pytest.raises(ValueError):
-        plots.mean_band(v, level=1.5)
 
 
 def test_rc_params_untouched_by_import_and_plotting():
@@ -104,7 +90,7 @@ def test_plot_returns_panels_lines_values_band_legend_and_change_points():
         lines = buffer_lines(ax)
         assert sorted(lines) == ["fifo", "hcb"]
         for b, ln in lines.items():
-            assert ln.get_label() == plots.buffer_label(b)
+            assert ln.get_label() == buffer_label(b)
             assert ln.get_color() == plots.BUFFER_COLORS[b]
             np.testing.assert_array_equal(ln.get_xdata(), STEPS)
             # mean over seeds of (mean over the two episodes)
@@ -116,20 +102,39 @@ def test_plot_returns_panels_lines_values_band_legend_and_change_points():
     assert fig.get_suptitle() == "Fig. 12"
 
 
-def test_plot_returns_band_is_the_bootstrap_over_seeds():
-    df = eval_frame(buffers=("hcb",), seeds=(0, 1, 2, 5), tasks=(0,))
+def band_edges(ax: Axes, buffer: str, steps) -> tuple[list[float], list[float]]:
+    """(low, high) of the drawn band of ``buffer`` at each step, read from the polygon's vertices."""
+    (band,) = [c for c in ax.collections if c.get_gid() == f"band:{buffer}"]
+    verts = band.get_paths()[0].vertices
+    ys = [verts[verts[:, 0] == t, 1] for t in steps]
+    return [float(min(y)) for y in ys], [float(max(y)) for y in ys]
+
+
+@pytest.mark.parametrize("seeds", [(0, 1, 2, 5), tuple(range(9))])
+def test_the_figures_band_is_the_reports_interval_for_the_same_seeds(seeds):
+    """One bootstrap (issue 16): at every step the band equals report.ci of the seeds' per-evaluation means,
+    exactly, with the report's resample count and seed."""
+    df = eval_frame(buffers=("hcb",), seeds=seeds, tasks=(0,))
     rng = np.random.default_rng(1)
     df["return"] = df["return"] + rng.normal(0, 30, len(df))
     fig = plots.plot_returns(df, task_labels=LABELS)
     ax = fig.axes[0]
-    (band,) = [c for c in ax.collections if c.get_gid() == "band:hcb"]
-    verts = band.get_paths()[0].vertices
+    low, high = band_edges(ax, "hcb", STEPS)
     per_eval = df.groupby(["seed", "step"])["return"].mean().unstack("step")
-    for t in STEPS:
-        m, lo, hi = plots.mean_band(per_eval[t].to_numpy())
-        ys = verts[np.isclose(verts[:, 0], t), 1]
-        assert min(ys) == pytest.approx(lo) and max(ys) == pytest.approx(hi)
-        assert buffer_lines(ax)["hcb"].get_ydata()[STEPS.index(t)] == pytest.approx(m)
+    for i, t in enumerate(STEPS):
+        m, lo, hi = report.ci(per_eval[t].to_numpy())
+        assert (low[i], high[i]) == (lo, hi)
+        assert buffer_lines(ax)["hcb"].get_ydata()[i] == m
+        assert (m, lo, hi) == stats.bootstrap_mean_ci(per_eval[t].to_numpy(), reps=stats.N_RESAMPLES, seed=0)
+
+
+def test_a_step_some_seeds_lack_gets_the_interval_of_the_seeds_that_have_it():
+    df = eval_frame(buffers=("hcb",), seeds=(0, 1, 2), tasks=(0,))
+    df = df[~((df["seed"] == 2) & (df["step"] == 3000))]  # seed 2 stopped before its last evaluation
+    ax = plots.plot_returns(df, task_labels=LABELS).axes[0]
+    low, high = band_edges(ax, "hcb", [3000])
+    per_eval = df.groupby(["seed", "step"])["return"].mean().unstack("step")
+    assert (low[0], high[0]) == report.ci(per_eval[3000].dropna().to_numpy())[1:]
 
 
 def test_plot_returns_panel_subset_extra_lines_no_band_and_success():
@@ -208,22 +213,24 @@ NON_FIFO = {  # hand-computed mean shares over the two seeds: [task0, task1, tas
 WHOLE_HRB = {1000: [(50 + 70) / 200, (50 + 30) / 200, 0.0], 2000: [(30 + 45) / 200, (30 + 45) / 200, 0.25]}
 
 
+def shares_of(comp: pd.DataFrame, view: str = "non_fifo") -> pd.DataFrame:
+    """The figure's input: metrics.composition_shares of one view over tasks 0-2 (as the notebook calls it)."""
+    return metrics.composition_shares(comp, view=view, tasks=[0, 1, 2])
+
+
 @pytest.mark.parametrize("fifo_flag", [False, True])
 def test_composition_shares_fifo_only_buffer_uses_whole_buffer_hybrid_excludes_front(fifo_flag):
-    shares = plots.composition_shares_for_plot(comp_frame(fifo_flag), "non_fifo", [0, 1, 2])
-    assert list(shares.columns) == ["buffer", "seed", "step", "task", "share"]
+    shares = shares_of(comp_frame(fifo_flag))
     np.testing.assert_allclose(shares.groupby(["buffer", "seed", "step"])["share"].sum(), 1.0)
     got = shares.groupby(["step", "buffer", "task"])["share"].mean()
     for step, per_buf in NON_FIFO.items():
         for b, want in per_buf.items():
             np.testing.assert_allclose([got[(step, b, k)] for k in range(3)], want)
-    with pytest.raises(ValueError):
-        plots.composition_shares_for_plot(comp_frame(), "front", [0, 1, 2])
 
 
 @pytest.mark.parametrize("fifo_flag", [False, True])
 def test_plot_composition_bar_heights_are_mean_non_fifo_shares(fifo_flag):
-    fig = plots.plot_composition(comp_frame(fifo_flag), snapshot_times=[1000, 2000], task_labels=LABELS)
+    fig = plots.plot_composition(shares_of(comp_frame(fifo_flag)), snapshot_times=[1000, 2000], task_labels=LABELS)
     assert len(fig.axes) == 2
     assert [ax.get_title() for ax in fig.axes] == ["s = 1\u2009000", "s = 2\u2009000"]
     assert fig.axes[0].get_ylabel() == "Share of buffer"
@@ -241,15 +248,71 @@ def test_plot_composition_bar_heights_are_mean_non_fifo_shares(fifo_flag):
 
 
 def test_plot_composition_whole_view_buffer_selection_and_missing_snapshot():
-    fig = plots.plot_composition(comp_frame(), snapshot_times=[1000, 2000, 2500], task_labels=LABELS,
-                                 buffers=["hrb"], view="whole")
+    fig = plots.plot_composition(shares_of(comp_frame(), "whole"), snapshot_times=[1000, 2000, 2500],
+                                 task_labels=LABELS, buffers=["hrb"], view="whole")
     assert len(fig.axes) == 3
+    assert fig.axes[0].get_ylabel() == "Share of buffer (whole)"
     for ax, step in zip(fig.axes[:2], (1000, 2000)):
         assert [t.get_text() for t in ax.get_xticklabels()] == ["HRB"]
         np.testing.assert_allclose(bar_heights(ax)[:, 0], WHOLE_HRB[step])
     np.testing.assert_allclose(bar_heights(fig.axes[2]), 0.0)  # no snapshot at 2500
-    near = plots.plot_composition(comp_frame(), snapshot_times=[1999], task_labels=LABELS, tolerance=1)
+    near = plots.plot_composition(shares_of(comp_frame()), snapshot_times=[1999], task_labels=LABELS, tolerance=1)
     np.testing.assert_allclose(bar_heights(near.axes[0])[:, 1], NON_FIFO[2000]["hrb"])
+    assert plots.snapshot_shares(shares_of(comp_frame()), [1999], tolerance=1)["step"].unique().tolist() == [2000]
+
+
+def with_empty_views() -> pd.DataFrame:
+    """comp_frame plus a snapshot at 500 where HRB's long-term part is empty on seed 0 (only its front holds
+    data) but not on seed 1, and a snapshot at 300 where it is empty on both seeds."""
+    extra = []
+    for seed, step, part, is_fifo, counts in [(0, 500, "fifo", True, {0: 10}), (1, 500, "fifo", True, {0: 10}),
+                                              (1, 500, "reservoir", False, {0: 3, 1: 1}),
+                                              (0, 300, "fifo", True, {0: 10}), (1, 300, "fifo", True, {0: 10})]:
+        for task, count in counts.items():
+            extra.append(dict(KEY, buffer="hrb", seed=seed, step=step, part=part, is_fifo=is_fifo, task=task,
+                              count=count, mean_step=step / 2, mean_cur=0.1))
+    for seed in (0, 1):
+        for step in (300, 500):
+            extra.append(dict(KEY, buffer="fifo", seed=seed, step=step, part="fifo", is_fifo=False, task=0,
+                              count=step, mean_step=step / 2, mean_cur=0.1))
+    return pd.concat([comp_frame(), pd.DataFrame(extra)], ignore_index=True)
+
+
+def test_an_empty_view_is_nan_in_the_csv_and_left_out_of_the_bar():
+    """SPEC §5.2: a seed whose view holds nothing has share NaN (count 0) and no say in the mean; a bar no
+    seed has data for is empty."""
+    shares = shares_of(with_empty_views())
+    rows = plots.snapshot_shares(shares, [300, 500])
+    hrb0 = rows[(rows.buffer == "hrb") & (rows.seed == 0)]
+    assert len(hrb0) == 6 and hrb0["share"].isna().all() and (hrb0["count"] == 0).all()
+    fig = plots.plot_composition(shares, snapshot_times=[300, 500], task_labels=LABELS)
+    np.testing.assert_array_equal(bar_heights(fig.axes[0])[:, 1], 0.0)  # no seed: no bar
+    np.testing.assert_allclose(bar_heights(fig.axes[1])[:, 1], [0.75, 0.25, 0.0])  # seed 1 alone
+
+
+@pytest.mark.parametrize("times, tolerance", [([300, 500, 1000, 2000], 0), ([499, 1999], 1)])
+def test_plotted_bars_equal_the_rows_of_the_figures_csv(times, tolerance):
+    """One computed value (issue 16): the notebook's CSV holds plots.snapshot_shares of the shares the figure
+    draws; every bar is the mean over seeds of those rows (NaN rows left out), every row has its bar."""
+    shares = shares_of(with_empty_views())
+    csv = plots.snapshot_shares(shares, times, tolerance)
+    fig = plots.plot_composition(shares, snapshot_times=times, task_labels=LABELS, tolerance=tolerance)
+    names = plots.order_buffers(shares["buffer"].unique())
+    for ax, time in zip(fig.axes, times):
+        step = min(set(csv["step"]), key=lambda s: (abs(s - time), -s))
+        at = csv[csv["step"] == step]
+        want = at.groupby(["task", "buffer"])["share"].mean().unstack("buffer").reindex(columns=names).fillna(0.0)
+        # atol: matplotlib keeps a stacked segment as its two edges, so its height is a difference of sums
+        np.testing.assert_allclose(bar_heights(ax), want.to_numpy(), rtol=0, atol=1e-12)
+    assert set(csv.columns) == set(shares.columns)
+    assert csv.index.is_monotonic_increasing  # the rows of shares, in its order
+
+
+def test_plot_composition_wants_the_shares_not_the_composition_table():
+    with pytest.raises(ValueError, match="composition_shares"):
+        plots.plot_composition(comp_frame(), snapshot_times=[1000], task_labels=LABELS)
+    with pytest.raises(ValueError, match="view"):
+        plots.plot_composition(shares_of(comp_frame()), snapshot_times=[1000], task_labels=LABELS, view="front")
 
 
 # ------------------------------------------------------------------------------------------- detector

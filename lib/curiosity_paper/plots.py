@@ -13,8 +13,8 @@ Map from paper figure to function (SPEC §5.3):
 Fig. 2                      :func:`plot_detector_trace`
 Figs. 5, 6, 8               :func:`plot_schedules`
 Fig. 7                      :func:`plot_change_point_fractions`
-Figs. 10, 11, 15, 16,       :func:`plot_composition` (shares from :func:`composition_shares_for_plot`)
-18, 19
+Figs. 10, 11, 15, 16,       :func:`plot_composition` (shares from
+18, 19                      :func:`curiosity_replay.analysis.metrics.composition_shares`)
 Figs. 12, 13, 14, 17,       :func:`plot_returns` (``extra_lines`` for Figs. 20 / 21's burst lines)
 20, 21, 22, 24
 Figs. 23, 25                :func:`plot_task_average`
@@ -22,8 +22,10 @@ Figs. 23, 25                :func:`plot_task_average`
 
 Aggregation (SPEC §5.2): curves are the mean over seeds of the per-evaluation mean return (mean over the
 evaluation episodes of one seed at one step), with a 95 % percentile-bootstrap band over seeds
-(:func:`mean_band`); composition bars are the mean share over seeds at the snapshot time, by default of
-the non-FIFO part.
+(:func:`curiosity_replay.analysis.stats.bootstrap_mean_bands`: at every step, the interval the report
+computes with :func:`~curiosity_replay.analysis.stats.bootstrap_mean_ci`, same resamples and seed);
+composition bars are the mean share over seeds at the snapshot time of the shares of
+:func:`curiosity_replay.analysis.metrics.composition_shares`, by default of the non-FIFO part.
 """
 
 from __future__ import annotations
@@ -33,7 +35,6 @@ import io
 import json
 import math
 import os
-import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -48,14 +49,14 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter
 
+from curiosity_paper.labels import buffer_label
 from curiosity_replay.algos.buffers import BUFFER_NAMES
+from curiosity_replay.analysis import stats
+from curiosity_replay.experiments.results import atomic_write_bytes
 
 # ------------------------------------------------------------------------------------------- buffers
 #: Display order of the buffers in every legend and bar chart: the paper's five, then the extras.
 BUFFER_ORDER: tuple[str, ...] = BUFFER_NAMES  # the library's order: one home (curiosity_replay.algos.buffers)
-
-_BUFFER_NAMES: dict[str, str] = {"fifo": "FIFO", "hrb": "HRB", "mtr": "MTR", "hrbts": "HRBTS", "hcb": "HCB",
-                                 "hcb_ts": "HCB-TS", "oracle": "Oracle"}
 
 #: One fixed colour per buffer, the same in every figure. Pure green, red and black are avoided because
 #: they mark detected boundaries / burst starts, burst ends and change points (Figs. 2, 20, 21).
@@ -77,11 +78,6 @@ STEP_LABEL = "Environment steps"
 RETURN_LABEL = "Evaluation reward"
 SHARE_LABEL = "Share of buffer"
 THIN_SPACE = "\u2009"
-
-
-def buffer_label(name: str) -> str:
-    """Display name of a buffer id (``"hcb_ts"`` -> ``"HCB-TS"``); unknown ids are upper-cased."""
-    return _BUFFER_NAMES.get(name, name.upper())
 
 
 def buffer_color(name: str) -> str:
@@ -155,57 +151,7 @@ def _require(frame: pd.DataFrame, columns: Iterable[str], what: str) -> None:
         raise ValueError(f"{what}: missing columns {missing}")
 
 
-# ------------------------------------------------------------------------------------------- bands
-def _band_matrix(values: np.ndarray, reps: int, seed: int, level: float) -> tuple[np.ndarray, np.ndarray,
-                                                                                   np.ndarray]:
-    """Column-wise mean and percentile-bootstrap band of ``values`` (seeds × points), NaN = missing.
-
-    The same resampled seed indices are used for every column, so a column without NaN gets exactly
-    :func:`mean_band` of that column.
-    """
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level must be in (0, 1), got {level}")
-    if reps < 1:
-        raise ValueError(f"reps must be >= 1, got {reps}")
-    values = np.asarray(values, dtype=float)
-    if values.ndim != 2:
-        raise ValueError("values must be 2-D (seeds × points)")
-    n, m = values.shape
-    if n == 0 or m == 0:
-        empty = np.full(m, np.nan)
-        return empty, empty.copy(), empty.copy()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns give NaN
-        mean = np.nanmean(values, axis=0)
-        if n == 1:
-            return mean, mean.copy(), mean.copy()
-        idx = np.random.default_rng(seed).integers(0, n, size=(reps, n))
-        boot = np.nanmean(values[idx], axis=1)  # reps × m
-        alpha = (1.0 - level) / 2.0
-        low, high = np.nanquantile(boot, [alpha, 1.0 - alpha], axis=0)
-    # Columns with a single finite value: degenerate band.
-    single = np.isfinite(values).sum(axis=0) == 1
-    low = np.where(single, mean, low)
-    high = np.where(single, mean, high)
-    return mean, low, high
-
-
-def mean_band(values: Sequence[float] | np.ndarray, reps: int = 1000, seed: int = 0,
-              level: float = 0.95) -> tuple[float, float, float]:
-    """Mean and ``level`` percentile-bootstrap band of the mean of a 1-D array (SPEC §5.2: band over seeds).
-
-    ``reps`` resamples with replacement of the values, drawn from ``numpy.random.default_rng(seed)``, so
-    the result is deterministic. NaNs are dropped; one value gives the degenerate band ``(v, v, v)`` and
-    no value gives ``(nan, nan, nan)``.
-    """
-    arr = np.asarray(values, dtype=float).ravel()
-    arr = arr[np.isfinite(arr)]
-    if arr.size == 0:
-        return math.nan, math.nan, math.nan
-    mean, low, high = _band_matrix(arr[:, None], reps, seed, level)
-    return float(mean[0]), float(low[0]), float(high[0])
-
-
+# ------------------------------------------------------------------------------------------- curves
 def seed_curves(frame: pd.DataFrame, value: str, by: Sequence[str] = ()) -> dict[tuple[Any, ...], pd.DataFrame]:
     """Per group of ``by``: a ``seed × step`` table of the per-evaluation mean of ``value``.
 
@@ -225,9 +171,13 @@ def seed_curves(frame: pd.DataFrame, value: str, by: Sequence[str] = ()) -> dict
 
 
 def _draw_curve(ax: Axes, table: pd.DataFrame, buffer: str, band: bool, **kw: Any) -> Line2D:
-    """Mean over seeds (rows) per step (columns) of ``table`` with its bootstrap band."""
+    """Mean over seeds (rows) per step (columns) of ``table`` with its 95 % bootstrap band (SPEC §5.2).
+
+    The band at each step is :func:`curiosity_replay.analysis.stats.bootstrap_mean_ci` of the seeds with a
+    value there, with the report's resample count and seed (:data:`~curiosity_replay.analysis.stats.N_RESAMPLES`, 0).
+    """
     steps = table.columns.to_numpy(dtype=float)
-    mean, low, high = _band_matrix(table.to_numpy(dtype=float), 1000, 0, 0.95)
+    mean, low, high = stats.bootstrap_mean_bands(table.to_numpy(dtype=float))
     color = buffer_color(buffer)
     (line,) = ax.plot(steps, mean, color=color, label=buffer_label(buffer), gid=f"buffer:{buffer}", **kw)
     if band and table.shape[0] > 1:
@@ -341,93 +291,110 @@ def plot_task_average(eval_df: pd.DataFrame, *, schedule_t: Sequence[float] | np
 
 
 # ------------------------------------------------------------------------------------------- composition
-def composition_shares_for_plot(comp_df: pd.DataFrame, view: str = "non_fifo",
-                                tasks: Sequence[int] | None = None) -> pd.DataFrame:
-    """Share of each task in each buffer snapshot (SPEC §5.1 item 3, §5.2), one row per
-    (buffer, seed, step, task), columns ``buffer, seed, step, task, share``.
+#: Columns of :func:`curiosity_replay.analysis.metrics.composition_shares` that the composition figure reads.
+SHARE_COLUMNS = ("buffer", "seed", "step", "task", "share")
+
+
+def _check_shares(shares: pd.DataFrame, what: str) -> None:
+    missing = [c for c in SHARE_COLUMNS if c not in shares.columns]
+    if missing:
+        raise ValueError(f"{what}: shares lacks columns {missing}; pass the shares of one view, "
+                         "curiosity_replay.analysis.metrics.composition_shares(comp_df, view=..., tasks=...), "
+                         "not the composition table itself")
+
+
+def _nearest_snapshot(shares: pd.DataFrame, time: float, tolerance: float) -> np.ndarray:
+    """Mask of the rows at the logged step nearest ``time`` within ``tolerance``, per (buffer, seed).
+
+    Ties (two steps equally far) go to the later step. A (buffer, seed) without a step that near has no row.
+    """
+    if shares.empty:
+        return np.zeros(0, dtype=bool)
+    dist = (shares["step"].astype(float) - float(time)).abs()
+    near = dist <= tolerance
+    if not near.any():
+        return np.zeros(len(shares), dtype=bool)
+    keys = [shares["buffer"], shares["seed"]]
+    best = dist.where(near).groupby(keys).transform("min")
+    at_best = near & (dist == best)
+    latest = shares["step"].where(at_best).groupby(keys).transform("max")
+    return (at_best & (shares["step"] == latest)).to_numpy()
+
+
+def snapshot_shares(shares: pd.DataFrame, snapshot_times: Sequence[float], tolerance: float = 0) -> pd.DataFrame:
+    """The rows of ``shares`` that :func:`plot_composition` draws: the composition figure's data (its CSV).
 
     Args:
-        comp_df: the ``composition`` table (counts per part and task at each snapshot).
-        view: ``"non_fifo"`` (default, as in the authors' plots): only the parts with ``is_fifo`` False;
-            a buffer none of whose rows has a non-FIFO part (e.g. a FIFO buffer logged with
-            ``is_fifo`` True) falls back to its whole buffer. The decision is made per buffer over the
-            whole frame, so a hybrid whose long-term part is still empty has no share at that snapshot.
-            ``"whole"``: every part.
-        tasks: task ids to report (a task absent from a snapshot gets share 0). Default: every task in
-            the frame. The denominator is always the count over all tasks of the selected parts.
+        shares: one view's shares, :func:`curiosity_replay.analysis.metrics.composition_shares` (columns
+            buffer, seed, step, task, count, share; one row per snapshot × task).
+        snapshot_times: the panels' times.
+        tolerance: a time matches, per (buffer, seed), the logged step nearest it within this many steps
+            (0: the exact step only).
 
-    Snapshots whose selected parts are empty are left out (no rows).
+    Returns:
+        The matching rows of ``shares``, in its order, unchanged: an empty view keeps its rows with share
+        NaN (SPEC §5.2).
     """
-    if view not in ("non_fifo", "whole"):
-        raise ValueError(f"view must be 'non_fifo' or 'whole', got {view!r}")
-    _require(comp_df, ("buffer", "seed", "step", "task", "count", "is_fifo"), "composition_shares_for_plot")
-    _check_single_experiment(comp_df, "composition_shares_for_plot")
-    frame = comp_df
-    if view == "non_fifo":
-        is_fifo = frame["is_fifo"].astype(bool)
-        has_long = (~is_fifo).groupby(frame["buffer"]).transform("any")
-        frame = frame[~is_fifo | ~has_long]
-    task_ids = sorted(int(t) for t in comp_df["task"].unique()) if tasks is None else [int(t) for t in tasks]
-    columns = ["buffer", "seed", "step", "task", "share"]
-    if frame.empty or not task_ids:
-        return pd.DataFrame({c: pd.Series(dtype=float if c == "share" else object) for c in columns})
-    counts = frame.groupby(["buffer", "seed", "step", "task"])["count"].sum().unstack("task", fill_value=0)
-    total = counts.sum(axis=1)
-    counts = counts[total > 0]
-    shares = counts.div(counts.sum(axis=1), axis=0).reindex(columns=task_ids, fill_value=0.0)
-    shares.columns.name = "task"
-    out = shares.stack().rename("share").reset_index()
-    out["task"] = out["task"].astype(int)
-    return out[columns].sort_values(["buffer", "seed", "step", "task"], ignore_index=True)
+    _check_shares(shares, "snapshot_shares")
+    keep = np.zeros(len(shares), dtype=bool)
+    for time in snapshot_times:
+        keep |= _nearest_snapshot(shares, time, tolerance)
+    return shares[keep]
 
 
-def _snapshot_rows(shares: pd.DataFrame, time: float, tolerance: float) -> pd.DataFrame:
-    """Per (buffer, seed), the rows of the logged step nearest ``time`` within ``tolerance``."""
-    if shares.empty:
-        return shares
-    dist = (shares["step"].astype(float) - float(time)).abs()
-    near = shares.assign(_dist=dist)[dist <= tolerance]
-    if near.empty:
-        return shares.iloc[0:0]
-    best = near.groupby(["buffer", "seed"])["_dist"].transform("min")
-    best_steps = near[near["_dist"] == best]
-    # Ties (two steps equally far): keep the later one.
-    last = best_steps.groupby(["buffer", "seed"])["step"].transform("max")
-    return best_steps[best_steps["step"] == last].drop(columns="_dist")
+def _bar_heights(shares: pd.DataFrame, time: float, tolerance: float, tasks: Sequence[int],
+                 names: Sequence[str]) -> np.ndarray:
+    """tasks × buffers heights of one panel: the mean share over seeds at the snapshot nearest ``time``.
+
+    Seeds whose view is empty there (share NaN) are left out of the mean; a buffer with no such seed, or
+    no snapshot that near, gets no bar (height 0) (SPEC §5.2).
+    """
+    rows = shares[_nearest_snapshot(shares, time, tolerance)]
+    mean = rows.groupby(["buffer", "task"])["share"].mean().unstack("task")  # NaN shares skipped
+    heights = np.zeros((len(tasks), len(names)))
+    for j, buf in enumerate(names):
+        if buf in mean.index:
+            heights[:, j] = mean.loc[buf].reindex(tasks).fillna(0.0).to_numpy(dtype=float)
+    return heights
 
 
-def plot_composition(comp_df: pd.DataFrame, *, snapshot_times: Sequence[float], task_labels: Sequence[str],
+def plot_composition(shares: pd.DataFrame, *, snapshot_times: Sequence[float], task_labels: Sequence[str],
                      buffers: Sequence[str] | None = None, view: str = "non_fifo", title: str | None = None,
                      tolerance: float = 0) -> Figure:
-    """Task composition of the buffers at snapshot times (Figs. 10, 11, 15, 16, 18, 19).
+    """Stacked bars of the buffer composition at each snapshot time (Figs. 10, 11, 15, 16, 18, 19).
 
-    One panel per snapshot time (title "s = 20 000"); in it one stacked bar per buffer whose segments are
-    the mean share over seeds of each task (:func:`composition_shares_for_plot` with ``view``; seeds
-    without that snapshot are left out of the mean). ``buffers`` picks and orders the bars (default: all
-    buffers in the frame in :data:`BUFFER_ORDER`). ``tolerance`` lets a snapshot match the nearest logged
-    step within that many steps (e.g. 1 for the as-run times 110 976 / 146 157 of Fig. 18).
-    Each panel's ``ax.containers[k]`` is the bar container of task ``k`` (label = its task label), its
-    ``j``-th patch the segment of the ``j``-th buffer.
+    Args:
+        shares: the shares of one view, :func:`curiosity_replay.analysis.metrics.composition_shares`
+            (``view="non_fifo"``, the paper's, or ``"whole"``), the same frame the figure's CSV comes from
+            (:func:`snapshot_shares`).
+        snapshot_times: one panel per time, titled ``s = <time>``.
+        task_labels: label of task ``k`` (0-based); tasks beyond them are labelled ``task <k>``.
+        buffers: the bars and their order (default: every buffer in ``shares``, in :data:`BUFFER_ORDER`).
+        view: the view ``shares`` holds, for the y label ("Share of buffer", "(whole)" added for ``whole``).
+        title: figure suptitle.
+        tolerance: as for :func:`snapshot_shares` (e.g. 1 for the as-run times 110 976 / 146 157 of Fig. 18).
+
+    One bar per buffer whose segments are the mean share over seeds of each task at that snapshot; seeds
+    whose view is empty there are left out of the mean (SPEC §5.2). Each panel's ``ax.containers[k]`` is
+    the bar container of task ``k`` (label = its task label), its ``j``-th patch the segment of the
+    ``j``-th buffer.
     """
     if not snapshot_times:
         raise ValueError("plot_composition: no snapshot time")
+    if view not in ("non_fifo", "whole"):
+        raise ValueError(f"plot_composition: view must be 'non_fifo' or 'whole'; got {view!r}")
+    _check_shares(shares, "plot_composition")
     tasks = list(range(len(task_labels)))
-    extra = sorted(int(t) for t in comp_df["task"].unique() if int(t) not in tasks) if "task" in comp_df else []
+    extra = sorted(int(t) for t in shares["task"].unique() if int(t) not in tasks)
     tasks += extra
     labels = [*task_labels, *(f"task {t}" for t in extra)]
-    shares = composition_shares_for_plot(comp_df, view, tasks)
-    names = list(buffers) if buffers is not None else order_buffers(comp_df["buffer"].unique())
+    names = list(buffers) if buffers is not None else order_buffers(shares["buffer"].unique())
     palette = sns.color_palette("Set2", max(len(tasks), 3))
     with _style():
         fig, axes = _figure(len(snapshot_times), width=max(2.8, 0.8 * len(names) + 0.8), height=3.2, sharey=True)
         x = np.arange(len(names))
         for ax, time in zip(axes[0], snapshot_times):
-            rows = _snapshot_rows(shares, time, tolerance)
-            mean = rows.groupby(["buffer", "task"])["share"].mean().unstack("task") if not rows.empty else None
-            heights = np.zeros((len(tasks), len(names)))
-            for j, buf in enumerate(names):
-                if mean is not None and buf in mean.index:
-                    heights[:, j] = mean.loc[buf].reindex(tasks, fill_value=0.0).to_numpy(dtype=float)
+            heights = _bar_heights(shares, time, tolerance, tasks, names)
             bottom = np.zeros(len(names))
             for k, label in enumerate(labels):
                 ax.bar(x, heights[k], 0.7, bottom=bottom, color=palette[k % len(palette)], label=label,
@@ -638,13 +605,6 @@ def plot_handover(states: Sequence[Mapping[str, Any]], *, task_labels: Sequence[
 
 
 # ------------------------------------------------------------------------------------------- saving
-def _atomic_write(path: Path, data: bytes) -> None:
-    # The results store's writer: temporary name + rename, and mode 0644 (umask), not mkstemp's 0600.
-    from curiosity_replay.experiments.results import atomic_write_bytes
-
-    atomic_write_bytes(path, data)
-
-
 def axes_summary(fig: Figure) -> list[dict[str, str]]:
     """Title, x label and y label of every Axes of ``fig`` (in ``fig.axes`` order)."""
     return [{"title": ax.get_title(), "xlabel": ax.get_xlabel(), "ylabel": ax.get_ylabel()} for ax in fig.axes]
@@ -656,7 +616,8 @@ def save_figure(fig: Figure, out_dir: str | os.PathLike[str], artifact_id: str,
 
     The JSON is ``sidecar`` plus ``"axes"`` (:func:`axes_summary`) and ``"suptitle"``, dumped with sorted
     keys, indent 2 and ``default=str``. Every file goes to a temporary name in ``out_dir`` and is renamed
-    into place, so a reader never sees a partial file. Returns ``{"png": ..., "pdf": ..., "json": ...}``.
+    into place (the results store's writer, mode 0644 from the umask), so a reader never sees a partial
+    file. Returns ``{"png": ..., "pdf": ..., "json": ...}``.
     """
     if "axes" in sidecar:
         raise ValueError("sidecar must not contain the key 'axes' (it is filled from the figure)")
@@ -667,11 +628,11 @@ def save_figure(fig: Figure, out_dir: str | os.PathLike[str], artifact_id: str,
         for ext in ("png", "pdf"):
             buf = io.BytesIO()
             fig.savefig(buf, format=ext, dpi=150)
-            _atomic_write(paths[ext], buf.getvalue())
+            atomic_write_bytes(paths[ext], buf.getvalue())
         supt = fig.get_suptitle() if hasattr(fig, "get_suptitle") else ""
         payload = {"suptitle": supt, **dict(sidecar), "axes": axes_summary(fig)}
         text = json.dumps(payload, sort_keys=True, indent=2, default=str) + "\n"
-        _atomic_write(paths["json"], text.encode())
+        atomic_write_bytes(paths["json"], text.encode())
     finally:
         _close(fig)
     return paths

@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from curiosity_replay.tasks.envs import METAWORLD_TASKS, make_env
+
 BACKENDS = ("osmesa", "egl")
 #: The shared library each backend loads (ctypes.util.find_library names) and the Debian package with it.
 LIBRARIES = {"osmesa": ("OSMesa", "libosmesa6"), "egl": ("EGL", "libegl1")}
@@ -107,8 +109,6 @@ def render_metaworld_tasks(width: int = 480, height: int = 480, seed: int = 0,
             raise RuntimeError(f"rendering the Meta-World tasks with MUJOCO_GL={backend} failed:\n"
                                f"{proc.stderr[-2000:]}")
         with np.load(out) as data:
-            from curiosity_replay.tasks.envs import METAWORLD_TASKS
-
             return {name: data[name] for name in METAWORLD_TASKS}
 
 
@@ -141,8 +141,6 @@ def plot_task_images(images: dict[str, np.ndarray]):
 
 def _render_here(width: int, height: int, seed: int) -> dict[str, np.ndarray]:
     """In the child: build each task's env with ``render_mode="rgb_array"``, reset, render."""
-    from curiosity_replay.tasks.envs import METAWORLD_TASKS, make_env
-
     images = {}
     for index, name in enumerate(METAWORLD_TASKS):
         env = make_env("metaworld", index, seed=seed, render_mode="rgb_array")

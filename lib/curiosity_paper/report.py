@@ -31,16 +31,34 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from curiosity_paper.plots import buffer_label
-from curiosity_paper.reproduce import DEFAULT_SEEDS, ArtifactContext, open_artifact, parse_seed_list
-from curiosity_paper.views import read_reported, scaled_detection_window, task_labels
+from curiosity_paper.labels import buffer_label
+from curiosity_paper.reproduce import (
+    DEFAULT_SEEDS,
+    FIGURES_DIR,
+    LOCAL_RESULTS_DIR,
+    REPO_DIR,
+    ArtifactContext,
+    open_artifact,
+    parse_seed_list,
+    shipped_results_dir,
+)
+from curiosity_paper.views import (
+    read_reported,
+    scaled_detection_window,
+    scaled_snapshot_times,
+    synthetic_composition,
+    task_labels,
+)
 from curiosity_replay.algos.buffers import PAPER_BUFFERS
+from curiosity_replay.algos.detector import detect
 from curiosity_replay.analysis import metrics
-from curiosity_replay.experiments.config import RunConfig, paper_dir
-from curiosity_replay.experiments.results import git_commit
+from curiosity_replay.analysis.stats import N_RESAMPLES, bootstrap_mean_ci, stratified_bootstrap_ci
+from curiosity_replay.experiments.config import RunConfig, load_config, paper_dir
+from curiosity_replay.experiments.results import ResultsStore, atomic_write_bytes, git_commit
+from curiosity_replay.experiments.runner import RunSpec
+from curiosity_replay.tasks.schedules import CAPTION_SNAPSHOT_TIMES
 
 HOLDS, FAILS, UNCLEAR, NOT_RUN = "holds", "does not hold", "inconclusive", "not evaluated"
-REPS = 5000
 MIN_SEEDS = 2  # a verdict other than inconclusive needs an interval, so at least 2 seeds per buffer
 PAPER_BUFFERS_ORDER = PAPER_BUFFERS  # the paper's five, in its order (curiosity_replay.algos.buffers)
 PROFILE_NOTES = {
@@ -70,8 +88,13 @@ class Claim:
 
 
 def ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
-    """Mean over seeds and its 95 % percentile-bootstrap interval (degenerate for one seed)."""
-    return metrics.bootstrap_mean_ci(np.asarray(values, float), reps=REPS, seed=0)
+    """Mean over seeds and its 95 % percentile-bootstrap interval (degenerate for one seed).
+
+    :func:`curiosity_replay.analysis.stats.bootstrap_mean_ci` with its defaults
+    (:data:`~curiosity_replay.analysis.stats.N_RESAMPLES` resamples, seed 0): the figures' bands over the
+    same seeds are the same numbers.
+    """
+    return bootstrap_mean_ci(np.asarray(values, float))
 
 
 def fmt_ci(m: float, lo: float, hi: float, digits: int = 1) -> str:
@@ -244,9 +267,6 @@ def _task_shares(runs: SettingRuns, task: int, step: int) -> dict[str, tuple[flo
 
 
 def _caption_times(cfg: RunConfig) -> list[int]:
-    from curiosity_paper.views import scaled_snapshot_times
-    from curiosity_replay.tasks.schedules import CAPTION_SNAPSHOT_TIMES
-
     return scaled_snapshot_times(cfg, CAPTION_SNAPSHOT_TIMES.get((cfg.env, cfg.setting, cfg.schedule_variant), ()))
 
 
@@ -461,9 +481,6 @@ def sine_detection_checks(sine: SettingRuns) -> list[str]:
     the same stream; and what it finds there with the paper's unscaled k, since the profile scales k with
     time while the curiosity spikes that trigger a detection are not stretched by it.
     """
-    from curiosity_replay.algos.detector import detect
-    from curiosity_replay.experiments.config import load_config
-
     cfg = sine.cfg
     det = cfg.detector
     paper_k = load_config(cfg.env, cfg.setting, "paper").detector.k
@@ -523,11 +540,6 @@ class ControlRuns:
 def load_control(setting: str, profile: str, seeds: Sequence[int], results: str | Path | None,
                  shipped: str | Path | None) -> ControlRuns | None:
     """The finished HRBTS runs of control ``setting`` at ``profile`` in the stores (``None`` if none)."""
-    from curiosity_paper.reproduce import LOCAL_RESULTS_DIR, REPO_DIR, shipped_results_dir
-    from curiosity_replay.experiments.config import load_config
-    from curiosity_replay.experiments.results import ResultsStore
-    from curiosity_replay.experiments.runner import RunSpec
-
     def where(p: str | Path | None, default: Path) -> Path:
         return default if p is None else (Path(p) if Path(p).is_absolute() else REPO_DIR / p)
 
@@ -676,7 +688,7 @@ def beyond_paper_table(runs: SettingRuns) -> list[str]:
     lines = [head[0], "|" + "---|" * (head[0].count("|") - 1)]
     for b in [b for b in PAPER_BUFFERS_ORDER if b in set(curve["buffer"])]:
         X = at_t[at_t["buffer"] == b].pivot_table(index="seed", columns="eval_task", values="smoothed").to_numpy()
-        iqm = metrics.stratified_bootstrap_ci(X, reps=REPS, seed=0)
+        iqm = stratified_bootstrap_ci(X, seed=0)
         auc = curve[curve["buffer"] == b].groupby("seed")["return"].mean().to_numpy()
         row = f"| {buffer_label(b)} | {runs.seed_counts.get(b, 0)} | {fmt_ci(*iqm)} | {fmt_ci(*ci(auc))} |"
         if len(forget):
@@ -700,8 +712,6 @@ def consistency_checks(loaded: dict[str, SettingRuns | None]) -> list[str]:
     composition in the runs against the same buffer fed the schedule's task sequence with no learner
     (:func:`curiosity_paper.views.synthetic_composition`), and the ``oracle`` reference (HRBTS told the
     true boundaries) beside HRBTS's evenness."""
-    from curiosity_paper.views import synthetic_composition
-
     lines = ["| setting | buffer | run shares at T (mean over seeds) | no-learner shares at T | largest gap |",
              "|---|---|---|---|---|"]
     notes = []
@@ -888,7 +898,8 @@ def build_report(profiles: Sequence[str] | str, seeds: Mapping[str, list[int]] |
            "below is computed from the runs listed at the end of each profile's part (their run ids name "
            "directories of `paper/results/`, each with a `run.json` holding the resolved config, its hash, the "
            "seed, the commit and the package versions). Intervals are 95 % percentile-bootstrap intervals of "
-           f"the mean over seeds ({REPS} resamples); with 3 seeds they are wide, and a verdict is `holds` only "
+           f"the mean over seeds ({N_RESAMPLES} resamples); with 3 seeds they are wide, and a verdict is "
+           "`holds` only "
            "when the intervals separate. Every table states the seeds per buffer it rests on.", ""]
     for sc in scales:
         out += [f"Profile `{sc.profile}`: see `paper/profiles/{sc.profile}.toml` for what it cuts relative to the "
@@ -939,9 +950,6 @@ def main(argv: list[str] | None = None) -> int:
         text = build_report(profiles, seeds, args.results, args.shipped)
     except ValueError as err:
         parser.exit(2, f"error: {err}\n")
-    from curiosity_paper.reproduce import FIGURES_DIR
-    from curiosity_replay.experiments.results import atomic_write_bytes
-
     default = (paper_dir() / "REPRODUCTION.md" if any(p in SCALES for p in profiles)
                else FIGURES_DIR / f"REPRODUCTION-{'-'.join(profiles)}.md")
     out = Path(args.out) if args.out else default

@@ -18,19 +18,30 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shlex
+import sys
+import tempfile
 import time
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+import torch
 
+from curiosity_paper import plots
+from curiosity_paper.render import offscreen_backend_problem
 from curiosity_replay import paths
 from curiosity_replay.experiments.config import RunConfig, available_profiles, load_config, paper_dir
-from curiosity_replay.experiments.results import ResultsStore, atomic_write_bytes, git_commit
+from curiosity_replay.experiments.results import ResultsStore, atomic_write_bytes, git_commit, run_id
+from curiosity_replay.experiments.runner import Experiment, RunSpec, run_experiment
+from curiosity_replay.experiments.sweep import Job, make_jobs, parse_buffers, parse_seeds, run_sweep
 from curiosity_replay.tasks.schedules import ENVS, SETTINGS_BY_ENV, check_env_setting
 
 #: Relative paths are taken from here: the checkout root, or the working directory of an installed package.
@@ -163,8 +174,6 @@ def parse_seed_list(seeds: str | int | Sequence[int]) -> list[int]:
     Raises:
         ValueError: a negative, non-integer or repeated seed, or an empty list.
     """
-    from curiosity_replay.experiments.sweep import parse_seeds
-
     if isinstance(seeds, str):
         out = parse_seeds(seeds)
     else:
@@ -232,8 +241,6 @@ class ArtifactContext:
             ValueError: ``missing`` is not one of the three, or ``error`` and runs are missing.
             RuntimeError: ``skip`` and no run exists at all.
         """
-        from curiosity_replay.experiments.sweep import make_jobs, run_sweep
-
         if missing not in ("train", "skip", "error"):
             raise ValueError(f"missing must be 'train', 'skip' or 'error'; got {missing!r}")
         jobs = make_jobs(self.env, self.setting, self.buffers, self.seeds, self.profile, self.results_dir,
@@ -311,9 +318,7 @@ class ArtifactContext:
 
     def save_figure(self, fig: Any, data: pd.DataFrame, **extra: Any) -> dict[str, Path]:
         """Write ``<id>.png``, ``.pdf``, ``.json`` (sidecar) and ``<id>.csv`` (the plotted numbers)."""
-        from curiosity_paper.plots import save_figure
-
-        paths = save_figure(fig, self.figures_dir, self.artifact_id, self.provenance(**extra))
+        paths = plots.save_figure(fig, self.figures_dir, self.artifact_id, self.provenance(**extra))
         paths["csv"] = self._write_csv(data)
         self.written.extend(paths.values())
         return paths
@@ -375,8 +380,6 @@ def open_artifact(artifact_id: str, *, env: str, setting: str, profile: str = "q
     Raises:
         ValueError: any parameter out of range, with the allowed values.
     """
-    from curiosity_replay.experiments.sweep import parse_buffers
-
     if not isinstance(artifact_id, str) or not artifact_id or not artifact_id.replace("_", "").isalnum():
         raise ValueError(f"artifact_id must be a non-empty name of letters, digits and '_' (e.g. 'fig12'); "
                          f"got {artifact_id!r}")
@@ -422,8 +425,6 @@ def _repo_path(p: str | Path) -> Path:
 
 # ------------------------------------------------------------------------- what is missing, and its cost
 def _requirement_offscreen_gl() -> str | None:
-    from curiosity_paper.render import offscreen_backend_problem
-
     return offscreen_backend_problem()
 
 
@@ -472,9 +473,6 @@ class MissingGrid:
 
 def cli_prefix() -> str:
     """How this program is called: ``curiosity-replay`` when installed, else ``<python> -m curiosity_replay``."""
-    import shlex
-    import sys
-
     if paths.source_checkout() is None and Path(sys.argv[0]).name == "curiosity-replay":
         return "curiosity-replay"
     return f"{shlex.quote(_shown(Path(sys.executable)))} -m curiosity_replay"
@@ -507,9 +505,6 @@ def plan_missing(selected: Sequence[Artifact], *, profile: str, seeds: str, resu
 
     Looks runs up by their run id only (no training, no table loading), so it takes a second.
     """
-    from curiosity_replay.experiments.results import run_id
-    from curiosity_replay.experiments.sweep import parse_buffers
-
     stores = [ResultsStore(shipped), ResultsStore(results)]
     grids: dict[str, MissingGrid] = {}
     configs: dict[str, dict[str, Any]] = {}
@@ -562,12 +557,6 @@ def probe_speed(env: str, profile: str, *, probe_s: float = 4.0) -> Probe:
     updates for about ``probe_s`` seconds, and env steps of a deterministic policy for the evaluations
     (SPEC §3.11). The cost per step does not depend on the setting. Nothing is stored.
     """
-    import tempfile
-
-    import torch
-
-    from curiosity_replay.experiments.runner import Experiment, RunSpec
-
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # as a sweep worker runs
     try:
@@ -674,18 +663,12 @@ def describe_missing(grids: Mapping[str, MissingGrid], costs: Mapping[str, CostE
 # ----------------------------------------------------------------------------------------- training
 def _init_worker(slots: Any) -> None:
     """Give each training worker its own line for its progress bar (tqdm reads TQDM_* defaults)."""
-    import os
-
     os.environ["TQDM_POSITION"] = str(slots.get())
     os.environ.pop("CURIOSITY_REPLAY_NO_PROGRESS", None)
 
 
 def _train_job(job: Any) -> dict[str, Any]:
     """Run one job with its progress bar (env steps done / total, steps/s, time left) on the terminal."""
-    import os
-
-    from curiosity_replay.experiments.runner import run_experiment
-
     saved = {k: os.environ.get(k) for k in ("TQDM_MININTERVAL", "CURIOSITY_REPLAY_NO_PROGRESS")}
     os.environ.setdefault("TQDM_MININTERVAL", "2")  # a 2-core machine: do not redraw more than needed
     os.environ.pop("CURIOSITY_REPLAY_NO_PROGRESS", None)  # a sweep in this process may have set it
@@ -709,11 +692,6 @@ def train_missing(grid: MissingGrid, *, results: Path, workers: int, progress: b
 
     Runs checkpoint every tenth of their length by default, so an interrupted batch resumes.
     """
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from multiprocessing import get_context
-
-    from curiosity_replay.experiments.sweep import Job
-
     every = checkpoint_every or max(1, load_config(grid.env, grid.setting, grid.profile).total_steps // 10)
     jobs = [Job(grid.env, grid.setting, b, s, grid.profile, str(Path(results).resolve()), every)
             for b, s in grid.runs]
@@ -726,8 +704,6 @@ def train_missing(grid: MissingGrid, *, results: Path, workers: int, progress: b
                   f"({summary['run_id']})", flush=True)
 
     if not progress:
-        from curiosity_replay.experiments.sweep import run_sweep
-
         return run_sweep(jobs, workers=workers, progress=False)
     if workers == 1 or len(jobs) == 1:
         for job in jobs:

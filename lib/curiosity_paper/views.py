@@ -15,6 +15,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from curiosity_paper.labels import buffer_label
+from curiosity_replay.algos.buffers import make_buffer
+from curiosity_replay.analysis import metrics
 from curiosity_replay.experiments.config import RunConfig, load_config, paper_dir
 from curiosity_replay.tasks.schedules import (
     CAPTION_SNAPSHOT_TIMES,
@@ -136,8 +139,6 @@ def seed_counts(runs: pd.DataFrame) -> str:
     Raises:
         ValueError: ``runs`` lacks the buffer or seed column, or is empty.
     """
-    from curiosity_paper.plots import buffer_label
-
     if not {"buffer", "seed"} <= set(runs.columns) or runs.empty:
         raise ValueError(f"runs must be a non-empty frame with columns buffer and seed; got columns "
                          f"{list(runs.columns)} and {len(runs)} rows")
@@ -156,8 +157,6 @@ def phase_tables_both(eval_df: pd.DataFrame, phases: Sequence[Sequence[int]]) ->
     before the window's end, which is what a task reached by the end of its phase). Shape: one row per
     phase × test task × buffer, as :func:`curiosity_replay.analysis.metrics.phase_table`.
     """
-    from curiosity_replay.analysis import metrics
-
     whole = metrics.phase_table(eval_df, phases, stat="mean")
     late = metrics.phase_table(eval_df, phases, stat="end").rename(columns={"mean": "end_mean", "std": "end_std"})
     keys = ["phase", "phase_task", "eval_task", "buffer", "n_seeds"]
@@ -181,8 +180,6 @@ def read_reported(file_name: str) -> pd.DataFrame:
 def beside_paper(ours: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
     """Our phase table (:func:`curiosity_replay.analysis.metrics.phase_table`) with the paper's mean and std of
     the same (phase, test task, buffer) beside each row (``paper_mean``, ``paper_std``, ``dominant``)."""
-    from curiosity_paper.plots import buffer_label
-
     left = ours.assign(buffer_label=ours["buffer"].map(buffer_label))
     right = paper.rename(columns={"mean": "paper_mean", "std": "paper_std", "buffer": "buffer_label",
                                   "phase_task": "paper_phase_task"})
@@ -194,8 +191,6 @@ def phase_table_markdown(table: pd.DataFrame, labels: Sequence[str], title: str)
     """Tables 5-9 as Markdown: one block per phase, a row per test task, a column per buffer; each cell
     is ``ours ± std`` over seeds (the whole-window mean; with an ``end_mean`` column, the late-phase
     statistic below it) with the paper's ``mean ± std`` below that."""
-    from curiosity_paper.plots import buffer_label
-
     buffers = list(dict.fromkeys(table["buffer"]))
     late = "end_mean" in table.columns
     lines = [f"### {title}", "", "Each cell: ours, mean ± std over seeds of the whole-window mean (SPEC §2 v)"
@@ -308,8 +303,6 @@ def handover_states(cfg: RunConfig | None = None, seed: int = 0) -> tuple[list[d
         ``(states, data)``: ``states`` is a list of ``{"label", "parts": {part: {task: count}}}``;
         ``data`` one row per (state, part, task) with the count.
     """
-    from curiosity_replay.algos.buffers import make_buffer
-
     cfg = cfg if cfg is not None else load_config("pendulum", "prolonged", "quick")
     n = cfg.buffer_size
     starts = [0, n, 2 * n, 3 * n]
@@ -356,8 +349,6 @@ def synthetic_composition(cfg: RunConfig, buffer: str, seed: int = 0) -> pd.Data
     Raises:
         ValueError: ``buffer`` keeps transitions by curiosity or a detector (hrbts, hcb, hcb_ts).
     """
-    from curiosity_replay.algos.buffers import make_buffer
-
     if buffer not in POLICY_FREE_BUFFERS:
         raise ValueError(f"{buffer!r} depends on the learner's curiosity; allowed: {', '.join(POLICY_FREE_BUFFERS)}")
     kwargs = cfg.buffer_kwargs()

@@ -13,28 +13,25 @@ every other function keeps the 0-based ids of its input.
 Contents:
 
 * Paper tables (SPEC §2 v, §4.4, §4.6, §5.2): :func:`eval_curve`, :func:`phase_table`.
-* SPEC §7: :func:`smoothed` (p̄), :func:`forgetting` (item 2), :func:`iqm`,
-  :func:`stratified_bootstrap_ci`, :func:`probability_of_improvement`,
-  :func:`probability_of_improvement_ci` (item 4), :func:`bootstrap_mean_ci` (bands over seeds, SPEC §5.2),
-  :func:`detection_scores`, :func:`detection_table` (item 5), :func:`composition_shares`,
-  :func:`evenness`, :func:`min_share_ratio`, :func:`evenness_table` (item 6; views of SPEC §2 t, §5.2).
+* SPEC §7: :func:`smoothed` (p̄), :func:`forgetting` (item 2), :func:`detection_scores`,
+  :func:`detection_table` (item 5), :func:`composition_shares`, :func:`evenness`, :func:`min_share_ratio`,
+  :func:`evenness_table` (item 6; views of SPEC §2 t, §5.2).
 
-The rliable package is not used (SPEC §7 item 4: it cannot be imported next to pandas 3); the few
-functions needed are re-implemented here.
+The estimators these tables feed (IQM, the bootstrap intervals of SPEC §5.2 and §7 item 4, the
+probability of improvement) live in :mod:`curiosity_replay.analysis.stats`, the one home of the
+bootstrap that the report and the figures share.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.stats import trim_mean
 
 __all__ = [
-    "bootstrap_mean_ci",
     "composition_shares",
     "detection_scores",
     "detection_table",
@@ -42,22 +39,14 @@ __all__ = [
     "evenness",
     "evenness_table",
     "forgetting",
-    "iqm",
     "min_share_ratio",
     "phase_table",
-    "probability_of_improvement",
-    "probability_of_improvement_ci",
     "smoothed",
-    "stratified_bootstrap_ci",
 ]
 
 RUN_KEYS = ("buffer", "seed")
 CURVE_KEYS = ("buffer", "seed", "eval_task")
 SNAPSHOT_KEYS = ("buffer", "seed", "step")
-
-#: Largest number of booleans compared at once in the vectorised probability-of-improvement bootstrap.
-_PI_CHUNK_ELEMENTS = 1 << 22
-
 
 # --------------------------------------------------------------------------------------------------
 # Helpers
@@ -89,42 +78,6 @@ def _first_seen(values: pd.Series) -> list[Any]:
 def _order_key(values: pd.Series, order: Sequence[Any]) -> pd.Series:
     rank = {v: i for i, v in enumerate(order)}
     return values.map(rank)
-
-
-def _check_level(level: float) -> None:
-    if not 0.0 < float(level) < 1.0:
-        raise ValueError(f"level must lie in (0, 1); got {level!r}")
-
-
-def _check_reps(reps: int) -> int:
-    if int(reps) != reps or reps < 1:
-        raise ValueError(f"reps must be a positive integer; got {reps!r}")
-    return int(reps)
-
-
-def _percentile_interval(dist: np.ndarray, level: float) -> tuple[float, float]:
-    """Percentile-method interval of a bootstrap distribution: the (1−level)/2 and (1+level)/2 quantiles."""
-    alpha = 100.0 * (1.0 - level) / 2.0
-    low, high = np.percentile(dist, [alpha, 100.0 - alpha])
-    return float(low), float(high)
-
-
-def _score_matrix(x: Any, name: str) -> np.ndarray:
-    arr = np.asarray(x, dtype=np.float64)
-    if arr.ndim == 1:
-        arr = arr[:, None]
-    if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 1:
-        raise ValueError(f"{name} must have shape (seeds, tasks) with at least one of each; got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains NaN or inf; drop or impute those scores first")
-    return arr
-
-
-def _stratified_resample(x: np.ndarray, reps: int, rng: np.random.Generator) -> np.ndarray:
-    """(reps, n, k) replicates of x (n, k): seed indices drawn with replacement independently per task column."""
-    n, k = x.shape
-    idx = rng.integers(0, n, size=(reps, n, k))
-    return x[idx, np.arange(k)]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -313,151 +266,6 @@ def forgetting(eval_df: pd.DataFrame, exposures: Mapping[int, Sequence[tuple[int
                              f"eval_task={task}")
         rows.append((buffer, seed, task, end, at_end - _value_at(series, int(total_steps))))
     return pd.DataFrame(rows, columns=["buffer", "seed", "eval_task", "end", "forgetting"])
-
-
-# --------------------------------------------------------------------------------------------------
-# IQM, stratified bootstrap, probability of improvement (SPEC §7 item 4; SPEC §5.2 bands)
-# --------------------------------------------------------------------------------------------------
-
-
-def iqm(x: Any) -> float:
-    """Interquartile mean: ``scipy.stats.trim_mean(x.ravel(), 0.25)`` (SPEC §7 item 4).
-
-    Args:
-        x: scores of any shape, typically (seeds, tasks).
-    """
-    return float(trim_mean(np.asarray(x, dtype=np.float64).ravel(), 0.25))
-
-
-def _iqm_batched(xb: np.ndarray) -> np.ndarray:
-    return np.asarray(trim_mean(xb.reshape(xb.shape[0], -1), 0.25, axis=1), dtype=np.float64)
-
-
-def _mean_batched(xb: np.ndarray) -> np.ndarray:
-    return np.asarray(xb.reshape(xb.shape[0], -1).mean(axis=1), dtype=np.float64)
-
-
-#: Statistics with a vectorised form over a (reps, seeds, tasks) stack of replicates.
-_BATCHED: dict[Callable[..., Any], Callable[[np.ndarray], np.ndarray]] = {iqm: _iqm_batched, np.mean: _mean_batched}
-
-
-def stratified_bootstrap_ci(X: Any, statistic: Callable[[np.ndarray], float] = iqm, reps: int = 2000,
-                            seed: int = 0, level: float = 0.95) -> tuple[float, float, float]:
-    """Point estimate and percentile CI of ``statistic`` by stratified bootstrap (SPEC §7 item 4, rliable-style).
-
-    Each replicate resamples the seed (row) indices with replacement independently within each task
-    column, then recomputes ``statistic`` on the (seeds, tasks) replicate. The interval is the
-    (1−level)/2 and (1+level)/2 percentiles of the replicates (2.5 / 97.5 for level 0.95). SPEC §7 asks
-    for reps = 50 000 in reported tables and 2 000 for quick looks.
-
-    Args:
-        X: scores, shape (seeds, tasks); a 1-D array is one task. NaN-free.
-        statistic: function of a (seeds, tasks) array returning a float; :func:`iqm` and ``np.mean`` are
-            vectorised over replicates, any other is called once per replicate.
-        reps: number of bootstrap replicates.
-        seed: seed of the ``numpy.random.Generator`` (fixed seed → identical result).
-        level: confidence level.
-
-    Returns:
-        (point, low, high) with point = statistic(X).
-    """
-    x = _score_matrix(X, "X")
-    reps = _check_reps(reps)
-    _check_level(level)
-    rng = np.random.default_rng(seed)
-    xb = _stratified_resample(x, reps, rng)
-    batched = _BATCHED.get(statistic)
-    if batched is not None:
-        dist = batched(xb)
-    else:
-        dist = np.fromiter((float(statistic(b)) for b in xb), dtype=np.float64, count=reps)
-    low, high = _percentile_interval(dist, level)
-    return float(statistic(x)), low, high
-
-
-def _pi_batched(xb: np.ndarray, yb: np.ndarray) -> np.ndarray:
-    """P(X > Y) for stacks xb (r, n, k) and yb (r, m, k): shape (r,)."""
-    gt = (xb[:, :, None, :] > yb[:, None, :, :]).mean(axis=(1, 2))
-    eq = (xb[:, :, None, :] == yb[:, None, :, :]).mean(axis=(1, 2))
-    return np.asarray((gt + 0.5 * eq).mean(axis=1), dtype=np.float64)
-
-
-def _check_pair(X: Any, Y: Any) -> tuple[np.ndarray, np.ndarray]:
-    x, y = _score_matrix(X, "X"), _score_matrix(Y, "Y")
-    if x.shape[1] != y.shape[1]:
-        raise ValueError(f"X and Y must have the same number of tasks (columns); got {x.shape} and {y.shape}")
-    return x, y
-
-
-def probability_of_improvement(X: Any, Y: Any) -> float:
-    """P(X > Y) = mean over tasks of (1/(n·m))·Σ_a Σ_b [1(x_a > y_b) + ½·1(x_a = y_b)] (SPEC §7 item 4).
-
-    Args:
-        X: scores of algorithm X, shape (n seeds, tasks).
-        Y: scores of algorithm Y, shape (m seeds, tasks); m may differ from n, the tasks must match.
-
-    Returns:
-        A probability in [0, 1]; 0.5 when X and Y are identical.
-    """
-    x, y = _check_pair(X, Y)
-    return float(_pi_batched(x[None], y[None])[0])
-
-
-def probability_of_improvement_ci(X: Any, Y: Any, reps: int = 2000, seed: int = 0,
-                                  level: float = 0.95) -> tuple[float, float, float]:
-    """P(X > Y) with a stratified bootstrap percentile CI (SPEC §7 item 4).
-
-    Each replicate resamples X's seeds within each task column and, independently, Y's seeds within each
-    task column (rliable's scheme), and recomputes :func:`probability_of_improvement`. Replicates are
-    computed in vectorised chunks; the result depends only on (X, Y, reps, seed, level).
-
-    Args:
-        X: shape (n, tasks). Y: shape (m, tasks). reps: replicates. seed: generator seed. level: CI level.
-
-    Returns:
-        (point, low, high).
-    """
-    x, y = _check_pair(X, Y)
-    reps = _check_reps(reps)
-    _check_level(level)
-    rng = np.random.default_rng(seed)
-    chunk = max(1, _PI_CHUNK_ELEMENTS // (x.shape[0] * y.shape[0] * x.shape[1]))
-    parts = []
-    for lo in range(0, reps, chunk):
-        r = min(chunk, reps - lo)
-        parts.append(_pi_batched(_stratified_resample(x, r, rng), _stratified_resample(y, r, rng)))
-    low, high = _percentile_interval(np.concatenate(parts), level)
-    return probability_of_improvement(x, y), low, high
-
-
-def bootstrap_mean_ci(values: Any, reps: int = 2000, seed: int = 0,
-                      level: float = 0.95) -> tuple[float, float, float]:
-    """Mean of a 1-D sample (over seeds) with a percentile bootstrap CI: the 95 % bands of SPEC §5.2.
-
-    Args:
-        values: shape (seeds,); must be non-empty and NaN-free.
-        reps: replicates. seed: generator seed. level: CI level.
-
-    Returns:
-        (mean, low, high); (v, v, v) for a single value.
-
-    Raises:
-        ValueError: on an empty, non-1-D or NaN-containing sample.
-    """
-    arr = np.asarray(values, dtype=np.float64)
-    if arr.ndim != 1 or arr.size == 0:
-        raise ValueError(f"values must be a non-empty 1-D sample; got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError("values contain NaN or inf; drop the missing seeds first")
-    reps = _check_reps(reps)
-    _check_level(level)
-    mean = float(arr.mean())
-    if arr.size == 1:
-        return mean, mean, mean
-    rng = np.random.default_rng(seed)
-    dist = arr[rng.integers(0, arr.size, size=(reps, arr.size))].mean(axis=1)
-    low, high = _percentile_interval(dist, level)
-    return mean, low, high
 
 
 # --------------------------------------------------------------------------------------------------
