@@ -50,7 +50,8 @@ import torch
 
 from curiosity_replay.algos.buffers.storage import Batch
 from curiosity_replay.algos.curiosity import CuriosityEnsemble
-from curiosity_replay.algos.sac import SAC, SACConfig, resolve_device, update_flops
+from curiosity_replay.algos.nn import resolve_device
+from curiosity_replay.algos.sac import SAC, SACConfig, update_flops
 
 ENV_ID = "Pendulum-v1"
 CAPACITY = 20_000

@@ -17,10 +17,11 @@ import numpy as np
 import pytest
 import torch
 
-from curiosity_replay.algos import sac as sac_module
+from curiosity_replay.algos import nn as nn_module
 from curiosity_replay.algos.buffers.storage import Batch
 from curiosity_replay.algos.curiosity import CuriosityEnsemble
-from curiosity_replay.algos.sac import SAC, SACConfig, parse_device, resolve_device, to_device
+from curiosity_replay.algos.nn import parse_device, resolve_device, to_device
+from curiosity_replay.algos.sac import SAC, SACConfig
 from curiosity_replay.experiments.cli import main as cli_main
 from curiosity_replay.experiments.results import ResultsStore
 from curiosity_replay.experiments.runner import Experiment, RunSpec
@@ -87,7 +88,7 @@ def test_curiosity_cpu_device_is_the_default_bit_for_bit() -> None:
 
 @pytest.mark.parametrize("bad", ["gpu", "tpu0", "mps", "meta", "", 3, None])
 def test_bad_device_names_fail_with_a_clear_message(bad: object) -> None:
-    with pytest.raises(ValueError, match=r"SACConfig\.device=.*'cpu'"):
+    with pytest.raises(ValueError, match=r"SACConfig\.device must be a device name such as 'cpu', 'cuda' or 'cuda:0'"):
         SACConfig(device=bad)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="CuriosityEnsemble device"):
         CuriosityEnsemble(3, 1, device=bad)  # type: ignore[arg-type]
@@ -116,7 +117,7 @@ def test_pinning_is_skipped_on_cpu_and_used_for_an_accelerator(monkeypatch: pyte
         calls.append(tuple(tensor.shape))
         return tensor
 
-    monkeypatch.setattr(sac_module, "_pinned", fake_pin)
+    monkeypatch.setattr(nn_module, "_pinned", fake_pin)  # where to_device looks it up
     agent = SAC(3, 1, SACConfig(**SMALL), seed=0)
     agent.update(_batch(np.random.default_rng(0)))
     agent.act(np.zeros(3, np.float32))

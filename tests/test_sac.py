@@ -13,12 +13,11 @@ import torch
 from scipy.stats import norm
 
 from curiosity_replay.algos.buffers.storage import Batch
+from curiosity_replay.algos.nn import FusedAdam, StackedMLP
 from curiosity_replay.algos.sac import (
     SAC,
-    FusedAdam,
     PolicySample,
     SACConfig,
-    StackedMLP,
     alpha_loss,
     alpha_loss_grad,
     critic_loss,
@@ -187,7 +186,7 @@ def test_deterministic_action_is_scaled_tanh_of_mean() -> None:
 
 
 # Output widths 1 (outer-product input gradient, in-place (gᵀa) weight gradient), 2 and 12 (narrow:
-# transposed product copied back) and 40 (the plain aᵀg product), see sac._weight_grad.
+# transposed product copied back) and 40 (the plain aᵀg product), see nn._weight_grad.
 @pytest.mark.parametrize("out_dim", [1, 2, 12, 40])
 @pytest.mark.parametrize("shared_input", [True, False])
 def test_stacked_mlp_backward_matches_autograd(shared_input: bool, out_dim: int) -> None:

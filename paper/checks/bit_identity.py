@@ -1,7 +1,8 @@
 """Check that a speed change to the learners left their numerics untouched, bit for bit.
 
-Loads ``sac.py`` and ``curiosity.py`` from another checkout (e.g. ``git worktree add /tmp/old HEAD~1``)
-beside this checkout's, feeds both the same random batches and compares every tensor of the final states
+Loads ``nn.py`` (where present), ``sac.py`` and ``curiosity.py`` from another checkout (e.g. ``git worktree add
+/tmp/old HEAD~1``, or ``git archive HEAD~1 lib | tar -x -C /tmp/old``) beside this checkout's, feeds both the
+same random batches and compares every tensor of the final states
 (weights, targets, log α, Adam moments and step counts, RNG) and every loss. Covers the observation and
 action sizes of Pendulum (3, 1), Hopper (11, 3) and Walker2d (17, 6), a state_dict round trip half-way,
 and the curiosity ensemble (3 members, all three heads). Identical bits on one machine mean the shipped
@@ -106,12 +107,22 @@ def main(argv: list[str]) -> int:
     other, updates = Path(argv[0]).resolve(), int(argv[1]) if len(argv) > 1 else 300
     torch.set_num_threads(1)
     modules = {}
+    shared = ("curiosity_replay.algos.nn", "curiosity_replay.algos.sac")
+    saved = {name: sys.modules.get(name) for name in shared}
     for tag, root in (("other", other), ("this", HERE)):
+        # sac.py and curiosity.py import the networks and the optimiser from curiosity_replay.algos.nn (older
+        # checkouts: curiosity.py from curiosity_replay.algos.sac): point those names at this version's files.
+        nn_file = root / "lib/curiosity_replay/algos/nn.py"
+        if nn_file.is_file():
+            sys.modules[shared[0]] = load(nn_file, f"nn_{tag}")
         sac = load(root / "lib/curiosity_replay/algos/sac.py", f"sac_{tag}")
-        # curiosity.py imports the learner's pieces from curiosity_replay.algos.sac: point it at this version
-        sys.modules["curiosity_replay.algos.sac"] = sac
+        sys.modules[shared[1]] = sac
         modules[tag] = (sac, load(root / "lib/curiosity_replay/algos/curiosity.py", f"curiosity_{tag}"))
-    del sys.modules["curiosity_replay.algos.sac"]
+        for name, module in saved.items():  # the next checkout must not see this one's modules
+            if module is None:
+                sys.modules.pop(name, None)
+            else:
+                sys.modules[name] = module
     failed = False
     for obs_dim, act_dim in DIMS:
         diffs = compare_sac(modules["other"][0], modules["this"][0], obs_dim, act_dim, updates)

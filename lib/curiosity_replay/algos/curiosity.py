@@ -6,10 +6,10 @@ the *executed* action, SPEC §2 aa) and a reward model H(s, a) -> r are combined
 (w_f, w_inv, w_r) of Appendix B (Pendulum and Hopper: (0, 1, 0), SPEC §2 k). The models see raw
 observations (no encoder, no normalisation, SPEC §2 aa).
 
-The M members of one head share a :class:`~curiosity_replay.algos.sac.StackedMLP`, so a score or a training
+The M members of one head share a :class:`~curiosity_replay.algos.nn.StackedMLP`, so a score or a training
 step over all members is one batched matrix product per layer, and gradients are computed explicitly
-(:meth:`~curiosity_replay.algos.sac.StackedMLP.backward`) as in the SAC learner. Each head has one
-:class:`~curiosity_replay.algos.sac.FusedAdam` over its stacked members' parameters, which is exactly one Adam
+(:meth:`~curiosity_replay.algos.nn.StackedMLP.backward`) as in the SAC learner. Each head has one
+:class:`~curiosity_replay.algos.nn.FusedAdam` over its stacked members' parameters, which is exactly one Adam
 per (member, head) network: Adam is element-wise and every member steps together with the same
 hyper-parameters.
 
@@ -26,7 +26,6 @@ N·34 // 100). *What* is pushed is the caller's choice, the ``curiosity_feed`` o
 from __future__ import annotations
 
 import copy
-import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,7 +36,8 @@ import torch
 from torch import Tensor
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.sac import FusedAdam, StackedMLP, _is_pos_int, resolve_device, to_device, torch_seed
+from curiosity_replay.algos.nn import FusedAdam, StackedMLP, resolve_device, to_device, torch_seed
+from curiosity_replay.validation import check_bool, check_int, check_real, check_sequence
 
 #: Head names in the order of the weights tuple (w_f, w_inv, w_r) of SPEC §3.5.
 HEADS = ("forward", "inverse", "reward")
@@ -112,7 +112,7 @@ class CuriosityEnsemble:
         self.hidden = tuple(int(h) for h in hidden)
         self.train_zero_weight_heads = train_zero_weight_heads
         #: Heads that are trained and evaluated (weight > 0, or all with train_zero_weight_heads).
-        self.active_heads = tuple(h for h, w in zip(HEADS, self.weights) if w > 0 or train_zero_weight_heads)
+        self.active_heads = active_heads(self.weights, train_zero_weight_heads)
 
         ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(torch_seed(seed))
         init_ss, batch_ss = ss.spawn(2)
@@ -314,31 +314,34 @@ def push_feed(ensemble: CuriosityEnsemble, transition: tuple[np.ndarray, np.ndar
     ensemble.push(obs[None], action[None], np.array([reward], np.float32), next_obs[None])
 
 
+def active_heads(weights: Sequence[float], train_zero_weight_heads: bool,
+                 names: Sequence[str] = HEADS) -> tuple[str, ...]:
+    """The heads that are trained and evaluated: those of weight > 0, or all of them with
+    ``train_zero_weight_heads`` (SPEC §2 k). Shared by the ensemble and ``experiments.config``
+    (``CuriosityParams.active_heads``, which names the heads by their weight fields via ``names``).
+
+    Shape:
+        weights: (3,) as (w_f, w_inv, w_r), each >= 0; names: (3,) in the same order
+    """
+    return tuple(h for h, w in zip(names, weights, strict=True) if w > 0 or train_zero_weight_heads)
+
+
 def _validate(
     obs_dim: Any, act_dim: Any, members: Any, weights: Any, fifo_capacity: Any, batch_size: Any, lr: Any,
     hidden: Any, train_zero_weight_heads: Any,
 ) -> tuple[float, float, float]:
     """Check the constructor arguments; return the weights as floats."""
-    for name, value in (("obs_dim", obs_dim), ("act_dim", act_dim), ("members", members),
-                        ("fifo_capacity", fifo_capacity), ("batch_size", batch_size)):
-        if not _is_pos_int(value):
-            raise ValueError(f"CuriosityEnsemble {name}={value!r}: expected a positive int")
-    try:
-        w = tuple(float(x) for x in weights)
-    except (TypeError, ValueError):
-        raise ValueError(f"CuriosityEnsemble weights={weights!r}: expected three numbers (w_f, w_inv, w_r)") from None
-    if len(w) != 3 or not all(math.isfinite(x) and x >= 0 for x in w) or not any(x > 0 for x in w):
-        raise ValueError(
-            f"CuriosityEnsemble weights={weights!r}: expected three finite numbers (w_f, w_inv, w_r) >= 0, "
-            "at least one > 0 (e.g. (0, 1, 0), the paper's Pendulum/Hopper setting)"
-        )
-    if isinstance(lr, bool) or not isinstance(lr, (int, float)) or not (math.isfinite(lr) and lr > 0):
-        raise ValueError(f"CuriosityEnsemble lr={lr!r}: expected a finite number > 0")
-    if isinstance(hidden, (str, bytes)) or not isinstance(hidden, Sequence) or not hidden \
-            or not all(_is_pos_int(h) for h in hidden):
-        raise ValueError(f"CuriosityEnsemble hidden={hidden!r}: expected a non-empty sequence of positive ints")
-    if not isinstance(train_zero_weight_heads, bool):
-        raise ValueError(  # noqa: TRY004 (a bad parameter value; the project raises ValueError for those)
-            f"CuriosityEnsemble train_zero_weight_heads={train_zero_weight_heads!r}: expected True or False"
-        )
+    name = "CuriosityEnsemble {}".format
+    for field, value in (("obs_dim", obs_dim), ("act_dim", act_dim), ("members", members),
+                         ("fifo_capacity", fifo_capacity), ("batch_size", batch_size)):
+        check_int(name(field), value, 1)
+    hint = "expected three numbers (w_f, w_inv, w_r) >= 0, at least one > 0, e.g. (0, 1, 0) (Pendulum/Hopper)"
+    w = tuple(check_real(name(f"weights[{i}]"), x, 0.0, hint=hint)
+              for i, x in enumerate(check_sequence(name("weights"), weights, 3, hint=hint)))
+    if not any(x > 0 for x in w):
+        raise ValueError(f"{name('weights')} must not all be 0; got {weights!r}; {hint}")
+    check_real(name("lr"), lr, 0.0, low_open=True)
+    for h in check_sequence(name("hidden"), hidden, min_length=1, hint="positive ints, e.g. (256, 256)"):
+        check_int(name("hidden"), h, 1)
+    check_bool(name("train_zero_weight_heads"), train_zero_weight_heads)
     return w  # type: ignore[return-value]
