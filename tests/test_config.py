@@ -365,9 +365,9 @@ def test_paper_dir_can_be_relocated(paper_copy):
 
 
 def test_unknown_names_list_the_allowed_values():
-    with pytest.raises(ValueError, match="unknown env 'ant'; allowed: pendulum, hopper, walker2d, metaworld"):
+    with pytest.raises(ValueError, match="env must be one of 'pendulum', 'hopper', 'walker2d', 'metaworld'; got 'ant'"):
         load_config("ant", "prolonged")
-    with pytest.raises(ValueError, match="unknown setting 'burst'; allowed: prolonged, frequent, sine"):
+    with pytest.raises(ValueError, match="setting must be one of 'prolonged', 'frequent', 'sine'; got 'burst'"):
         load_config("pendulum", "burst")
     with pytest.raises(ValueError, match="unknown profile 'fast'; allowed: paper, quick, smoke"):
         load_config("pendulum", "prolonged", "fast")
@@ -425,12 +425,12 @@ WRONG = [
     ({"sac.hidden": 256}, r"sac.hidden must be a list"),
     ({"detector.m": 0}, r"detector.m must be a finite number"),
     ({"detector.n": 2.5}, r"detector.n must be an integer >= 1"),
-    ({"curiosity.weights": [0, 1]}, r"curiosity.weights must have 3 entries"),
+    ({"curiosity.weights": [0, 1]}, r"curiosity.weights must be a list of 3 entries \(it has 2\); got \[0, 1\]"),
     ({"curiosity.weights": [0, 0, 0]}, r"must not all be 0"),
     ({"curiosity.feed": "old"}, r"curiosity.feed must be one of 'evicted', 'new'; got 'old'"),
     ({"mtr.variant": "x"}, r"mtr.variant must be one of 'default', 'kaplanis'"),
     ({"mtr.beta": 1.0}, r"mtr.beta must be a finite number in \(0.0, 1.0\)"),
-    ({"schedule_variant": "table5"}, r"unknown schedule_variant 'table5'; allowed: table4, as_run"),
+    ({"schedule_variant": "table5"}, r"schedule_variant must be one of 'table4', 'as_run'; got 'table5'"),
     ({"schedule_variant": "as_run"}, r"exists only for the frequent setting"),
     ({"sine_freq": 4e-5}, r"sine_freq applies to the sine setting only.*\[sine_freq from overrides\]"),
     ({"time_scale": 0}, r"time_scale must be a finite number in \(0.0, 1.0\]; got 0 \[time_scale from overrides\]"),

@@ -402,7 +402,7 @@ def test_gymnasium_make_rebuilds_from_spec_and_defaults() -> None:
 
 
 def test_unknown_name_raises_with_allowed_names() -> None:
-    with pytest.raises(ValueError, match="allowed names: 'pendulum', 'hopper', 'walker2d', 'metaworld'"):
+    with pytest.raises(ValueError, match="name must be one of 'pendulum', 'hopper', 'walker2d', 'metaworld'"):
         make_env("cartpole", 1.0)
 
 
@@ -433,7 +433,7 @@ def test_bad_metaworld_index_raises_with_allowed_tasks(value: object) -> None:
 
 def test_bad_set_task_arguments_raise_and_leave_the_task_unchanged() -> None:
     env = make_env("pendulum", 1.4)
-    with pytest.raises(ValueError, match="must be > 0"):
+    with pytest.raises(ValueError, match="must be a finite number > 0"):
         env.set_task(-0.5)
     with pytest.raises(ValueError, match="task_id"):
         env.set_task(1.0, task_id=-2)

@@ -382,11 +382,11 @@ def test_settings_the_paper_did_not_run_name_what_exists():
 
 
 def test_unknown_names_list_the_allowed_values():
-    with pytest.raises(ValueError, match="allowed: pendulum, hopper, walker2d, metaworld"):
+    with pytest.raises(ValueError, match="env must be one of 'pendulum', 'hopper', 'walker2d', 'metaworld'"):
         make_schedule("cartpole", "prolonged")
-    with pytest.raises(ValueError, match="allowed: prolonged, frequent, sine"):
+    with pytest.raises(ValueError, match="setting must be one of 'prolonged', 'frequent', 'sine'"):
         make_schedule("pendulum", "burst")
-    with pytest.raises(ValueError, match="allowed: table4, as_run"):
+    with pytest.raises(ValueError, match="schedule_variant must be one of 'table4', 'as_run'"):
         FrequentSchedule("pendulum", "table5")
     with pytest.raises(ValueError, match="frequent setting"):
         ProlongedSchedule("pendulum", variant="as_run")
@@ -398,7 +398,7 @@ def test_unknown_names_list_the_allowed_values():
         with pytest.raises(ValueError, match="sine_freq"):
             SineSchedule("pendulum", bad)
     for bad in (0, 1.5, -0.1, float("inf"), "0.5"):
-        with pytest.raises(ValueError, match=r"time_scale must be a real number in \(0, 1\]"):
+        with pytest.raises(ValueError, match=r"time_scale must be a finite number in \(0.0, 1.0\]; got .*; 1 = the"):
             ProlongedSchedule("pendulum", time_scale=bad)
 
 

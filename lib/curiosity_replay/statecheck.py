@@ -4,6 +4,10 @@ Every ``load_state_dict`` of the library (buffers, storage, policies, detector, 
 validates the complete state first and assigns only when all of it passed, so a rejected state leaves the
 object untouched (README, "Bad input ... leaves the buffer untouched"). These helpers raise ``ValueError``
 naming the entry (a dotted path) and what was expected.
+
+This stays apart from :mod:`curiosity_replay.validation` (the argument checks): a restored state is checked
+as a whole against a fresh state of the loading object (:func:`check_like`: keys, lengths, dtypes, shapes,
+finiteness), with every message naming the state entry; only the scalar checks are validation's, reused.
 """
 
 from __future__ import annotations
@@ -14,25 +18,25 @@ from typing import Any
 
 import numpy as np
 
+from curiosity_replay import validation
+
 
 def check_int(path: str, value: Any, lo: int | None = 0, hi: int | None = None) -> int:
     """``value`` as an int in [lo, hi] (None: unbounded); a bool or a float is refused."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"state entry {path!r} must be an integer; got {value!r}")
-    v = int(value)
-    if (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise ValueError(f"state entry {path!r}={v} is out of range [{lo}, {'inf' if hi is None else hi}]")
-    return v
+    return validation.check_int(_entry(path), value, lo, hi)
 
 
 def check_real(path: str, value: Any, finite: bool = True) -> float:
     """``value`` as a float; with ``finite``, NaN and inf are refused."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ValueError(f"state entry {path!r} must be a real number; got {value!r}")
-    v = float(value)
-    if finite and not math.isfinite(v):
-        raise ValueError(f"state entry {path!r} is {v}; it must be finite")
-    return v
+    if finite:
+        return validation.check_real(_entry(path), value)
+    if not validation.is_real(value):
+        validation.fail(_entry(path), "a real number", value)
+    return float(value)
+
+
+def _entry(path: str) -> str:
+    return f"state entry {path!r}"
 
 
 def check_array(path: str, value: Any, kinds: str, shape: tuple[int | None, ...] | None = None, *,

@@ -45,12 +45,12 @@ implementations stay in agreement; the candidate test itself is unchanged.
 from __future__ import annotations
 
 import math
-import numbers
 from typing import Any
 
 import numpy as np
 
 from curiosity_replay import statecheck as sc
+from curiosity_replay.validation import check_int, check_real
 
 __all__ = [
     "DELTA",
@@ -119,17 +119,8 @@ def _check_params(n: Any, k: Any, m: Any) -> tuple[int, int, float]:
     Raises:
         ValueError: naming the offending parameter and its allowed range.
     """
-    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or int(n) < 1:
-        raise ValueError(f"n (window length) must be an integer >= 1, got {n!r}")
-    if isinstance(k, bool) or not isinstance(k, numbers.Integral) or int(k) < 0:
-        raise ValueError(f"k (quiet-count threshold) must be an integer >= 0, got {k!r}")
-    if isinstance(m, bool) or not isinstance(m, numbers.Real):
-        # ValueError, not TypeError: every bad parameter raises ValueError (one documented contract).
-        raise ValueError(f"m (SNR factor) must be a finite real number > 0, got {m!r}")  # noqa: TRY004
-    mf = float(m)
-    if not (math.isfinite(mf) and mf > 0.0):
-        raise ValueError(f"m (SNR factor) must be a finite real number > 0, got {m!r}")
-    return int(n), int(k), mf
+    return (check_int("n (window length)", n, 1), check_int("k (quiet-count threshold)", k, 0),
+            check_real("m (SNR factor)", m, 0.0, low_open=True))
 
 
 class SNRDetector:

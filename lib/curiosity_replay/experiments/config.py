@@ -44,9 +44,8 @@ import dataclasses
 import hashlib
 import json
 import math
-import numbers
 import tomllib
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from decimal import ROUND_HALF_UP, Decimal
 from fractions import Fraction
@@ -55,6 +54,7 @@ from typing import Any
 
 from curiosity_replay import paths
 from curiosity_replay.algos.buffers import MTR_VARIANTS
+from curiosity_replay.algos.curiosity import active_heads
 from curiosity_replay.tasks.schedules import (
     CONTROL_SETTINGS,
     ENVS,
@@ -70,6 +70,7 @@ from curiosity_replay.tasks.schedules import (
     make_schedule,
     scale_time,
 )
+from curiosity_replay.validation import check_bool, check_choice, check_int, check_real, check_sequence
 
 __all__ = [
     "ALIASES",
@@ -196,49 +197,31 @@ def _dotted(path: tuple[str, ...]) -> str:
     return ".".join(path)
 
 
-def _is_int(value: Any) -> bool:
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+# The checks are curiosity_replay.validation's (one family, one message format for the whole library); these
+# wrappers name the field by its dotted path and raise ConfigError carrying that path.
+def _error(path: tuple[str, ...]) -> Callable[[str], ConfigError]:
+    return lambda message: ConfigError(message, path)
 
 
 def _int(path: tuple[str, ...], value: Any, low: int, high: int | None = None) -> int:
-    if not _is_int(value) or int(value) < low or (high is not None and int(value) > high):
-        rng = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise ConfigError(f"{_dotted(path)} must be an integer {rng}; got {value!r}", path)
-    return int(value)
+    return check_int(_dotted(path), value, low, high, error=_error(path))
 
 
 def _real(path: tuple[str, ...], value: Any, low: float, high: float, *, low_open: bool = False,
           high_open: bool = False) -> float:
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(float(value))
-    if ok:
-        v = float(value)
-        ok = (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
-    if not ok:
-        lo, hi = "(" if low_open else "[", ")" if high_open else "]"
-        raise ConfigError(f"{_dotted(path)} must be a finite number in {lo}{low}, {high}{hi}; got {value!r}", path)
-    return float(value)
+    return check_real(_dotted(path), value, low, high, low_open=low_open, high_open=high_open, error=_error(path))
 
 
 def _bool(path: tuple[str, ...], value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise ConfigError(f"{_dotted(path)} must be true or false; got {value!r}", path)
-    return value
+    return check_bool(_dotted(path), value, error=_error(path))
 
 
 def _choice(path: tuple[str, ...], value: Any, allowed: Iterable[str]) -> str:
-    allowed = tuple(allowed)
-    if not isinstance(value, str) or value not in allowed:
-        raise ConfigError(f"{_dotted(path)} must be one of {', '.join(map(repr, allowed))}; got {value!r}", path)
-    return value
+    return check_choice(_dotted(path), value, allowed, error=_error(path))
 
 
 def _seq(path: tuple[str, ...], value: Any, length: int | None = None) -> tuple[Any, ...]:
-    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
-        raise ConfigError(f"{_dotted(path)} must be a list; got {value!r}", path)
-    out = tuple(value)
-    if length is not None and len(out) != length:
-        raise ConfigError(f"{_dotted(path)} must have {length} entries; got {len(out)} ({value!r})", path)
-    return out
+    return check_sequence(_dotted(path), value, length, error=_error(path))
 
 
 def _set(obj: Any, name: str, value: Any) -> None:
@@ -358,9 +341,7 @@ class CuriosityParams:
     @property
     def active_heads(self) -> tuple[str, ...]:
         """Heads that are trained and evaluated (non-zero weight, or all with train_zero_weight_heads)."""
-        if self.train_zero_weight_heads:
-            return _CURIOSITY_HEADS
-        return tuple(h for h, w in zip(_CURIOSITY_HEADS, self.weights, strict=True) if w != 0.0)
+        return active_heads(self.weights, self.train_zero_weight_heads, names=_CURIOSITY_HEADS)
 
 
 @dataclass(frozen=True)

@@ -47,7 +47,7 @@ from curiosity_replay.experiments.results import (
     remove_temporaries,
     run_id,
 )
-from curiosity_replay.statecheck import check_bit_generator_state
+from curiosity_replay.statecheck import check_bit_generator_state, check_int, check_real
 from curiosity_replay.tasks.envs import make_env
 
 #: Buffers that compute curiosity for every transition and train the ensemble (SPEC §3.6).
@@ -365,16 +365,13 @@ class Experiment:
 
     def _restore(self, state: dict[str, Any]) -> None:
         """Apply a checkpoint state; every part is validated before it is assigned (ValueError otherwise)."""
-        t, n_updates = _check_count("t", state.get("t")), _check_count("n_updates", state.get("n_updates"))
-        if t > self.cfg.total_steps:
-            raise ValueError(f"t={t} is beyond this run's {self.cfg.total_steps} steps")
-        elapsed = state.get("elapsed_s")
-        if isinstance(elapsed, bool) or not isinstance(elapsed, (int, float)) or not math.isfinite(elapsed) \
-                or elapsed < 0:
-            raise ValueError(f"elapsed_s={elapsed!r} is not a finite number >= 0")
-        value = state.get("task_value")
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ValueError(f"task_value={value!r} is not a finite number")
+        # A restored state, so the state checks (entries named as such), not the argument checks.
+        t = check_int("t", state.get("t"), 0, self.cfg.total_steps)  # t = total_steps: the run had finished
+        n_updates = check_int("n_updates", state.get("n_updates"), 0)
+        elapsed = check_real("elapsed_s", state.get("elapsed_s"))
+        if elapsed < 0:
+            raise ValueError(f"state entry 'elapsed_s' is {elapsed}; it must be >= 0")
+        value = check_real("task_value", state.get("task_value"))  # the env's task values are floats
         logs = _logs_from_state(state.get("logs"))
         delay = _unpack_delay(state.get("delay"), self.obs_dim, self.act_dim)
         torch_rng = state.get("torch_rng")
@@ -496,12 +493,6 @@ class Experiment:
             "torch_threads": torch.get_num_threads(),
         }
         return self.store.save(self.rid, meta, tables)
-
-
-def _check_count(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise ValueError(f"{name}={value!r} is not an integer >= 0")
-    return int(value)
 
 
 def _one_line(err: BaseException) -> str:

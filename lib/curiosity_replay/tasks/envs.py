@@ -55,6 +55,7 @@ from curiosity_replay.tasks.schedules import (
     make_schedule,
     nearest_task,
 )
+from curiosity_replay.validation import check_choice, check_int, check_real, fail
 
 __all__ = [
     "ENV_NAMES",
@@ -119,36 +120,18 @@ GEAR_COEFFICIENTS: dict[str, dict[str, float]] = {
 _TEST_VALUE_RTOL = 1e-6
 
 
-def _allowed_names() -> str:
-    return ", ".join(repr(n) for n in ENV_NAMES)
-
-
 def _check_name(name: str) -> str:
-    if name not in ENV_NAMES:
-        raise ValueError(f"unknown environment {name!r}; allowed names: {_allowed_names()}")
-    return name
+    return check_choice("environment name", name, ENV_NAMES)
 
 
 def _check_seed(seed: int | None) -> int | None:
-    if seed is None:
-        return None
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or int(seed) < 0:
-        raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
-    return int(seed)
+    return None if seed is None else check_int("seed", seed, 0, hint="or None for an unseeded first reset")
 
 
 def _check_positive(name: str, what: str, value: Any) -> float:
     """A finite number > 0 (Pendulum length, Hopper/Walker power)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(float(value)):
-        raise ValueError(
-            f"{name} task value ({what}) must be a finite number > 0, got {value!r}; "
-            f"the test values are {TEST_VALUES[name]}"
-        )
-    if float(value) <= 0.0:
-        raise ValueError(
-            f"{name} task value ({what}) must be > 0, got {value!r}; the test values are {TEST_VALUES[name]}"
-        )
-    return float(value)
+    return check_real(f"{name} task value ({what})", value, 0.0, low_open=True,
+                      hint=f"the test values are {TEST_VALUES[name]}")
 
 
 def metaworld_task_seed(seed: int, task_index: int) -> int:
@@ -326,9 +309,7 @@ class NonStationaryEnv(gym.Wrapper):
                 if math.isclose(float(value), float(v), rel_tol=_TEST_VALUE_RTOL, abs_tol=0.0):
                     return i
             return -1
-        if isinstance(task_id, bool) or not isinstance(task_id, numbers.Integral) or int(task_id) < -1:
-            raise ValueError(f"task_id must be an integer >= -1 (-1 = unknown), got {task_id!r}")
-        return int(task_id)
+        return check_int("task_id", task_id, -1, hint="-1 = unknown")
 
     # ------------------------------------------------------------------ hooks for subclasses
 
@@ -640,7 +621,7 @@ class NonStationaryMetaWorld(NonStationaryEnv):
         )
         if not ok or not 0 <= int(value) < len(METAWORLD_TASKS):
             allowed = ", ".join(f"{i} ({n})" for i, n in enumerate(METAWORLD_TASKS))
-            raise ValueError(f"metaworld task value must be a task index in {{{allowed}}}, got {value!r}")
+            fail("metaworld task value", f"a task index in {{{allowed}}}", value)
         return int(value)
 
     def _apply_task(self, value: float) -> None:

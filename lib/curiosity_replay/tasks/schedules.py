@@ -40,6 +40,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from curiosity_replay.validation import check_choice, check_real
+
 __all__ = [
     "CAPTION_SNAPSHOT_TIMES",
     "DEFAULT_SINE_FREQ",
@@ -215,10 +217,8 @@ def check_env_setting(env: Any, setting: Any) -> tuple[str, str]:
         ValueError: unknown env, unknown setting, or a setting the paper did not run for that env; the
             message names the allowed values.
     """
-    if not isinstance(env, str) or env not in ENVS:
-        raise ValueError(f"unknown env {env!r}; allowed: {', '.join(ENVS)}")
-    if not isinstance(setting, str) or setting not in SETTINGS:
-        raise ValueError(f"unknown setting {setting!r}; allowed: {', '.join(SETTINGS)}")
+    check_choice("env", env, ENVS)
+    check_choice("setting", setting, SETTINGS)
     if setting not in SETTINGS_BY_ENV[env]:
         raise ValueError(
             f"the paper did not run the {setting!r} setting for {env!r}; {env} has: "
@@ -228,14 +228,7 @@ def check_env_setting(env: Any, setting: Any) -> tuple[str, str]:
 
 
 def _check_time_scale(time_scale: Any) -> float:
-    if (
-        isinstance(time_scale, bool)
-        or not isinstance(time_scale, numbers.Real)
-        or not math.isfinite(float(time_scale))
-        or not 0.0 < float(time_scale) <= 1.0
-    ):
-        raise ValueError(f"time_scale must be a real number in (0, 1] (1 = the paper's length); got {time_scale!r}")
-    return float(time_scale)
+    return check_real("time_scale", time_scale, 0.0, 1.0, low_open=True, hint="1 = the paper's length")
 
 
 def scale_time(t: int, time_scale: float) -> int:
@@ -268,9 +261,7 @@ def nearest_task(values: Any, test_values: Sequence[float]) -> np.ndarray:
 
 
 def _check_variant(variant: Any) -> str:
-    if not isinstance(variant, str) or variant not in SCHEDULE_VARIANTS:
-        raise ValueError(f"unknown schedule_variant {variant!r}; allowed: {', '.join(SCHEDULE_VARIANTS)}")
-    return variant
+    return check_choice("schedule_variant", variant, SCHEDULE_VARIANTS)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -24,6 +24,7 @@ from curiosity_replay.algos.buffers.hybrid import (
 )
 from curiosity_replay.algos.buffers.mtr import KAPLANIS, MultiTimescaleBuffer
 from curiosity_replay.algos.buffers.storage import Batch, Transitions
+from curiosity_replay.validation import check_choice
 
 #: Every buffer name ``make_buffer`` accepts, in the paper's order, then the variants.
 BUFFER_NAMES = ("fifo", "hrb", "mtr", "hrbts", "hcb", "hcb_ts", "oracle")
@@ -73,14 +74,11 @@ def make_buffer(
     Raises:
         ValueError: unknown name or an invalid parameter, with the allowed values.
     """
-    if name not in BUFFER_NAMES:
-        raise ValueError(f"unknown buffer name {name!r}; allowed: {', '.join(BUFFER_NAMES)}")
+    check_choice("buffer name", name, BUFFER_NAMES)
     if name == "fifo":
         return FIFOBuffer(capacity, obs_dim, act_dim, seed)
     if name == "mtr":
-        if mtr_variant not in MTR_VARIANTS:
-            raise ValueError(f"unknown mtr_variant {mtr_variant!r}; allowed: {', '.join(MTR_VARIANTS)}")
-        preset: dict[str, Any] = MTR_VARIANTS[mtr_variant]
+        preset: dict[str, Any] = MTR_VARIANTS[check_choice("mtr_variant", mtr_variant, MTR_VARIANTS)]
         return MultiTimescaleBuffer(capacity, obs_dim, act_dim, seed,
                                     n_sub=preset["n_sub"] if n_sub is None else n_sub,
                                     beta=preset["beta"] if beta is None else beta, no_waste=no_waste)

@@ -9,20 +9,13 @@ here so that every buffer behaves the same at its edges (DESIGN.md, "Every buffe
 from __future__ import annotations
 
 import copy
-import numbers
 from typing import Any, ClassVar
 
 import numpy as np
 
 from curiosity_replay import statecheck as sc
 from curiosity_replay.algos.buffers.storage import Batch, Row, Storage, Transitions, make_row, make_transitions
-
-
-def check_int(name: str, value: Any, minimum: int) -> int:
-    """``value`` as an int >= ``minimum``, else a ValueError naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
-    return int(value)
+from curiosity_replay.validation import check_int
 
 
 def largest_remainder_split(total: int, sizes: np.ndarray) -> np.ndarray:

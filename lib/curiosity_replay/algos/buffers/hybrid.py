@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.buffers.base import ReplayBuffer, check_int
+from curiosity_replay.algos.buffers.base import ReplayBuffer
 from curiosity_replay.algos.buffers.fifo import SlotRing
 from curiosity_replay.algos.buffers.reservoir import KeyedReservoir, KeyPolicy
 from curiosity_replay.algos.buffers.storage import Row
@@ -31,13 +31,13 @@ from curiosity_replay.algos.buffers.task_separated import (
     TaskSeparatedReservoir,
 )
 from curiosity_replay.algos.detector import SNRDetector
+from curiosity_replay.validation import check_int, check_real, check_sequence, fail, is_int
 
 
 def fifo_fraction(fifo_frac: Any) -> Fraction:
     """``fifo_frac`` as an exact fraction in (0, 1), so that 0.05·20 000 is exactly 1 000 (SPEC §3.0)."""
-    if isinstance(fifo_frac, bool) or not isinstance(fifo_frac, (int, float)) or not 0.0 < fifo_frac < 1.0:
-        raise ValueError(f"fifo_frac must be a number strictly between 0 and 1 (paper: 0.05); got {fifo_frac!r}")
-    return Fraction(fifo_frac).limit_denominator(1_000_000)
+    frac = check_real("fifo_frac", fifo_frac, 0.0, 1.0, low_open=True, high_open=True, hint="paper: 0.05")
+    return Fraction(frac).limit_denominator(1_000_000)  # float() of an accepted value is exact: the same fraction
 
 
 class HybridBuffer(ReplayBuffer):
@@ -206,9 +206,10 @@ class OracleTaskSeparatedBuffer(TaskSeparatedBuffer):
     def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, fifo_frac: float = 0.05, *,
                  oracle_boundaries: list[int] | None = None, max_subreservoirs: int | None = None) -> None:
         if oracle_boundaries is not None:
-            steps = list(oracle_boundaries)
-            if not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0 for s in steps):
-                raise ValueError(f"oracle_boundaries must be a list of step indices >= 0; got {oracle_boundaries!r}")
+            what = "a list of step indices >= 0"
+            steps = check_sequence("oracle_boundaries", oracle_boundaries, hint=what)
+            if not all(is_int(s) and s >= 0 for s in steps):
+                fail("oracle_boundaries", what, oracle_boundaries)
         self.oracle_boundaries = None if oracle_boundaries is None else sorted(int(s) for s in oracle_boundaries)
         self.detector = None  # type: ignore[assignment]
         self.max_subreservoirs = max_subreservoirs

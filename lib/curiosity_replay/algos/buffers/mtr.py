@@ -14,9 +14,10 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.buffers.base import ReplayBuffer, check_int, largest_remainder_split
+from curiosity_replay.algos.buffers.base import ReplayBuffer, largest_remainder_split
 from curiosity_replay.algos.buffers.fifo import SlotRing
 from curiosity_replay.algos.buffers.storage import Row
+from curiosity_replay.validation import check_bool, check_int, check_real
 
 #: The Kaplanis et al. defaults, offered as ``mtr_variant="kaplanis"`` (SPEC §2 o).
 KAPLANIS = {"n_sub": 20, "beta": 0.85}
@@ -36,11 +37,8 @@ class MultiTimescaleBuffer(ReplayBuffer):
         n_sub = check_int("n_sub", n_sub, 1)
         if check_int("capacity", capacity, 1) < n_sub:
             raise ValueError(f"capacity {capacity} is smaller than n_sub={n_sub}: each sub-buffer needs >= 1 slot")
-        if not isinstance(beta, (int, float)) or isinstance(beta, bool) or not 0.0 <= beta <= 1.0:
-            raise ValueError(f"beta (promotion probability) must be in [0, 1]; got {beta!r}")
-        if not isinstance(no_waste, bool):
-            raise ValueError(f"no_waste must be True or False; got {no_waste!r}")
-        self.n_sub, self.beta, self.no_waste = n_sub, float(beta), no_waste
+        beta = check_real("beta (promotion probability)", beta, 0.0, 1.0)
+        self.n_sub, self.beta, self.no_waste = n_sub, beta, check_bool("no_waste", no_waste)
         self.sub_capacity = capacity // n_sub
         self.max_size = n_sub * self.sub_capacity
         # One spare slot: the arriving row is written before the overflow drops its oldest.

@@ -18,10 +18,11 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.buffers.base import check_int, largest_remainder_split
+from curiosity_replay.algos.buffers.base import largest_remainder_split
 from curiosity_replay.algos.buffers.reservoir import KeyPolicy, SlotHeap, _check_keys_kind
 from curiosity_replay.algos.buffers.storage import Storage
 from curiosity_replay.algos.detector import SNRDetector
+from curiosity_replay.validation import check_int
 
 
 class BoundarySource:
