@@ -124,7 +124,7 @@ def test_bad_arguments_are_clear_errors():
         CuriosityReplayBuffer(100, obs_space, act_space, optimize_memory_usage=True, kind="fifo")
     with pytest.raises(ValueError, match="unknown replay_buffer_kwargs \\['window'\\]"):
         CuriosityReplayBuffer(100, obs_space, act_space, kind="hrbts", window=3)
-    with pytest.raises(ValueError, match="unknown kind 'lifo'"):
+    with pytest.raises(ValueError, match="kind must be one of 'fifo', .*; got 'lifo'"):
         CuriosityReplayBuffer(100, obs_space, act_space, kind="lifo")
     with pytest.raises(ValueError, match="needs the detector parameters"):
         CuriosityReplayBuffer(100, obs_space, act_space, kind="hrbts")

@@ -37,9 +37,9 @@ def test_parse_buffers():
 
 
 def test_bad_executor_and_workers():
-    with pytest.raises(ValueError, match="unknown executor 'slurm'; allowed: local, ray"):
+    with pytest.raises(ValueError, match="executor must be one of 'local', 'ray'; got 'slurm'"):
         run_sweep([], executor="slurm")
-    with pytest.raises(ValueError, match="workers must be >= 1"):
+    with pytest.raises(ValueError, match="workers must be an integer >= 1; got 0"):
         run_sweep([], workers=0)
 
 

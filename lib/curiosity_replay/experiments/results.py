@@ -31,6 +31,8 @@ from typing import Any
 
 import pandas as pd
 
+from curiosity_replay.paths import source_checkout
+
 SIDECAR = "run.json"
 #: Bumped whenever a change to the code changes what a run computes (a buffer rule, the training loop,
 #: the logged tables), so that results and checkpoints of older code are never reused as if current.
@@ -135,8 +137,6 @@ OUTPUT_PATHS = ("figures", "results", "paper/results", "paper/REPRODUCTION.md")
 def git_commit(repo: Path | None = None) -> str:
     """HEAD's commit, with ``+dirty`` when tracked files other than :data:`OUTPUT_PATHS` have uncommitted
     changes; ``unknown`` outside git."""
-    from curiosity_replay.paths import source_checkout
-
     cwd = repo or source_checkout()
     if cwd is None:  # an installed wheel: no checkout to ask (a git repo above site-packages is not ours)
         return "unknown"

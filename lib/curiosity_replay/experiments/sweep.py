@@ -19,7 +19,11 @@ from pathlib import Path
 from typing import Any
 
 from curiosity_replay.algos.buffers import BUFFER_NAMES, PAPER_BUFFERS
+from curiosity_replay.algos.nn import resolve_device
+from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, RunLockedError, run_id
+from curiosity_replay.experiments.runner import RunSpec, run_experiment
+from curiosity_replay.validation import check_choice, check_int
 
 EXECUTORS = ("local", "ray")
 #: Bounds of a seed spec: a sweep of more runs than this is a typo (0-100000), and seeds are 32-bit.
@@ -89,9 +93,7 @@ class Job:
     device: str = "cpu"  # SAC and curiosity; workers on one GPU each open their own CUDA context
     tensorboard: str | None = None  # output only, not part of the run id
 
-    def spec(self):
-        from curiosity_replay.experiments.runner import RunSpec
-
+    def spec(self) -> RunSpec:
         return RunSpec(self.env, self.setting, self.buffer, self.seed, self.profile, self.overrides)
 
 
@@ -100,9 +102,7 @@ def run_job(job: Job, on_locked: str = "wait") -> dict[str, Any]:
 
     With ``on_locked="skip"``, a run that another process is training is not waited for: the summary
     says ``"locked": True`` and the sweep comes back to it after its other jobs."""
-    os.environ.setdefault("CURIOSITY_REPLAY_NO_PROGRESS", "1")
-    from curiosity_replay.experiments.runner import run_experiment
-
+    os.environ.setdefault("CURIOSITY_REPLAY_NO_PROGRESS", "1")  # read when the run starts, not on import
     start = time.perf_counter()
     try:
         stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
@@ -125,8 +125,6 @@ def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[in
               tensorboard: str | os.PathLike[str] | None = None) -> list[Job]:
     """The grid, validated up front (unknown env/setting/profile/device fail here, before any work starts);
     a (buffer, seed) listed twice becomes one job."""
-    from curiosity_replay.algos.sac import resolve_device
-
     resolve_device(device)  # e.g. cuda without a GPU: one clear error now, not one per worker
     root = str(Path(results).resolve())  # absolute: Ray workers do not share the driver's cwd
     pairs = dict.fromkeys((b, int(s)) for b in buffers for s in seeds)
@@ -149,18 +147,14 @@ def job_run_id(job: Job) -> str:
 
 @functools.lru_cache(maxsize=64)
 def _config_dict(env: str, setting: str, profile: str, overrides: tuple[tuple[str, Any], ...]) -> dict[str, Any]:
-    from curiosity_replay.experiments.config import load_config
-
     return load_config(env, setting, profile, dict(overrides) or None).to_dict()
 
 
 def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", address: str | None = None,
               progress: bool = True) -> list[dict[str, Any]]:
     """Run every job that is not finished yet; return one summary per job (skipped ones included)."""
-    if executor not in EXECUTORS:
-        raise ValueError(f"unknown executor {executor!r}; allowed: {', '.join(EXECUTORS)}")
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1; got {workers}")
+    check_choice("executor", executor, EXECUTORS)
+    check_int("workers", workers, 1)
     todo, done = [], []
     for root in dict.fromkeys(job.results for job in jobs):
         ResultsStore(root).check_writable()  # before any compute: a bad --results fails here, not after training

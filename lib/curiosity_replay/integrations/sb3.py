@@ -47,6 +47,8 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from curiosity_replay.algos.buffers import BUFFER_NAMES, make_buffer
 from curiosity_replay.algos.buffers.storage import Batch
 from curiosity_replay.algos.curiosity import CURIOSITY_FEEDS, CuriosityEnsemble, push_feed
+from curiosity_replay.experiments.config import load_config
+from curiosity_replay.validation import check_choice, check_real
 
 __all__ = ["CuriosityReplayBuffer"]
 
@@ -69,8 +71,6 @@ def _box_dim(space: Any, what: str) -> int:
 
 def _paper_defaults(paper: Any) -> tuple[dict[str, Any], dict[str, Any], str, float]:
     """Buffer and curiosity parameters of the paper's Appendix B for ``paper = (env, setting)``."""
-    from curiosity_replay.experiments.config import load_config
-
     if not (isinstance(paper, (tuple, list)) and len(paper) == 2):
         raise ValueError(f"paper must be (env, setting), e.g. ('pendulum', 'prolonged'); got {paper!r}")
     cfg = load_config(str(paper[0]), str(paper[1]), "paper")
@@ -123,8 +123,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
             "curiosity": dict(curiosity or {}), "curiosity_feed": curiosity_feed,
             "curiosity_fifo_frac": curiosity_fifo_frac, "curiosity_start": curiosity_start, **buffer_params,
         }
-        if kind not in BUFFER_NAMES:
-            raise ValueError(f"unknown kind {kind!r}; allowed: {', '.join(BUFFER_NAMES)}")
+        check_choice("kind", kind, BUFFER_NAMES)
         if optimize_memory_usage:
             raise ValueError("optimize_memory_usage=True is not supported: the curiosity_replay buffers store "
                              "next_obs in every row; pass optimize_memory_usage=False (SB3's default)")
@@ -147,12 +146,11 @@ class CuriosityReplayBuffer(ReplayBuffer):
             else _paper_defaults(paper)
         self._buffer_params = {**buf_defaults, **buffer_params}
         self._ensemble_params = {**ens_defaults, **(curiosity or {})}
-        self.curiosity_feed = feed if curiosity_feed is None else curiosity_feed
-        if self.curiosity_feed not in CURIOSITY_FEEDS:
-            raise ValueError(f"curiosity_feed={self.curiosity_feed!r}; allowed: {', '.join(CURIOSITY_FEEDS)}")
-        self.curiosity_fifo_frac = fifo_frac if curiosity_fifo_frac is None else float(curiosity_fifo_frac)
-        if not 0.0 < self.curiosity_fifo_frac <= 1.0:
-            raise ValueError(f"curiosity_fifo_frac={curiosity_fifo_frac!r}: expected a fraction in (0, 1] (paper 0.34)")
+        self.curiosity_feed = check_choice("curiosity_feed", feed if curiosity_feed is None else curiosity_feed,
+                                           CURIOSITY_FEEDS)
+        self.curiosity_fifo_frac = check_real("curiosity_fifo_frac",
+                                              fifo_frac if curiosity_fifo_frac is None else curiosity_fifo_frac,
+                                              0.0, 1.0, low_open=True, hint="paper: 0.34")
         self._curiosity_start = curiosity_start
         self._build()
 
