@@ -430,7 +430,7 @@ WRONG = [
     ({"curiosity.feed": "old"}, r"curiosity.feed must be one of 'evicted', 'new'; got 'old'"),
     ({"mtr.variant": "x"}, r"mtr.variant must be one of 'default', 'kaplanis'"),
     ({"mtr.beta": 1.0}, r"mtr.beta must be a finite number in \(0.0, 1.0\)"),
-    ({"schedule_variant": "table5"}, r"schedule_variant must be one of 'table4', 'as_run'; got 'table5'"),
+    ({"schedule_variant": "table5"}, r"schedule_variant must be one of 'table4', 'as_run'.*; got 'table5'"),
     ({"schedule_variant": "as_run"}, r"exists only for the frequent setting"),
     ({"sine_freq": 4e-5}, r"sine_freq applies to the sine setting only.*\[sine_freq from overrides\]"),
     ({"time_scale": 0}, r"time_scale must be a finite number in \(0.0, 1.0\]; got 0 \[time_scale from overrides\]"),
