@@ -7,15 +7,16 @@ implementation spends about a third of its time outside the matrix products: bui
 graph, allocating a fresh tensor for every intermediate, broadcasting biases, Python around optimisers.
 This learner therefore computes the gradients of the SPEC §3.10 losses *explicitly*:
 
-* the twin critics Q1, Q2 (and their targets) are one :class:`StackedMLP` whose layers are batched
-  matrix products. Two critics with two Adam optimisers are mathematically the same as one stacked
-  parameter with one Adam: Adam is element-wise, both critics step together with the same
-  hyper-parameters, and L_Q1 + L_Q2 gives each critic exactly the gradient of its own loss;
+* the twin critics Q1, Q2 (and their targets) are one :class:`~curiosity_replay.algos.nn.StackedMLP`
+  (``algos.nn``, shared with the curiosity ensemble) whose layers are batched matrix products. Two
+  critics with two Adam optimisers are mathematically the same as one stacked parameter with one Adam:
+  Adam is element-wise, both critics step together with the same hyper-parameters, and L_Q1 + L_Q2
+  gives each critic exactly the gradient of its own loss;
 * :meth:`StackedMLP.backward` back-propagates through the ReLU layers by hand, in place, and only
   computes what is needed: the policy step asks the critics for dQ/da and never for weight gradients;
 * the few element-wise derivatives (critic loss, the min of the twin critics, the tanh-squashed
   Gaussian, the temperature) are small pure functions next to the losses they differentiate;
-* :class:`FusedAdam` steps each optimiser with one fused kernel; the Polyak step is one
+* :class:`~curiosity_replay.algos.nn.FusedAdam` steps each optimiser with one fused kernel; the Polyak step is one
   ``torch._foreach_lerp_``; losses are returned as 0-d tensors (no host conversion in the hot path);
 * every intermediate lives in per-module scratch buffers that are reused from update to update:
   with glibc's default allocator, freshly allocated activations were faulted in page by page on every
