@@ -83,9 +83,8 @@ def test_notebooks_are_stored_without_outputs_and_take_literal_parameters(path):
 
 
 @pytest.mark.parametrize(("params", "message"), [
-    ({"env": "cartpole"}, r"unknown env 'cartpole'; allowed: pendulum, hopper, walker2d, metaworld"),
-    ({"env": "walker2d", "setting": "sine"}, r"did not run the 'sine' setting for 'walker2d'; allowed for walker2d: "
-                                             r"prolonged"),
+    ({"env": "cartpole"}, r"env must be one of 'pendulum', 'hopper', 'walker2d', 'metaworld'; got 'cartpole'"),
+    ({"env": "walker2d", "setting": "sine"}, r"did not run the 'sine' setting for 'walker2d'; walker2d has: prolonged"),
     ({"seeds": "-1"}, r"bad seed spec '-1'.*seeds >= 0"),
     ({"seeds": [0, -2]}, r"seeds must be integers >= 0"),
     ({"profile": "huge"}, r"unknown profile 'huge'; allowed: paper, quick, smoke"),

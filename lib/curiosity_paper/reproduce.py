@@ -42,7 +42,7 @@ from curiosity_replay.experiments.config import RunConfig, available_profiles, l
 from curiosity_replay.experiments.results import ResultsStore, atomic_write_bytes, git_commit, run_id
 from curiosity_replay.experiments.runner import Experiment, RunSpec, run_experiment
 from curiosity_replay.experiments.sweep import Job, make_jobs, parse_buffers, parse_seeds, run_sweep
-from curiosity_replay.tasks.schedules import ENVS, SETTINGS_BY_ENV, check_env_setting
+from curiosity_replay.tasks.schedules import check_env_setting
 
 #: Relative paths are taken from here: the checkout root, or the working directory of an installed package.
 REPO_DIR = paths.base_dir()
@@ -187,16 +187,6 @@ def parse_seed_list(seeds: str | int | Sequence[int]) -> list[int]:
     if not out:
         raise ValueError("seeds is empty; give at least one seed, e.g. '0-2'")
     return out
-
-
-def check_env_and_setting(env: Any, setting: Any) -> tuple[str, str]:
-    """The paper's (env, setting) pairs only; the error lists the settings the paper ran for ``env``."""
-    if env not in ENVS:
-        raise ValueError(f"unknown env {env!r}; allowed: {', '.join(ENVS)}")
-    if setting not in SETTINGS_BY_ENV[env]:
-        raise ValueError(f"the paper did not run the {setting!r} setting for {env!r}; "
-                         f"allowed for {env}: {', '.join(SETTINGS_BY_ENV[env])}")
-    return check_env_setting(env, setting)
 
 
 @dataclass
@@ -383,7 +373,7 @@ def open_artifact(artifact_id: str, *, env: str, setting: str, profile: str = "q
     if not isinstance(artifact_id, str) or not artifact_id or not artifact_id.replace("_", "").isalnum():
         raise ValueError(f"artifact_id must be a non-empty name of letters, digits and '_' (e.g. 'fig12'); "
                          f"got {artifact_id!r}")
-    env, setting = check_env_and_setting(env, setting)
+    env, setting = check_env_setting(env, setting)
     if profile not in available_profiles():
         raise ValueError(f"unknown profile {profile!r}; allowed: {', '.join(available_profiles())}")
     seed_list = parse_seed_list(DEFAULT_SEEDS.get(profile, "0") if seeds is None else seeds)
@@ -512,7 +502,7 @@ def plan_missing(selected: Sequence[Artifact], *, profile: str, seeds: str, resu
         params = art.parameters
         if not art.needs_runs or "env" not in params:
             continue
-        env, setting = check_env_and_setting(params["env"], params["setting"])
+        env, setting = check_env_setting(params["env"], params["setting"])
         key = f"{env}/{setting}/{profile}"
         if key not in configs:  # one resolution per grid: RunSpec.run_id of a run without overrides
             configs[key] = load_config(env, setting, profile).to_dict()
