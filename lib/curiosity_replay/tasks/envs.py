@@ -48,6 +48,7 @@ from gymnasium.envs.registration import EnvSpec
 
 from curiosity_replay.tasks.schedules import (
     ENVS,
+    EPISODE_STEPS,
     METAWORLD_TASKS,
     SETTINGS_BY_ENV,
     TEST_VALUES,
@@ -82,8 +83,6 @@ __all__ = [
 # The names and test values are the schedules' (one definition for configs, envs and figures).
 ENV_NAMES: tuple[str, ...] = ENVS
 
-#: Episode length (time-limit truncation) per environment (SPEC §4.7).
-EPISODE_STEPS: dict[str, int] = {"pendulum": 200, "hopper": 1000, "walker2d": 1000, "metaworld": 500}
 
 #: Gymnasium ids registered on import of this module.
 GYM_IDS: dict[str, str] = {
@@ -444,7 +443,7 @@ class NonStationaryLocomotion(NonStationaryEnv):
 
     def __init__(
         self,
-        task_value: float,
+        task_value: float | None = None,
         *,
         task_id: int | None = None,
         seed: int | None = None,
@@ -453,11 +452,13 @@ class NonStationaryLocomotion(NonStationaryEnv):
         """Builds the MuJoCo env (:attr:`gym_id`) and sets the gears for power ``task_value``.
 
         Args:
-            task_value: power p > 0.
+            task_value: power p > 0; default: the first test task (:data:`TEST_VALUES`, e.g. 0.75 for Hopper).
             task_id: ground-truth task id (default: index in :data:`TEST_VALUES` or −1).
             seed: seeds the action space and the first reset (see the module docstring).
             render_mode: passed to ``gymnasium.make``.
         """
+        if task_value is None:
+            task_value = TEST_VALUES[self.name][0]
         self._validate_value(task_value)  # before building anything
         env = gym.make(self.gym_id, render_mode=render_mode)
         model = env.unwrapped.model  # type: ignore[attr-defined]
@@ -497,17 +498,6 @@ class NonStationaryHopper(NonStationaryLocomotion):
     name = "hopper"
     gym_id = "Hopper-v5"
 
-    def __init__(
-        self,
-        task_value: float = 0.75,
-        *,
-        task_id: int | None = None,
-        seed: int | None = None,
-        render_mode: str | None = None,
-    ) -> None:
-        """See :class:`NonStationaryLocomotion` (test powers 0.75, 4.75, 8.75)."""
-        super().__init__(task_value, task_id=task_id, seed=seed, render_mode=render_mode)
-
 
 class NonStationaryWalker2d(NonStationaryLocomotion):
     """``Walker2d-v5`` with gear = 100·p on hips and knees, 30·p on the feet (SPEC §4.2; default 100).
@@ -517,17 +507,6 @@ class NonStationaryWalker2d(NonStationaryLocomotion):
 
     name = "walker2d"
     gym_id = "Walker2d-v5"
-
-    def __init__(
-        self,
-        task_value: float = 1.4,
-        *,
-        task_id: int | None = None,
-        seed: int | None = None,
-        render_mode: str | None = None,
-    ) -> None:
-        """See :class:`NonStationaryLocomotion` (test powers 1.4, 7.4, 13.4)."""
-        super().__init__(task_value, task_id=task_id, seed=seed, render_mode=render_mode)
 
 
 class NonStationaryMetaWorld(NonStationaryEnv):

@@ -68,6 +68,7 @@ __all__ = [
     "FREQUENT_SEGMENTS",
     "HYPERPARAM_FILES",
     "METAWORLD_TASKS",
+    "EPISODE_STEPS",
     "PARAM_NAMES",
     "PROLONGED_SEGMENTS",
     "RESULTS_TABLE_SEGMENTS",
@@ -217,6 +218,7 @@ class ScheduleRows(NamedTuple):
         sine_freq: row ``sine_freq`` (sine setting; else ``None``).
         sine_range: row ``min_and_max_values`` as (min, max) (sine setting; else ``None``).
         task_names: row ``task_names`` (Meta-World; else ``None``).
+        episode_steps: row ``max_steps_per_episode``, the episode time limit in env steps.
     """
 
     env: str
@@ -229,6 +231,7 @@ class ScheduleRows(NamedTuple):
     sine_freq: float | None
     sine_range: tuple[float, float] | None
     task_names: tuple[str, ...] | None
+    episode_steps: int
 
 
 def _is_int(x: Any) -> bool:
@@ -325,7 +328,11 @@ def _read_section(path: Path, data: Mapping[str, Any], env: str, setting: str) -
         raise TableError(f"{where}: the schedule visits {len(tests)} distinct values {list(tests)}; the paper's "
                          "settings have three test tasks (min, mid, max; SPEC §4.7)")
     names = _task_names(sec, where, param, tests)
-    return ScheduleRows(env, setting, path, total, param, tests, MappingProxyType(segments), freq, rng, names)
+    episode = _row(sec, "max_steps_per_episode", where)
+    if not _is_int(episode) or episode < 1:
+        raise _bad(where, "max_steps_per_episode", episode, "must be an integer number of env steps >= 1")
+    return ScheduleRows(env, setting, path, total, param, tests, MappingProxyType(segments), freq, rng, names,
+                        episode)
 
 
 def _task_names(sec: Mapping[str, Any], where: str, param: str, tests: tuple[Any, ...]) -> tuple[str, ...] | None:
@@ -368,7 +375,7 @@ def _read_tables(hdir: Path, stamps: tuple[tuple[str, tuple[int, int] | None], .
     for env in ENVS:
         first, *others = (out[(env, s)] for s in SETTINGS_BY_ENV[env])
         for rows in others:
-            for what in ("param_name", "test_values"):
+            for what in ("param_name", "test_values", "episode_steps"):
                 if getattr(rows, what) != getattr(first, what):
                     raise TableError(
                         f"{rows.path} [{env}] and {first.path} [{env}] disagree on the {what.replace('_', ' ')} "
@@ -441,6 +448,9 @@ _AT_IMPORT = paper_tables()
 #: T in env steps, warm-up included (row ``total_no_steps`` of Table 2 / the Meta-World table; SPEC §4.7,
 #: §2 j). A schedule takes T from its own setting's table (Tables 3 and 4 print the same T).
 TOTAL_STEPS: dict[str, int] = {env: _AT_IMPORT[(env, "prolonged")].total_steps for env in ENVS}
+
+#: The episode time limit of each environment (row ``max_steps_per_episode``; every table of an env agrees).
+EPISODE_STEPS: dict[str, int] = {env: _AT_IMPORT[(env, "prolonged")].episode_steps for env in ENVS}
 
 #: The parameter each environment changes (row ``environment_variable_changed``).
 PARAM_NAMES: dict[str, str] = {env: _AT_IMPORT[(env, "prolonged")].param_name for env in ENVS}
