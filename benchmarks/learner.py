@@ -10,12 +10,8 @@ rate. The update's arithmetic rate is set against a plain ``torch.matmul`` peak 
 
 Usage: ``python -m benchmarks learner [--steps 3000] [--threads 1] [--json]``.
 
-Measured on the 2-core development VM (Xeon Sapphire Rapids, otherwise idle, torch 2.13.0+cpu, SB3 2.9.2),
-env steps/s: 1 thread: ours 74.0, ours + 3 inverse models 45.7, SB3 49.8 (1.49x); 2 threads: ours 125.3,
-ours + curiosity 78.8, SB3 81.5 (1.54x). One update is 1.092 GFLOP of matrix products; updates alone ran
-at 84.5 GFLOP/s (1 thread; matmul peak 153.6) and 148.8 GFLOP/s (2 threads; peak 317.5). On a slower 2-core VM
-(Xeon @ 2.0 GHz, AVX-512, no AMX), 1 thread, ``--steps 1500``: ours 26.0, ours + curiosity 16.2, SB3 15.5 (1.68x;
-another run there 1.53x); updates alone 25.9 GFLOP/s against a matmul peak of 55.8.
+Recorded results (date, machine, command, numbers, commit) are in ``benchmarks/README.md``;
+``--record FILE`` appends this run's result to a CSV file.
 
 ``--json`` also gives, for the same run (issue 17): ``step_roofline`` and ``step_roofline_curiosity``,
 the matrix-product FLOPs of one whole env step (act and update; with curiosity also the score and the
@@ -26,8 +22,9 @@ which the table prints beside the measured values. ``--device cuda`` runs every 
 (our SAC, our curiosity ensemble and SB3); there the breakdown charges queued device work to the part
 that next waits for the device (``act``).
 
-The module also holds :func:`learn_pendulum`, the small seeded train-and-evaluate loop that the learning
-test (``tests/test_learning.py``) and the action-limit measurements use.
+Our engines store into the library's ``fifo`` buffer (:func:`~curiosity_replay.algos.buffers.make_buffer`),
+so ``buffer`` in the breakdown is what a run pays for its replay. The learning check that trains SAC on
+Pendulum to a return threshold is :func:`curiosity_replay.experiments.learning.learn_pendulum`.
 """
 
 from __future__ import annotations
@@ -48,14 +45,16 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from curiosity_replay.algos.buffers.storage import Batch
+from benchmarks import record
+from curiosity_replay.algos.buffers import ReplayBuffer, make_buffer
 from curiosity_replay.algos.curiosity import CuriosityEnsemble
 from curiosity_replay.algos.sac import SAC, SACConfig, resolve_device, update_flops
+from curiosity_replay.experiments.learning import REPLAY_CAPACITY, WARMUP_STEPS
 
 ENV_ID = "Pendulum-v1"
-CAPACITY = 20_000
+CAPACITY = REPLAY_CAPACITY
 BATCH = 512
-WARMUP = 1024
+WARMUP = WARMUP_STEPS
 HIDDEN = (256, 256)
 LR = 3e-4
 #: Parts of an env step in ``step_ms_breakdown``.
@@ -65,41 +64,8 @@ TARGETS = {"step_roofline": 0.85, "step_roofline_curiosity": 0.85, "ratio": 2.2,
 
 
 # --------------------------------------------------------------------------------------------------
-# Small pieces: replay ring, allocator setting, CPU-load probe
+# Small pieces: allocator setting, CPU-load probe
 # --------------------------------------------------------------------------------------------------
-
-
-class UniformRing:
-    """A minimal FIFO ring with uniform sampling with replacement (the bench's own replay; SPEC §3.1).
-
-    Shape:
-        add: obs (S,), action (A,), reward (), next_obs (S,), terminated (); sample -> Batch of B rows
-    """
-
-    def __init__(self, capacity: int, obs_dim: int, act_dim: int, rng: np.random.Generator) -> None:
-        self.capacity = capacity
-        self.obs = np.zeros((capacity, obs_dim), np.float32)
-        self.action = np.zeros((capacity, act_dim), np.float32)
-        self.reward = np.zeros(capacity, np.float32)
-        self.next_obs = np.zeros((capacity, obs_dim), np.float32)
-        self.terminated = np.zeros(capacity, np.bool_)
-        self.rng = rng
-        self.write = 0
-        self.size = 0
-
-    def __len__(self) -> int:
-        return self.size
-
-    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool) -> None:
-        w = self.write
-        self.obs[w], self.action[w], self.reward[w] = obs, action, reward
-        self.next_obs[w], self.terminated[w] = next_obs, terminated
-        self.write = (w + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
-
-    def sample(self, batch_size: int) -> Batch:
-        idx = self.rng.integers(0, self.size, batch_size)
-        return Batch(self.obs[idx], self.action[idx], self.reward[idx], self.next_obs[idx], self.terminated[idx])
 
 
 def keep_freed_memory() -> bool:
@@ -107,7 +73,7 @@ def keep_freed_memory() -> bool:
 
     An autograd update allocates and frees dozens of ~1 MB activation tensors; with glibc's defaults the
     freed top of the heap is often returned to the OS and faulted in again, page by page, on the next
-    update (measured: about 1 700 minor faults per step). Raising the mmap and trim thresholds keeps
+    update (the measured fault count is in ``benchmarks/README.md``). Raising the mmap and trim thresholds keeps
     that memory. Our SAC reuses its own buffers and does not need this. Returns False where glibc is not
     available (nothing changed).
     """
@@ -190,7 +156,7 @@ class OursEngine:
         self.env.action_space.seed(_seed_int(ss[1]))
         self.obs, _ = self.env.reset(seed=_seed_int(ss[2]))
         s, a = _dims(self.env)
-        self.ring = UniformRing(CAPACITY, s, a, np.random.default_rng(ss[4]))
+        self.buffer: ReplayBuffer = make_buffer("fifo", CAPACITY, s, a, seed=_seed_int(ss[4]))
         cfg = SACConfig(hidden=HIDDEN, lr=LR, batch_size=BATCH, action_limit=action_limit, precision=precision,
                         device=device)
         self.sac = SAC(s, a, cfg, seed=ss[0])
@@ -218,10 +184,10 @@ class OursEngine:
             self.ensemble.score(self.obs, action, reward, next_obs)
             self.ensemble.push(self.obs, action, reward, next_obs)
         t3 = clock()
-        self.ring.add(self.obs, action, float(reward), next_obs, terminated)
+        self.buffer.add(self.obs, action, float(reward), next_obs, terminated, task=0, step=self.steps)
         t5 = t6 = clock()
-        if not random_action and len(self.ring) >= BATCH:
-            batch = self.ring.sample(BATCH)
+        if not random_action and len(self.buffer) >= BATCH:
+            batch = self.buffer.sample(BATCH)
             t5 = clock()
             self.last_info = self.sac.update(batch)
             t6 = clock()
@@ -350,8 +316,8 @@ def ensemble_update_flops(obs_dim: int, act_dim: int, hidden: Sequence[int], bat
 
 
 def update_only_rate(engine: OursEngine, n: int, trials: int = 3) -> float:
-    """Best-of-``trials`` SAC updates per second on batches drawn from the engine's filled ring."""
-    batches = [engine.ring.sample(BATCH) for _ in range(8)]
+    """Best-of-``trials`` SAC updates per second on batches drawn from the engine's filled buffer."""
+    batches = [engine.buffer.sample(BATCH) for _ in range(8)]
     sync = torch.cuda.synchronize if engine.sac.device.type == "cuda" else (lambda: None)
     best = 0.0
     for _ in range(trials):
@@ -389,6 +355,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--update-reps", type=int, default=100, help="updates per trial of the update-only rate")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda: where every engine computes")
+    p.add_argument("--record", metavar="FILE", help="also append the result as a row of this CSV file "
+                                                    "(benchmarks/record.py; e.g. benchmarks/results.csv)")
     return p
 
 
@@ -431,7 +399,16 @@ def main(argv: list[str]) -> int:
     result = _result(args, timings, peak, ups, flops, malloc_tuned)
     result.update(_roofline(args, timings, step_peak, breakdown, device))
     print(json.dumps(_json_safe(result)) if args.json else _table(result))
+    if args.record:
+        record.append(args.record, "learner", argv, _summary(result), _json_safe(result), device)
     return 0
+
+
+def _summary(r: dict[str, Any]) -> str:
+    """The headline numbers of a result in one line (the ``summary`` column of ``--record``)."""
+    return (f"env steps/s: ours {r['ours_steps_per_s']:.1f}, ours+curiosity {r['ours_curiosity_steps_per_s']:.1f}, "
+            f"SB3 {r['sb3_steps_per_s']:.1f} (ratio {r['ratio']:.2f}x); update {r['achieved_gflops']:.1f} GFLOP/s "
+            f"of matmul peak {r['matmul_peak_gflops']:.1f}; {r['threads']} thread(s), {r['device']}")
 
 
 def _json_safe(value: Any) -> Any:
@@ -528,93 +505,6 @@ def _table(r: dict[str, Any]) -> str:
         checks.append(f"{key} {value:.2f} >= {target} {verdict}")
     lines.append("targets (issue 17): " + "; ".join(checks))
     return "\n".join(lines)
-
-
-# --------------------------------------------------------------------------------------------------
-# Seeded train-and-evaluate loop (learning test, action-limit measurements)
-# --------------------------------------------------------------------------------------------------
-
-
-def evaluate(sac: SAC, envs: list[gym.Env], seeds: Sequence[int] | None = None) -> np.ndarray:
-    """Undiscounted return of one deterministic episode per env, all envs stepped in lockstep (SPEC §2 q).
-
-    Returns:
-        (len(envs),) float64 returns.
-    """
-    obs = np.stack([env.reset(seed=None if seeds is None else int(seeds[i]))[0] for i, env in enumerate(envs)])
-    returns = np.zeros(len(envs))
-    alive = np.ones(len(envs), bool)
-    while alive.any():
-        actions = sac.act(obs, deterministic=True)
-        for i, env in enumerate(envs):
-            if alive[i]:
-                obs[i], r, term, trunc, _ = env.step(actions[i])
-                returns[i] += r
-                alive[i] = not (term or trunc)
-    return returns
-
-
-def learn_pendulum(
-    seed: int,
-    total_steps: int = 15_000,
-    action_limit: float = 2.0,
-    length: float = 1.0,
-    eval_every: int = 1000,
-    eval_episodes: int = 10,
-    stop_at: float | None = None,
-    precision: str = "fp32",
-    threads: int | None = None,
-    device: str = "cpu",
-) -> dict[str, Any]:
-    """Train SAC on stationary ``Pendulum-v1`` (SPEC §3.11 without task changes) and evaluate it.
-
-    A uniform replay of 20 000, 1024 uniform-random warm-up steps from the env's full action space, then
-    one update per step. Every ``eval_every`` env steps the deterministic policy runs ``eval_episodes``
-    episodes on its own evaluation envs; the run stops early once their mean return is >= ``stop_at``.
-
-    ``device`` is where SAC computes (``"cuda"``: the learning check of ``paper/checks/gpu.sh``).
-
-    Returns:
-        ``{"seed", "evals": [[step, mean_return], ...], "best", "reached_at" (step or None),
-        "steps", "wall_s", "action_limit", "precision", "device"}``.
-    """
-    if threads is not None:
-        torch.set_num_threads(threads)
-    t0 = time.perf_counter()
-    ss = np.random.SeedSequence(seed).spawn(6)  # SPEC §3.12
-    env = gym.make(ENV_ID)
-    env.unwrapped.l = length  # type: ignore[attr-defined]
-    env.action_space.seed(_seed_int(ss[1]))
-    obs, _ = env.reset(seed=_seed_int(ss[2]))
-    eval_envs = [gym.make(ENV_ID) for _ in range(eval_episodes)]
-    # Each evaluation env is seeded once at creation and then continues its own stream (SPEC §3.12).
-    for i, seed_i in enumerate(np.random.default_rng(ss[3]).integers(0, 2**31, eval_episodes)):
-        eval_envs[i].unwrapped.l = length  # type: ignore[attr-defined]
-        eval_envs[i].reset(seed=int(seed_i))
-    s, a = _dims(env)
-    ring = UniformRing(CAPACITY, s, a, np.random.default_rng(ss[4]))
-    sac = SAC(s, a, SACConfig(action_limit=action_limit, precision=precision, device=device), seed=ss[0])
-
-    evals: list[list[float]] = []
-    reached: int | None = None
-    step = 0
-    for step in range(1, total_steps + 1):
-        action = env.action_space.sample() if step <= WARMUP else sac.act(obs)
-        next_obs, reward, terminated, truncated, _ = env.step(action)
-        ring.add(obs, action, float(reward), next_obs, terminated)
-        if len(ring) >= BATCH:  # SPEC §2 r: updates start once the buffer holds B items
-            sac.update(ring.sample(BATCH))
-        obs = env.reset()[0] if terminated or truncated else next_obs
-        if step % eval_every == 0:
-            mean_return = float(evaluate(sac, eval_envs).mean())
-            evals.append([step, mean_return])
-            if stop_at is not None and mean_return >= stop_at:
-                reached = step
-                break
-    best = max((r for _, r in evals), default=-math.inf)
-    return {"seed": seed, "evals": evals, "best": best, "reached_at": reached, "steps": step,
-            "wall_s": time.perf_counter() - t0, "action_limit": action_limit, "precision": precision,
-            "device": device}
 
 
 if __name__ == "__main__":

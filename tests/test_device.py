@@ -174,3 +174,19 @@ def test_gpu_script_parses_and_its_dry_run_mode_is_documented() -> None:
     subprocess.run(["bash", "-n", str(ROOT / "paper/checks/gpu_wheels.sh")], check=True)
     text = script.read_text()
     assert "--device" in text and "GPU_SH_DRY_RUN" in text
+
+
+def test_gpu_script_imports_resolve_and_its_learning_check_is_the_librarys() -> None:
+    """Every ``from X import Y`` of gpu.sh's Python parts names something that exists (a rename that
+    forgets the script fails here, not on the GPU machine), and the learning check comes from the library."""
+    import importlib
+    import re
+
+    text = (ROOT / "paper/checks/gpu.sh").read_text()
+    imports = re.findall(r"^from ([\w.]+) import ([\w, ]+)$", text, flags=re.MULTILINE)
+    assert ("curiosity_replay.experiments.learning", "learn_pendulum") in imports
+    assert not any(module.startswith("benchmarks") and "learn_pendulum" in names for module, names in imports)
+    for module, names in imports:
+        loaded = importlib.import_module(module)
+        for name in names.split(","):
+            assert hasattr(loaded, name.strip()), f"gpu.sh imports {name.strip()} from {module}, which lacks it"

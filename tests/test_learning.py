@@ -18,6 +18,8 @@ import time
 
 import pytest
 
+from curiosity_replay.experiments.learning import learn_pendulum
+
 SEEDS = (0, 1, 2, 3)
 NEEDED = 3
 THRESHOLD = -250.0
@@ -26,35 +28,45 @@ TIMEOUT_S = 1200
 
 _CHILD = f"""
 import json, sys
-from benchmarks.learner import learn_pendulum
+from curiosity_replay.experiments.learning import learn_pendulum
 r = learn_pendulum(int(sys.argv[1]), total_steps={MAX_STEPS}, action_limit=2.0, eval_every=1000,
                    eval_episodes=10, stop_at={THRESHOLD}, threads=1)
 print(json.dumps(r))
 """
 
 
+def test_a_run_stops_at_its_first_evaluation_at_or_above_the_threshold() -> None:
+    r = learn_pendulum(0, total_steps=900, eval_every=300, eval_episodes=2, stop_at=-1e9, threads=1)
+    assert r["reached_at"] == 300 and r["steps"] == 300 and len(r["evals"]) == 1
+    assert r["best"] == r["evals"][0][1] < 0
+    json.dumps(r, allow_nan=False)  # plain, strict JSON (gpu.sh writes it)
+
+
+def test_the_same_seed_learns_the_same_and_another_seed_differently() -> None:
+    """540 steps: 29 SAC updates from the FIFO buffer (updates start at 512 stored transitions)."""
+    kw = {"total_steps": 540, "eval_every": 270, "eval_episodes": 2, "threads": 1}
+    a, b, c = learn_pendulum(3, **kw), learn_pendulum(3, **kw), learn_pendulum(4, **kw)
+    assert a["evals"] == b["evals"] and [s for s, _ in a["evals"]] == [270, 540]
+    assert a["evals"][1] != c["evals"][1]
+    assert a["reached_at"] is None and a["steps"] == 540
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"total_steps": 0}, "total_steps must be an integer >= 1"),
+    ({"eval_every": 2.5}, "eval_every must be an integer >= 1"),
+    ({"eval_episodes": True}, "eval_episodes must be an integer >= 1"),
+    ({"stop_at": float("nan")}, "stop_at must be a finite return or None"),
+    ({"length": -1.0}, "pendulum length l"),
+])
+def test_bad_arguments_fail_before_training_with_a_clear_message(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        learn_pendulum(0, **kwargs)  # type: ignore[arg-type]
+
+
 def _start(seed: int) -> subprocess.Popen[str]:
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     return subprocess.Popen([sys.executable, "-c", _CHILD, str(seed)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
-
-
-def test_learner_bench_runs_and_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
-    import torch
-
-    from benchmarks.learner import main
-
-    threads = torch.get_num_threads()
-    try:
-        assert main(["--steps", "4", "--rounds", "2", "--warmup", "512", "--update-reps", "2", "--json"]) == 0
-    finally:
-        torch.set_num_threads(threads)  # the bench sets the process's thread count
-    result = json.loads(capsys.readouterr().out)
-    for key in ("ours_steps_per_s", "sb3_steps_per_s", "ratio", "ours_curiosity_steps_per_s", "achieved_gflops",
-                "matmul_peak_gflops"):
-        assert isinstance(result[key], float) and result[key] > 0, key
-    assert result["ratio"] == pytest.approx(result["ours_steps_per_s"] / result["sb3_steps_per_s"])
-    assert main(["--steps", "1", "--rounds", "2"]) == 2  # fewer steps than rounds is refused
 
 
 @pytest.mark.slow

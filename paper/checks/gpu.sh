@@ -7,8 +7,10 @@
 #
 # It installs wheels/ into a private folder (no network), then writes to OUTDIR:
 #   env.txt                 nvidia-smi, torch and package versions
-#   bench_learner.json/.txt `bench learner --device cuda` (ours, ours + 3 curiosity members, SB3 on cuda)
-#   learn_pendulum.json     Pendulum learning check on cuda (SPEC §3.11 stationary; threshold -250)
+#   bench_learner.json/.txt `python -m benchmarks learner --device cuda` (ours, ours + 3 curiosity members,
+#                           SB3 on cuda)
+#   learn_pendulum.json     Pendulum learning check on cuda (curiosity_replay.experiments.learning;
+#                           SPEC §3.11 stationary; threshold -250)
 #   sweep.log, results/     the paper-profile Pendulum prolonged grid (5 buffers x seeds 0-2) with
 #                           `sweep --device cuda --workers 16`, stopped after GPU_SH_SWEEP_S seconds
 #                           (default 480); runs checkpoint every 2000 steps, so a later call resumes
@@ -77,7 +79,7 @@ bench_s=$(( $(date +%s) - t0 )); stamp "bench learner rc=$bench_rc (${bench_s} s
 t0=$(date +%s)
 "$PY" - "$DEVICE" "$LEARN_STEPS" "$EVAL_EVERY" >"$OUTDIR/learn_pendulum.json" 2>"$OUTDIR/learn_pendulum.err" <<'PYEOF'
 import json, sys
-from benchmarks.learner import learn_pendulum
+from curiosity_replay.experiments.learning import learn_pendulum
 device, steps, every = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 r = learn_pendulum(0, total_steps=steps, action_limit=2.0, eval_every=every, eval_episodes=10, stop_at=-250.0,
                    threads=1, device=device)

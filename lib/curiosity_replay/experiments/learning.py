@@ -1,0 +1,142 @@
+"""The learning check: SAC learns stationary Pendulum (SPEC §3.10, §3.11 without task changes, §4.7).
+
+:func:`learn_pendulum` is a small seeded train-and-evaluate loop built from the same parts a run uses
+(:mod:`~curiosity_replay.experiments.runner`): the library's :class:`~curiosity_replay.algos.sac.SAC`, its
+``fifo`` replay buffer, the pendulum of :func:`~curiosity_replay.tasks.envs.make_env` at one fixed length,
+and the six seed streams of SPEC §3.12 in the runner's order, used as the runner uses them (uniform
+warm-up actions from the ``actions`` stream, the buffer seeded from the ``buffer`` stream). The runner
+itself is not used: it needs a configured non-stationary stream, writes a results store and has no early
+stop, while this check stops at the first evaluation that reaches a threshold.
+
+``tests/test_learning.py`` (threshold −250 within 15 000 env steps for 3 of 4 seeds) and
+``paper/checks/gpu.sh`` (the same check on a GPU) call it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from curiosity_replay.algos.buffers import make_buffer
+from curiosity_replay.algos.sac import SAC, SACConfig
+from curiosity_replay.experiments.runner import seed_streams
+from curiosity_replay.tasks.envs import NonStationaryEnv, make_env
+
+#: Replay capacity of the check (the paper's Pendulum FIFO, SPEC §3.11).
+REPLAY_CAPACITY = 20_000
+#: Uniform-random env steps before the policy acts (SPEC §3.11).
+WARMUP_STEPS = 1024
+
+
+def _seed_of(stream: np.random.SeedSequence) -> int:
+    """An int seed from a child stream, as the runner derives its buffer and curiosity seeds."""
+    return int(stream.generate_state(1)[0])
+
+
+def _positive_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"learn_pendulum: {name} must be an integer >= 1; got {value!r}")
+    return int(value)
+
+
+def evaluate(sac: SAC, envs: Sequence[NonStationaryEnv]) -> np.ndarray:
+    """Undiscounted return of one deterministic episode per env, all envs stepped in lockstep (SPEC §2 q).
+
+    Each env is reset without a seed, so it continues its own random stream (seeded at construction).
+
+    Returns:
+        (len(envs),) float64 returns.
+    """
+    obs = np.stack([env.reset()[0] for env in envs]).astype(np.float32)
+    returns = np.zeros(len(envs))
+    alive = np.ones(len(envs), bool)
+    while alive.any():
+        idx = np.flatnonzero(alive)
+        actions = sac.act(obs[idx], deterministic=True)
+        for j, action in zip(idx, actions):
+            obs[j], reward, terminated, truncated, _ = envs[j].step(action)
+            returns[j] += float(reward)
+            alive[j] = not (terminated or truncated)
+    return returns
+
+
+def learn_pendulum(
+    seed: int,
+    total_steps: int = 15_000,
+    action_limit: float = 2.0,
+    length: float = 1.0,
+    eval_every: int = 1000,
+    eval_episodes: int = 10,
+    stop_at: float | None = None,
+    precision: str = "fp32",
+    threads: int | None = None,
+    device: str = "cpu",
+) -> dict[str, Any]:
+    """Train SAC on Pendulum of a fixed ``length`` and evaluate it every ``eval_every`` env steps.
+
+    A FIFO replay of :data:`REPLAY_CAPACITY`, :data:`WARMUP_STEPS` uniform-random steps over the env's
+    full action space, then policy actions; one update per env step once the buffer holds a batch
+    (SPEC §2 r, also during the warm-up). SAC has the paper's configuration (SPEC §3.10: [256, 256],
+    lr 3e-4, batch 512) with ``action_limit`` (SPEC §2 f: 2.0 is the full torque range). Every
+    ``eval_every`` steps the deterministic policy runs ``eval_episodes`` episodes on its own evaluation
+    envs (each seeded once from the ``eval_envs`` stream, then continuing its stream); the loop stops
+    early once their mean return is >= ``stop_at``.
+
+    ``threads``: torch threads (a process-wide setting; ``None`` leaves it). ``device``: where SAC computes.
+
+    Returns:
+        ``{"seed", "evals": [[step, mean_return], ...], "best" (None before the first evaluation),
+        "reached_at" (step or None), "steps", "wall_s", "action_limit", "precision", "device",
+        "torch_threads"}`` (plain data, JSON-ready).
+
+    Raises:
+        ValueError: a count below 1, a non-finite ``stop_at``, or a value SAC or the env rejects.
+    """
+    total_steps = _positive_int("total_steps", total_steps)
+    eval_every = _positive_int("eval_every", eval_every)
+    eval_episodes = _positive_int("eval_episodes", eval_episodes)
+    if stop_at is not None and not math.isfinite(stop_at):
+        raise ValueError(f"learn_pendulum: stop_at must be a finite return or None; got {stop_at!r}")
+    t0 = time.perf_counter()
+    streams = seed_streams(int(seed))
+    env = make_env("pendulum", length, seed=_seed_of(streams["train_env"]))
+    eval_seeds = np.random.default_rng(streams["eval_envs"]).integers(0, 2**31, eval_episodes)
+    eval_envs = [make_env("pendulum", length, seed=int(s)) for s in eval_seeds]
+    obs_dim, act_dim = int(np.prod(env.observation_space.shape)), int(np.prod(env.action_space.shape))
+    low, high = np.asarray(env.action_space.low, np.float64), np.asarray(env.action_space.high, np.float64)
+    action_rng = np.random.default_rng(streams["actions"])
+    buffer = make_buffer("fifo", REPLAY_CAPACITY, obs_dim, act_dim, seed=_seed_of(streams["buffer"]))
+    sac = SAC(obs_dim, act_dim, SACConfig(action_limit=action_limit, precision=precision, num_threads=threads,
+                                          device=device), seed=streams["torch"])
+    batch = sac.config.batch_size
+
+    evals: list[list[float]] = []
+    reached: int | None = None
+    obs = np.asarray(env.reset()[0], np.float32)
+    step = 0
+    for step in range(1, total_steps + 1):
+        if step <= WARMUP_STEPS:
+            action = action_rng.uniform(low, high).astype(np.float32)
+        else:
+            action = sac.act(obs)
+        next_obs, reward, terminated, truncated, _ = env.step(action)
+        next_obs = np.asarray(next_obs, np.float32)
+        buffer.add(obs, action, float(reward), next_obs, bool(terminated), task=0, step=step - 1)
+        if len(buffer) >= batch:
+            sac.update(buffer.sample(batch))
+        obs = np.asarray(env.reset()[0], np.float32) if terminated or truncated else next_obs
+        if step % eval_every == 0:
+            mean_return = float(evaluate(sac, eval_envs).mean())
+            evals.append([step, mean_return])
+            if stop_at is not None and mean_return >= stop_at:
+                reached = step
+                break
+    best = max((r for _, r in evals), default=None)
+    return {"seed": int(seed), "evals": evals, "best": best, "reached_at": reached, "steps": step,
+            "wall_s": time.perf_counter() - t0, "action_limit": action_limit, "precision": precision,
+            "device": str(device), "torch_threads": torch.get_num_threads()}
