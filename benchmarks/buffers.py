@@ -4,22 +4,27 @@ Every buffer is filled past its capacity first (so inserts pay for evictions, he
 boundaries), then timed in its steady state on the per-env-step hot path: one ``add`` of a single
 transition and one ``sample(512)`` converted to torch tensors, as the SAC update consumes it.
 Stable-Baselines3's ``ReplayBuffer`` (whose ``sample`` returns torch tensors) is measured in the same
-run on the same shapes. The budget is 3 % of a SAC update at the paper's configuration (~15 ms on the
-2-core reference machine), i.e. 0.45 ms of buffer work per env step.
+run on the same shapes. The budget, :data:`BUDGET_MS` of buffer work per env step, is 3 % of a SAC
+update at the paper's configuration on the reference machine (the update time it assumes is recorded
+in ``benchmarks/README.md``, with the recorded results). ``--json`` prints one JSON object instead of
+the table; ``--record FILE`` appends the result to a CSV file.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from benchmarks import record
 from curiosity_replay.algos.buffers import BUFFER_NAMES, make_buffer
 
+#: Buffer milliseconds allowed per env step: 3 % of a 15 ms SAC update (benchmarks/README.md).
 BUDGET_MS = 0.45
 
 
@@ -118,6 +123,12 @@ def _table(rows: list[dict[str, Any]], sb3_step_us: float) -> str:
     return "\n".join(lines)
 
 
+def _summary(rows: list[dict[str, Any]], sb3: dict[str, Any]) -> str:
+    """Each buffer's add + sample microseconds per step, and SB3's (the ``summary`` column of ``--record``)."""
+    ours = ", ".join(f"{r['buffer']} {r['step_us']:.1f}" for r in rows)
+    return f"us/step (add + sample): {ours}; SB3 {sb3['add_us'] + sb3['sample_us']:.1f}"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks buffers", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -131,6 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--buffers", default=",".join(BUFFER_NAMES), help="comma-separated buffer names")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (the gathers are single-threaded)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    parser.add_argument("--record", metavar="FILE", help="also append the result as a row of this CSV file "
+                                                         "(benchmarks/record.py; e.g. benchmarks/results.csv)")
     args = parser.parse_args(argv)
     names = [n.strip() for n in args.buffers.split(",") if n.strip()]
     unknown = sorted(set(names) - set(BUFFER_NAMES))
@@ -150,8 +163,12 @@ def main(argv: list[str] | None = None) -> int:
         r["step_us"] = r["add_us"] + r["sample_us"]
         r["speedup_vs_sb3"] = sb3_step / r["step_us"]
         r["budget_share"] = r["step_us"] / (BUDGET_MS * 1e3)
+    result = {"config": vars(args), "sb3": sb3, "buffers": rows, "budget_ms": BUDGET_MS}
+    if args.record:
+        record.append(args.record, "buffers", list(sys.argv[1:] if argv is None else argv), _summary(rows, sb3),
+                      result)
     if args.json:
-        print(json.dumps({"config": vars(args), "sb3": sb3, "buffers": rows, "budget_ms": BUDGET_MS}, indent=2))
+        print(json.dumps(result, indent=2))
         return 0
     print(f"capacity {args.capacity}, obs {args.obs_dim}, act {args.act_dim}, batch {args.batch_size}; "
           f"median of {args.repeats} x ({args.adds} adds, {args.samples} samples); "

@@ -19,25 +19,18 @@ This learner therefore computes the gradients of the SPEC §3.10 losses *explici
   ``torch._foreach_lerp_``; losses are returned as 0-d tensors (no host conversion in the hot path);
 * every intermediate lives in per-module scratch buffers that are reused from update to update:
   with glibc's default allocator, freshly allocated activations were faulted in page by page on every
-  update (about 1 700 minor faults per env step, a third of the step time on the development machine).
+  update (a large share of the step time; the measurement is in ``benchmarks/README.md``).
 
 ``tests/test_sac.py`` checks every explicit gradient against autograd and the whole update against a
 literal autograd transcription of SPEC §3.10 with two separate critics and four ``torch.optim.Adam``.
 All randomness comes from the learner's own ``torch.Generator`` (no global RNG; SPEC §3.12).
 
-Measured (``python -m benchmarks learner``, Pendulum-v1, paper configuration, 2-core Xeon
-Sapphire Rapids VM, otherwise idle, two runs each): 74-77 env steps/s with 1 torch thread and 115-125
-with 2, against Stable-Baselines3's 50-55 and 77-82 in the same runs (1.41-1.54x). One update is
-1.09 GFLOP of matrix products; its large products run at the ``torch.matmul`` peak, the rest of the
-time goes to memory-bound element-wise work on the (2, 512, 256) activations and fixed per-call costs.
-On a slower 2-core VM (Xeon @ 2.0 GHz, AVX-512 without AMX; float32 matmul peak 56-88 GFLOP/s against 154 above),
-after the cached parameter views, the shared Adam step counter and the narrow-layer products (all bit-identical,
-checked by ``paper/checks/bit_identity.py``): 24-29 env steps/s against Stable-Baselines3's 16-19, 1.53x and 1.68x
-(1.51x before those changes). The ratio depends on the CPU: where matrix products are slow, both learners spend most
-of their time in the same products and our lower overheads weigh less. Thread count: 2 threads
-are about 1.7x faster on an idle 2-core machine, but an OpenMP region waits for a descheduled partner
-thread, so when several runs share the cores (a sweep, CI running tests in parallel) use one thread
-per process (``SACConfig(num_threads=1)``).
+Performance: ``python -m benchmarks learner`` measures env steps per second beside Stable-Baselines3's SAC
+in the same run; the recorded results are in ``benchmarks/README.md``. The ratio depends on the CPU: where
+matrix products are slow, both learners spend most of their time in the same products and our lower
+overheads weigh less. Thread count: 2 threads are faster on an idle 2-core machine, but an OpenMP region
+waits for a descheduled partner thread, so when several runs share the cores (a sweep, CI running tests in
+parallel) use one thread per process (``SACConfig(num_threads=1)``).
 """
 
 from __future__ import annotations
