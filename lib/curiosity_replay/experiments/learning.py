@@ -1,4 +1,4 @@
-"""The learning check: SAC learns stationary Pendulum (SPEC §3.10, §3.11 without task changes, §4.7).
+"""The learning check: SAC learns stationary Pendulum (SPEC §3.10, §3.11 and §4.7; no task changes).
 
 :func:`learn_pendulum` is a small seeded train-and-evaluate loop built from the same parts a run uses
 (:mod:`~curiosity_replay.experiments.runner`): the library's :class:`~curiosity_replay.algos.sac.SAC`, its
@@ -19,6 +19,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 
@@ -59,7 +60,7 @@ def evaluate(sac: SAC, envs: Sequence[NonStationaryEnv]) -> np.ndarray:
         idx = np.flatnonzero(alive)
         actions = sac.act(obs[idx], deterministic=True)
         for j, action in zip(idx, actions):
-            obs[j], reward, terminated, truncated, _ = envs[j].step(action)
+            obs[j], reward, terminated, truncated, _ = envs[int(j)].step(action)
             returns[j] += float(reward)
             alive[j] = not (terminated or truncated)
     return returns
@@ -107,8 +108,10 @@ def learn_pendulum(
     env = make_env("pendulum", length, seed=_seed_of(streams["train_env"]))
     eval_seeds = np.random.default_rng(streams["eval_envs"]).integers(0, 2**31, eval_episodes)
     eval_envs = [make_env("pendulum", length, seed=int(s)) for s in eval_seeds]
-    obs_dim, act_dim = int(np.prod(env.observation_space.shape)), int(np.prod(env.action_space.shape))
-    low, high = np.asarray(env.action_space.low, np.float64), np.asarray(env.action_space.high, np.float64)
+    obs_space, act_space = env.observation_space, env.action_space
+    assert isinstance(act_space, gym.spaces.Box) and obs_space.shape is not None  # Pendulum's spaces are Boxes
+    obs_dim, act_dim = int(np.prod(obs_space.shape)), int(np.prod(act_space.shape))
+    low, high = np.asarray(act_space.low, np.float64), np.asarray(act_space.high, np.float64)
     action_rng = np.random.default_rng(streams["actions"])
     buffer = make_buffer("fifo", REPLAY_CAPACITY, obs_dim, act_dim, seed=_seed_of(streams["buffer"]))
     sac = SAC(obs_dim, act_dim, SACConfig(action_limit=action_limit, precision=precision, num_threads=threads,
