@@ -398,7 +398,7 @@ def main(argv: list[str]) -> int:
                  if isinstance(eng, OursEngine)}
     result = _result(args, timings, peak, ups, flops, malloc_tuned)
     result.update(_roofline(args, timings, step_peak, breakdown, device))
-    print(json.dumps(_json_safe(result)) if args.json else _table(result))
+    print(json.dumps(_json_safe(result)) if args.json else table(result))
     if args.record:
         record.append(args.record, "learner", argv, _summary(result), _json_safe(result), device)
     return 0
@@ -469,7 +469,9 @@ def _roofline(args: argparse.Namespace, timings: dict[str, Timing], step_peak: f
     }
 
 
-def _table(r: dict[str, Any]) -> str:
+def table(r: dict[str, Any]) -> str:
+    """The human-readable report of a result (what the bench prints without ``--json``; gpu.sh prints it
+    from a saved ``--json`` result with NaN for null)."""
     load = r["other_load_cores"]
     rows = [
         ("ours SAC", r["ours_steps_per_s"], load.get("ours", math.nan)),

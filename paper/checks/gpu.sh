@@ -68,10 +68,10 @@ t0=$(date +%s)
 bench_rc=$?
 "$PY" - "$OUTDIR/bench_learner.json" >"$OUTDIR/bench_learner.txt" 2>&1 <<'PYEOF'
 import json, sys
-from benchmarks.learner import _table
+from benchmarks.learner import table
 r = json.load(open(sys.argv[1]))
 r = {k: (float("nan") if v is None else v) for k, v in r.items()}
-print(_table(r))
+print(table(r))
 PYEOF
 bench_s=$(( $(date +%s) - t0 )); stamp "bench learner rc=$bench_rc (${bench_s} s)"; cat "$OUTDIR/bench_learner.txt"
 
