@@ -4,8 +4,12 @@ Pendulum-v1 at length 1.0 with ``action_limit=2.0`` (SPEC §2 f's alternative; S
 −165 within 12 000 steps). The deterministic evaluation return (mean of 10 episodes) must reach −250
 within 15 000 env steps for at least 3 of 4 seeds. Seeds run as 2 parallel subprocesses with one torch
 thread each; a seed stops at its first evaluation (every 1000 steps) at or above the threshold, and the
-test stops as soon as the outcome is decided. Measured on the 2-core development machine: about 3 to 4
-minutes in all (seeds reach the threshold after 4 000 to 6 000 steps).
+test stops as soon as the outcome is decided. The loop is the library's
+(:func:`curiosity_replay.experiments.learning.learn_pendulum`, SAC + the ``fifo`` buffer); on 2026-12-16
+seeds 0-3 reached the threshold after 3 000, 4 000, 4 000 and 4 000 steps (7 minutes for the test on the
+shared 2-core VM; on a machine loaded past its cores the 1200 s wall-clock budget can run out first).
+
+The fast tests below check the loop's early stop, determinism and argument errors in seconds.
 """
 
 from __future__ import annotations
