@@ -83,10 +83,9 @@ class SACConfig:
             the batch's ``terminated`` field and nothing else; the *caller* stores
             ``terminated or truncated`` there when this flag is set.
         precision: ``"fp32"`` (default) or ``"bf16"`` (CPU autocast of the matrix products only; losses,
-            log-probabilities, optimiser states and parameters stay float32). Measured on Pendulum with
-            ``action_limit=2``: bf16 reached −250 after 5 000 and 3 000 steps (seeds 0, 1; fp32: 4 000 and
-            3 000), but ran about 10 % *slower* than fp32 on the development CPU, because autocast
-            re-casts weights and activations for every product and cannot write into reused buffers.
+            log-probabilities, optimiser states and parameters stay float32). Autocast re-casts weights
+            and activations for every product and cannot write into reused buffers, so on a CPU without
+            bf16 units it is no faster (measurements: ``benchmarks/README.md``).
         num_threads: if set, ``torch.set_num_threads(num_threads)`` is called when the learner is built
             (a process-wide setting). ``None`` leaves torch's setting alone. See the module docstring
             for the measured 1-versus-2-thread trade-off.

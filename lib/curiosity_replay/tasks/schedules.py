@@ -445,8 +445,8 @@ def _present(value: _T | None) -> _T:
 # again, from the cache, when it is built).
 _AT_IMPORT = paper_tables()
 
-#: T in env steps, warm-up included (row ``total_no_steps`` of Table 2 / the Meta-World table; SPEC §4.7,
-#: §2 j). A schedule takes T from its own setting's table (Tables 3 and 4 print the same T).
+#: T in env steps, warm-up included (row ``total_no_steps`` of Table 2 / the Meta-World table; SPEC §4.7
+#: and SPEC §2 j). A schedule takes T from its own setting's table (Tables 3 and 4 print the same T).
 TOTAL_STEPS: dict[str, int] = {env: _AT_IMPORT[(env, "prolonged")].total_steps for env in ENVS}
 
 #: The episode time limit of each environment (row ``max_steps_per_episode``; every table of an env agrees).
