@@ -32,6 +32,7 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow  # seconds of real training; make test runs it, make check does not
 def test_learner_bench_runs_and_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert learner.main([*TINY_LEARNER, "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
@@ -43,6 +44,7 @@ def test_learner_bench_runs_and_prints_json(capsys: pytest.CaptureFixture[str]) 
     assert learner.main(["--steps", "1", "--rounds", "2"]) == 2  # fewer steps than rounds is refused
 
 
+@pytest.mark.slow  # seconds of real training; make test runs it, make check does not
 def test_learner_record_appends_a_row(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "sub" / "results.csv"
     assert learner.main([*TINY_LEARNER, "--no-sb3", "--no-curiosity", "--record", str(out)]) == 0

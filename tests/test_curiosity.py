@@ -221,6 +221,7 @@ def test_same_seed_same_models_and_batches() -> None:
 # ------------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # seconds of real training; make test runs it, make check does not
 def test_inverse_curiosity_rises_at_a_pendulum_length_change_and_decays_after() -> None:
     """Pendulum-v1 with random torques; the length changes 1.0 -> 1.8 at step 1500 (SPEC §4.1).
 

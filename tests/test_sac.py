@@ -446,6 +446,7 @@ def _params(sac: SAC) -> list[torch.Tensor]:
     return [*sac.policy.parameters(), *sac.critic.parameters(), *sac.critic_target.parameters(), sac.log_alpha]
 
 
+@pytest.mark.slow  # seconds of real training; make test runs it, make check does not
 def test_same_seed_is_bit_identical_after_2000_updates(deterministic: None) -> None:
     batches = make_batches(50, 64, seed=0)
     sac_a, losses_a = _run(7, batches, 2000)
