@@ -16,6 +16,7 @@ import pytest
 from curiosity_paper import report, views
 from curiosity_paper.reproduce import FIGURES_DIR, profile_figures_dir, run_commit
 from curiosity_replay.experiments.config import load_config
+from curiosity_replay.experiments.results import ResultsStore, is_compact
 from curiosity_replay.experiments.runner import RunSpec
 
 SHIPPED = Path(__file__).resolve().parents[1] / "paper" / "results"
@@ -132,6 +133,15 @@ def test_every_shipped_run_still_resolves_to_its_run_id():
                        tuple(sorted(meta.get("overrides", {}).items())))
         assert spec.run_id() == d.name, d.name
         assert len(run_commit(meta)) == 40  # the sidecars' run_commits (was "None": a missing key)
+
+
+def test_every_shipped_table_is_stored_compact():
+    """A run copied in from an older checkout must be compacted first (`python -m curiosity_replay compact
+    --results paper/results`): the same values in about half the bytes."""
+    for d in sorted(p for p in SHIPPED.iterdir() if (p / "run.json").is_file()):
+        run = ResultsStore(SHIPPED).load(d.name)
+        for name in run.tables:
+            assert is_compact(d / f"{name}.parquet", run.table(name)), f"{d.name}/{name}.parquet"
 
 
 # ------------------------------------------------------------------------------------ layout helpers

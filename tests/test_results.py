@@ -5,12 +5,14 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from curiosity_replay.experiments import results
+from curiosity_replay.experiments.cli import main
 from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore, provenance, run_id
 
 CONFIG = {"env": "pendulum", "setting": "prolonged", "total_steps": 150_000, "detector": {"n": 600, "k": 8000}}
@@ -133,3 +135,103 @@ def test_git_commit_is_dirty_for_code_changes_only(tmp_path):
     assert results.git_commit(tmp_path) == head
     (tmp_path / "code.py").write_text("1\n")
     assert results.git_commit(tmp_path) == head + "+dirty"
+
+
+# ------------------------------------------------------------------------------------ compaction
+def trace_table(rows=3000):
+    """A detector-like trace: step counters, float signals with a NaN warm-up, a flag and a string."""
+    rng = np.random.default_rng(3)
+    value = rng.exponential(1.0, rows)
+    mean = pd.Series(value).rolling(600).mean().to_numpy()
+    return pd.DataFrame({"step": np.arange(rows), "env_time": np.arange(rows) + 1000, "value": value,
+                         "mean": mean, "boundary": rng.random(rows) < 0.01,
+                         "part": ["fifo", "sub0", "sub1"] * (rows // 3)})
+
+
+def old_format_run(tmp_path):
+    """A finished run whose tables are stored as the code before compaction wrote them (zstd only)."""
+    store = ResultsStore(tmp_path)
+    rid = run_id(CONFIG, "hrbts", 0)
+    run = store.save(rid, meta("hrbts"), {"eval": eval_table(0), "detector": trace_table()})
+    sidecar = json.loads((run.path / "run.json").read_text())
+    for name in run.tables:
+        target = run.path / f"{name}.parquet"
+        run.table(name).to_parquet(target, index=False, compression="zstd")
+        sidecar["files"][name]["sha256"] = results._sha256(target)
+    (run.path / "run.json").write_text(json.dumps(sidecar))
+    return store, rid
+
+
+def test_new_tables_are_stored_compact_and_read_back_bit_for_bit(tmp_path):
+    store = ResultsStore(tmp_path)
+    rid = run_id(CONFIG, "hrbts", 0)
+    frame = trace_table()
+    run = store.save(rid, meta("hrbts"), {"detector": frame})
+    back = run.table("detector")
+    assert results.is_compact(run.path / "detector.parquet", frame)
+    assert back.equals(frame) and list(back.dtypes) == list(frame.dtypes)
+    assert (back["mean"].to_numpy().view("u8") == frame["mean"].to_numpy().view("u8")).all()  # NaNs included
+    assert results.compact_run(run.path).rewritten is False
+
+
+def test_compact_rewrites_old_tables_losslessly_and_once(tmp_path):
+    store, rid = old_format_run(tmp_path)
+    path = store.run_dir(rid)
+    before = {name: store.load(rid).table(name) for name in store.load(rid).tables}
+    assert not results.is_compact(path / "detector.parquet", before["detector"])
+    done = results.compact_run(path)
+    assert done.rewritten and done.run_id == rid and done.bytes_after < done.bytes_before
+    run = store.load(rid)  # the sidecar's new hashes verify
+    for name, frame in before.items():
+        assert run.table(name).equals(frame)
+        assert results.is_compact(path / f"{name}.parquet", frame)
+    assert run.meta["files"]["detector"]["rows"] == len(before["detector"]) and "compacted" in run.meta
+    assert not list(path.glob(".*")) and results.compact_run(path).rewritten is False
+
+
+def test_an_interrupted_compaction_is_finished_by_the_next(tmp_path, monkeypatch):
+    store, rid = old_format_run(tmp_path)
+    path = store.run_dir(rid)
+    real_replace, calls = results.os.replace, []
+
+    def crash_after_first_table(src, dst):
+        calls.append(dst)
+        if len(calls) == 3:  # the journal's atomic write, one table, then the crash
+            raise KeyboardInterrupt
+        real_replace(src, dst)
+
+    monkeypatch.setattr(results.os, "replace", crash_after_first_table)
+    with pytest.raises(KeyboardInterrupt):
+        results.compact_run(path)
+    monkeypatch.setattr(results.os, "replace", real_replace)
+    assert (path / results.COMPACTING).is_file()
+    with pytest.raises(CorruptResultsError):  # the old sidecar no longer describes the moved table
+        store.load(rid).table(Path(calls[1]).stem)
+    assert results.compact_run(path).rewritten is False  # finished from the journal; nothing left to do
+    run = store.load(rid)
+    assert run.table("eval").equals(eval_table(0)) and run.table("detector").equals(trace_table())
+    assert not (path / results.COMPACTING).exists() and not list(path.glob(".*.compact"))
+
+
+def test_compact_refuses_a_corrupt_table_and_changes_nothing(tmp_path):
+    store, rid = old_format_run(tmp_path)
+    path = store.run_dir(rid)
+    (path / "detector.parquet").write_bytes(b"not parquet")
+    sidecar = (path / "run.json").read_bytes()
+    with pytest.raises(CorruptResultsError, match="detector.parquet"):
+        results.compact_run(path)
+    assert (path / "run.json").read_bytes() == sidecar and not (path / results.COMPACTING).exists()
+    with pytest.raises(FileNotFoundError, match="no finished run"):
+        results.compact_run(tmp_path / "nothing-here")
+
+
+def test_compact_command_reports_every_run(tmp_path, capsys):
+    store, rid = old_format_run(tmp_path)
+    assert main(["compact", "--results", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"{rid}:" in out and "(rewritten)" in out and "1 runs in" in out
+    assert main(["compact", "--results", str(tmp_path), rid]) == 0
+    assert "(already compact)" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["compact", "--results", str(tmp_path), "0000000000000000"])
+    assert "no finished run" in capsys.readouterr().err

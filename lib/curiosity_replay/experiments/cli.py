@@ -3,6 +3,8 @@
 Commands:
     run             one run: (env, setting, buffer, seed, profile), resumable
     sweep           a grid of runs on a local process pool or a Ray cluster; finished runs are skipped
+    compact         rewrite finished runs' tables in the current lossless encodings (smaller files, same
+                    values, same run ids) and update their sidecars' hashes
 
 The paper artifact's commands (``reproduce``, ``report``) are ``python -m curiosity_paper ...`` and the
 benchmarks are ``python -m benchmarks buffers|learner`` (from the repository root).
@@ -17,6 +19,7 @@ from typing import Any
 
 from curiosity_replay import paths
 from curiosity_replay.experiments.config import load_config
+from curiosity_replay.experiments.results import ResultsStore, compact_run
 from curiosity_replay.experiments.runner import run_experiment
 from curiosity_replay.experiments.sweep import make_jobs, parse_buffers, parse_seeds, run_sweep
 
@@ -116,9 +119,16 @@ def main(argv: list[str] | None = None) -> int:
     sweep.add_argument("--executor", default="local", choices=["local", "ray"])
     sweep.add_argument("--address", default=None, help="Ray cluster address (e.g. ray://host:10001 or auto)")
 
+    compact = sub.add_parser("compact", help="store finished runs' tables in the current lossless encodings")
+    compact.add_argument("--results", default=None, help=f"results directory (default: {paths.results_dir()})")
+    compact.add_argument("run_ids", nargs="*", metavar="RUN_ID",
+                         help="the runs to compact (default: every finished run)")
+
     args, rest = parser.parse_known_args(argv)
     if rest:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    if args.command == "compact":
+        return _compact(args, parser)
     _positive(args.checkpoint_every, "--checkpoint-every", parser)
     try:
         if args.paper_dir:
@@ -145,6 +155,23 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError) as err:
         parser.exit(2, f"error: {err}\n")
     return 2
+
+
+def _compact(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``compact``: one line per run (bytes before and after), then the total."""
+    store = ResultsStore(args.results or paths.results_dir())
+    try:
+        rids = args.run_ids or [r.run_id for r in store.runs()]
+        before = after = 0
+        for rid in rids:
+            done = compact_run(store.run_dir(rid))
+            before, after = before + done.bytes_before, after + done.bytes_after
+            state = "rewritten" if done.rewritten else "already compact"
+            print(f"{rid}: {done.bytes_before / 1e6:.2f} MB -> {done.bytes_after / 1e6:.2f} MB ({state})")
+    except (ValueError, FileNotFoundError) as err:
+        parser.exit(2, f"error: {err}\n")
+    print(f"{len(rids)} runs in {store.root}: {before / 1e6:.2f} MB -> {after / 1e6:.2f} MB")
+    return 0
 
 
 if __name__ == "__main__":

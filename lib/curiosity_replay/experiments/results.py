@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import pyarrow.parquet as pq
 
 from curiosity_replay.paths import source_checkout
 
@@ -107,12 +108,39 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
+def parquet_encodings(frame: pd.DataFrame) -> dict[str, str]:
+    """The Parquet encoding of each numeric column of ``frame``: ``DELTA_BINARY_PACKED`` for integers
+    (step counters compress to almost nothing) and ``BYTE_STREAM_SPLIT`` for floats (each byte of the
+    float64 values in its own stream, which zstd then compresses about twice as well).
+
+    Both are lossless: a table reads back equal to the frame that was written, bit for bit (issue 12:
+    the per-step detector and curiosity traces of a paper-length run were 7 and 4.5 MB)."""
+    out: dict[str, str] = {}
+    for name, dtype in frame.dtypes.items():
+        if pd.api.types.is_bool_dtype(dtype):
+            continue
+        if pd.api.types.is_integer_dtype(dtype):
+            out[str(name)] = "DELTA_BINARY_PACKED"
+        elif pd.api.types.is_float_dtype(dtype):
+            out[str(name)] = "BYTE_STREAM_SPLIT"
+    return out
+
+
+def parquet_bytes_to(tmp: str | Path, frame: pd.DataFrame) -> None:
+    """Write ``frame`` to ``tmp`` the way every results table is stored: zstd, :func:`parquet_encodings`
+    for the numeric columns, dictionaries for the rest (strings, booleans)."""
+    encodings = parquet_encodings(frame)
+    dictionary = [str(c) for c in frame.columns if str(c) not in encodings]
+    frame.to_parquet(tmp, index=False, compression="zstd", use_dictionary=dictionary or False,
+                     column_encoding=encodings or None)
+
+
 def atomic_write_parquet(path: Path, frame: pd.DataFrame) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
-        frame.to_parquet(tmp, index=False, compression="zstd")
+        parquet_bytes_to(tmp, frame)
         os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
@@ -336,6 +364,105 @@ class ResultsStore:
                 table.insert(0, key, row[key])
             frames.append(table)
         return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+# ------------------------------------------------------------------------------------ compaction
+#: The sidecar of a compaction in progress: written after every rewritten table sits beside its original
+#: (``.<table>.parquet.compact``) and before any of them replaces it, so an interrupted compaction is
+#: finished by the next one instead of leaving tables that no sidecar describes.
+COMPACTING = SIDECAR + ".compacting"
+_COMPACT_SUFFIX = ".compact"
+
+
+@dataclass(frozen=True)
+class Compaction:
+    """What :func:`compact_run` did to one run: its id, its tables' bytes before and after, and whether
+    it rewrote anything (``False``: every table was stored with :func:`parquet_encodings` already)."""
+
+    run_id: str
+    bytes_before: int
+    bytes_after: int
+    rewritten: bool
+
+
+def is_compact(path: Path, frame: pd.DataFrame) -> bool:
+    """Whether the Parquet file ``path`` (holding ``frame``) stores every numeric column with the encoding
+    :func:`parquet_encodings` gives it, in every row group. Decided from the file's metadata, not its
+    bytes, which also record the pyarrow version that wrote them."""
+
+
+    wanted = parquet_encodings(frame)
+    meta = pq.ParquetFile(path).metadata
+    for g in range(meta.num_row_groups):
+        group = meta.row_group(g)
+        for c in range(group.num_columns):
+            column = group.column(c)
+            encoding = wanted.get(column.path_in_schema)
+            if encoding is not None and encoding not in column.encodings:
+                return False
+    return True
+
+
+def compact_run(path: str | os.PathLike[str]) -> Compaction:
+    """Rewrite the tables of the finished run in ``path`` with :func:`parquet_bytes_to` (lossless) and
+    update the sha256 of each in its sidecar; the run id, the rows and every value stay as they were.
+
+    Each rewritten table is read back and compared with the original (values, NaN positions, dtypes)
+    before anything is replaced. An interrupted compaction (:data:`COMPACTING` present) is finished first.
+
+    Raises:
+        FileNotFoundError: ``path`` holds no finished run.
+        CorruptResultsError: a table does not match its recorded hash, or does not read back equal.
+    """
+    folder = Path(path)
+    if (folder / COMPACTING).is_file():
+        _finish_compaction(folder)
+    sidecar = folder / SIDECAR
+    if not sidecar.is_file():
+        raise FileNotFoundError(f"{folder} holds no finished run (no {SIDECAR})")
+    run = StoredRun(folder, json.loads(sidecar.read_text()))
+    before = after = 0
+    staged: dict[str, str] = {}
+    for name in run.tables:
+        target = folder / f"{name}.parquet"
+        frame = run.table(name)  # checks the recorded sha256
+        before += target.stat().st_size
+        if is_compact(target, frame):
+            after += target.stat().st_size
+            continue
+        staged_path = folder / f".{name}.parquet{_COMPACT_SUFFIX}"
+        parquet_bytes_to(staged_path, frame)
+        back = pd.read_parquet(staged_path)
+        if not (back.equals(frame) and list(back.dtypes) == list(frame.dtypes)):
+            staged_path.unlink()
+            raise CorruptResultsError(f"{target} does not read back equal after rewriting it; left unchanged")
+        os.chmod(staged_path, file_mode())
+        staged[name] = _sha256(staged_path)
+        after += staged_path.stat().st_size
+    if not staged:
+        return Compaction(run.run_id, before, after, False)
+    meta = json.loads(json.dumps(run.meta))
+    for name, digest in staged.items():
+        meta["files"][name]["sha256"] = digest
+    meta["compacted"] = {"git_commit": git_commit(), "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    atomic_write_bytes(folder / COMPACTING, json.dumps(meta, indent=2, sort_keys=True, default=str).encode())
+    _finish_compaction(folder)
+    return Compaction(run.run_id, before, after, True)
+
+
+def _finish_compaction(folder: Path) -> None:
+    """Move each staged table of ``folder`` onto its original, then the new sidecar onto ``run.json``."""
+    journal = folder / COMPACTING
+    meta = json.loads(journal.read_text())
+    for name, entry in meta["files"].items():
+        target = folder / f"{name}.parquet"
+        staged = folder / f".{name}.parquet{_COMPACT_SUFFIX}"
+        if staged.is_file() and _sha256(staged) == entry["sha256"]:
+            os.replace(staged, target)
+        if not target.is_file() or _sha256(target) != entry["sha256"]:
+            raise CorruptResultsError(f"{target} matches neither its old nor its new hash; restore {folder} "
+                                      f"(git checkout, or rerun the run) and delete {journal}")
+    os.replace(journal, folder / SIDECAR)
 
 
 # ----------------------------------------------------------------------------------------- run locks
