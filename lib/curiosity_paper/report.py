@@ -630,7 +630,12 @@ def claim_g(pro: SettingRuns | None, controls: Mapping[str, ControlRuns | None] 
 
 
 def _seeds(seeds: Sequence[int]) -> str:
-    return f"{len(seeds)} seed{'s' if len(seeds) != 1 else ''}"
+    return _seed_count(len(seeds))
+
+
+def _seed_count(n: int) -> str:
+    """``"1 seed"``, ``"3 seeds"``, ``"0 seeds"``."""
+    return f"{n} seed{'' if n == 1 else 's'}"
 
 
 def _control_evidence(cfg: RunConfig, window: int, controls: Mapping[str, ControlRuns | None]
@@ -728,7 +733,7 @@ def consistency_checks(loaded: dict[str, SettingRuns | None]) -> list[str]:
             ref = synthetic_composition(runs.cfg, b).query("step == @T").set_index("task")["share"]
             ref = ref.reindex(range(3), fill_value=0.0)
             gap = float((ours - ref).abs().max())
-            lines.append(f"| {setting} | {buffer_label(b)} ({runs.seed_counts.get(b, 0)} seeds) | "
+            lines.append(f"| {setting} | {buffer_label(b)} ({_seed_count(runs.seed_counts.get(b, 0))}) | "
                          f"{', '.join(f'{v:.3f}' for v in ours)} | "
                          f"{', '.join(f'{v:.3f}' for v in ref)} | {gap:.3f} |")
         if not runs.cfg.schedule.change_points:
@@ -757,7 +762,7 @@ def phase_table_with_ci(runs: SettingRuns, reported_file: str) -> list[str]:
     n = runs.seed_counts
     for phase, (start, end, task) in enumerate(runs.cfg.schedule.phases, start=1):
         lines += [f"**Phase {phase}** [{start}, {end}), learner on {labels[task]}", "",
-                  "| test task | " + " | ".join(f"{buffer_label(b)} ({n.get(b, 0)} seeds)"
+                  "| test task | " + " | ".join(f"{buffer_label(b)} ({_seed_count(n.get(b, 0))})"
                                                for b in PAPER_BUFFERS_ORDER) + " |",
                   "|---|" + "---|" * len(PAPER_BUFFERS_ORDER)]
         for eval_task in range(3):
