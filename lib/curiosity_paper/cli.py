@@ -3,7 +3,8 @@
 Commands:
     reproduce       execute the manifest's notebooks with papermill (every figure and table, or --only)
     report          write paper/REPRODUCTION.md: our numbers beside the paper's, a verdict per claim
-    run, sweep      the library's commands (``python -m curiosity_replay run|sweep``), forwarded
+    run, sweep, compact
+                    the library's commands (``python -m curiosity_replay run|sweep|compact``), forwarded
 
 Each command has its own parser: ``python -m curiosity_paper reproduce --help``.
 """

@@ -33,7 +33,9 @@ ARTIFACT_COMMANDS = {
 
 def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env", required=True, help="pendulum, hopper, walker2d or metaworld")
-    p.add_argument("--setting", required=True, help="prolonged, frequent or sine")
+    p.add_argument("--setting", required=True,
+                   help="prolonged, frequent or sine; the detector controls of claim (g), for HRBTS: "
+                        "prolonged_stationary, prolonged_shifted")
     p.add_argument("--profile", default="quick", help="paper (Appendix B as printed), quick or smoke")
     p.add_argument("--results", default=None,
                    help=f"results directory (default: {paths.results_dir()}: results/ in the source checkout, or in "
