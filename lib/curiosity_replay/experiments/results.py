@@ -126,12 +126,12 @@ def parquet_encodings(frame: pd.DataFrame) -> dict[str, str]:
     return out
 
 
-def parquet_bytes_to(tmp: str | Path, frame: pd.DataFrame) -> None:
-    """Write ``frame`` to ``tmp`` the way every results table is stored: zstd, :func:`parquet_encodings`
+def parquet_bytes_to(path: str | Path, frame: pd.DataFrame) -> None:
+    """Write ``frame`` to ``path`` the way every results table is stored: zstd, :func:`parquet_encodings`
     for the numeric columns, dictionaries for the rest (strings, booleans)."""
     encodings = parquet_encodings(frame)
     dictionary = [str(c) for c in frame.columns if str(c) not in encodings]
-    frame.to_parquet(tmp, index=False, compression="zstd", use_dictionary=dictionary or False,
+    frame.to_parquet(path, index=False, compression="zstd", use_dictionary=dictionary or False,
                      column_encoding=encodings or None)
 
 
@@ -389,8 +389,6 @@ def is_compact(path: Path, frame: pd.DataFrame) -> bool:
     """Whether the Parquet file ``path`` (holding ``frame``) stores every numeric column with the encoding
     :func:`parquet_encodings` gives it, in every row group. Decided from the file's metadata, not its
     bytes, which also record the pyarrow version that wrote them."""
-
-
     wanted = parquet_encodings(frame)
     meta = pq.ParquetFile(path).metadata
     for g in range(meta.num_row_groups):
@@ -458,8 +456,8 @@ def _finish_compaction(folder: Path) -> None:
         target = folder / f"{name}.parquet"
         staged = folder / f".{name}.parquet{_COMPACT_SUFFIX}"
         if staged.is_file() and _sha256(staged) == entry["sha256"]:
-            os.replace(staged, target)
-        if not target.is_file() or _sha256(target) != entry["sha256"]:
+            os.replace(staged, target)  # staged and verified: no need to hash it again under its new name
+        elif not target.is_file() or _sha256(target) != entry["sha256"]:
             raise CorruptResultsError(f"{target} matches neither its old nor its new hash; restore {folder} "
                                       f"(git checkout, or rerun the run) and delete {journal}")
     os.replace(journal, folder / SIDECAR)
