@@ -225,6 +225,16 @@ def test_compact_refuses_a_corrupt_table_and_changes_nothing(tmp_path):
         results.compact_run(tmp_path / "nothing-here")
 
 
+def test_compact_refuses_a_sidecar_of_another_run(tmp_path):
+    store, rid = old_format_run(tmp_path)
+    moved = tmp_path / "0123456789abcdef"
+    store.run_dir(rid).rename(moved)  # a run copied under the wrong name
+    sidecar = (moved / "run.json").read_bytes()
+    with pytest.raises(CorruptResultsError, match="does not describe run 0123456789abcdef"):
+        results.compact_run(moved)
+    assert (moved / "run.json").read_bytes() == sidecar and not list(moved.glob(".*"))
+
+
 def test_compact_command_reports_every_run(tmp_path, capsys):
     store, rid = old_format_run(tmp_path)
     assert main(["compact", "--results", str(tmp_path)]) == 0

@@ -410,15 +410,15 @@ def compact_run(path: str | os.PathLike[str]) -> Compaction:
 
     Raises:
         FileNotFoundError: ``path`` holds no finished run.
-        CorruptResultsError: a table does not match its recorded hash, or does not read back equal.
+        CorruptResultsError: the sidecar is unreadable or names another run than the folder, or a table
+            does not match its recorded hash, or does not read back equal.
     """
     folder = Path(path)
     if (folder / COMPACTING).is_file():
         _finish_compaction(folder)
-    sidecar = folder / SIDECAR
-    if not sidecar.is_file():
+    if not (folder / SIDECAR).is_file():
         raise FileNotFoundError(f"{folder} holds no finished run (no {SIDECAR})")
-    run = StoredRun(folder, json.loads(sidecar.read_text()))
+    run = ResultsStore(folder.parent).load(folder.name)  # the same sidecar checks as every reader's
     before = after = 0
     staged: dict[str, str] = {}
     for name in run.tables:
