@@ -144,6 +144,33 @@ def test_every_shipped_table_is_stored_compact():
             assert is_compact(d / f"{name}.parquet", run.table(name)), f"{d.name}/{name}.parquet"
 
 
+# -------------------------------------------------------------------------------------- seed gate
+def _claim_on(seeds: dict[str, list[int]], verdict: str, gated_by: tuple[str, ...] | None = None) -> report.Claim:
+    index = pd.DataFrame([(b, s) for b, ss in seeds.items() for s in ss], columns=["buffer", "seed"])
+    none = pd.DataFrame()
+    runs = report.SettingRuns(None, index, none, none, none)  # no context: the gate reads .index only
+    return report.Claim("d", "text", verdict=verdict, gated_by=gated_by, runs=[runs])
+
+
+def test_seed_gate_names_each_buffer_below_two_seeds_in_the_paper_order():
+    claim = _claim_on({"mtr": [0, 1], "hrbts": [0], "fifo": [0]}, report.HOLDS)
+    report.gate_on_seeds(claim)
+    assert claim.verdict == report.UNCLEAR
+    assert "for FIFO (1 seed), HRBTS (1 seed):" in claim.evidence[-1]
+    assert claim.evidence[-1].endswith("would read: holds).")
+
+
+@pytest.mark.parametrize(("seeds", "gated_by", "expected"), [
+    ({"mtr": [0, 1], "hrbts": [0, 1]}, None, report.FAILS),    # two seeds each: the verdict stands
+    ({"mtr": [0, 1], "hrbts": [0]}, ("mtr",), report.FAILS),    # the short buffer does not gate this claim
+    ({"mtr": [0, 1], "hrbts": [0]}, ("hrbts",), report.UNCLEAR),
+])
+def test_seed_gate_counts_only_the_gating_buffers(seeds, gated_by, expected):
+    claim = _claim_on(seeds, report.FAILS, gated_by)
+    report.gate_on_seeds(claim)
+    assert claim.verdict == expected and (expected == report.UNCLEAR) == bool(claim.evidence)
+
+
 # ------------------------------------------------------------------------------------ layout helpers
 def test_seed_counts_state_unequal_counts_per_buffer():
     runs = pd.DataFrame({"buffer": ["fifo"] * 3 + ["hrb"] * 2, "seed": [0, 1, 2, 0, 1]})

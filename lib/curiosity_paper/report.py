@@ -792,20 +792,27 @@ SCALES = ("quick", "paper")
 SETTING_OF = dict(zip("abcdefg", ["prolonged"] * 4 + ["frequent", "sine", "prolonged"], strict=True))
 
 
+def _paper_order(item: tuple[str, int]) -> int:
+    """Sort key putting (buffer, ...) pairs in the paper's buffer order; other buffers last."""
+    return PAPER_BUFFERS_ORDER.index(item[0]) if item[0] in PAPER_BUFFERS_ORDER else len(PAPER_BUFFERS_ORDER)
+
+
 def gate_on_seeds(c: Claim) -> None:
     """An interval needs two seeds: a holds / does not hold on fewer is reported as inconclusive, with what
     the verdict would read. Verdicts from counts (:attr:`Claim.count_based`) are exempt."""
     if c.verdict not in (HOLDS, FAILS) or c.count_based or not c.runs:
         return
-    counts = []
+    short: dict[str, int] = {}  # buffer -> its fewest seeds over the claim's settings, when < MIN_SEEDS
     for runs in c.runs:
         idx = runs.index if c.gated_by is None else runs.index[runs.index["buffer"].isin(c.gated_by)]
-        if len(idx):
-            counts.append(int(idx.groupby("buffer")["seed"].nunique().min()))
-    fewest = min(counts, default=0)
-    if fewest < MIN_SEEDS:
-        c.evidence.append(f"Only {fewest} seed so far: its interval is a point, so the verdict stays "
-                          f"inconclusive (on this seed the claim would read: {c.verdict}).")
+        for buffer, n in idx.groupby("buffer")["seed"].nunique().items():
+            if n < MIN_SEEDS:
+                short[buffer] = min(int(n), short.get(buffer, int(n)))
+    if short:
+        names = ", ".join(f"{buffer_label(b)} ({_seed_count(n)})" for b, n in sorted(short.items(), key=_paper_order))
+        c.evidence.append(f"Fewer than {MIN_SEEDS} seeds so far for {names}: an interval over one seed is a "
+                          f"point, so the verdict stays inconclusive (on these seeds the claim would read: "
+                          f"{c.verdict}).")
         c.verdict = UNCLEAR
 
 
