@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -119,12 +119,18 @@ def best_is_separated(stats: dict[str, tuple[float, float, float]], best: str, h
     return FAILS if beaten else UNCLEAR
 
 
+def in_paper_order(buffers: Iterable[str]) -> list[str]:
+    """``buffers`` with the paper's five first, in its order, then any others as given."""
+    given = list(buffers)
+    return [b for b in PAPER_BUFFERS_ORDER if b in given] + [b for b in given if b not in PAPER_BUFFERS_ORDER]
+
+
 def stats_table(stats: dict[str, tuple[float, float, float]], header: str, digits: int = 3,
                 seeds: dict[str, int] | None = None) -> list[str]:
     """A buffer-per-row Markdown table of mean [95 % CI]; with ``seeds``, a column of seeds per buffer."""
     extra = " seeds |" if seeds is not None else ""
     lines = [f"| buffer | {header} (mean over seeds [95 % CI]) |{extra}", "|---|---|" + ("---|" if extra else "")]
-    for b in [b for b in PAPER_BUFFERS_ORDER if b in stats] + [b for b in stats if b not in PAPER_BUFFERS_ORDER]:
+    for b in in_paper_order(stats):
         count = f" {seeds.get(b, 0)} |" if seeds is not None else ""
         lines.append(f"| {buffer_label(b)} | {fmt_ci(*stats[b], digits=digits)} |{count}")
     return lines
@@ -792,11 +798,6 @@ SCALES = ("quick", "paper")
 SETTING_OF = dict(zip("abcdefg", ["prolonged"] * 4 + ["frequent", "sine", "prolonged"], strict=True))
 
 
-def _paper_order(item: tuple[str, int]) -> int:
-    """Sort key putting (buffer, ...) pairs in the paper's buffer order; other buffers last."""
-    return PAPER_BUFFERS_ORDER.index(item[0]) if item[0] in PAPER_BUFFERS_ORDER else len(PAPER_BUFFERS_ORDER)
-
-
 def gate_on_seeds(c: Claim) -> None:
     """An interval needs two seeds: a holds / does not hold on fewer is reported as inconclusive, with what
     the verdict would read. Verdicts from counts (:attr:`Claim.count_based`) are exempt."""
@@ -809,7 +810,7 @@ def gate_on_seeds(c: Claim) -> None:
             if n < MIN_SEEDS:
                 short[buffer] = min(int(n), short.get(buffer, int(n)))
     if short:
-        names = ", ".join(f"{buffer_label(b)} ({_seed_count(n)})" for b, n in sorted(short.items(), key=_paper_order))
+        names = ", ".join(f"{buffer_label(b)} ({_seed_count(short[b])})" for b in in_paper_order(short))
         c.evidence.append(f"Fewer than {MIN_SEEDS} seeds so far for {names}: an interval over one seed is a "
                           f"point, so the verdict stays inconclusive (on these seeds the claim would read: "
                           f"{c.verdict}).")
