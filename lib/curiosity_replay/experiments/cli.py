@@ -5,6 +5,8 @@ Commands:
     sweep           a grid of runs on a local process pool or a Ray cluster; finished runs are skipped
     compact         rewrite finished runs' tables in the current lossless encodings (smaller files, same
                     values, same run ids) and update their sidecars' hashes
+    status          where the runs of a results folder stand: finished ones per buffer, and each
+                    unfinished one's step, speed, time left and state (training, interrupted, ...)
 
 The paper artifact's commands (``reproduce``, ``report``) are ``python -m curiosity_paper ...`` and the
 benchmarks are ``python -m benchmarks buffers|learner`` (from the repository root).
@@ -21,6 +23,7 @@ from curiosity_replay import paths
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, compact_run
 from curiosity_replay.experiments.runner import run_experiment
+from curiosity_replay.experiments.status import folder_status, format_status
 from curiosity_replay.experiments.sweep import make_jobs, parse_buffers, parse_seeds, run_sweep
 
 #: Commands of the layers above the library, named so that a mistyped call says where they went.
@@ -126,11 +129,16 @@ def main(argv: list[str] | None = None) -> int:
     compact.add_argument("run_ids", nargs="*", metavar="RUN_ID",
                          help="the runs to compact (default: every finished run)")
 
+    status = sub.add_parser("status", help="where the runs of a results folder stand (training, interrupted, ...)")
+    status.add_argument("--results", default=None, help=f"results directory (default: {paths.results_dir()})")
+
     args, rest = parser.parse_known_args(argv)
     if rest:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     if args.command == "compact":
         return _compact(args, parser)
+    if args.command == "status":
+        return _status(args, parser)
     _positive(args.checkpoint_every, "--checkpoint-every", parser)
     try:
         if args.paper_dir:
@@ -157,6 +165,17 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError) as err:
         parser.exit(2, f"error: {err}\n")
     return 2
+
+
+def _status(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``status``: the finished runs per (env, setting, profile), then one line per unfinished run."""
+    root = args.results or paths.results_dir()
+    try:
+        finished, unfinished = folder_status(root)
+    except (ValueError, FileNotFoundError) as err:
+        parser.exit(2, f"error: {err}\n")
+    print(format_status(root, finished, unfinished))
+    return 0
 
 
 def _compact(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:

@@ -557,6 +557,14 @@ class RunLock:
                 os.link(aside, self.path)  # put the live lock back (fails if yet another one exists)
         aside.unlink(missing_ok=True)
 
+    def live_holder(self) -> dict[str, Any] | None:
+        """The record of the process holding the lock, if it is alive (or on another host, which cannot be
+        checked from here); ``None`` when the lock is free or its holder is dead."""
+        holder = self.holder()
+        if holder is None or self._stale(holder):
+            return None
+        return holder
+
     def clear_if_stale(self) -> None:
         """Remove the lock file if its process is dead (a live holder's lock is left alone)."""
         holder = self.holder()

@@ -47,6 +47,7 @@ from curiosity_replay.experiments.results import (
     remove_temporaries,
     run_id,
 )
+from curiosity_replay.experiments.status import PROGRESS_NAME, Heartbeat
 from curiosity_replay.statecheck import check_bit_generator_state, check_int, check_real
 from curiosity_replay.tasks.envs import make_env
 
@@ -441,6 +442,8 @@ class Experiment:
         if checkpoint_every:
             next_checkpoint = (self.t // checkpoint_every + 1) * checkpoint_every
         bar = _progress(total, self.t, self.spec.label(), progress)
+        heartbeat = Heartbeat(self.store.run_dir(self.rid) / PROGRESS_NAME, self.rid, self.spec.label(), total,
+                              self.t, resumed)
         start = time.perf_counter()
         last_t, last_time = self.t, start
         try:
@@ -451,7 +454,10 @@ class Experiment:
                     self.elapsed_s += time.perf_counter() - start
                     start = time.perf_counter()
                     self.save_checkpoint()
+                    heartbeat.beat(self.t, checkpoint=True)
                     next_checkpoint = (self.t // checkpoint_every + 1) * checkpoint_every  # type: ignore[operator]
+                if self.t % 200 == 0:
+                    heartbeat.beat(self.t)
                 if bar is not None and (self.t % 200 == 0 or self.t == total):
                     now = time.perf_counter()
                     bar.update(self.t - last_t)
@@ -460,6 +466,7 @@ class Experiment:
                                     **{f"R{k}": f"{v:.0f}" for k, v in sorted(live.latest_returns.items())})
                     last_t, last_time = self.t, now
         finally:
+            heartbeat.beat(self.t, force=True)
             if bar is not None:
                 bar.close()
             live.close(*((self.logs, self.buffer) if self.t >= total else ()))
