@@ -635,10 +635,6 @@ def claim_g(pro: SettingRuns | None, controls: Mapping[str, ControlRuns | None] 
     return c
 
 
-def _seeds(seeds: Sequence[int]) -> str:
-    return _seed_count(len(seeds))
-
-
 def _seed_count(n: int) -> str:
     """``"1 seed"``, ``"3 seeds"``, ``"0 seeds"``."""
     return f"{n} seed{'' if n == 1 else 's'}"
@@ -663,13 +659,13 @@ def _control_evidence(cfg: RunConfig, window: int, controls: Mapping[str, Contro
         det = "; ".join(f"seed {s}: {', '.join(map(str, v)) or 'none'}" for s, v in per_seed.items())
         if setting == "prolonged_stationary":
             rates = false_detection_rates(ctrl)
-            lines += [f"- `{setting}` (T = {ctrl.cfg.total_steps}, {_seeds(ctrl.seeds)}; detections {det}): "
+            lines += [f"- `{setting}` (T = {ctrl.cfg.total_steps}, {_seed_count(len(ctrl.seeds))}; detections {det}): "
                       "false detections per 100 000 steps: "
                       + ", ".join(f"seed {s}: {r:.2f}" for s, r in rates.items()) + "."]
         else:
             follows = follows_shift(ctrl, cfg.schedule.change_points, window)
             lines += [f"- `{setting}` (true change points {list(ctrl.cfg.schedule.change_points[1:])}, "
-                      f"{_seeds(ctrl.seeds)}; detections {det}): the detections follow the moved change "
+                      f"{_seed_count(len(ctrl.seeds))}; detections {det}): the detections follow the moved change "
                       "point: " + ", ".join(f"seed {s}: {'yes' if f else 'no'}" for s, f in follows.items()) + "."]
     return rates, follows, lines
 
