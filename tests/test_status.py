@@ -156,3 +156,24 @@ def test_status_command(folder, capsys, tmp_path):
         main(["status", "--results", str(tmp_path / "nowhere")])
     assert exit_info.value.code == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_sweep_bar_notes_the_runs_in_training_and_each_finished_one(tmp_path, capsys):
+    from curiosity_replay.experiments.sweep import TrainingNote, job_run_id, make_jobs, run_sweep
+
+    jobs = make_jobs("pendulum", "prolonged", ["fifo", "mtr"], [0], "smoke", tmp_path, overrides=TINY)
+    store, rid = ResultsStore(tmp_path), job_run_id(jobs[0])
+    note = TrainingNote(object(), jobs, every=3600)  # a bar that is never drawn: text() is called here
+    try:
+        assert note.text() == "", "nothing trains yet"
+        with store.lock(rid):
+            clock = Clock()
+            beat = Heartbeat(store.run_dir(rid) / PROGRESS_NAME, rid, "lbl", 600, 0, resumed=False, clock=clock)
+            clock.now += 10
+            beat.beat(300, force=True)
+            assert note.text() == "fifo/seed0 50% 30 steps/s, 0 min left"
+    finally:
+        note.close()
+    summaries = run_sweep(jobs, workers=1, progress=True)
+    err = capsys.readouterr().err
+    assert len(summaries) == 2 and all(f"{s['label']}: done in" in err for s in summaries)

@@ -34,7 +34,8 @@ from typing import Any, Callable
 from curiosity_replay.experiments.livelog import CSV_NAME
 from curiosity_replay.experiments.results import ResultsStore, StoredRun, atomic_write_bytes
 
-__all__ = ["HEARTBEAT_S", "PROGRESS_NAME", "Heartbeat", "RunStatus", "folder_status", "format_status"]
+__all__ = ["HEARTBEAT_S", "PROGRESS_NAME", "Heartbeat", "RunStatus", "folder_status", "format_status",
+           "training_note"]
 
 PROGRESS_NAME = "progress.json"
 #: Seconds between two heartbeats of a training run (a checkpoint writes one at once).
@@ -190,6 +191,20 @@ def folder_status(root: str | os.PathLike[str],
                        if not p.name.startswith(".") and (p.is_dir() or p.name.endswith(".lock"))}
     unfinished = [run_status(store, rid, clock) for rid in sorted(candidates - done)]
     return finished, unfinished
+
+
+def training_note(store: ResultsStore, rid: str, name: str) -> str | None:
+    """``"hrbts/seed1 57% 23 steps/s, 33 min left"`` for a run a live process trains (``None`` otherwise):
+    the sweep bar's note on its runs in flight."""
+    s = run_status(store, rid)
+    if s.state != "training" or s.step is None:
+        return None
+    text = f"{name} {100 * s.step / s.total_steps:.0f}%" if s.total_steps else f"{name} step {s.step:,}"
+    if s.steps_per_s:
+        text += f" {s.steps_per_s:.0f} steps/s"
+    if s.eta_s is not None:
+        text += f", {_duration(s.eta_s)} left"
+    return text
 
 
 def _duration(seconds: float) -> str:

@@ -7,9 +7,12 @@ single-threaded runs side by side beat one run with two threads.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import re
+import sys
+import threading
 import time
 from collections.abc import Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -23,12 +26,15 @@ from curiosity_replay.algos.nn import resolve_device
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, RunLockedError, run_id
 from curiosity_replay.experiments.runner import RunSpec, run_experiment
+from curiosity_replay.experiments.status import HEARTBEAT_S, training_note
 from curiosity_replay.validation import check_choice, check_int
 
 EXECUTORS = ("local", "ray")
 #: Bounds of a seed spec: a sweep of more runs than this is a typo (0-100000), and seeds are 32-bit.
 MAX_SEEDS = 10_000
 MAX_SEED = 2**32 - 1
+#: Seconds between two refreshes of the sweep bar's note on the runs in training.
+WATCH_S = HEARTBEAT_S / 2
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -174,6 +180,7 @@ def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", ad
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(jobs), initial=len(done), desc=f"sweep ({executor})", unit="run")
+    note = TrainingNote(bar, todo)
     try:
         runner = _run_ray if executor == "ray" else _run_local
         # First pass: runs another process is training are put off, so this sweep goes on with the rest;
@@ -184,18 +191,60 @@ def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", ad
                 later.append(summary["job"])
                 continue
             done.append(summary)
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix_str(f"{summary['label']} {summary['run_wall_s']:.0f}s")
+            note.finished(summary, bar)
         for job in later:
             summary = run_job(job, on_locked="wait")
             done.append(summary)
-            if bar is not None:
-                bar.update(1)
+            note.finished(summary, bar)
     finally:
+        note.close()
         if bar is not None:
             bar.close()
     return done
+
+
+class TrainingNote:
+    """Keeps a sweep bar's note (its postfix) on the runs in training, from their heartbeats
+    (:mod:`~curiosity_replay.experiments.status`): e.g. ``hrbts/seed1 57% 23 steps/s, 33 min left``.
+
+    The bar itself counts finished runs, which for paper-length runs moves once every hour or two. A
+    daemon thread rereads the heartbeats every :data:`WATCH_S` seconds; a failure to read one never
+    stops the sweep. With ``bar=None`` (no progress shown) it does nothing.
+    """
+
+    def __init__(self, bar: Any, jobs: Sequence[Job], every: float = WATCH_S) -> None:
+        self.bar, self.every = bar, every
+        self.pending = {job_run_id(job): job for job in jobs} if bar is not None else {}
+        self.lock = threading.Lock()
+        self.stop = threading.Event()
+        self.thread = None
+        if self.pending:
+            self.thread = threading.Thread(target=self._loop, name="sweep-training-note", daemon=True)
+            self.thread.start()
+
+    def text(self) -> str:
+        with self.lock:
+            pending = list(self.pending.items())
+        notes = [training_note(ResultsStore(job.results), rid, f"{job.buffer}/seed{job.seed}") for rid, job in pending]
+        return "; ".join(n for n in notes if n)
+
+    def finished(self, summary: dict[str, Any], bar: Any) -> None:
+        """A run came back: count it on the bar and leave a line saying how long it took."""
+        with self.lock:
+            self.pending.pop(summary.get("run_id", ""), None)
+        if bar is not None:
+            bar.update(1)
+            bar.write(f"{summary['label']}: done in {summary['run_wall_s']:.0f} s", file=sys.stderr)  # beside the bar
+
+    def _loop(self) -> None:
+        while not self.stop.wait(self.every):
+            with contextlib.suppress(Exception):  # a progress note must never stop hours of runs
+                self.bar.set_postfix_str(self.text())
+
+    def close(self) -> None:
+        self.stop.set()
+        if self.thread is not None:
+            self.thread.join()
 
 
 def _run_local(jobs: Sequence[Job], workers: int, address: str | None):
