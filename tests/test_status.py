@@ -78,6 +78,7 @@ def test_damaged_progress_file_and_csv_tail_read_as_data(tmp_path):
 def test_run_of_an_older_version_without_heartbeat_or_checkpoint(tmp_path):
     (tmp_path / "0123456789abcdef").mkdir()
     (tmp_path / "0123456789abcdef" / "live.csv").write_text("step,tag,value\n800,train/episode_return,-3.0\n")
+    (tmp_path / "tensorboard").mkdir()  # not a run
     finished, (s,) = folder_status(tmp_path)
     assert finished == [] and (s.label, s.step, s.total_steps, s.state) == (None, 800, None, "not resumable")
     assert "(label unknown: no heartbeat): step 800; not resumable: no checkpoint" in format_status(

@@ -26,6 +26,7 @@ import contextlib
 import json
 import os
 import platform
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +43,8 @@ PROGRESS_NAME = "progress.json"
 HEARTBEAT_S = 30.0
 #: A training run whose heartbeat is older than this many seconds is flagged as possibly stuck.
 SILENT_S = 10 * HEARTBEAT_S
+#: A run id (:func:`curiosity_replay.experiments.results.run_id`): 16 hex digits.
+RUN_ID = re.compile(r"[0-9a-f]{16}")
 
 
 class Heartbeat:
@@ -172,7 +175,8 @@ def folder_status(root: str | os.PathLike[str],
                   clock: Callable[[], float] = time.time) -> tuple[list[StoredRun], list[RunStatus]]:
     """The finished runs of the results folder ``root`` and the state of each unfinished one.
 
-    An unfinished run is a run folder without ``run.json`` or a checkpoint or lock in ``.checkpoints``.
+    An unfinished run is a run folder without ``run.json``, or a checkpoint or lock in ``.checkpoints``;
+    folders whose name is not a run id (16 hex digits) are not runs.
 
     Raises:
         FileNotFoundError: ``root`` is not a directory.
@@ -184,11 +188,11 @@ def folder_status(root: str | os.PathLike[str],
                                 "the runs were started with")
     finished = store.runs()
     done = {r.run_id for r in finished}
-    candidates = {p.name for p in store.root.iterdir() if p.is_dir() and not p.name.startswith(".")}
+    names = {p.name for p in store.root.iterdir() if p.is_dir()}
     checkpoints = store.root / ".checkpoints"
     if checkpoints.is_dir():
-        candidates |= {p.name.removesuffix(".lock") for p in checkpoints.iterdir()
-                       if not p.name.startswith(".") and (p.is_dir() or p.name.endswith(".lock"))}
+        names |= {p.name.removesuffix(".lock") for p in checkpoints.iterdir() if p.is_dir() or p.suffix == ".lock"}
+    candidates = {n for n in names if RUN_ID.fullmatch(n)}  # not a TensorBoard folder or the like
     unfinished = [run_status(store, rid, clock) for rid in sorted(candidates - done)]
     return finished, unfinished
 
