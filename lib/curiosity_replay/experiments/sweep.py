@@ -191,11 +191,11 @@ def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", ad
                 later.append(summary["job"])
                 continue
             done.append(summary)
-            note.finished(summary, bar)
+            note.finished(summary)
         for job in later:
             summary = run_job(job, on_locked="wait")
             done.append(summary)
-            note.finished(summary, bar)
+            note.finished(summary)
     finally:
         note.close()
         if bar is not None:
@@ -228,13 +228,13 @@ class TrainingNote:
         notes = [training_note(ResultsStore(job.results), rid, f"{job.buffer}/seed{job.seed}") for rid, job in pending]
         return "; ".join(n for n in notes if n)
 
-    def finished(self, summary: dict[str, Any], bar: Any) -> None:
+    def finished(self, summary: dict[str, Any]) -> None:
         """A run came back: count it on the bar and leave a line saying how long it took."""
         with self.lock:
             self.pending.pop(summary.get("run_id", ""), None)
-        if bar is not None:
-            bar.update(1)
-            bar.write(f"{summary['label']}: done in {summary['run_wall_s']:.0f} s", file=sys.stderr)  # beside the bar
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.write(f"{summary['label']}: done in {summary['run_wall_s']:.0f} s", file=sys.stderr)
 
     def _loop(self) -> None:
         while not self.stop.wait(self.every):
