@@ -13,12 +13,13 @@ import csv
 import datetime
 import json
 import os
-import platform
 import shlex
 import subprocess
 import sys
 from pathlib import Path
 from typing import Any
+
+from curiosity_replay.experiments.results import cpu_model
 
 COLUMNS = ("date_utc", "commit", "machine", "bench", "command", "summary", "result")
 _ROOT = Path(__file__).resolve().parent.parent
@@ -39,13 +40,7 @@ def commit() -> str:
 
 def machine(device: str = "cpu") -> str:
     """CPU model and logical core count, plus the GPU's name when ``device`` is a CUDA device."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
-    except OSError:
-        pass
-    text = f"{cpu}, {os.cpu_count()} cores"
+    text = f"{cpu_model()}, {os.cpu_count()} cores"
     if device.startswith("cuda"):
         import torch
 

@@ -81,6 +81,7 @@ def same(a, b, path=""):
 def run_state(exp: Experiment) -> dict:
     state = exp.state_dict()
     state.pop("elapsed_s")
+    state.pop("segments")  # provenance: commits, CPU and wall times, not numerics
     return state
 
 

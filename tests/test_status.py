@@ -178,3 +178,36 @@ def test_sweep_bar_notes_the_runs_in_training_and_each_finished_one(tmp_path, ca
     summaries = run_sweep(jobs, workers=1, progress=True)
     err = capsys.readouterr().err
     assert len(summaries) == 2 and all(f"{s['label']}: done in" in err for s in summaries)
+
+
+def test_a_resumed_run_records_which_process_trained_which_steps(tmp_path):
+    """provenance.segments: one entry per training process (steps, commit, CPU, wall time)."""
+    from curiosity_paper.reproduce import training_commits
+    from curiosity_replay.experiments.runner import _segments_from_state
+
+    spec = RunSpec("pendulum", "prolonged", "fifo", 0, "smoke", tuple(sorted(TINY.items())))
+    store, step, saved = ResultsStore(tmp_path), Experiment.step, []
+
+    def step_until_killed(self):
+        if self.t == 300 and not saved:
+            saved.append(self.t)
+            raise KeyboardInterrupt
+        return step(self)
+
+    Experiment.step = step_until_killed
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            Experiment(spec, store).run(checkpoint_every=100, progress=False)
+    finally:
+        Experiment.step = step
+    meta = Experiment(spec, store).run(checkpoint_every=100, progress=False).meta
+    segs = meta["provenance"]["segments"]
+    assert [(s["from_step"], s["to_step"]) for s in segs] == [(0, 200), (200, 600)], "checkpoint at 200, resumed"
+    assert all(s["cpu"] and s["git_commit"] for s in segs) and meta["provenance"]["cpu"] == segs[0]["cpu"]
+    assert sum(s["wall_s"] for s in segs) == pytest.approx(meta["wall_time_s"], abs=0.01)
+    assert training_commits(meta) == {meta["provenance"]["git_commit"]} | {s["git_commit"] for s in segs}
+    old = _segments_from_state(None, 4_000, 12.5)  # a checkpoint of a version without segments
+    assert [(s["from_step"], s["to_step"], s["git_commit"]) for s in old] == [(0, 4_000, "unknown")]
+    for bad in ({"from_step": 0}, [{"from_step": 0}], [{**old[0], "to_step": 5_000}], [{**old[0], "cpu": 3}]):
+        with pytest.raises(ValueError, match="segments"):
+            _segments_from_state(bad, 4_000, 12.5)

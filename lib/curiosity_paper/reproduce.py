@@ -298,7 +298,7 @@ class ArtifactContext:
         for run in runs:
             store = self._store_of(run["run_id"])
             if store is not None:
-                commits.add(run_commit(store.load(run["run_id"]).meta))
+                commits |= training_commits(store.load(run["run_id"]).meta)
         return {
             "artifact_id": self.artifact_id, "env": self.env, "setting": self.setting, "profile": self.profile,
             "seeds": self.seeds, "buffers": self.buffers, "config_hash": self.config.config_hash(),
@@ -397,6 +397,14 @@ def run_commit(meta: Mapping[str, Any]) -> str:
         raise ValueError(f"run {meta.get('run_id')!r} has no provenance.git_commit in its run.json; "
                          "a run written by curiosity_replay.experiments.runner always has one")
     return str(commit)
+
+
+def training_commits(meta: Mapping[str, Any]) -> set[str]:
+    """The commit that stored a run (:func:`run_commit`) and each commit that trained a stretch of it
+    (``provenance.segments``, written since issue 12's resumable multi-session runs; ``unknown`` ones left out)."""
+    segments = meta.get("provenance", {}).get("segments") or []
+    return {run_commit(meta)} | {str(seg["git_commit"]) for seg in segments
+                                 if isinstance(seg, dict) and seg.get("git_commit") not in (None, "unknown")}
 
 
 #: The profile whose artifacts sit directly in ``figures/`` (what the project ships); every other

@@ -180,8 +180,21 @@ def git_commit(repo: Path | None = None) -> str:
         return "unknown"
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``; ``platform.processor()`` elsewhere), e.g. ``AMD EPYC``.
+
+    Bits of a run can differ between CPUs (MKL picks kernels per CPU), so it is part of a run's provenance."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return cpu
+
+
 def provenance() -> dict[str, Any]:
-    """Where a result came from: git commit, Python, platform and the versions of the key packages."""
+    """Where a result came from: git commit, Python, platform, CPU and the versions of the key packages."""
     versions: dict[str, str | None] = {}
     for name in PROVENANCE_PACKAGES:
         try:
@@ -189,7 +202,7 @@ def provenance() -> dict[str, Any]:
         except metadata.PackageNotFoundError:
             versions[name] = None
     return {"git_commit": git_commit(), "python": sys.version.split()[0], "platform": platform.platform(),
-            "packages": versions}
+            "cpu": cpu_model(), "packages": versions}
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,8 @@ from curiosity_replay.experiments.results import (
     ResultsStore,
     StoredRun,
     atomic_write_bytes,
+    cpu_model,
+    git_commit,
     provenance,
     remove_temporaries,
     run_id,
@@ -184,6 +186,8 @@ class Experiment:
         self.episode_length = 0
         self.task_value = self.schedule.value(0)
         self.elapsed_s = 0.0
+        #: One entry per process that trained a stretch of the run (see :meth:`_start_segment`).
+        self.segments: list[dict[str, Any]] = []
         self.eval_envs: list[tuple[int, float, int, Any]] | None = None
 
     # --------------------------------------------------------------------------------- evaluation
@@ -324,7 +328,7 @@ class Experiment:
         env = self.env.unwrapped
         return {
             "run_id": self.rid, "t": self.t, "n_updates": self.n_updates, "task_value": self.task_value,
-            "elapsed_s": self.elapsed_s,
+            "elapsed_s": self.elapsed_s, "segments": [dict(seg) for seg in self.segments],
             "agent": self.agent.state_dict(), "buffer": self.buffer.state_dict(),
             "ensemble": None if self.ensemble is None else self.ensemble.state_dict(),
             "delay": _pack_delay(self.delay, self.obs_dim, self.act_dim),
@@ -374,6 +378,7 @@ class Experiment:
             raise ValueError(f"state entry 'elapsed_s' is {elapsed}; it must be >= 0")
         value = check_real("task_value", state.get("task_value"))  # the env's task values are floats
         logs = _logs_from_state(state.get("logs"))
+        segments = _segments_from_state(state.get("segments"), t, float(elapsed))
         delay = _unpack_delay(state.get("delay"), self.obs_dim, self.act_dim)
         torch_rng = state.get("torch_rng")
         if not isinstance(torch_rng, torch.Tensor) or torch_rng.dtype != torch.uint8 \
@@ -388,7 +393,7 @@ class Experiment:
         if self.ensemble is not None:
             self.ensemble.load_state_dict(state["ensemble"])
         self.t, self.elapsed_s, self.n_updates = t, float(elapsed), n_updates
-        self.delay, self.logs = delay, logs
+        self.delay, self.logs, self.segments = delay, logs, segments
         self.action_rng.bit_generator.state = state["action_rng"]
         torch.set_rng_state(torch_rng)
         if value != self.task_value:
@@ -435,6 +440,7 @@ class Experiment:
         if not resumed:
             self.evaluate(0)
             self.snapshot(0)
+        self._start_segment()
         live = self._live_log(tensorboard)
         live.open(self.logs, self.buffer, self.t, resumed)
         total = self.cfg.total_steps
@@ -453,6 +459,7 @@ class Experiment:
                 if next_checkpoint is not None and ended and self.t >= next_checkpoint and self.t < total:
                     self.elapsed_s += time.perf_counter() - start
                     start = time.perf_counter()
+                    self._close_segment()
                     self.save_checkpoint()
                     heartbeat.beat(self.t, checkpoint=True)
                     next_checkpoint = (self.t // checkpoint_every + 1) * checkpoint_every  # type: ignore[operator]
@@ -471,9 +478,22 @@ class Experiment:
                 bar.close()
             live.close(*((self.logs, self.buffer) if self.t >= total else ()))
         self.elapsed_s += time.perf_counter() - start
+        self._close_segment()
         stored = self._store()
         self._finish_checkpoints()
         return stored
+
+    def _start_segment(self) -> None:
+        """Open this process's entry in :attr:`segments`: the steps it trains, the commit and CPU it trains
+        them with and its wall time. A run resumed in another session, from another checkout or on another
+        machine thus says which stretch came from where (bits can differ between CPUs)."""
+        self.segments.append({"from_step": self.t, "to_step": self.t, "git_commit": git_commit(),
+                              "cpu": cpu_model(), "wall_s": 0.0, "elapsed_at_start": self.elapsed_s})
+
+    def _close_segment(self) -> None:
+        """Bring the open segment up to the current step and wall time (before a checkpoint and the store)."""
+        seg = self.segments[-1]
+        seg["to_step"], seg["wall_s"] = self.t, round(self.elapsed_s - seg["elapsed_at_start"], 3)
 
     def _live_log(self, tensorboard: str | os.PathLike[str] | None) -> LiveLog:
         """The run's live stream: ``<run dir>/live.csv``, and ``<tensorboard>/<run id>`` when asked for."""
@@ -496,7 +516,9 @@ class Experiment:
             "env": self.spec.env, "setting": self.spec.setting, "buffer": self.spec.buffer,
             "seed": int(self.spec.seed), "profile": self.spec.profile, "overrides": dict(self.spec.overrides),
             "config": self.cfg.to_dict(), "config_hash": self.cfg.config_hash(),
-            "wall_time_s": self.elapsed_s, "provenance": {**provenance(), "device": self.device},
+            "wall_time_s": self.elapsed_s,
+            "provenance": {**provenance(), "device": self.device,
+                           "segments": [{k: v for k, v in seg.items() if k in SEGMENT_KEYS} for seg in self.segments]},
             "torch_threads": torch.get_num_threads(),
         }
         return self.store.save(self.rid, meta, tables)
@@ -509,6 +531,32 @@ def _one_line(err: BaseException) -> str:
 
 #: RunLogs list fields of tuples and their row lengths (RunLogs' column comments).
 _LOG_ROWS = {"eval": 6, "composition": 7, "sac": 7, "episodes": 4}
+
+
+#: What ``run.json``'s ``provenance.segments`` says per training process (``elapsed_at_start`` is internal).
+SEGMENT_KEYS = ("from_step", "to_step", "git_commit", "cpu", "wall_s")
+
+
+def _segments_from_state(saved: Any, t: int, elapsed_s: float) -> list[dict[str, Any]]:
+    """The checkpoint's training segments, checked; a checkpoint of a version without them (``None``) gets
+    one segment of unknown origin covering steps [0, t).
+
+    Raises:
+        ValueError: not a list of segments with the keys and types :meth:`Experiment._start_segment` writes.
+    """
+    if saved is None:
+        return [{"from_step": 0, "to_step": t, "git_commit": "unknown", "cpu": "unknown",
+                 "wall_s": round(elapsed_s, 3), "elapsed_at_start": 0.0}]
+    keys = {*SEGMENT_KEYS, "elapsed_at_start"}
+    if not isinstance(saved, list) or not all(isinstance(seg, dict) and set(seg) == keys for seg in saved):
+        raise ValueError(f"segments must be a list of dicts with the keys {sorted(keys)}")
+    for seg in saved:
+        check_int("segments.to_step", seg["to_step"], check_int("segments.from_step", seg["from_step"], 0), t)
+        check_real("segments.wall_s", seg["wall_s"])
+        check_real("segments.elapsed_at_start", seg["elapsed_at_start"])
+        if not isinstance(seg["git_commit"], str) or not isinstance(seg["cpu"], str):
+            raise ValueError("segments.git_commit and segments.cpu must be strings")
+    return [dict(seg) for seg in saved]
 
 
 def _logs_from_state(saved: Any) -> RunLogs:
