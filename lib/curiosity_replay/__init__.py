@@ -8,7 +8,8 @@ The library, room by room (each imports only the rooms above it in this list):
   task-boundary detector, the curiosity ensemble and SAC;
 * ``curiosity_replay.tasks``: the paper's schedules and the drifting environments (Gymnasium ids);
 * ``curiosity_replay.experiments``: configuration from the Appendix B tables, resumable runs, sweeps, the
-  results store and the command line (``python -m curiosity_replay run|sweep``);
+  results store, where a folder's runs stand and the command line (``python -m curiosity_replay
+  run|sweep|compact|status``);
 * ``curiosity_replay.analysis``: phase statistics, buffer composition, detection scores, the bootstrap;
 * ``curiosity_replay.integrations``: Stable-Baselines3 (import ``curiosity_replay.integrations.sb3``).
 
@@ -24,6 +25,7 @@ from curiosity_replay.algos.sac import SAC, SACConfig
 from curiosity_replay.experiments.config import RunConfig, load_config
 from curiosity_replay.experiments.results import ResultsStore
 from curiosity_replay.experiments.runner import run_experiment
+from curiosity_replay.experiments.status import folder_status
 from curiosity_replay.experiments.sweep import make_jobs, run_sweep
 from curiosity_replay.tasks.envs import SCHEDULED_IDS, ScheduledEnv, make_env
 from curiosity_replay.tasks.schedules import Schedule, make_schedule
@@ -32,5 +34,6 @@ __all__ = [
     "BUFFER_NAMES", "PAPER_BUFFERS", "Batch", "ReplayBuffer", "make_buffer",
     "CuriosityEnsemble", "SNRDetector", "detect", "SAC", "SACConfig",
     "RunConfig", "load_config", "ResultsStore", "run_experiment", "make_jobs", "run_sweep",
+    "folder_status",
     "SCHEDULED_IDS", "ScheduledEnv", "make_env", "Schedule", "make_schedule",
 ]
