@@ -180,7 +180,7 @@ def test_sweep_bar_notes_the_runs_in_training_and_each_finished_one(tmp_path, ca
     assert len(summaries) == 2 and all(f"{s['label']}: done in" in err for s in summaries)
 
 
-def test_a_resumed_run_records_which_process_trained_which_steps(tmp_path):
+def test_a_resumed_run_records_which_process_trained_which_steps(tmp_path, monkeypatch):
     """provenance.segments: one entry per training process (steps, commit, CPU, wall time)."""
     from curiosity_paper.reproduce import training_commits
     from curiosity_replay.experiments.runner import _segments_from_state
@@ -200,11 +200,18 @@ def test_a_resumed_run_records_which_process_trained_which_steps(tmp_path):
             Experiment(spec, store).run(checkpoint_every=100, progress=False)
     finally:
         Experiment.step = step
+    # The second process starts from commit "a..."; the checkout's HEAD then moves to "b..." before it stores.
+    from curiosity_replay.experiments import results, runner
+
+    monkeypatch.setattr(runner, "git_commit", lambda: "a" * 40)
+    monkeypatch.setattr(results, "git_commit", lambda: "b" * 40)
     meta = Experiment(spec, store).run(checkpoint_every=100, progress=False).meta
     segs = meta["provenance"]["segments"]
     assert [(s["from_step"], s["to_step"]) for s in segs] == [(0, 200), (200, 600)], "checkpoint at 200, resumed"
     assert all(s["cpu"] and s["git_commit"] for s in segs) and meta["provenance"]["cpu"] == segs[0]["cpu"]
     assert sum(s["wall_s"] for s in segs) == pytest.approx(meta["wall_time_s"], abs=0.01)
+    assert meta["provenance"]["git_commit"] == segs[-1]["git_commit"] == "a" * 40, "the storing process's start"
+    assert segs[0]["git_commit"] not in ("a" * 40, "b" * 40)
     assert training_commits(meta) == {meta["provenance"]["git_commit"]} | {s["git_commit"] for s in segs}
     old = _segments_from_state(None, 4_000, 12.5)  # a checkpoint of a version without segments
     assert [(s["from_step"], s["to_step"], s["git_commit"]) for s in old] == [(0, 4_000, "unknown")]

@@ -193,15 +193,16 @@ def cpu_model() -> str:
     return cpu
 
 
-def provenance() -> dict[str, Any]:
-    """Where a result came from: git commit, Python, platform, CPU and the versions of the key packages."""
+def provenance(commit: str | None = None) -> dict[str, Any]:
+    """Where a result came from: git commit (``commit``, else HEAD's now), Python, platform, CPU and the
+    versions of the key packages."""
     versions: dict[str, str | None] = {}
     for name in PROVENANCE_PACKAGES:
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             versions[name] = None
-    return {"git_commit": git_commit(), "python": sys.version.split()[0], "platform": platform.platform(),
+    return {"git_commit": commit or git_commit(), "python": sys.version.split()[0], "platform": platform.platform(),
             "cpu": cpu_model(), "packages": versions}
 
 
