@@ -437,6 +437,8 @@ class Experiment:
                tensorboard: str | os.PathLike[str] | None) -> StoredRun:
         torch.use_deterministic_algorithms(True)
         resumed = self.load_checkpoint()
+        heartbeat = Heartbeat(self.store.run_dir(self.rid) / PROGRESS_NAME, self.rid, self.spec.label(),
+                              self.cfg.total_steps, self.t, resumed)  # before the first evaluation (a minute)
         if not resumed:
             self.evaluate(0)
             self.snapshot(0)
@@ -448,8 +450,6 @@ class Experiment:
         if checkpoint_every:
             next_checkpoint = (self.t // checkpoint_every + 1) * checkpoint_every
         bar = _progress(total, self.t, self.spec.label(), progress)
-        heartbeat = Heartbeat(self.store.run_dir(self.rid) / PROGRESS_NAME, self.rid, self.spec.label(), total,
-                              self.t, resumed)
         start = time.perf_counter()
         last_t, last_time = self.t, start
         try:
