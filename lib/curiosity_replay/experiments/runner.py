@@ -517,9 +517,10 @@ class Experiment:
             "seed": int(self.spec.seed), "profile": self.spec.profile, "overrides": dict(self.spec.overrides),
             "config": self.cfg.to_dict(), "config_hash": self.cfg.config_hash(),
             "wall_time_s": self.elapsed_s,
-            # The commit this process started from: its code was imported then, and the checkout's HEAD
-            # may have moved since (a multi-hour run beside ongoing work).
-            "provenance": {**provenance(self.segments[-1]["git_commit"]), "device": self.device,
+            # The commit this process started training from: its code was imported then, and the checkout's
+            # HEAD may have moved since (a multi-hour run beside ongoing work).
+            "provenance": {**provenance(self.segments[-1]["git_commit"] if self.segments else None),
+                           "device": self.device,
                            "segments": [{k: v for k, v in seg.items() if k in SEGMENT_KEYS} for seg in self.segments]},
             "torch_threads": torch.get_num_threads(),
         }
