@@ -253,6 +253,10 @@ class ResultsStore:
         """Where an unfinished run keeps its checkpoints (removed when it completes)."""
         return self.root / ".checkpoints" / rid
 
+    def checkpoint_file(self, rid: str) -> Path:
+        """An unfinished run's checkpoint, in :meth:`checkpoint_dir`."""
+        return self.checkpoint_dir(rid) / "checkpoint.pt"
+
     def is_complete(self, rid: str) -> bool:
         """Whether run ``rid`` finished here. A directory without ``run.json`` is an unfinished run (False).
 
@@ -270,7 +274,7 @@ class ResultsStore:
         """Remove what a process killed after storing a finished run left: its checkpoint, the checkpoint
         folder when empty, temporaries, and its lock if that process is dead. Call only for a complete run."""
         folder = self.checkpoint_dir(rid)
-        (folder / "checkpoint.pt").unlink(missing_ok=True)
+        self.checkpoint_file(rid).unlink(missing_ok=True)
         remove_temporaries(folder)
         with contextlib.suppress(OSError):
             folder.rmdir()  # kept when it holds a moved-aside checkpoint, for the user to inspect

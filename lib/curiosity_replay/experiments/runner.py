@@ -321,7 +321,7 @@ class Experiment:
     # ------------------------------------------------------------------------------ checkpoints
     @property
     def checkpoint_path(self) -> Path:
-        return self.store.checkpoint_dir(self.rid) / "checkpoint.pt"
+        return self.store.checkpoint_file(self.rid)
 
     def state_dict(self) -> dict[str, Any]:
         """Everything a resume needs, as tensors, numpy arrays and plain data (no objects of this code)."""

@@ -152,15 +152,16 @@ def run_status(store: ResultsStore, rid: str, clock: Callable[[], float] = time.
         step = last_live_step(store.run_dir(rid) / CSV_NAME)
     fields: dict[str, Any] = dict(label=label, step=step, total_steps=_int(beat.get("total_steps")),
                                    checkpoint_step=_int(beat.get("checkpoint_step")))
-    has_checkpoint = (store.checkpoint_dir(rid) / "checkpoint.pt").is_file()
+    has_checkpoint = store.checkpoint_file(rid).is_file()
     holder = store.lock(rid).live_holder()
     if holder is not None:
         where = f"pid {holder.get('pid')} on {holder.get('host')}" if holder else "its lock is being written"
         if holder and holder.get("host") != platform.node():
             where += " (another host: not checked from here)"
         updated = _float(beat.get("updated"))
-        if updated is not None and clock() - updated > SILENT_S:
-            where += f"; no heartbeat for {(clock() - updated) / 60:.0f} min"
+        silent = None if updated is None else clock() - updated
+        if silent is not None and silent > SILENT_S:
+            where += f"; no heartbeat for {silent / 60:.0f} min"
         return RunStatus(rid, "training", steps_per_s=_float(beat.get("steps_per_s")), detail=where, **fields)
     if has_checkpoint:
         at = fields["checkpoint_step"]
