@@ -14,11 +14,12 @@ import sys
 import pytest
 
 from curiosity_replay.experiments.cli import main
-from curiosity_replay.experiments.results import ResultsStore
+from curiosity_replay.experiments.results import ResultsStore, StoredRun
 from curiosity_replay.experiments.runner import Experiment, RunSpec, run_experiment
 from curiosity_replay.experiments.status import (
     HEARTBEAT_S,
     PROGRESS_NAME,
+    RATE_WINDOW_S,
     SILENT_S,
     Heartbeat,
     folder_status,
@@ -54,6 +55,22 @@ def test_heartbeat_writes_at_most_every_interval_and_at_each_checkpoint(tmp_path
     beat.beat(6_100, checkpoint=True)
     assert read_progress(path)["checkpoint_step"] == 6_100
     assert rec["label"] == "pendulum/prolonged/fifo/seed0/paper" and rec["total_steps"] == 150_000
+
+
+def test_heartbeat_speed_follows_the_last_minutes_not_the_fast_warm_up(tmp_path):
+    clock, path = Clock(), tmp_path / PROGRESS_NAME
+    beat = Heartbeat(path, "abc", "lbl", 150_000, 0, resumed=False, clock=clock)
+    step = 0
+    for _ in range(int(RATE_WINDOW_S / HEARTBEAT_S)):  # warm-up: 100 steps/s for one window
+        clock.now += HEARTBEAT_S
+        step += int(100 * HEARTBEAT_S)
+        beat.beat(step)
+    assert read_progress(path)["steps_per_s"] == pytest.approx(100.0)
+    for _ in range(2 * int(RATE_WINDOW_S / HEARTBEAT_S)):  # then 20 steps/s for two windows
+        clock.now += HEARTBEAT_S
+        step += int(20 * HEARTBEAT_S)
+        beat.beat(step)
+    assert read_progress(path)["steps_per_s"] == pytest.approx(20.0), "the warm-up still weighs on the speed"
 
 
 def test_heartbeat_survives_a_folder_it_cannot_write(tmp_path):
@@ -124,6 +141,13 @@ def test_finished_and_interrupted_runs(folder):
     assert "finished pendulum/prolonged/smoke: fifo 1" in text
     assert f"{killed} pendulum/prolonged/fifo/seed1/smoke: step {checkpoint_t + 50:,}/600" in text
     assert f"interrupted: the same command resumes it from step {checkpoint_t:,}" in text
+
+
+def test_finished_runs_are_counted_in_the_papers_buffer_order(tmp_path):
+    meta = {"env": "pendulum", "setting": "prolonged", "profile": "paper"}
+    runs = [StoredRun(tmp_path, {**meta, "buffer": b}) for b in ("mtr", "hcb", "fifo", "custom", "hrbts", "hcb")]
+    text = format_status(tmp_path, runs, [])
+    assert "finished pendulum/prolonged/paper: fifo 1, mtr 1, hrbts 1, hcb 2, custom 1 (runs per buffer)" in text
 
 
 def test_live_holder_is_training_with_time_left_and_a_dead_one_is_not(folder, tmp_path):

@@ -2,7 +2,8 @@
 
 A paper-length run trains for hours, and a sweep's own bar only moves when a whole run ends. So while it
 trains, every run writes ``<run dir>/progress.json`` (:class:`Heartbeat`): its label, the env step it has
-reached out of ``total_steps``, its speed since this process started or resumed it, the last step it
+reached out of ``total_steps``, its recent speed (over the last :data:`RATE_WINDOW_S` seconds, or since
+this process started or resumed it when that is shorter), the last step it
 checkpointed, and the process and host that train it. The file is replaced atomically, at most every
 :data:`HEARTBEAT_S` seconds and at each checkpoint, so a reader never sees a torn file. It is output only:
 it changes no number of the run and is never read by the runner.
@@ -28,19 +29,24 @@ import os
 import platform
 import re
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from curiosity_replay.algos.buffers import BUFFER_NAMES
 from curiosity_replay.experiments.livelog import CSV_NAME
 from curiosity_replay.experiments.results import ResultsStore, StoredRun, atomic_write_bytes
 
-__all__ = ["HEARTBEAT_S", "PROGRESS_NAME", "Heartbeat", "RunStatus", "folder_status", "format_status",
+__all__ = ["HEARTBEAT_S", "PROGRESS_NAME", "RATE_WINDOW_S", "Heartbeat", "RunStatus", "folder_status", "format_status",
            "training_note"]
 
 PROGRESS_NAME = "progress.json"
 #: Seconds between two heartbeats of a training run (a checkpoint writes one at once).
 HEARTBEAT_S = 30.0
+#: Seconds of recent training the recorded speed covers. The speed since the start would be optimistic for a
+#: long time: the warm-up steps before SAC's first update are several times faster than the rest.
+RATE_WINDOW_S = 600.0
 #: A training run whose heartbeat is older than this many seconds is flagged as possibly stuck.
 SILENT_S = 10 * HEARTBEAT_S
 #: A run id (:func:`curiosity_replay.experiments.results.run_id`): 16 hex digits.
@@ -70,6 +76,8 @@ class Heartbeat:
             "pid": os.getpid(), "host": platform.node(), "started": self.started, "updated": self.started,
         }
         self._last_write = -float("inf")
+        #: (time, step) at each write; the oldest is the anchor of the speed (see :meth:`_rate`).
+        self._samples: deque[tuple[float, int]] = deque([(self.started, self.start_step)])
         self.beat(step, force=True)
 
     def beat(self, step: int, *, checkpoint: bool = False, force: bool = False) -> None:
@@ -80,13 +88,20 @@ class Heartbeat:
             self.record["checkpoint_step"] = int(step)
         if not (checkpoint or force or now - self._last_write >= HEARTBEAT_S):
             return
-        elapsed = now - self.started
-        rate = (step - self.start_step) / elapsed if elapsed > 0 and step > self.start_step else None
-        self.record.update(step=int(step), steps_per_s=rate, updated=now)
+        self.record.update(step=int(step), steps_per_s=self._rate(now, int(step)), updated=now)
         # A full disk or a vanished folder must not kill hours of training over a progress note.
         with contextlib.suppress(OSError):
             atomic_write_bytes(self.path, json.dumps(self.record, indent=1).encode())
             self._last_write = now
+
+    def _rate(self, now: float, step: int) -> float | None:
+        """Steps per second since the youngest sample at least :data:`RATE_WINDOW_S` old (since the start
+        while none is); ``None`` before any step or second has passed. Records ``(now, step)``."""
+        while len(self._samples) > 1 and now - self._samples[1][0] >= RATE_WINDOW_S:
+            self._samples.popleft()
+        then, then_step = self._samples[0]
+        self._samples.append((now, step))
+        return (step - then_step) / (now - then) if now > then and step > then_step else None
 
 
 @dataclass(frozen=True)
@@ -212,6 +227,11 @@ def training_note(store: ResultsStore, rid: str, name: str) -> str | None:
     return text
 
 
+def _buffer_rank(buffer: str) -> tuple[int, str]:
+    """Sort key: the library's buffer order (:data:`BUFFER_NAMES`, the paper's five first), unknown ones last."""
+    return (BUFFER_NAMES.index(buffer) if buffer in BUFFER_NAMES else len(BUFFER_NAMES), buffer)
+
+
 def _duration(seconds: float) -> str:
     minutes = round(seconds / 60)
     return f"{minutes} min" if minutes < 120 else f"{minutes / 60:.1f} h"
@@ -227,7 +247,7 @@ def format_status(root: str | os.PathLike[str], finished: list[StoredRun], unfin
         per = groups.setdefault(f"{m.get('env')}/{m.get('setting')}/{m.get('profile')}", {})
         per[str(m.get("buffer"))] = per.get(str(m.get("buffer")), 0) + 1
     for group, per in sorted(groups.items()):
-        counts = ", ".join(f"{b} {n}" for b, n in sorted(per.items()))
+        counts = ", ".join(f"{b} {n}" for b, n in sorted(per.items(), key=lambda item: _buffer_rank(item[0])))
         lines.append(f"  finished {group}: {counts} (runs per buffer)")
     for s in unfinished:
         where = "step ?" if s.step is None else f"step {s.step:,}"
