@@ -189,6 +189,11 @@ def test_phase_tables_both_put_the_late_phase_statistic_beside_the_mean():
     assert row["mean"] == pytest.approx(2.0) and row["end_mean"] == pytest.approx(10.0)  # last eval <= 30
 
 
+def test_phase_evidence_names_each_seed_so_one_seed_alone_is_visible():
+    frame = pd.DataFrame({"buffer": "hrbts", "seed": [2, 0, 1], "return": [-437.04, -301.2, -313.6]})
+    assert report._by_seed(frame) == "seed 0: -301.2, seed 1: -313.6, seed 2: -437.0"
+
+
 def test_non_quick_profiles_render_into_their_own_folder():
     assert profile_figures_dir(FIGURES_DIR, "quick") == FIGURES_DIR
     assert profile_figures_dir(FIGURES_DIR, "paper") == FIGURES_DIR / "paper"

@@ -341,7 +341,13 @@ PHASE_STATS = ("mean", "end")
 
 
 def _phase_per_seed(runs: SettingRuns, phase: int, eval_task: int, stat: str = "mean") -> dict[str, np.ndarray]:
-    """Per-seed phase statistic (SPEC §2 v) of ``phase`` (1-based) on ``eval_task`` (0-based).
+    """Per buffer, the seeds' phase statistics (:func:`_phase_frame`), in seed order."""
+    return _per_seed(_phase_frame(runs, phase, eval_task, stat), "return")
+
+
+def _phase_frame(runs: SettingRuns, phase: int, eval_task: int, stat: str = "mean") -> pd.DataFrame:
+    """Per-seed phase statistic (SPEC §2 v) of ``phase`` (1-based) on ``eval_task`` (0-based): columns
+    buffer, seed, return; one row per run.
 
     ``stat="mean"``: the mean over every evaluation in [start, end) (the whole-window mean, Tables 5-9 and
     the verdicts); ``"end"``: the last evaluation at or before ``end`` (the late-phase statistic,
@@ -357,21 +363,29 @@ def _phase_per_seed(runs: SettingRuns, phase: int, eval_task: int, stat: str = "
         per = inside.groupby(["buffer", "seed"], as_index=False)["return"].mean()
     else:
         per = curve[curve["step"] <= end].sort_values("step").groupby(["buffer", "seed"], as_index=False).last()
-    return _per_seed(per, "return")
+    return per[["buffer", "seed", "return"]]
 
 
 def _both_stats_evidence(runs: SettingRuns, phase: int, eval_task: int, what: str) -> tuple[dict, list[str]]:
     """(whole-window stats, evidence) of one phase × test task: the mean the verdict uses, then the
     late-phase statistic beside it, each with the seeds per buffer."""
-    whole = {b: ci(v) for b, v in _phase_per_seed(runs, phase, eval_task).items()}
+    frame = _phase_frame(runs, phase, eval_task)
+    whole = {b: ci(v) for b, v in _per_seed(frame, "return").items()}
     late = {b: ci(v) for b, v in _phase_per_seed(runs, phase, eval_task, "end").items()}
     n = runs.seed_counts
-    lines = ["| buffer | whole-window mean [95 % CI] (the verdict's) | late-phase `end` [95 % CI] | seeds |",
-             "|---|---|---|---|"]
+    lines = ["| buffer | whole-window mean [95 % CI] (the verdict's) | whole-window mean per seed | "
+             "late-phase `end` [95 % CI] | seeds |", "|---|---|---|---|---|"]
     for b in [b for b in PAPER_BUFFERS_ORDER if b in whole]:
-        lines.append(f"| {buffer_label(b)} | {fmt_ci(*whole[b])} | {fmt_ci(*late[b])} | {n.get(b, 0)} |")
+        lines.append(f"| {buffer_label(b)} | {fmt_ci(*whole[b])} | {_by_seed(frame[frame['buffer'] == b])} | "
+                     f"{fmt_ci(*late[b])} | {n.get(b, 0)} |")
     end_verdict = best_is_separated(late, what)
     return whole, [*lines, "", f"On the late-phase statistic the same rule would read: {end_verdict}."]
+
+
+def _by_seed(frame: pd.DataFrame) -> str:
+    """``"seed 0: -301.2, seed 1: -313.6"``: one buffer's per-seed values (columns seed, return), so a
+    reader sees whether one seed alone widens an interval."""
+    return ", ".join(f"seed {int(r['seed'])}: {r['return']:.1f}" for _, r in frame.sort_values("seed").iterrows())
 
 
 def claim_d(pro: SettingRuns | None) -> Claim:
