@@ -478,6 +478,18 @@ def test_controls_are_edits_of_the_prolonged_table():
     assert ProlongedSchedule("pendulum", variant="shifted").change_points == (0, 60_000, 120_000)
 
 
+@pytest.mark.parametrize("env", ENVS)
+def test_first_task_is_the_prolonged_first_window_alone(env):
+    """The sizing check's stream: the first task of Table 2, for exactly its window (T = first change point)."""
+    cps, values = S.PROLONGED_SEGMENTS[env]
+    for scale in (1.0, 0.5):
+        s = ProlongedSchedule(env, variant="first_task", time_scale=scale)
+        assert s.change_points == (0,)
+        assert s.total_steps == scale_time(cps[1], scale)
+        assert s.phases == (Phase(0, s.total_steps, s.test_values.index(values[0])),)
+        assert {s.value(0), s.value(s.total_steps - 1)} == {values[0]}
+
+
 def test_caption_snapshot_times_are_change_points_or_T():
     for (env, setting, variant), times in S.CAPTION_SNAPSHOT_TIMES.items():
         s = make_schedule(env, setting, schedule_variant=variant)

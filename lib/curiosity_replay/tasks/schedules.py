@@ -125,9 +125,9 @@ SETTINGS_BY_ENV: dict[str, tuple[str, ...]] = {
 
 #: Variants of the schedules: ``table4`` (every setting), ``as_run`` (frequent; SPEC §2 m, §4.6), and the
 #: two detector controls of the prolonged setting (issue 12; :data:`PROLONGED_CONTROL_SEGMENTS`).
-SCHEDULE_VARIANTS: tuple[str, ...] = ("table4", "as_run", "stationary", "shifted")
+SCHEDULE_VARIANTS: tuple[str, ...] = ("table4", "as_run", "stationary", "shifted", "first_task")
 FREQUENT_VARIANTS: tuple[str, ...] = ("table4", "as_run")
-PROLONGED_VARIANTS: tuple[str, ...] = ("table4", "stationary", "shifted")
+PROLONGED_VARIANTS: tuple[str, ...] = ("table4", "stationary", "shifted", "first_task")
 
 #: Setting names that select a control: ``--setting prolonged_stationary`` is the prolonged setting with
 #: ``schedule_variant = "stationary"`` (its config says setting ``prolonged``; the variant is in the config
@@ -135,6 +135,7 @@ PROLONGED_VARIANTS: tuple[str, ...] = ("table4", "stationary", "shifted")
 CONTROL_SETTINGS: dict[str, tuple[str, str]] = {
     "prolonged_stationary": ("prolonged", "stationary"),
     "prolonged_shifted": ("prolonged", "shifted"),
+    "prolonged_first": ("prolonged", "first_task"),
 }
 
 
@@ -801,11 +802,15 @@ class ProlongedSchedule(_PiecewiseSchedule):
     (``table2_prolonged.toml``; Meta-World: ``metaworld_prolonged.toml``, SPEC §2 j): min → mid → max for
     Pendulum and Hopper, and for Walker2d, whose dominant task is the first; Meta-World reach →
     button-press-topdown → push (task indices 0 / 1 / 2). The phases of Tables 5-7 are these windows (not
-    Table 5's caption, SPEC §8.3). The controls ``stationary`` and ``shifted`` (issue 12) edit these rows.
+    Table 5's caption, SPEC §8.3). The controls ``stationary`` and ``shifted`` (issue 12) edit these rows;
+    ``first_task`` keeps only the first row and ends T at the first change point: the profile sizing check
+    (the first task alone, for its window), which tells whether a profile's first window is long enough
+    for SAC to learn the first task (paper/DEVIATIONS.md).
 
     Args:
         env: any of :data:`ENVS`.
-        variant: only ``table4`` (the authors' code ran Table 2's change points; SPEC §2 n).
+        variant: ``table4`` (the authors' code ran Table 2's change points; SPEC §2 n), a detector control
+            (``stationary``, ``shifted``) or ``first_task``.
         time_scale: factor on every time (see the module docstring).
 
     Raises:
@@ -823,8 +828,14 @@ class ProlongedSchedule(_PiecewiseSchedule):
                 "code ran Table 2's change points, SPEC §2 n; stationary and shifted are the detector controls "
                 "of issue 12)"
             )
+        end = self._rows.total_steps
         if self.variant == "table4":
             cps, values = self._rows.segments["table4"]
+        elif self.variant == "first_task":
+            # The sizing check of a profile: the first task alone, for its window of the prolonged setting.
+            table_cps, table_values = self._rows.segments["table4"]
+            cps, values, end = table_cps[:1], table_values[:1], table_cps[1]
+            self.total_steps = scale_time(end, self.time_scale)
         elif (env, self.variant) in _CONTROLS:
             cps, values = _control_segments(self._rows, self.variant)
         else:
@@ -833,7 +844,7 @@ class ProlongedSchedule(_PiecewiseSchedule):
                              f"{', '.join(have)} only; got env {env!r}")
         phases = tuple(
             Phase(a, b, self.test_values.index(v))
-            for a, b, v in zip(cps, cps[1:] + (self._rows.total_steps,), values, strict=True)
+            for a, b, v in zip(cps, cps[1:] + (end,), values, strict=True)
         )
         self._init_segments(cps, values, phases)
 
