@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup check test bench reproduce figure report lock clean
+.PHONY: setup check test bench reproduce figure report campaign lock clean
 
 # make reproduce [PROFILE=quick|paper|smoke] [SEEDS=0-2] [WORKERS=2] [MISSING=skip|train]; make figure ID=fig10 [PROFILE=...]
 PROFILE ?= quick
@@ -50,6 +50,14 @@ figure: $(STAMP)
 	@test -n "$(ID)" || { echo "usage: make figure ID=fig10 [PROFILE=quick] (ids: make figure ID=list)"; exit 2; }
 	@if [ "$(ID)" = list ]; then $(PY) -m curiosity_paper reproduce --list; \
 	else $(PY) -m curiosity_paper reproduce --only $(ID) --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS); fi
+
+# make campaign [WORKERS=2] [RESULTS=results] [DRY_RUN=1]: train the first missing runs of paper/campaign.toml
+# (DRY_RUN=1 lists every run with its state and the CPU hours left); then `campaign --ship` moves them into
+# paper/results/.
+RESULTS ?= results
+DRY_RUN ?=
+campaign: $(STAMP)
+	$(PY) -m curiosity_paper campaign --workers $(WORKERS) --results $(RESULTS) $(if $(DRY_RUN),--dry-run)
 
 report: $(STAMP)
 	$(PY) -m curiosity_paper report --profile $(PROFILE) $(SEED_ARG)

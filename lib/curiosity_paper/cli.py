@@ -3,6 +3,8 @@
 Commands:
     reproduce       execute the manifest's notebooks with papermill (every figure and table, or --only)
     report          write paper/REPRODUCTION.md: our numbers beside the paper's, a verdict per claim
+    campaign        train the runs still to compute (paper/campaign.toml) in priority order; --dry-run lists
+                    them with their states and the CPU hours left, --ship moves finished ones to paper/results/
     run, sweep, compact
                     the library's commands (``python -m curiosity_replay run|sweep|compact``), forwarded
 
@@ -13,10 +15,10 @@ from __future__ import annotations
 
 import sys
 
-from curiosity_paper import report, reproduce
+from curiosity_paper import campaign, report, reproduce
 from curiosity_replay.experiments import cli as library_cli
 
-COMMANDS = {"reproduce": reproduce.main, "report": report.main}
+COMMANDS = {"reproduce": reproduce.main, "report": report.main, "campaign": campaign.main}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -39,7 +39,13 @@ from curiosity_paper import plots
 from curiosity_paper.render import offscreen_backend_problem
 from curiosity_replay import paths
 from curiosity_replay.experiments.config import RunConfig, available_profiles, load_config, paper_dir
-from curiosity_replay.experiments.results import ResultsStore, atomic_write_bytes, git_commit, run_id
+from curiosity_replay.experiments.results import (
+    ResultsStore,
+    RunLockedError,
+    atomic_write_bytes,
+    git_commit,
+    run_id,
+)
 from curiosity_replay.experiments.runner import Experiment, RunSpec, run_experiment
 from curiosity_replay.experiments.sweep import Job, make_jobs, parse_buffers, parse_seeds, run_sweep
 from curiosity_replay.tasks.schedules import check_env_setting
@@ -665,8 +671,10 @@ def _init_worker(slots: Any) -> None:
     os.environ.pop("CURIOSITY_REPLAY_NO_PROGRESS", None)
 
 
-def _train_job(job: Any) -> dict[str, Any]:
-    """Run one job with its progress bar (env steps done / total, steps/s, time left) on the terminal."""
+def train_one(job: Job, on_locked: str = "wait") -> dict[str, Any]:
+    """Run one job with its progress bar (env steps done / total, steps/s, time left, latest evaluation
+    returns) on the terminal. With ``on_locked="skip"`` a run that another process trains is left to it:
+    the summary then says ``"locked": True``."""
     saved = {k: os.environ.get(k) for k in ("TQDM_MININTERVAL", "CURIOSITY_REPLAY_NO_PROGRESS")}
     os.environ.setdefault("TQDM_MININTERVAL", "2")  # a 2-core machine: do not redraw more than needed
     os.environ.pop("CURIOSITY_REPLAY_NO_PROGRESS", None)  # a sweep in this process may have set it
@@ -674,7 +682,9 @@ def _train_job(job: Any) -> dict[str, Any]:
     try:
         stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
                                 checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
-                                progress=True, threads=1)
+                                progress=True, threads=1, on_locked=on_locked)
+    except RunLockedError:
+        return {"label": job.spec().label(), "locked": True, "wall_s": 0.0}
     finally:
         for key, value in saved.items():
             if value is None:
@@ -682,6 +692,20 @@ def _train_job(job: Any) -> dict[str, Any]:
             else:
                 os.environ[key] = value
     return {"label": job.spec().label(), "run_id": stored.run_id, "wall_s": time.perf_counter() - start}
+
+
+def training_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` training processes, each drawing its progress bar on a line of its own."""
+    ctx = get_context("spawn")  # as the sweep: torch and MuJoCo do not survive a fork
+    slots = ctx.Queue()
+    for i in range(workers):
+        slots.put(i)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(slots,))
+
+
+def done_line(summary: Mapping[str, Any], count: str) -> str:
+    """``[2/5] hopper/prolonged/fifo/seed0/quick done in 74 min (a278563394bd7dc4)``."""
+    return f"[{count}] {summary['label']} done in {_fmt_s(summary['wall_s'])} ({summary['run_id']})"
 
 
 def train_missing(grid: MissingGrid, *, results: Path, workers: int, progress: bool = True,
@@ -693,27 +717,20 @@ def train_missing(grid: MissingGrid, *, results: Path, workers: int, progress: b
     every = checkpoint_every or max(1, load_config(grid.env, grid.setting, grid.profile).total_steps // 10)
     jobs = [Job(grid.env, grid.setting, b, s, grid.profile, str(Path(results).resolve()), every)
             for b, s in grid.runs]
+    if not progress:
+        return run_sweep(jobs, workers=workers, progress=False)
     done: list[dict[str, Any]] = []
 
     def report(summary: dict[str, Any]) -> None:
         done.append(summary)
-        if progress:
-            print(f"[{len(done)}/{len(jobs)}] {summary['label']} done in {_fmt_s(summary['wall_s'])} "
-                  f"({summary['run_id']})", flush=True)
+        print(done_line(summary, f"{len(done)}/{len(jobs)}"), flush=True)
 
-    if not progress:
-        return run_sweep(jobs, workers=workers, progress=False)
     if workers == 1 or len(jobs) == 1:
         for job in jobs:
-            report(_train_job(job))
+            report(train_one(job))
         return done
-    ctx = get_context("spawn")  # as the sweep: torch and MuJoCo do not survive a fork
-    slots = ctx.Queue()
-    for i in range(workers):
-        slots.put(i)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(slots,)) as pool:
-        pending = {pool.submit(_train_job, job) for job in jobs}
+    with training_pool(workers) as pool:
+        pending = {pool.submit(train_one, job) for job in jobs}
         try:
             while pending:
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)

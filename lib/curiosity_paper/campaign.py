@@ -1,0 +1,421 @@
+"""The campaign: the runs still to compute, in priority order, trained a few at a time and shipped by one command.
+
+``paper/campaign.toml`` is the project's queue of work. Each ``[[entry]]`` names a grid slice (env, setting,
+profile, buffers, seeds and optional ``set`` overrides) and why it is there; the file's order is the order
+in which the runs are trained. Three operations read it:
+
+* :func:`plan` looks every run up by its id (no training, no table loading) and gives its state:
+  ``shipped`` (in ``paper/results/``), ``finished`` (in the campaign's results folder, waiting to be
+  shipped), ``training`` (a live process holds its lock), ``interrupted`` (a checkpoint resumes it) or
+  ``missing``; :func:`format_plan` adds the CPU hours left, from the speeds that finished runs of the same
+  env, profile and curiosity class recorded, or a timed probe on this machine where none did.
+* :func:`train` trains the first runs of the plan that are neither shipped, finished nor trained by another
+  process, ``workers`` at a time in plan order, each with its progress bar (steps, steps/s, time left,
+  latest evaluation returns), checkpointing every tenth of its length, so a killed campaign resumes.
+* :func:`ship` moves finished runs into ``paper/results/``: compacted, the run id recomputed from the stored
+  configuration, every table checked against its recorded sha256, copied under a temporary name and renamed,
+  so a shipped run is never half-written; the source folder goes only after the copy checks out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import tomllib
+from collections.abc import Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from curiosity_paper import reproduce
+from curiosity_replay import paths
+from curiosity_replay.experiments.config import load_config
+from curiosity_replay.experiments.livelog import CSV_NAME
+from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore, compact_run, run_id
+from curiosity_replay.experiments.runner import CURIOSITY_BUFFERS
+from curiosity_replay.experiments.status import run_status
+from curiosity_replay.experiments.sweep import EXECUTORS, Job, job_run_id, parse_buffers, parse_seeds, run_sweep
+
+#: The keys an ``[[entry]]`` of the campaign file may hold (``set`` and ``why`` are optional).
+ENTRY_KEYS = ("env", "setting", "profile", "buffers", "seeds", "set", "why")
+#: The states of a planned run, in the order of the work (see the module docstring).
+STATES = ("shipped", "finished", "training", "interrupted", "missing")
+#: States whose runs the campaign trains (an ``interrupted`` run resumes from its checkpoint).
+TO_TRAIN = ("interrupted", "missing")
+
+
+def campaign_file() -> Path:
+    """``paper/campaign.toml`` of the paper directory in use (:func:`curiosity_replay.paths.paper_dir`)."""
+    return paths.paper_dir() / "campaign.toml"
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One ``[[entry]]`` of the campaign file: the runs (buffer x seed) of one (env, setting, profile, set)."""
+
+    env: str
+    setting: str
+    profile: str
+    buffers: tuple[str, ...]
+    seeds: tuple[int, ...]
+    overrides: tuple[tuple[str, Any], ...] = ()
+    why: str = ""
+
+    def title(self) -> str:
+        extra = "".join(f" --set {k}={v}" for k, v in self.overrides)
+        return (f"{self.env}/{self.setting}/{self.profile} {','.join(self.buffers)} "
+                f"seeds {','.join(map(str, self.seeds))}{extra}")
+
+    def jobs(self, results: Path) -> list[Job]:
+        """One job per (buffer, seed), checkpointing every tenth of the run's length."""
+        cfg = load_config(self.env, self.setting, self.profile, dict(self.overrides) or None)
+        every = max(1, cfg.total_steps // 10)
+        return [Job(self.env, self.setting, b, s, self.profile, str(results), every, self.overrides)
+                for b in self.buffers for s in self.seeds]
+
+
+def _entry(raw: Any, where: str) -> Entry:
+    """An :class:`Entry` from one table of the campaign file, every field checked (``where`` names it)."""
+    if not isinstance(raw, dict):
+        raise ValueError(f"{where} is not a table; write [[entry]] with env, setting, profile, buffers, seeds")
+    unknown = sorted(set(raw) - set(ENTRY_KEYS))
+    missing = [k for k in ENTRY_KEYS[:5] if k not in raw]
+    if unknown or missing:
+        raise ValueError(f"{where}: unknown keys {unknown} / missing keys {missing}; an entry has "
+                         f"{', '.join(ENTRY_KEYS[:5])} and optionally set, why")
+    for key in ("env", "setting", "profile"):
+        if not isinstance(raw[key], str):
+            raise ValueError(f"{where}: {key} must be a string; got {raw[key]!r}")
+    overrides = raw.get("set", {})
+    if not isinstance(overrides, dict):
+        raise ValueError(f"{where}: set must be a table of config overrides, e.g. set = {{ time_scale = 1.0 }}")
+    buffers = raw["buffers"] if isinstance(raw["buffers"], (str, list)) else None
+    seeds = raw["seeds"]
+    if buffers is None or not isinstance(seeds, (str, int)) or isinstance(seeds, bool):
+        raise ValueError(f"{where}: buffers is 'all', 'fifo,hrb' or a list of names, seeds is '0-2', '0,3' or "
+                         f"an integer; got buffers={raw['buffers']!r}, seeds={seeds!r}")
+    try:
+        frozen = tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in overrides.items()))
+        entry = Entry(raw["env"], raw["setting"], raw["profile"], tuple(parse_buffers(buffers)),
+                      tuple(parse_seeds(str(seeds))), frozen, str(raw.get("why", "")))
+        load_config(entry.env, entry.setting, entry.profile, dict(frozen) or None)
+    except (ValueError, FileNotFoundError) as err:
+        raise ValueError(f"{where}: {err}") from None
+    return entry
+
+
+def load_campaign(path: str | os.PathLike[str] | None = None) -> list[Entry]:
+    """The entries of the campaign file ``path`` (default :func:`campaign_file`), in the file's order.
+
+    The file is TOML data (never executed): a list ``[[entry]]`` of tables with the keys of
+    :data:`ENTRY_KEYS`. Every entry is resolved to its configuration here, so a typo fails before any work.
+
+    Raises:
+        FileNotFoundError: no such file.
+        ValueError: not TOML, no entries, or an entry with an unknown or missing key or a bad value (the
+            message names the file and the entry's number).
+    """
+    file = Path(path) if path is not None else campaign_file()
+    if not file.is_file():
+        raise FileNotFoundError(f"campaign file {file} does not exist; pass --file <campaign.toml>")
+    try:
+        data = tomllib.loads(file.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{file} is not valid TOML: {err}") from None
+    extra = sorted(set(data) - {"entry"})
+    if extra or not isinstance(data.get("entry"), list) or not data["entry"]:
+        raise ValueError(f"{file}: the campaign is a list of [[entry]] tables and nothing else; found keys "
+                         f"{sorted(data)}")
+    return [_entry(raw, f"{file} entry {i}") for i, raw in enumerate(data["entry"], 1)]
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """One run of the campaign and where it stands (``state`` is one of :data:`STATES`)."""
+
+    entry: int  # 1-based number of its entry in the campaign file
+    job: Job
+    run_id: str
+    state: str
+    step: int | None = None
+    total_steps: int | None = None
+    steps_per_s: float | None = None
+
+    @property
+    def name(self) -> str:
+        return f"{self.job.buffer}/seed{self.job.seed}"
+
+    @property
+    def curiosity(self) -> bool:
+        return self.job.buffer in CURIOSITY_BUFFERS
+
+
+def plan(entries: Sequence[Entry], results: str | os.PathLike[str],
+         shipped: str | os.PathLike[str] | None = None) -> list[PlannedRun]:
+    """Every run of ``entries`` once (the first entry that lists it), with its state, in campaign order."""
+    root = Path(results).resolve()
+    shipped_store = ResultsStore(shipped if shipped is not None else paths.shipped_results_dir())
+    store = ResultsStore(root)
+    out: list[PlannedRun] = []
+    seen: set[str] = set()
+    for number, entry in enumerate(entries, 1):
+        for job in entry.jobs(root):
+            rid = job_run_id(job)
+            if rid in seen:
+                continue
+            seen.add(rid)
+            out.append(_planned(number, job, rid, store, shipped_store))
+    return out
+
+
+def _planned(number: int, job: Job, rid: str, store: ResultsStore, shipped: ResultsStore) -> PlannedRun:
+    if shipped.is_complete(rid):
+        return PlannedRun(number, job, rid, "shipped")
+    if store.is_complete(rid):
+        return PlannedRun(number, job, rid, "finished")
+    if not (store.run_dir(rid).is_dir() or store.checkpoint_file(rid).is_file()):
+        return PlannedRun(number, job, rid, "missing")
+    status = run_status(store, rid)
+    state = {"training": "training", "interrupted": "interrupted"}.get(status.state, "missing")
+    step = status.checkpoint_step if state == "interrupted" and status.checkpoint_step is not None else status.step
+    return PlannedRun(number, job, rid, state, step, status.total_steps, status.steps_per_s)
+
+
+# ------------------------------------------------------------------------------------------- cost
+def recorded_speeds(stores: Sequence[ResultsStore]) -> dict[tuple[str, str, bool], float]:
+    """Median env steps per wall second (evaluations included) of the finished runs in ``stores``, keyed by
+    (env, profile, whether the buffer trains the curiosity ensemble), from each ``run.json``."""
+    rates: dict[tuple[str, str, bool], list[float]] = {}
+    for store in stores:
+        root = Path(store.root)
+        for meta_path in sorted(root.glob("*/run.json")) if root.is_dir() else ():
+            try:
+                meta = json.loads(meta_path.read_text())
+                key = (meta["env"], meta["profile"], meta["buffer"] in CURIOSITY_BUFFERS)
+                rates.setdefault(key, []).append(meta["config"]["total_steps"] / meta["wall_time_s"])
+            except (OSError, ValueError, KeyError, TypeError, ZeroDivisionError):
+                continue  # a run being written, or not a run: it only informs the estimate
+    return {key: statistics.median(values) for key, values in rates.items()}
+
+
+def seconds_left(runs: Sequence[PlannedRun], speeds: Mapping[tuple[str, str, bool], float],
+                 probe: bool = True) -> dict[str, tuple[float, str]]:
+    """Run id -> (wall seconds left on one core, where the speed came from) for every run still to train.
+
+    The speed is the run's own heartbeat while it trains, else the recorded median of its class
+    (:func:`recorded_speeds`), else (with ``probe``) a timed probe of a real run on this machine
+    (:func:`curiosity_paper.reproduce.probe_speed`: SAC and curiosity updates, so an upper bound for
+    buffers without curiosity). A run with no speed from any of these is left out.
+    """
+    probed: dict[tuple[str, str], float] = {}
+    out: dict[str, tuple[float, str]] = {}
+    for run in runs:
+        if run.state in ("shipped", "finished"):
+            continue
+        cfg = load_config(run.job.env, run.job.setting, run.job.profile, dict(run.job.overrides) or None)
+        left = cfg.total_steps - (run.step or 0)
+        key = (run.job.env, run.job.profile, run.curiosity)
+        if run.state == "training" and run.steps_per_s:
+            out[run.run_id] = (left / run.steps_per_s, "its heartbeat")
+        elif key in speeds:
+            out[run.run_id] = (left / speeds[key], "recorded runs")
+        elif probe:
+            pkey = (run.job.env, run.job.profile)
+            if pkey not in probed:
+                p = reproduce.probe_speed(*pkey)
+                n_evals = cfg.total_steps // cfg.eval_interval + 1
+                probed[pkey] = cfg.total_steps / (cfg.total_steps / p.steps_per_s + n_evals * p.eval_s)
+            out[run.run_id] = (left / probed[pkey], "probe")
+    return out
+
+
+def _latest_returns(store: ResultsStore, rid: str) -> str:
+    """``R0=812 R1=40 R2=3 at 30,000``: the last evaluation in a run's live CSV ('' when none yet)."""
+    path = store.run_dir(rid) / CSV_NAME
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()[1:]
+    except OSError:
+        return ""
+    last: dict[str, float] = {}
+    at = None
+    for line in reversed(lines):
+        step, tag, value = (line.split(",") + ["", ""])[:3]
+        if not tag.startswith("eval/return/task"):
+            continue
+        if at is None:
+            at = step
+        if step != at:
+            break
+        last[tag.removeprefix("eval/return/task")] = float(value)
+    return " ".join(f"R{k}={v:.0f}" for k, v in sorted(last.items())) + (f" at {int(at):,}" if at else "")
+
+
+def format_plan(entries: Sequence[Entry], runs: Sequence[PlannedRun], left: Mapping[str, tuple[float, str]],
+                results: Path, workers: int) -> str:
+    """The ``--dry-run`` text: each entry with its runs' states, then the CPU hours left in all."""
+    store = ResultsStore(results)
+    lines = [f"campaign: {len(runs)} runs in {len(entries)} entries; results folder {results}"]
+    for number, entry in enumerate(entries, 1):
+        lines.append(f"{number}. {entry.title()}" + (f": {entry.why}" if entry.why else ""))
+        for run in (r for r in runs if r.entry == number):
+            where = run.state
+            if run.state in ("training", "interrupted") and run.step is not None:
+                where += f" at step {run.step:,}" + (f"/{run.total_steps:,}" if run.total_steps else "")
+                returns = _latest_returns(store, run.run_id)
+                where += f" ({returns})" if returns else ""
+            cost = left.get(run.run_id)
+            est = f", ~{cost[0] / 3600:.1f} CPU h left ({cost[1]})" if cost else ""
+            lines.append(f"   {run.name:<14} {run.run_id}  {where}{est}")
+    counts = {s: sum(r.state == s for r in runs) for s in STATES}
+    hours = sum(s for s, _ in left.values()) / 3600
+    unknown = sum(r.state not in ("shipped", "finished") and r.run_id not in left for r in runs)
+    lines.append(", ".join(f"{n} {s}" for s, n in counts.items()) +
+                 f"; about {hours:.1f} CPU hours left, {hours / max(workers, 1):.1f} h on {workers} workers" +
+                 (f" ({unknown} runs without an estimate)" if unknown else ""))
+    if counts["finished"]:
+        lines.append(f"ship the finished runs: {reproduce.cli_prefix().replace('curiosity_replay', 'curiosity_paper')}"
+                     f" campaign --results {results} --ship")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------------ train
+def next_run(entries: Sequence[Entry], results: Path, shipped: str | os.PathLike[str] | None = None,
+             busy: frozenset[str] = frozenset()) -> PlannedRun | None:
+    """The first run of the plan that is :data:`TO_TRAIN` and not in ``busy`` (``None``: nothing is left)."""
+    return next((r for r in plan(entries, results, shipped) if r.state in TO_TRAIN and r.run_id not in busy), None)
+
+
+def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor: str = "local",
+          address: str | None = None, limit: int | None = None,
+          shipped: str | os.PathLike[str] | None = None) -> list[dict[str, Any]]:
+    """Train the runs of the plan that are :data:`TO_TRAIN`, in plan order, ``workers`` at a time.
+
+    The plan is read again before each run starts, so a run that another process (a second campaign, a
+    sweep) took up meanwhile is left to it, and a run shipped meanwhile is not trained again. ``limit``
+    caps how many runs this call starts. With ``executor="ray"`` the runs to train go to the cluster as one
+    sweep (:func:`curiosity_replay.experiments.sweep.run_sweep`).
+    """
+    if executor == "ray":
+        jobs = [r.job for r in plan(entries, results, shipped) if r.state in TO_TRAIN][:limit]
+        return run_sweep(jobs, workers=workers, executor="ray", address=address) if jobs else []
+    done: list[dict[str, Any]] = []
+    in_flight: dict[Future[dict[str, Any]], str] = {}
+    with reproduce.training_pool(workers) as pool:
+        while True:
+            while len(in_flight) < workers and (limit is None or len(done) + len(in_flight) < limit):
+                run = next_run(entries, results, shipped, frozenset(in_flight.values()))
+                if run is None:
+                    break
+                print(f"campaign entry {run.entry}: {run.job.spec().label()} ({run.run_id}, {run.state})", flush=True)
+                in_flight[pool.submit(reproduce.train_one, run.job, "skip")] = run.run_id
+            if not in_flight:
+                return done
+            finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+            for future in finished:
+                del in_flight[future]
+                summary = future.result()
+                if not summary.get("locked"):
+                    done.append(summary)
+                    print(reproduce.done_line(summary, f"{len(done)} trained"), flush=True)
+
+
+# ------------------------------------------------------------------------------------------- ship
+def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
+         shipped: str | os.PathLike[str] | None = None) -> list[str]:
+    """Move the finished runs ``run_ids`` of ``results`` into ``shipped`` (default ``paper/results/``).
+
+    Each run is compacted (:func:`~curiosity_replay.experiments.results.compact_run`), its id recomputed
+    from the configuration, buffer and seed its ``run.json`` stores, and every table read and checked
+    against its recorded sha256, before it is copied to a temporary folder beside its target and renamed;
+    the source is removed last. Returns the lines that say what was shipped.
+
+    Raises:
+        FileNotFoundError: a run that ``results`` does not hold finished.
+        CorruptResultsError: a run whose id does not match its configuration or whose table does not match
+            its hash (nothing of it is shipped).
+        FileExistsError: ``shipped`` already holds that run id with other contents.
+    """
+    src_store = ResultsStore(results)
+    dst_root = Path(shipped if shipped is not None else paths.shipped_results_dir())
+    lines = []
+    for rid in run_ids:
+        compact_run(src_store.run_dir(rid))
+        run = src_store.load(rid)
+        meta = run.meta
+        if run_id(meta["config"], meta["buffer"], int(meta["seed"])) != rid:
+            raise CorruptResultsError(f"{run.path}: its run.json configuration hashes to another run id than "
+                                      f"{rid}; it is not shipped")
+        for name in run.tables:
+            run.table(name)  # raises CorruptResultsError on a table that does not match its sha256
+        target = dst_root / rid
+        if target.exists():
+            if ResultsStore(dst_root).is_complete(rid) and _same_files(run.path, target):
+                shutil.rmtree(run.path)
+                lines.append(f"{rid}: already shipped with the same files; removed from {src_store.root}")
+                continue
+            raise FileExistsError(f"{target} exists with other contents; compare it with {run.path} by hand")
+        staging = dst_root / f".{rid}.shipping"
+        shutil.rmtree(staging, ignore_errors=True)
+        shutil.copytree(run.path, staging, ignore=shutil.ignore_patterns("live.csv", "progress.json", ".*"))
+        os.replace(staging, target)
+        ResultsStore(dst_root).load(rid)  # the shipped copy reads back as a finished run
+        shutil.rmtree(run.path)
+        size = sum(p.stat().st_size for p in target.iterdir())
+        lines.append(f"{rid}: {meta['env']}/{meta['setting']}/{meta['buffer']}/seed{meta['seed']}/{meta['profile']}"
+                     f" shipped to {target} ({size / 1e6:.2f} MB, {meta['wall_time_s']:.0f} s wall)")
+    return lines
+
+
+def _same_files(a: Path, b: Path) -> bool:
+    names = sorted(p.name for p in b.iterdir())
+    return all((a / n).is_file() and (a / n).read_bytes() == (b / n).read_bytes() for n in names)
+
+
+# ------------------------------------------------------------------------------------ command line
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m curiosity_paper campaign", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--file", default=None, help=f"the campaign file (default {campaign_file()})")
+    parser.add_argument("--results", default=None,
+                        help=f"results folder of the campaign's runs, may lie outside the clone "
+                             f"(default {paths.results_dir()})")
+    parser.add_argument("--workers", type=int, default=2, help="runs at a time (one core each; default 2)")
+    parser.add_argument("--executor", default="local", choices=EXECUTORS)
+    parser.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
+    parser.add_argument("--limit", type=int, default=None, help="start at most this many runs (the first ones)")
+    parser.add_argument("--dry-run", action="store_true", help="list every run with its state and the CPU hours left")
+    parser.add_argument("--no-probe", action="store_true",
+                        help="with --dry-run: no timed probe for classes of runs without a recorded speed")
+    parser.add_argument("--ship", nargs="*", metavar="RUN_ID", default=None,
+                        help="move finished runs (default: every finished run of the campaign) into paper/results/")
+    args = parser.parse_args(argv)
+    for name in ("workers", "limit"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            parser.error(f"--{name} must be >= 1; got {value}")
+    results = Path(args.results or paths.results_dir()).resolve()
+    try:
+        entries = load_campaign(args.file)
+        runs = plan(entries, results)
+        if args.ship is not None:
+            rids = args.ship or [r.run_id for r in runs if r.state == "finished"]
+            print("\n".join(ship(rids, results)) or "no finished run to ship")
+            return 0
+        if args.dry_run:
+            speeds = recorded_speeds([ResultsStore(paths.shipped_results_dir()), ResultsStore(results)])
+            print(format_plan(entries, runs, seconds_left(runs, speeds, probe=not args.no_probe), results,
+                              args.workers))
+            return 0
+        ResultsStore(results).check_writable()
+        done = train(entries, results, workers=args.workers, executor=args.executor, address=args.address,
+                     limit=args.limit)
+        print(f"{len(done)} runs trained into {results}; ship them with --ship")
+        return 0
+    except (ValueError, FileNotFoundError, FileExistsError) as err:
+        parser.exit(2, f"error: {err}\n")
+    return 2
+

@@ -1,0 +1,141 @@
+"""The campaign (paper/campaign.toml, ``python -m curiosity_paper campaign``): its file, its plan, training and shipping."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from curiosity_paper import campaign
+from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore
+
+SMOKE_ENTRY = """
+[[entry]]
+env = "pendulum"
+setting = "prolonged"
+profile = "smoke"
+buffers = ["fifo"]
+seeds = 0
+why = "a run of seconds"
+"""
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "campaign.toml"
+    path.write_text(text)
+    return path
+
+
+def test_the_shipped_campaign_resolves_and_keeps_the_projects_order():
+    entries = campaign.load_campaign()
+    keys = [(e.env, e.setting, e.profile) for e in entries]
+    # Sizing comes before any grid of its environment, and the paper-profile Pendulum frequent runs
+    # that were in progress come before the other environments' grids.
+    first_grid = {env: min(i for i, k in enumerate(keys) if k[0] == env and k[1] != "prolonged_first")
+                  for env in ("hopper", "walker2d", "metaworld")}
+    for env, at in first_grid.items():
+        assert keys.index((env, "prolonged_first", "quick")) < at
+    assert keys.index(("pendulum", "frequent", "paper")) < min(first_grid.values())
+    assert entries[keys.index(("pendulum", "frequent", "paper"))].buffers == ("hcb", "hrbts")
+    assert all(e.why for e in entries)
+
+
+@pytest.mark.parametrize(("body", "message"), [
+    (SMOKE_ENTRY.replace('why =', 'whyy ='), "unknown keys ['whyy']"),
+    (SMOKE_ENTRY.replace('seeds = 0\n', ''), "missing keys ['seeds']"),
+    (SMOKE_ENTRY.replace('["fifo"]', '["fifo", "lifo"]'), "unknown buffer"),
+    (SMOKE_ENTRY.replace('"prolonged"', '"prolongued"'), "prolongued"),
+    (SMOKE_ENTRY.replace('seeds = 0', 'seeds = "2-1"'), "runs backwards"),
+    (SMOKE_ENTRY + 'set = { eval_episodes = 0 }\n', "eval_episodes"),
+    (SMOKE_ENTRY.replace('seeds = 0', 'seeds = true'), "seeds is"),
+    ("title = 'x'\n" + SMOKE_ENTRY, "nothing else"),
+    ("[[entry]\n", "not valid TOML"),
+])
+def test_a_bad_campaign_file_fails_at_once_naming_the_entry(tmp_path, body, message):
+    with pytest.raises(ValueError, match="entry 1|TOML|nothing else") as err:
+        campaign.load_campaign(write(tmp_path, body))
+    assert message in str(err.value)
+
+
+def test_a_missing_campaign_file_says_which(tmp_path):
+    with pytest.raises(FileNotFoundError, match="--file"):
+        campaign.load_campaign(tmp_path / "none.toml")
+
+
+def test_a_run_listed_twice_is_planned_once_for_its_first_entry(tmp_path):
+    entries = campaign.load_campaign(write(tmp_path, SMOKE_ENTRY + SMOKE_ENTRY.replace('["fifo"]', '"fifo,hrb"')))
+    runs = campaign.plan(entries, tmp_path / "results", tmp_path / "shipped")
+    assert [(r.entry, r.name, r.state) for r in runs] == [(1, "fifo/seed0", "missing"), (2, "hrb/seed0", "missing")]
+
+
+def test_an_interrupted_run_is_planned_for_training(tmp_path):
+    entries = campaign.load_campaign(write(tmp_path, SMOKE_ENTRY))
+    [run] = campaign.plan(entries, tmp_path / "results", tmp_path / "shipped")
+    checkpoint = ResultsStore(tmp_path / "results").checkpoint_file(run.run_id)
+    checkpoint.parent.mkdir(parents=True)
+    checkpoint.write_bytes(b"")
+    [again] = campaign.plan(entries, tmp_path / "results", tmp_path / "shipped")
+    assert again.state == "interrupted" and again.state in campaign.TO_TRAIN
+
+
+@pytest.mark.slow
+def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
+    """A smoke run trained by the campaign, listed as finished, shipped (checked, moved), then listed as shipped."""
+    entries = campaign.load_campaign(write(tmp_path, SMOKE_ENTRY))
+    results, shipped = (tmp_path / "results").resolve(), tmp_path / "shipped"
+    [summary] = campaign.train(entries, results, workers=1, shipped=shipped)
+    rid = summary["run_id"]
+    assert "done in" in capsys.readouterr().out
+    [run] = campaign.plan(entries, results, shipped)
+    assert (run.run_id, run.state) == (rid, "finished")
+    text = campaign.format_plan(entries, [run], {}, results, 2)
+    assert f"fifo/seed0     {rid}  finished" in text and "--ship" in text
+    assert campaign.train(entries, results, workers=1, shipped=shipped) == []  # nothing left to train
+
+    # A table that does not match its recorded hash is refused, and nothing is shipped.
+    backup = tmp_path / "backup"
+    shutil.copytree(results / rid, backup)
+    eval_table = results / rid / "eval.parquet"
+    eval_table.write_bytes(eval_table.read_bytes()[:-8] + b"\0" * 8)
+    with pytest.raises(CorruptResultsError):
+        campaign.ship([rid], results, shipped)
+    assert not (shipped / rid).exists()
+    shutil.rmtree(results / rid)
+    shutil.copytree(backup, results / rid)
+
+    [line] = campaign.ship([rid], results, shipped)
+    assert "shipped to" in line and not (results / rid).exists()
+    stored = ResultsStore(shipped).load(rid)
+    assert stored.meta["run_id"] == rid and not (shipped / rid / "live.csv").exists()
+    assert all(stored.table(name) is not None for name in stored.tables)
+    [run] = campaign.plan(entries, results, shipped)
+    assert run.state == "shipped"
+
+
+def test_ship_refuses_a_run_whose_configuration_hashes_elsewhere(tmp_path):
+    """The run id is recomputed from run.json: a sidecar edited by hand cannot ship under the old id."""
+    src = next(p for p in sorted(Path("paper/results").iterdir()) if (p / "run.json").is_file())
+    results = tmp_path / "results"
+    shutil.copytree(src, results / src.name)
+    meta = json.loads((results / src.name / "run.json").read_text())
+    meta["seed"] = int(meta["seed"]) + 100
+    (results / src.name / "run.json").write_text(json.dumps(meta))
+    with pytest.raises(CorruptResultsError, match="hashes to another run id"):
+        campaign.ship([src.name], results, tmp_path / "shipped")
+    assert not (tmp_path / "shipped" / src.name).exists()
+
+
+def test_dry_run_cli_lists_states_and_hours(tmp_path, capsys):
+    path = write(tmp_path, SMOKE_ENTRY)
+    assert campaign.main(["--file", str(path), "--results", str(tmp_path / "r"), "--dry-run", "--no-probe"]) == 0
+    out = capsys.readouterr().out
+    assert "1. pendulum/prolonged/smoke fifo seeds 0: a run of seconds" in out
+    assert "fifo/seed0" in out and "missing" in out and "CPU hours left" in out
+
+
+def test_cli_refuses_bad_numbers(tmp_path):
+    with pytest.raises(SystemExit) as err:
+        campaign.main(["--workers", "0", "--dry-run"])
+    assert err.value.code == 2
