@@ -131,3 +131,30 @@ def test_the_checker_sees_upward_and_deferred_imports(tmp_path: Path) -> None:
     src = tmp_path / "x.py"
     src.write_text("from curiosity_replay import paths\n\ndef f():\n    from curiosity_paper import report\n")
     assert project_imports(src) == [("curiosity_replay.paths", False, 1), ("curiosity_paper.report", True, 4)]
+
+
+def test_names_loaded_on_first_use_are_visible_edges() -> None:
+    """The package's lazy names (``curiosity_replay.ON_FIRST_USE``) are edges too: each names a module of the
+    tree in a room the package may import, and resolves to that module's object."""
+    import importlib
+
+    import curiosity_replay
+
+    for name, module in curiosity_replay.ON_FIRST_USE.items():
+        assert is_module(module), module
+        assert RANKS[room(module)] <= RANKS["curiosity_replay"], module
+        assert name in curiosity_replay.__all__
+        assert getattr(curiosity_replay, name) is getattr(importlib.import_module(module), name)
+    with pytest.raises(AttributeError, match="no attribute 'not_a_name'"):
+        curiosity_replay.not_a_name  # noqa: B018
+
+
+def test_importing_the_package_loads_no_table_or_plotting_library() -> None:
+    """``import curiosity_replay`` (and the buffers) stays light: the heavy libraries load when used."""
+    import subprocess
+    import sys
+
+    code = ("import sys, curiosity_replay; from curiosity_replay.algos.buffers import make_buffer; "
+            "print(sorted(m for m in ('pandas', 'pyarrow', 'mujoco', 'matplotlib', 'seaborn') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="/")
+    assert out.stdout.strip() == "[]"

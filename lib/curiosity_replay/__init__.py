@@ -18,17 +18,37 @@ the benchmarks live in the repository's ``benchmarks/``. The names below are the
 package registers the Gymnasium ids (``gymnasium.make("curiosity_replay:curiosity_replay/Pendulum-prolonged-v0")``).
 """
 
+import importlib
+from typing import Any
+
 from curiosity_replay.algos.buffers import BUFFER_NAMES, PAPER_BUFFERS, Batch, ReplayBuffer, make_buffer
 from curiosity_replay.algos.curiosity import CuriosityEnsemble
 from curiosity_replay.algos.detector import SNRDetector, detect
 from curiosity_replay.algos.sac import SAC, SACConfig
 from curiosity_replay.experiments.config import RunConfig, load_config
-from curiosity_replay.experiments.results import ResultsStore
-from curiosity_replay.experiments.runner import run_experiment
-from curiosity_replay.experiments.status import folder_status
-from curiosity_replay.experiments.sweep import make_jobs, run_sweep
 from curiosity_replay.tasks.envs import SCHEDULED_IDS, ScheduledEnv, make_env
 from curiosity_replay.tasks.schedules import Schedule, make_schedule
+
+#: Public names loaded on first use, with their modules: the results store and the run machinery read and
+#: write parquet tables (pandas, pyarrow: seconds of import), which a user of the buffers, the detector or
+#: the envs never needs. ``tests/test_layers.py`` reads these edges too.
+ON_FIRST_USE: dict[str, str] = {
+    "ResultsStore": "curiosity_replay.experiments.results",
+    "run_experiment": "curiosity_replay.experiments.runner",
+    "folder_status": "curiosity_replay.experiments.status",
+    "make_jobs": "curiosity_replay.experiments.sweep",
+    "run_sweep": "curiosity_replay.experiments.sweep",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """A name of :data:`ON_FIRST_USE`, imported from its module the first time it is asked for (PEP 562)."""
+    module = ON_FIRST_USE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'curiosity_replay' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
 
 __all__ = [
     "BUFFER_NAMES", "PAPER_BUFFERS", "Batch", "ReplayBuffer", "make_buffer",
