@@ -5,6 +5,7 @@ Commands:
     report          write paper/REPRODUCTION.md: our numbers beside the paper's, a verdict per claim
     campaign        train the runs still to compute (paper/campaign.toml) in priority order; --dry-run lists
                     them with their states and the CPU hours left, --ship moves finished ones to paper/results/
+    sizing          whether each profile's first window is long enough for SAC to learn the first task
     run, sweep, compact
                     the library's commands (``python -m curiosity_replay run|sweep|compact``), forwarded
 
@@ -15,13 +16,16 @@ from __future__ import annotations
 
 import sys
 
-from curiosity_paper import campaign, report, reproduce
+from curiosity_paper import campaign, report, reproduce, sizing
 from curiosity_replay.experiments import cli as library_cli
 
-COMMANDS = {"reproduce": reproduce.main, "report": report.main, "campaign": campaign.main}
+COMMANDS = {"reproduce": reproduce.main, "report": report.main, "campaign": campaign.main,
+            "sizing": sizing.main}
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m curiosity_paper``: the artifact's commands (:data:`COMMANDS`) by name; any other command is
+    handed to the library's command line, so one entry point reaches both. Returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in COMMANDS:
         return int(COMMANDS[argv[0]](argv[1:]) or 0)
