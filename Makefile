@@ -66,10 +66,10 @@ report: $(STAMP)
 lock:
 	rm -rf /tmp/curiosity_replay_lock && $(PYTHON_SYSTEM) -m venv /tmp/curiosity_replay_lock
 	/tmp/curiosity_replay_lock/bin/pip install --quiet torch==2.13.0 gymnasium mujoco==3.3.0 metaworld==3.1.1 \
-	    packaging jupyter ipykernel papermill seaborn pandas numpy scipy tqdm pytest stable-baselines3 ray \
+	    packaging jupyter ipykernel papermill seaborn pandas numpy scipy tqdm pytest hypothesis stable-baselines3 ray \
 	    pyarrow matplotlib mypy ruff setuptools tensorboard
 	{ sed -n '1,3p' environment.lock; /tmp/curiosity_replay_lock/bin/pip freeze --all | grep -v '^pip==' \
 	    | sed 's/^torch==2.13.0+cpu/torch==2.13.0/'; } > environment.lock.new && mv environment.lock.new environment.lock
 
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) .pytest_cache .hypothesis

@@ -1,4 +1,4 @@
-"""``python -m benchmarks {buffers,learner} [ARGS...]`` from the repository root; the benchmark's own parser
+"""``python -m benchmarks {buffers,detectors,learner} [ARGS...]`` from the repository root; the benchmark's own parser
 reads ARGS (``python -m benchmarks learner --help``)."""
 
 from __future__ import annotations
@@ -6,18 +6,20 @@ from __future__ import annotations
 import argparse
 import sys
 
-from benchmarks import buffers, learner
+from benchmarks import buffers, detectors, learner
 
-BENCHES = {"buffers": buffers.main, "learner": learner.main}
+BENCHES = {"buffers": buffers.main, "detectors": detectors.main, "learner": learner.main}
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark named first (:data:`BENCHES`) with the remaining arguments; its exit status."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks",
-                                     description="Performance benchmarks against a peer measured in the same run. "
+                                     description="Benchmarks against a peer measured in the same run. "
                                                  "`python -m benchmarks <which> --help` lists the options of one.")
     parser.add_argument("which", choices=sorted(BENCHES),
-                        help="buffers: insert / sample rates beside Stable-Baselines3's ReplayBuffer; learner: SAC "
-                             "env steps per second beside Stable-Baselines3's SAC")
+                        help="buffers: insert / sample rates beside Stable-Baselines3's ReplayBuffer; detectors: task "
+                             "separators replayed on the recorded curiosity streams beside the paper's SNR rule; "
+                             "learner: SAC env steps per second beside Stable-Baselines3's SAC")
     parser.add_argument("args", nargs=argparse.REMAINDER, help="options of the benchmark")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     return int(BENCHES[args.which](args.args) or 0)

@@ -55,6 +55,9 @@ def _stream(obs_dim: int, act_dim: int, length: int, seed: int) -> dict[str, np.
 
 def bench_ours(name: str, capacity: int, obs_dim: int, act_dim: int, adds: int, samples: int,
                batch_size: int, repeats: int) -> dict[str, Any]:
+    """Time our buffer ``name``: a batch fill to 1.5x ``capacity`` over three tasks, then the median
+    microseconds of one single ``add`` and of one ``sample(batch_size)`` handed to torch, over ``repeats``
+    rounds of ``adds`` and ``samples`` calls. Returns buffer, len, fill_s, add_us and sample_us."""
     import torch
 
     params: dict[str, Any] = {"n": 2000, "k": 30_000, "m": 0.2} if name in ("hrbts", "hcb_ts") else {}
@@ -85,6 +88,8 @@ def bench_ours(name: str, capacity: int, obs_dim: int, act_dim: int, adds: int, 
 
 def bench_sb3(capacity: int, obs_dim: int, act_dim: int, adds: int, samples: int, batch_size: int,
               repeats: int) -> dict[str, Any]:
+    """The same measurement as :func:`bench_ours` on Stable-Baselines3's ``ReplayBuffer`` (filled one add at a
+    time: it has no batch add), on the same stream, in the same process."""
     from gymnasium import spaces
     from stable_baselines3.common.buffers import ReplayBuffer
 
@@ -130,6 +135,7 @@ def _summary(rows: list[dict[str, Any]], sb3: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m benchmarks buffers``: every buffer beside SB3's, as a table or ``--json``; 0 on success."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks buffers", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--capacity", type=int, default=100_000)

@@ -13,12 +13,12 @@ Usage: ``python -m benchmarks learner [--steps 3000] [--threads 1] [--json]``.
 Recorded results (date, machine, command, numbers, commit) are in ``benchmarks/README.md``;
 ``--record FILE`` appends this run's result to a CSV file.
 
-``--json`` also gives, for the same run (issue 17): ``step_roofline`` and ``step_roofline_curiosity``,
+``--json`` also gives, for the same run: ``step_roofline`` and ``step_roofline_curiosity``,
 the matrix-product FLOPs of one whole env step (act and update; with curiosity also the score and the
 ensemble step) over (the peak of the 512x256x256 float32 products, ``mm`` or ``bmm``, measured in the
 same run x the measured step time); ``step_ms_breakdown`` (and ``..._curiosity``), the milliseconds per
-timed step spent in env, act, buffer, update and curiosity; and ``targets``, issue 17's thresholds,
-which the table prints beside the measured values. ``--device cuda`` runs every engine on the GPU
+timed step spent in env, act, buffer, update and curiosity; and ``targets``, the project's speed goals
+(:data:`TARGETS`), which the table prints beside the measured values. ``--device cuda`` runs every engine on the GPU
 (our SAC, our curiosity ensemble and SB3); there the breakdown charges queued device work to the part
 that next waits for the device (``act``).
 
@@ -60,7 +60,9 @@ HIDDEN = (256, 256)
 LR = 3e-4
 #: Parts of an env step in ``step_ms_breakdown``.
 PARTS = ("env", "act", "buffer", "update", "curiosity")
-#: Targets of issue 17, printed beside the measured values (never asserted in a timed test).
+#: The project's speed goals for one env step, printed beside the measured values: how close a step comes to
+#: the measured matrix-product peak, and how much faster than SB3 it is. Never asserted in a timed test, since
+#: a shared machine's speed changes from run to run.
 TARGETS = {"step_roofline": 0.85, "step_roofline_curiosity": 0.85, "ratio": 2.2, "curiosity_ratio": 1.4}
 
 
@@ -151,7 +153,7 @@ class OursEngine:
     """
 
     def __init__(self, seed: int, precision: str, curiosity_members: int = 0, action_limit: float = 1.0,
-                 device: str = "cpu") -> None:
+                 device: str = "cpu", update: str = "default") -> None:
         ss = np.random.SeedSequence(seed).spawn(6)  # SPEC §3.12 order
         self.env = gym.make(ENV_ID)
         self.env.action_space.seed(_seed_int(ss[1]))
@@ -159,12 +161,12 @@ class OursEngine:
         s, a = _dims(self.env)
         self.buffer: ReplayBuffer = make_buffer("fifo", CAPACITY, s, a, seed=_seed_int(ss[4]))
         cfg = SACConfig(hidden=HIDDEN, lr=LR, batch_size=BATCH, action_limit=action_limit, precision=precision,
-                        device=device)
+                        device=device, update=update)
         self.sac = SAC(s, a, cfg, seed=ss[0])
         self.ensemble = (
             CuriosityEnsemble(s, a, members=curiosity_members, weights=(0.0, 1.0, 0.0),
                               fifo_capacity=CAPACITY * 34 // 100, batch_size=BATCH, lr=LR, hidden=HIDDEN, seed=ss[5],
-                              device=device)
+                              device=device, fast=update == "fast")
             if curiosity_members else None
         )
         self.steps = 0
@@ -245,17 +247,26 @@ class Timing:
     seconds: float = 0.0
     steps: int = 0
     load: OtherLoad = field(default_factory=OtherLoad)
+    #: CPU seconds of this process (all its threads) during the engine's slices.
+    cpu_seconds: float = 0.0
 
     @property
     def steps_per_s(self) -> float:
         return self.steps / self.seconds if self.seconds > 0 else math.nan
 
+    @property
+    def cpu_steps_per_s(self) -> float:
+        """Steps per CPU second: on a machine that other processes share, the rate that the time slices
+        given to them do not distort (a wall-clock rate counts the time the process waited for the core)."""
+        return self.steps / self.cpu_seconds if self.cpu_seconds > 0 else math.nan
+
 
 def _timed(timing: Timing, fn: Callable[[int], None], n: int) -> None:
     timing.load.start()
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     fn(n)
     timing.seconds += time.perf_counter() - t0
+    timing.cpu_seconds += time.process_time() - c0
     timing.load.stop()
     timing.steps += n
 
@@ -293,7 +304,8 @@ def matmul_peak_gflops(m: int = 512, k: int = 256, n: int = 256, reps: int = 200
 
 def product_peak_gflops(device: str = "cpu", members: int = 3) -> float:
     """The peak of the step's dominant product shape, 512x256x256 in float32: the best of ``mm``, ``bmm``
-    of the twin critics (2) and ``bmm`` of ``members`` curiosity members, as issue 17 defines it."""
+    of the twin critics (2) and ``bmm`` of ``members`` curiosity members: the
+    shapes that dominate a step, so the roofline compares the step with the fastest of its own products."""
     return max(matmul_peak_gflops(device=device), matmul_peak_gflops(members=2, device=device),
                matmul_peak_gflops(members=max(members, 1), device=device))
 
@@ -349,7 +361,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--members", type=int, default=3, help="curiosity ensemble members (HRBTS Pendulum: 3)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-sb3", action="store_true", help="skip Stable-Baselines3")
-    p.add_argument("--no-curiosity", action="store_true", help="skip the SAC + curiosity engine")
+    p.add_argument("--no-curiosity", action="store_true", help="skip the SAC + curiosity engines")
+    p.add_argument("--no-candidate", action="store_true",
+                   help='skip the engines of our SAC with SACConfig(update="fast") (alone and with curiosity)')
+    p.add_argument("--sbx-python", metavar="PYTHON",
+                   help="a Python with sbx (SB3 in JAX) installed: after our engines, run benchmarks/sbx_peer.py "
+                        "with it on the same cores; default: this Python if it can import sbx, else no sbx")
     p.add_argument("--keep-freed-memory", action="store_true",
                    help="raise glibc's mmap/trim thresholds for the whole process (helps SB3, which otherwise "
                         "page-faults its activations in afresh on every update; ours reuses its buffers)")
@@ -380,6 +397,11 @@ def main(argv: list[str]) -> int:
     if not args.no_curiosity:
         engines["ours+curiosity"] = OursEngine(args.seed, args.precision, curiosity_members=args.members,
                                                device=device)
+    if not args.no_candidate:
+        engines["ours-fast"] = OursEngine(args.seed, args.precision, device=device, update="fast")
+        if not args.no_curiosity:
+            engines["ours-fast+curiosity"] = OursEngine(args.seed, args.precision, curiosity_members=args.members,
+                                                        device=device, update="fast")
     if not args.no_sb3:
         engines["sb3"] = SB3Engine(args.seed, args.warmup, device=device)
     for eng in engines.values():
@@ -399,10 +421,67 @@ def main(argv: list[str]) -> int:
                  if isinstance(eng, OursEngine)}
     result = _result(args, timings, peak, ups, flops, malloc_tuned)
     result.update(_roofline(args, timings, step_peak, breakdown, device))
+    result.update(_candidate_and_sbx(args, timings, device))
     print(json.dumps(_json_safe(result)) if args.json else table(result))
     if args.record:
         record.append(args.record, "learner", argv, _summary(result), _json_safe(result), device)
     return 0
+
+
+def sbx_python(requested: str | None) -> str | None:
+    """The Python that runs the sbx peer: ``requested``, else this one where it can import sbx, else None."""
+    if requested:
+        return requested
+    import importlib.util
+
+    return sys.executable if importlib.util.find_spec("sbx") is not None else None
+
+
+def run_sbx(python: str, args: argparse.Namespace) -> dict[str, Any]:
+    """Run ``benchmarks/sbx_peer.py`` with ``python`` on this process's cores; its JSON result, or
+    ``{"sbx_error": ...}`` where it failed (a missing sbx is not an error of this benchmark)."""
+    import subprocess
+    from pathlib import Path
+
+    script = Path(__file__).with_name("sbx_peer.py")
+    cmd = [python, str(script), "--steps", str(args.steps), "--warmup", str(args.warmup), "--rounds",
+           str(args.rounds), "--threads", str(args.threads), "--seed", str(args.seed)]
+    try:
+        done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    except OSError as err:
+        return {"sbx_error": str(err)}
+    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
+    if done.returncode != 0 or not lines:
+        return {"sbx_error": (done.stderr.strip().splitlines() or [f"exit status {done.returncode}"])[-1]}
+    return dict(json.loads(lines[-1]))
+
+
+def _candidate_and_sbx(args: argparse.Namespace, timings: dict[str, Timing], device: str) -> dict[str, Any]:
+    """The candidate update's rates and ratios, every engine's CPU-time rate, and the sbx peer (CPU only)."""
+    def rate(name: str, cpu: bool = False) -> float:
+        t = timings.get(name)
+        return math.nan if t is None else (t.cpu_steps_per_s if cpu else t.steps_per_s)
+
+    out: dict[str, Any] = {
+        "ours_fast_steps_per_s": rate("ours-fast"),
+        "ours_fast_curiosity_steps_per_s": rate("ours-fast+curiosity"),
+        "cpu_steps_per_s": {name: t.cpu_steps_per_s for name, t in timings.items()},
+    }
+    out["fast_speedup"] = out["ours_fast_steps_per_s"] / rate("ours")
+    out["fast_ratio"] = out["ours_fast_steps_per_s"] / rate("sb3")
+    out["fast_curiosity_ratio"] = out["ours_fast_curiosity_steps_per_s"] / rate("sb3")
+    out["cpu_fast_speedup"] = rate("ours-fast", True) / rate("ours", True)
+    out["cpu_fast_curiosity_ratio"] = rate("ours-fast+curiosity", True) / rate("sb3", True)
+    python = sbx_python(args.sbx_python) if device == "cpu" else None
+    sbx = run_sbx(python, args) if python else {"sbx_error": "sbx not importable (--sbx-python PYTHON)"}
+    out.update(sbx)
+    sbx_rate = float(sbx.get("sbx_steps_per_s", math.nan))
+    sbx_cpu = float(sbx.get("sbx_cpu_steps_per_s", math.nan))
+    out["sbx_ratio"] = rate("ours") / sbx_rate
+    out["fast_sbx_ratio"] = out["ours_fast_steps_per_s"] / sbx_rate
+    out["cpu_sbx_ratio"] = rate("ours", True) / sbx_cpu
+    out["cpu_fast_sbx_ratio"] = rate("ours-fast", True) / sbx_cpu
+    return out
 
 
 def _summary(r: dict[str, Any]) -> str:
@@ -449,7 +528,7 @@ def _result(args: argparse.Namespace, timings: dict[str, Timing], peak: float, u
 
 def _roofline(args: argparse.Namespace, timings: dict[str, Timing], step_peak: float,
               breakdown: dict[str, dict[str, float]], device: str) -> dict[str, Any]:
-    """Issue 17's step roofline: the matrix-product FLOPs of one whole env step (act, update; with
+    """The step roofline: the matrix-product FLOPs of one whole env step (act, update; with
     curiosity also the score and the ensemble step) over (the measured peak x the measured step time)."""
     sac_step = update_flops(3, 1, HIDDEN, BATCH) + act_flops(3, 1, HIDDEN)
     cur_step = sac_step + ensemble_update_flops(3, 1, HIDDEN, BATCH, args.members) + score_flops(3, 1, HIDDEN,
@@ -470,6 +549,23 @@ def _roofline(args: argparse.Namespace, timings: dict[str, Timing], step_peak: f
     }
 
 
+def _candidate_lines(r: dict[str, Any]) -> list[str]:
+    """The table's lines of the candidate update, the sbx peer and the CPU-time rates."""
+    def g(key: str) -> float:
+        return float(r.get(key, math.nan))
+
+    sbx_note = f"; sbx: {r['sbx_error']}" if "sbx_error" in r else ""
+    cpu = ", ".join(f"{k} {v:.1f}" for k, v in r.get("cpu_steps_per_s", {}).items())
+    return [
+        (f"update=fast: / default {g('fast_speedup'):.2f}x, / SB3 {g('fast_ratio'):.2f}x, + curiosity / SB3 "
+         f"{g('fast_curiosity_ratio'):.2f}x; / sbx {g('fast_sbx_ratio'):.2f}x (default / sbx {g('sbx_ratio'):.2f}x)"
+         + sbx_note),
+        (f"per CPU second (steps/s): {cpu}, sbx {g('sbx_cpu_steps_per_s'):.1f}; fast / default "
+         f"{g('cpu_fast_speedup'):.2f}x, fast / sbx {g('cpu_fast_sbx_ratio'):.2f}x, fast + curiosity / SB3 "
+         f"{g('cpu_fast_curiosity_ratio'):.2f}x"),
+    ]
+
+
 def table(r: dict[str, Any]) -> str:
     """The human-readable report of a result (what the bench prints without ``--json``; gpu.sh prints it
     from a saved ``--json`` result with NaN for null)."""
@@ -478,7 +574,11 @@ def table(r: dict[str, Any]) -> str:
         ("ours SAC", r["ours_steps_per_s"], load.get("ours", math.nan)),
         (f"ours SAC + curiosity ({r['members']} inverse)", r["ours_curiosity_steps_per_s"],
          load.get("ours+curiosity", math.nan)),
+        ("ours SAC, update=fast", r.get("ours_fast_steps_per_s", math.nan), load.get("ours-fast", math.nan)),
+        ("ours SAC, update=fast + curiosity", r.get("ours_fast_curiosity_steps_per_s", math.nan),
+         load.get("ours-fast+curiosity", math.nan)),
         ("Stable-Baselines3 SAC", r["sb3_steps_per_s"], load.get("sb3", math.nan)),
+        ("sbx SAC (own process, after ours)", r.get("sbx_steps_per_s", math.nan), math.nan),
     ]
     lines = [
         (f"Pendulum-v1, [256,256], batch {BATCH}, lr {LR}, replay {CAPACITY}, {r['warmup']} warm-up + "
@@ -490,6 +590,7 @@ def table(r: dict[str, Any]) -> str:
         lines.append(f"{name:<36} {rate:>12.1f} {1e3 / rate:>9.2f} {other:>19.2f}")
     lines += [
         f"ratio ours / SB3: {r['ratio']:.2f}x   (ours + curiosity / SB3: {r['curiosity_ratio']:.2f}x)",
+        *_candidate_lines(r),
         (f"update alone: {r['update_only_per_s']:.1f} updates/s x {r['update_gflop']:.3f} GFLOP = "
          f"{r['achieved_gflops']:.1f} GFLOP/s; float32 matmul 512x256x256 peak {r['matmul_peak_gflops']:.1f} "
          f"GFLOP/s ({100 * r['achieved_gflops'] / r['matmul_peak_gflops']:.0f} %)"),
@@ -506,7 +607,7 @@ def table(r: dict[str, Any]) -> str:
         value = r[key]
         verdict = "n/a" if not math.isfinite(value) else ("met" if value >= target else "not met")
         checks.append(f"{key} {value:.2f} >= {target} {verdict}")
-    lines.append("targets (issue 17): " + "; ".join(checks))
+    lines.append("targets: " + "; ".join(checks))
     return "\n".join(lines)
 
 

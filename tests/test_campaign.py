@@ -1,4 +1,4 @@
-"""The campaign (paper/campaign.toml, ``python -m curiosity_paper campaign``): its file, its plan, training and shipping."""
+"""The campaign (paper/campaign.toml, `python -m curiosity_paper campaign`): its file, plan, training and shipping."""
 
 from __future__ import annotations
 
@@ -105,6 +105,18 @@ def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
     shutil.rmtree(results / rid)
     shutil.copytree(backup, results / rid)
 
+    # A run trained from uncommitted code is refused; one trained from a commit ships (this test's tree may
+    # be either, so the sidecar names each in turn).
+    sidecar = results / rid / "run.json"
+    meta = json.loads(sidecar.read_text())
+    meta["provenance"]["git_commit"] = "0" * 40 + "+dirty"
+    sidecar.write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="not a commit"):
+        campaign.ship([rid], results, shipped)
+    meta["provenance"]["git_commit"] = "0" * 40
+    for segment in meta["provenance"].get("segments") or []:
+        segment["git_commit"] = "0" * 40
+    sidecar.write_text(json.dumps(meta))
     [line] = campaign.ship([rid], results, shipped)
     assert "shipped to" in line and not (results / rid).exists()
     stored = ResultsStore(shipped).load(rid)

@@ -346,7 +346,7 @@ def test_explicit_fields_are_not_scaled():
 
 def test_quick_profile_says_what_it_cuts_and_keeps_windows_proportional():
     text = (PAPER / "profiles" / "quick.toml").read_text()
-    assert "PROVISIONAL" in text and "What it cuts" in text  # Hopper, Walker2d, Meta-World are not yet tuned
+    assert "sizing runs" in text and "What it cuts" in text  # the halving of Hopper, Walker2d, Meta-World is checked
     for env, setting in COMBOS:
         paper, quick = load_config(env, setting), load_config(env, setting, "quick")
         s = quick.time_scale

@@ -1,4 +1,4 @@
-"""The repository stands alone (issue 13): every document it cites is inside it, every cited section exists.
+"""The repository stands alone: every document it cites is inside it, every cited section exists.
 
 Checked over every tracked text file (``git ls-files``):
 
@@ -12,10 +12,16 @@ Checked over every tracked text file (``git ls-files``):
   and numbered lists, never from a list kept here;
 * every "§" names its document: a bare ``§4.2`` is allowed only inside the document it refers to, or in
   a Markdown table column headed by the document's name (``| SPEC |``, ``| paper |``).
+
+And the code says why, not when: no "issue N" citation in ``lib/``, ``benchmarks/`` or ``notebooks/``
+(the repository holds no tracker such numbers point to; the history lives in git), and every public
+module-level function and class of ``lib/`` has a docstring (DESIGN.md, "Conventions").
 """
 
 from __future__ import annotations
 
+import ast
+import json
 import re
 import subprocess
 from dataclasses import dataclass, field
@@ -367,6 +373,76 @@ def test_readme_layout_describes_the_layout(corpus):
     layout = corpus["README.md"].split("## Layout", 1)[1].split("\n## ", 1)[0]
     for room in ("lib/curiosity_replay", "notebooks/", "paper/", "figures/", "docs/", "tests/", ".ci/"):
         assert room in layout, f"README's Layout section does not describe {room}"
+
+
+# --- the code says why, not when ---------------------------------------------------------------------------
+
+#: "issue 12", "Issue #3", "issues 4 and 5": a citation of a tracker this repository does not hold.
+ISSUE_CITATION = re.compile(r"\b[Ii]ssues?\s*#?\s*\d+")
+#: The folders whose files must not cite issues, and the suffixes of the text files among them.
+NO_HISTORY_DIRS = ("lib", "benchmarks", "notebooks")
+TEXT_SUFFIXES = {".py", ".md", ".toml", ".txt", ".cfg", ".ipynb"}
+
+
+def issue_citations(path: str, text: str) -> list[str]:
+    """``path:line: excerpt`` for each issue citation in ``text``; a notebook is read cell by cell (its JSON
+    source cells, lines counted within the cell)."""
+    if path.endswith(".ipynb"):
+        cells = json.loads(text).get("cells", [])
+        sources = [(f"{path} cell {i}", "".join(c.get("source", ""))) for i, c in enumerate(cells)]
+    else:
+        sources = [(path, text)]
+    return [f"{where}:{src.count(chr(10), 0, m.start()) + 1}: {src[max(m.start() - 30, 0):m.end() + 10]!r}"
+            for where, src in sources for m in ISSUE_CITATION.finditer(src)]
+
+
+def _no_history_files() -> list[Path]:
+    """Every text file under :data:`NO_HISTORY_DIRS` on disk (tracked or not yet), caches and hidden folders aside."""
+    out = []
+    for top in NO_HISTORY_DIRS:
+        for f in sorted((ROOT / top).rglob("*")):
+            parts = f.relative_to(ROOT).parts
+            if (f.is_file() and f.suffix in TEXT_SUFFIXES
+                    and not any(p.startswith(".") or p == "__pycache__" or p.endswith(".egg-info") for p in parts)):
+                out.append(f)
+    return out
+
+
+def test_no_issue_numbers_in_the_code():
+    files = _no_history_files()
+    assert any(f.name == "report.py" for f in files) and any(f.suffix == ".ipynb" for f in files), "scan sees nothing"
+    problems = [p for f in files for p in issue_citations(f.relative_to(ROOT).as_posix(), f.read_text())]
+    assert not problems, ("issue numbers in the code: say why in the present tense and keep the history in git:\n"
+                          + "\n".join(problems))
+
+
+@pytest.mark.parametrize("text, found", [
+    ("# the controls of issue 12", True),
+    ("(Issue #3)", True),
+    ("issues 4 and 5", True),
+    ("issue12", True),
+    ("the issue is that", False),
+    ("tissue 3", False),
+    ("see SPEC §2 t", False),
+])
+def test_issue_citation_pattern(text, found):
+    assert bool(issue_citations("lib/x.py", text)) is found
+
+
+def test_issue_citations_are_found_in_notebook_source_cells():
+    nb = json.dumps({"cells": [{"cell_type": "markdown", "source": ["# title\n", "ok"]},
+                               {"cell_type": "code", "source": ["x = 1\n", "y = 2  # issue 7\n"]}]})
+    assert issue_citations("notebooks/n.ipynb", nb) == ["notebooks/n.ipynb cell 1:2: 'x = 1\\ny = 2  # issue 7\\n'"]
+
+
+def test_every_public_function_and_class_of_lib_has_a_docstring():
+    missing = []
+    for f in sorted((ROOT / "lib").rglob("*.py")):
+        for node in ast.parse(f.read_text()).body:
+            if (isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))
+                    and not node.name.startswith("_") and ast.get_docstring(node) is None):
+                missing.append(f"{f.relative_to(ROOT).as_posix()}:{node.lineno}: {node.name}")
+    assert not missing, "public functions and classes without a docstring:\n" + "\n".join(missing)
 
 
 # --- the checker on synthetic examples -----------------------------------------------------------------

@@ -43,6 +43,27 @@ def test_manifest_entries_are_well_formed():
         assert not unknown, f"{art.id}: parameters {unknown} are not in {art.notebook}'s parameters cell"
 
 
+def test_manifest_snapshot_times_are_the_caption_times():
+    """The composition figures' times live twice: in the manifest (the notebook's parameters) and in
+    ``schedules.CAPTION_SNAPSHOT_TIMES`` (the report's claim (c)). They must be the same numbers, and the
+    entry's title must print them."""
+    from curiosity_replay.tasks.schedules import CAPTION_SNAPSHOT_TIMES
+
+    seen = set()
+    for art in MANIFEST.artifacts:
+        params = art.parameters
+        if "snapshot_times" not in params:
+            continue
+        key = (params["env"], params["setting"], params.get("schedule_variant", "table4"))
+        assert key in CAPTION_SNAPSHOT_TIMES, f"{art.id}: no caption times for {key}"
+        assert tuple(params["snapshot_times"]) == CAPTION_SNAPSHOT_TIMES[key], art.id
+        printed = [int(t.replace(" ", "")) for t in re.findall(r"\d{1,3}(?: \d{3})*", art.title.split("s = ", 1)[1])]
+        assert printed == list(CAPTION_SNAPSHOT_TIMES[key]), f"{art.id}: title {art.title!r}"
+        seen.add(key)
+    # Every paper setting with caption times has its figure (the as_run keys are the same figures' variants).
+    assert seen == {k for k in CAPTION_SNAPSHOT_TIMES if k[2] == "table4"}
+
+
 def test_load_manifest_rejects_bad_entries(tmp_path):
     bad = tmp_path / "artifacts.toml"
     bad.write_text('[[artifact]]\nid = "fig2"\nkind = "plot"\ntitle = "t"\nnotebook = "rewards.ipynb"\n'
@@ -127,7 +148,8 @@ def test_manifest_entry_reproduces_at_the_smoke_profile(artifact_id, smoke_resul
                                                         tmp_path_factory):
     shipped = tmp_path_factory.getbasetemp() / "no_shipped_results"  # smoke runs are never shipped
     [result] = reproduce.reproduce([artifact_id], profile="smoke", seeds="0", figures=smoke_figures,
-                                   results=smoke_results, shipped=shipped, workers=2, progress=False)
+                                   results=smoke_results, shipped=shipped, workers=2, missing="train",
+                                   progress=False)
     smoke_timing[artifact_id] = result.seconds
     assert result.status == "ok", result.error
     art = MANIFEST.get(artifact_id)
@@ -156,6 +178,7 @@ def test_manifest_entry_reproduces_at_the_smoke_profile(artifact_id, smoke_resul
 @pytest.mark.slow
 def test_report_reads_the_smoke_runs_and_gives_a_verdict_per_claim(smoke_results, tmp_path, tmp_path_factory):
     from curiosity_paper import report
+    from curiosity_paper import verdicts as rules
     from curiosity_replay.algos.buffers import PAPER_BUFFERS
     from curiosity_replay.experiments.sweep import make_jobs, run_sweep
 
@@ -169,7 +192,7 @@ def test_report_reads_the_smoke_runs_and_gives_a_verdict_per_claim(smoke_results
     text = out.read_text()
     verdicts = re.findall(r"^\| \(([a-g])\) .* \| \*\*(.+)\*\* \|$", text, flags=re.M)
     assert [k for k, _ in verdicts] == list("abcdefg")
-    assert {v for _, v in verdicts} <= {report.HOLDS, report.FAILS, report.UNCLEAR, report.NOT_RUN}
+    assert {v for _, v in verdicts} <= {rules.HOLDS, rules.FAILS, rules.UNCLEAR, rules.NOT_RUN}
     assert "## Table 5" in text and "## Table 8" in text
     assert "paper -368.8 ± 205.0" in text and "## Checks against bugs" in text
 

@@ -15,7 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from curiosity_paper import plots, report
+from curiosity_paper import plots, verdicts
 from curiosity_paper.labels import BUFFER_LABELS, buffer_label
 from curiosity_replay.algos.buffers import BUFFER_NAMES
 from curiosity_replay.analysis import metrics, stats
@@ -52,11 +52,12 @@ def legend_texts(fig: Figure) -> list[str]:
 
 # ------------------------------------------------------------------------------------------- basics
 def test_buffer_names_order_and_fixed_distinct_colours():
-    assert [buffer_label(b) for b in plots.BUFFER_ORDER] == ["FIFO", "HRB", "MTR", "HRBTS", "HCB", "HCB-TS", "Oracle"]
+    assert [buffer_label(b) for b in plots.order_buffers(BUFFER_NAMES[::-1])] == [
+        "FIFO", "HRB", "MTR", "HRBTS", "HCB", "HCB-TS", "Oracle"]
     assert set(BUFFER_LABELS) == set(BUFFER_NAMES)  # every buffer the library builds has its display name
     assert buffer_label("zeta") == "ZETA"
-    assert plots.BUFFER_ORDER[:5] == ("fifo", "hrb", "mtr", "hrbts", "hcb")
-    assert set(plots.BUFFER_COLORS) == set(plots.BUFFER_ORDER)
+    assert BUFFER_NAMES[:5] == ("fifo", "hrb", "mtr", "hrbts", "hcb")
+    assert set(plots.BUFFER_COLORS) == set(BUFFER_NAMES)
     assert len(set(plots.BUFFER_COLORS.values())) == len(plots.BUFFER_COLORS)
     assert plots.order_buffers(["zeta", "hcb", "fifo", "mtr", "hcb"]) == ["fifo", "mtr", "hcb", "zeta"]
     assert plots.buffer_color("zeta") == plots.buffer_color("zeta")
@@ -85,7 +86,7 @@ def test_plot_returns_panels_lines_values_band_legend_and_change_points():
     assert [ax.get_title() for ax in fig.axes] == LABELS
     assert fig.axes[0].get_ylabel() == "Evaluation reward"
     assert all(ax.get_xlabel() == "Environment steps" for ax in fig.axes)
-    assert legend_texts(fig) == ["FIFO", "HCB"]  # BUFFER_ORDER, not frame order
+    assert legend_texts(fig) == ["FIFO", "HCB"]  # BUFFER_NAMES's order, not frame order
     for k, ax in enumerate(fig.axes):
         lines = buffer_lines(ax)
         assert sorted(lines) == ["fifo", "hcb"]
@@ -112,7 +113,7 @@ def band_edges(ax: Axes, buffer: str, steps) -> tuple[list[float], list[float]]:
 
 @pytest.mark.parametrize("seeds", [(0, 1, 2, 5), tuple(range(9))])
 def test_the_figures_band_is_the_reports_interval_for_the_same_seeds(seeds):
-    """One bootstrap (issue 16): at every step the band equals report.ci of the seeds' per-evaluation means,
+    """One bootstrap (issue 16): at every step the band equals verdicts.ci of the seeds' per-evaluation means,
     exactly, with the report's resample count and seed."""
     df = eval_frame(buffers=("hcb",), seeds=seeds, tasks=(0,))
     rng = np.random.default_rng(1)
@@ -122,7 +123,7 @@ def test_the_figures_band_is_the_reports_interval_for_the_same_seeds(seeds):
     low, high = band_edges(ax, "hcb", STEPS)
     per_eval = df.groupby(["seed", "step"])["return"].mean().unstack("step")
     for i, t in enumerate(STEPS):
-        m, lo, hi = report.ci(per_eval[t].to_numpy())
+        m, lo, hi = verdicts.ci(per_eval[t].to_numpy())
         assert (low[i], high[i]) == (lo, hi)
         assert buffer_lines(ax)["hcb"].get_ydata()[i] == m
         assert (m, lo, hi) == stats.bootstrap_mean_ci(per_eval[t].to_numpy(), reps=stats.N_RESAMPLES, seed=0)
@@ -134,7 +135,7 @@ def test_a_step_some_seeds_lack_gets_the_interval_of_the_seeds_that_have_it():
     ax = plots.plot_returns(df, task_labels=LABELS).axes[0]
     low, high = band_edges(ax, "hcb", [3000])
     per_eval = df.groupby(["seed", "step"])["return"].mean().unstack("step")
-    assert (low[0], high[0]) == report.ci(per_eval[3000].dropna().to_numpy())[1:]
+    assert (low[0], high[0]) == verdicts.ci(per_eval[3000].dropna().to_numpy())[1:]
 
 
 def test_plot_returns_panel_subset_extra_lines_no_band_and_success():

@@ -553,3 +553,13 @@ def test_no_empty_checkpoint_folder_is_left_behind(tmp_path):
     assert store.is_complete(stored.run_id)
     assert not list((tmp_path / ".checkpoints").iterdir())
     assert run_id(stored.meta["config"], "fifo", 0) == stored.run_id
+
+
+def test_a_run_draws_nothing_from_torchs_global_generator(tmp_path):
+    """The runner seeds torch's global generator (SPEC §3.12) for torch code outside the library; the library
+    itself owns its generators, so warm-up, SAC and curiosity updates and evaluations leave it as seeded."""
+    exp = Experiment(tiny_spec("hcb"), ResultsStore(tmp_path))
+    seeded = torch.get_rng_state().clone()
+    step_to(exp, 200)  # past warm-up (100) and the first batch (64), with evaluations every 40 steps
+    assert exp.n_updates > 0 and len(exp.logs.eval) > 0
+    assert torch.equal(torch.get_rng_state(), seeded)

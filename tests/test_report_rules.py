@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_paper import report, views
+from curiosity_paper import pendulum_claims, report, verdicts, views
 from curiosity_paper.reproduce import FIGURES_DIR, profile_figures_dir, run_commit
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, is_compact
@@ -24,55 +24,55 @@ SHIPPED = Path(__file__).resolve().parents[1] / "paper" / "results"
 
 # ------------------------------------------------------------------------------------------- (c)
 @pytest.mark.parametrize(("stats", "expected"), [
-    ({"hrb": (0.6, 0.55, 0.65), "mtr": (0.9, 0.85, 0.95), "hrbts": (0.4, 0.3, 0.5)}, report.HOLDS),
-    ({"hrb": (0.6, 0.55, 0.87), "mtr": (0.9, 0.85, 0.95), "hrbts": (0.4, 0.3, 0.5)}, report.UNCLEAR),
-    ({"hrb": (0.7, 0.65, 0.75), "mtr": (0.2, 0.15, 0.25), "hrbts": (0.4, 0.3, 0.5)}, report.FAILS),
+    ({"hrb": (0.6, 0.55, 0.65), "mtr": (0.9, 0.85, 0.95), "hrbts": (0.4, 0.3, 0.5)}, verdicts.HOLDS),
+    ({"hrb": (0.6, 0.55, 0.87), "mtr": (0.9, 0.85, 0.95), "hrbts": (0.4, 0.3, 0.5)}, verdicts.UNCLEAR),
+    ({"hrb": (0.7, 0.65, 0.75), "mtr": (0.2, 0.15, 0.25), "hrbts": (0.4, 0.3, 0.5)}, verdicts.FAILS),
 ])
 def test_claim_c_snapshot_rule_asks_whether_mtr_holds_the_largest_share(stats, expected):
-    assert report.snapshot_share_verdict(stats) == expected
+    assert pendulum_claims.snapshot_share_verdict(stats) == expected
 
 
 @pytest.mark.parametrize(("verdicts", "expected"), [
-    ([report.HOLDS, report.HOLDS], report.HOLDS),
-    ([report.HOLDS, report.UNCLEAR], report.UNCLEAR),
-    ([report.HOLDS, report.FAILS], report.FAILS),
-    ([], report.NOT_RUN),
+    ([verdicts.HOLDS, verdicts.HOLDS], verdicts.HOLDS),
+    ([verdicts.HOLDS, verdicts.UNCLEAR], verdicts.UNCLEAR),
+    ([verdicts.HOLDS, verdicts.FAILS], verdicts.FAILS),
+    ([], verdicts.NOT_RUN),
 ])
 def test_claim_c_holds_only_when_it_holds_at_every_snapshot(verdicts, expected):
-    assert report.combine_snapshots(verdicts) == expected
+    assert pendulum_claims.combine_snapshots(verdicts) == expected
 
 
 # ------------------------------------------------------------------------------------------- (f)
 @pytest.mark.parametrize(("per_seed", "expected"), [
-    ({0: 0, 1: 0, 2: 0}, report.HOLDS),
-    ({0: 0, 1: 1, 2: 0}, report.FAILS),   # one detection on one seed refutes "detects no boundaries"
-    ({0: 2}, report.FAILS),               # a count: one seed suffices
-    ({0: 0}, report.UNCLEAR),             # no detection on a single seed is not yet evidence
-    ({}, report.NOT_RUN),
+    ({0: 0, 1: 0, 2: 0}, verdicts.HOLDS),
+    ({0: 0, 1: 1, 2: 0}, verdicts.FAILS),   # one detection on one seed refutes "detects no boundaries"
+    ({0: 2}, verdicts.FAILS),               # a count: one seed suffices
+    ({0: 0}, verdicts.UNCLEAR),             # no detection on a single seed is not yet evidence
+    ({}, verdicts.NOT_RUN),
 ])
 def test_claim_f_detections_fail_on_any_boundary_of_any_seed(per_seed, expected):
-    assert report.detection_verdict(per_seed) == expected
+    assert verdicts.detection_verdict(per_seed) == expected
 
 
 def test_claim_f_tests_each_baseline_on_its_own():
     # HRBTS is clear above MTR but not above FIFO: under "beats both" it would pass, each on its own it fails.
     stats = {"fifo": (-700.0, -760.0, -640.0), "mtr": (-800.0, -820.0, -780.0),
              "hrbts": (-720.0, -740.0, -700.0), "hcb": (-790.0, -830.0, -750.0)}
-    beats = report.beats_table(stats)
+    beats = pendulum_claims.beats_table(stats)
     assert beats == {("hrbts", "fifo"): False, ("hrbts", "mtr"): True, ("hcb", "fifo"): False, ("hcb", "mtr"): False}
-    assert report.returns_verdict(beats) == report.FAILS
+    assert pendulum_claims.returns_verdict(beats) == verdicts.FAILS
     stats["hrbts"] = (-760.0, -790.0, -730.0)
-    assert report.returns_verdict(report.beats_table(stats)) == report.HOLDS
-    assert report.returns_verdict({}) == report.NOT_RUN
+    assert pendulum_claims.returns_verdict(pendulum_claims.beats_table(stats)) == verdicts.HOLDS
+    assert pendulum_claims.returns_verdict({}) == verdicts.NOT_RUN
 
 
 @pytest.mark.parametrize(("first", "second", "expected"), [
-    (report.HOLDS, report.HOLDS, report.HOLDS), (report.FAILS, report.HOLDS, report.FAILS),
-    (report.HOLDS, report.FAILS, report.FAILS), (report.UNCLEAR, report.HOLDS, report.UNCLEAR),
-    (report.NOT_RUN, report.NOT_RUN, report.NOT_RUN),
+    (verdicts.HOLDS, verdicts.HOLDS, verdicts.HOLDS), (verdicts.FAILS, verdicts.HOLDS, verdicts.FAILS),
+    (verdicts.HOLDS, verdicts.FAILS, verdicts.FAILS), (verdicts.UNCLEAR, verdicts.HOLDS, verdicts.UNCLEAR),
+    (verdicts.NOT_RUN, verdicts.NOT_RUN, verdicts.NOT_RUN),
 ])
 def test_claim_f_is_a_conjunction(first, second, expected):
-    assert report.combine_halves(first, second) == expected
+    assert pendulum_claims.combine_halves(first, second) == expected
 
 
 # ------------------------------------------------------------------------------------------- (g)
@@ -85,27 +85,27 @@ def _control(setting: str, detections: dict[int, list[int]], profile: str = "qui
 
 def test_false_detection_rate_is_per_100000_steps_of_the_stationary_stream():
     ctrl = _control("prolonged_stationary", {0: [], 1: [9000, 30000, 40000]})  # quick: T = 45 000
-    rates = report.false_detection_rates(ctrl)
+    rates = pendulum_claims.false_detection_rates(ctrl)
     assert rates[0] == 0.0 and rates[1] == pytest.approx(3 * 100_000 / 45_000)
 
 
 def test_shifted_control_follows_only_when_the_first_detection_moves():
     original = load_config("pendulum", "prolonged", "quick").schedule.change_points  # (0, 6000, 36000)
     window = 3000
-    follows = report.follows_shift(_control("prolonged_shifted", {0: [18100, 36100], 1: [6100, 18100, 36100],
+    follows = pendulum_claims.follows_shift(_control("prolonged_shifted", {0: [18100, 36100], 1: [6100, 18100, 36100],
                                                                    2: [36100]}), original, window)
     assert follows == {0: True, 1: False, 2: False}  # seed 1 fires at the old change; seed 2 misses 18 000
 
 
 @pytest.mark.parametrize(("base", "rates", "follows", "expected"), [
-    (report.HOLDS, None, None, report.HOLDS),                       # no control runs: unchanged
-    (report.HOLDS, {0: 0.0}, {0: True}, report.HOLDS),
-    (report.HOLDS, {0: 0.0}, {0: False}, report.FAILS),
-    (report.HOLDS, {0: 2.0}, {0: True}, report.UNCLEAR),
-    (report.UNCLEAR, {0: 0.0}, {0: True}, report.UNCLEAR),
+    (verdicts.HOLDS, None, None, verdicts.HOLDS),                       # no control runs: unchanged
+    (verdicts.HOLDS, {0: 0.0}, {0: True}, verdicts.HOLDS),
+    (verdicts.HOLDS, {0: 0.0}, {0: False}, verdicts.FAILS),
+    (verdicts.HOLDS, {0: 2.0}, {0: True}, verdicts.UNCLEAR),
+    (verdicts.UNCLEAR, {0: 0.0}, {0: True}, verdicts.UNCLEAR),
 ])
 def test_claim_g_control_rule(base, rates, follows, expected):
-    assert report.control_verdict(base, rates, follows) == expected
+    assert pendulum_claims.control_verdict(base, rates, follows) == expected
 
 
 # --------------------------------------------------------------------------------- control settings
@@ -153,22 +153,22 @@ def _claim_on(seeds: dict[str, list[int]], verdict: str, gated_by: tuple[str, ..
 
 
 def test_seed_gate_names_each_buffer_below_two_seeds_in_the_paper_order():
-    claim = _claim_on({"mtr": [0, 1], "hrbts": [0], "fifo": [0]}, report.HOLDS)
+    claim = _claim_on({"mtr": [0, 1], "hrbts": [0], "fifo": [0]}, verdicts.HOLDS)
     report.gate_on_seeds(claim)
-    assert claim.verdict == report.UNCLEAR
+    assert claim.verdict == verdicts.UNCLEAR
     assert "for FIFO (1 seed), HRBTS (1 seed):" in claim.evidence[-1]
     assert claim.evidence[-1].endswith("would read: holds).")
 
 
 @pytest.mark.parametrize(("seeds", "gated_by", "expected"), [
-    ({"mtr": [0, 1], "hrbts": [0, 1]}, None, report.FAILS),    # two seeds each: the verdict stands
-    ({"mtr": [0, 1], "hrbts": [0]}, ("mtr",), report.FAILS),    # the short buffer does not gate this claim
-    ({"mtr": [0, 1], "hrbts": [0]}, ("hrbts",), report.UNCLEAR),
+    ({"mtr": [0, 1], "hrbts": [0, 1]}, None, verdicts.FAILS),    # two seeds each: the verdict stands
+    ({"mtr": [0, 1], "hrbts": [0]}, ("mtr",), verdicts.FAILS),    # the short buffer does not gate this claim
+    ({"mtr": [0, 1], "hrbts": [0]}, ("hrbts",), verdicts.UNCLEAR),
 ])
 def test_seed_gate_counts_only_the_gating_buffers(seeds, gated_by, expected):
-    claim = _claim_on(seeds, report.FAILS, gated_by)
+    claim = _claim_on(seeds, verdicts.FAILS, gated_by)
     report.gate_on_seeds(claim)
-    assert claim.verdict == expected and (expected == report.UNCLEAR) == bool(claim.evidence)
+    assert claim.verdict == expected and (expected == verdicts.UNCLEAR) == bool(claim.evidence)
 
 
 # ------------------------------------------------------------------------------------ layout helpers
@@ -191,7 +191,7 @@ def test_phase_tables_both_put_the_late_phase_statistic_beside_the_mean():
 
 def test_phase_evidence_names_each_seed_so_one_seed_alone_is_visible():
     frame = pd.DataFrame({"buffer": "hrbts", "seed": [2, 0, 1], "return": [-437.04, -301.2, -313.6]})
-    assert report._by_seed(frame) == "seed 0: -301.2, seed 1: -313.6, seed 2: -437.0"
+    assert verdicts.by_seed(frame) == "seed 0: -301.2, seed 1: -313.6, seed 2: -437.0"
 
 
 def test_non_quick_profiles_render_into_their_own_folder():

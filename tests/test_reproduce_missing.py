@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import re
 from pathlib import Path
 
@@ -72,6 +73,9 @@ def test_default_skip_never_trains_and_skips_entries_without_runs_without_a_kern
 
 def test_make_and_the_cli_default_to_skip(monkeypatch):
     assert re.search(r"^MISSING \?= skip$", (REPO / "Makefile").read_text(), flags=re.M)
+    # A Python caller gets the same default as the command line, from the one constant.
+    assert reproduce.DEFAULT_MISSING == "skip"
+    assert inspect.signature(reproduce.reproduce).parameters["missing"].default == reproduce.DEFAULT_MISSING
     seen: dict = {}
 
     def fake(*args, **kw):

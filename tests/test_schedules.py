@@ -630,3 +630,18 @@ def test_a_wheel_layout_reads_the_packaged_tables(tmp_path):
     where, cps = out.stdout.splitlines()
     assert Path(where) == site / "curiosity_replay" / "_paper" / "hyperparams" / "table2_prolonged.toml"
     assert cps == "(0, 250000, 360000)"
+
+
+def test_table_rows_accept_numpy_numbers_as_the_validation_family_does():
+    """The table reader uses ``validation.is_int`` / ``is_real``: numpy integers and floats count (they are
+    normalised to Python ints and floats), bools do not."""
+    cps, vals = S._segments({"variable_changed_at": [np.int64(0), np.int32(100)],
+                             "changed_variable_value": [1.0, np.float32(1.25)]}, "t", 200, task_indices=False)
+    assert cps == (0, 100) and all(type(c) is int for c in cps) and vals == (1.0, 1.25)
+    _, tasks = S._segments({"variable_changed_at": [0, 5], "changed_variable_value": [np.int64(0), np.uint8(1)]},
+                           "t", 10, task_indices=True)
+    assert tasks == (0, 1) and all(type(t) is int for t in tasks)
+    for bad in ([0, True], [False, 5]):
+        with pytest.raises(S.TableError, match="variable_changed_at"):
+            S._segments({"variable_changed_at": bad, "changed_variable_value": [1.0, 1.2]}, "t", 10,
+                        task_indices=False)

@@ -1,4 +1,4 @@
-"""The profile sizing check (``python -m curiosity_paper sizing``): its bar, its window and which scales a run answers."""
+"""The profile sizing check (`python -m curiosity_paper sizing`): its bar, its window, the scales a run answers."""
 
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_paper import report, views
+from curiosity_paper import pendulum_claims, report, verdicts, views
 from curiosity_replay.experiments.config import hyperparameter_table, load_config
 
 
@@ -83,15 +83,15 @@ def test_hyperparameter_table_marks_the_printed_rows():
 
 
 @pytest.mark.parametrize(("stats", "higher", "verdict"), [
-    ({"hrbts": (0.9, 0.85, 0.95), "hrb": (0.7, 0.6, 0.8)}, True, report.HOLDS),
-    ({"hrbts": (0.9, 0.75, 0.95), "hrb": (0.7, 0.6, 0.8)}, True, report.UNCLEAR),
-    ({"hrbts": (0.5, 0.45, 0.55), "hrb": (0.7, 0.6, 0.8)}, True, report.FAILS),
-    ({"hrbts": (0.5, 0.45, 0.65), "hrb": (0.7, 0.6, 0.8)}, True, report.UNCLEAR),
-    ({"hrbts": (10.0, 9.0, 11.0), "hrb": (20.0, 15.0, 25.0)}, False, report.HOLDS),
-    ({"hrb": (20.0, 15.0, 25.0)}, True, report.NOT_RUN),
+    ({"hrbts": (0.9, 0.85, 0.95), "hrb": (0.7, 0.6, 0.8)}, True, verdicts.HOLDS),
+    ({"hrbts": (0.9, 0.75, 0.95), "hrb": (0.7, 0.6, 0.8)}, True, verdicts.UNCLEAR),
+    ({"hrbts": (0.5, 0.45, 0.55), "hrb": (0.7, 0.6, 0.8)}, True, verdicts.FAILS),
+    ({"hrbts": (0.5, 0.45, 0.65), "hrb": (0.7, 0.6, 0.8)}, True, verdicts.UNCLEAR),
+    ({"hrbts": (10.0, 9.0, 11.0), "hrb": (20.0, 15.0, 25.0)}, False, verdicts.HOLDS),
+    ({"hrb": (20.0, 15.0, 25.0)}, True, verdicts.NOT_RUN),
 ])
 def test_verdict_needs_the_order_and_separated_intervals(stats, higher, verdict):
-    assert report.best_is_separated(stats, "hrbts", higher=higher) == verdict
+    assert verdicts.best_is_separated(stats, "hrbts", higher=higher) == verdict
 
 
 def _sine_runs(hrbts_seeds, fifo_seeds, detections, returns=None):
@@ -100,7 +100,7 @@ def _sine_runs(hrbts_seeds, fifo_seeds, detections, returns=None):
     detected boundaries."""
     returns = {"fifo": -400.0, **(returns or {})}
     index = pd.DataFrame([{"buffer": b, "seed": s, "run_id": f"{b}{s}"}
-                          for b in report.PAPER_BUFFERS_ORDER for s in (hrbts_seeds if b != "fifo" else fifo_seeds)])
+                          for b in verdicts.PAPER_BUFFERS for s in (hrbts_seeds if b != "fifo" else fifo_seeds)])
     evals = pd.DataFrame([{"buffer": r.buffer, "seed": r.seed, "run_id": r.run_id, "eval_task": task, "step": step,
                            "episode": 0, "return": returns.get(r.buffer, -500.0)}
                           for r in index.itertuples() for task in range(3) for step in (0, 10, 20, 30)])
@@ -110,11 +110,11 @@ def _sine_runs(hrbts_seeds, fifo_seeds, detections, returns=None):
 
 
 @pytest.mark.parametrize(("hrbts_seeds", "detections", "verdict"), [
-    ((0, 1), {0: 1, 1: 2}, report.FAILS),      # detections on every seed: the first half fails
-    ((0, 1), {0: 1}, report.FAILS),            # issue 12: any boundary on any seed refutes "detects none"
-    ((0,), {0: 3}, report.FAILS),              # a count: one seed suffices to refute it
-    ((0, 1), {}, report.HOLDS),                # no detections and FIFO ahead: the claim holds
-    ((0,), {}, report.UNCLEAR),                # no detection on one seed is not yet evidence
+    ((0, 1), {0: 1, 1: 2}, verdicts.FAILS),      # detections on every seed: the first half fails
+    ((0, 1), {0: 1}, verdicts.FAILS),            # issue 12: any boundary on any seed refutes "detects none"
+    ((0,), {0: 3}, verdicts.FAILS),              # a count: one seed suffices to refute it
+    ((0, 1), {}, verdicts.HOLDS),                # no detections and FIFO ahead: the claim holds
+    ((0,), {}, verdicts.UNCLEAR),                # no detection on one seed is not yet evidence
 ])
 def test_sine_claim_counts_detections_per_seed(hrbts_seeds, detections, verdict):
     runs = _sine_runs(hrbts_seeds, (0, 1), detections)
@@ -122,7 +122,7 @@ def test_sine_claim_counts_detections_per_seed(hrbts_seeds, detections, verdict)
     text = " ".join(claim.evidence)
     per_seed = ", ".join(f"seed {s}: {detections.get(s, 0)}" for s in hrbts_seeds)
     assert f"per seed: {per_seed} " in text
-    assert claim.count_based == (verdict == report.FAILS)  # a refuting count is exempt from the seed gate
+    assert claim.count_based == (verdict == verdicts.FAILS)  # a refuting count is exempt from the seed gate
     assert claim.verdict == verdict
     assert "| HRBTS | does not beat | does not beat |" in text  # FIFO is ahead, MTR level
 
@@ -130,14 +130,14 @@ def test_sine_claim_counts_detections_per_seed(hrbts_seeds, detections, verdict)
 def test_sine_claim_says_which_curiosity_buffer_beats_fifo_and_mtr():
     runs = _sine_runs((0, 1), (0, 1), {}, returns={"hcb": -300.0})
     claim = report.claim_f(runs)
-    assert claim.verdict == report.FAILS and "| HCB | beats | beats |" in " ".join(claim.evidence)
+    assert claim.verdict == verdicts.FAILS and "| HCB | beats | beats |" in " ".join(claim.evidence)
     runs = _sine_runs((0, 1), (0, 1), {}, returns={"hcb": -450.0})  # above MTR (-500) only: still fails
     claim = report.claim_f(runs)
-    assert claim.verdict == report.FAILS and "| HCB | does not beat | beats |" in " ".join(claim.evidence)
+    assert claim.verdict == verdicts.FAILS and "| HCB | does not beat | beats |" in " ".join(claim.evidence)
 
 
 class _TraceContext:
-    """The part of an ArtifactContext that :func:`report.sine_detection_checks` reads: the config and the
+    """The part of an ArtifactContext that :func:`pendulum_claims.sine_detection_checks` reads: the config and the
     HRBTS detector tables."""
 
     def __init__(self, cfg, traces):
@@ -173,7 +173,7 @@ def test_sine_detection_checks_replay_the_recorded_stream():
     traces = pd.concat([_streaming_trace(signal, cfg, 0), _streaming_trace(signal[:3000], cfg, 1)])
     runs = report.SettingRuns(_TraceContext(cfg, traces), pd.DataFrame(), pd.DataFrame(), pd.DataFrame(),
                               pd.DataFrame())
-    text = "\n".join(report.sine_detection_checks(runs))
+    text = "\n".join(pendulum_claims.sine_detection_checks(runs))
     assert "finds exactly the recorded boundaries" in text
     assert f"| 0 | 4000 | {cfg.schedule.value(4300):.2f} | 3400 |" in text
     assert text.splitlines()[-2].endswith("| 4000 | none |")  # the paper's k does not fire on it
@@ -181,4 +181,4 @@ def test_sine_detection_checks_replay_the_recorded_stream():
 
     tampered = pd.concat([_streaming_trace(signal, cfg, 0, tamper=True)])
     runs = report.SettingRuns(_TraceContext(cfg, tampered), *[pd.DataFrame()] * 4)
-    assert "does NOT reproduce" in "\n".join(report.sine_detection_checks(runs))
+    assert "does NOT reproduce" in "\n".join(pendulum_claims.sine_detection_checks(runs))

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 import statistics
 import tomllib
@@ -207,11 +208,11 @@ def seconds_left(runs: Sequence[PlannedRun], speeds: Mapping[tuple[str, str, boo
     """Run id -> (wall seconds left on one core, where the speed came from) for every run still to train.
 
     The speed is the run's own heartbeat while it trains, else the recorded median of its class
-    (:func:`recorded_speeds`), else (with ``probe``) a timed probe of a real run on this machine
-    (:func:`curiosity_paper.reproduce.probe_speed`: SAC and curiosity updates, so an upper bound for
-    buffers without curiosity). A run with no speed from any of these is left out.
+    (:func:`recorded_speeds`), else (with ``probe``) a timed probe of a real run of its class on this machine
+    (:func:`curiosity_paper.reproduce.probe_speed`: SAC updates, and curiosity updates for the buffers that
+    train the ensemble). A run with no speed from any of these is left out.
     """
-    probed: dict[tuple[str, str], float] = {}
+    probed: dict[tuple[str, str, bool], float] = {}
     out: dict[str, tuple[float, str]] = {}
     for run in runs:
         if run.state in ("shipped", "finished"):
@@ -224,12 +225,11 @@ def seconds_left(runs: Sequence[PlannedRun], speeds: Mapping[tuple[str, str, boo
         elif key in speeds:
             out[run.run_id] = (left / speeds[key], "recorded runs")
         elif probe:
-            pkey = (run.job.env, run.job.profile)
-            if pkey not in probed:
-                p = reproduce.probe_speed(*pkey)
+            if key not in probed:
+                p = reproduce.probe_speed(run.job.env, run.job.profile, buffer="hrbts" if run.curiosity else "fifo")
                 n_evals = cfg.total_steps // cfg.eval_interval + 1
-                probed[pkey] = cfg.total_steps / (cfg.total_steps / p.steps_per_s + n_evals * p.eval_s)
-            out[run.run_id] = (left / probed[pkey], "probe")
+                probed[key] = cfg.total_steps / (cfg.total_steps / p.steps_per_s + n_evals * p.eval_s)
+            out[run.run_id] = (left / probed[key], "probe")
     return out
 
 
@@ -337,6 +337,7 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
         FileNotFoundError: a run that ``results`` does not hold finished.
         CorruptResultsError: a run whose id does not match its configuration or whose table does not match
             its hash (nothing of it is shipped).
+        ValueError: a run trained (in whole or in part) from uncommitted code (``+dirty``).
         FileExistsError: ``shipped`` already holds that run id with other contents.
     """
     src_store = ResultsStore(results)
@@ -349,6 +350,10 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
         if run_id(meta["config"], meta["buffer"], int(meta["seed"])) != rid:
             raise CorruptResultsError(f"{run.path}: its run.json configuration hashes to another run id than "
                                       f"{rid}; it is not shipped")
+        commits = [reproduce.run_commit(meta), *reproduce.training_commits(meta)]
+        if not all(re.fullmatch(r"[0-9a-f]{40}", c) for c in commits):
+            raise ValueError(f"{rid} was trained from a tree that is not a commit ({', '.join(sorted(set(commits)))}):"
+                             " a shipped run names the commit that made it; train it again from a clean checkout")
         for name in run.tables:
             run.table(name)  # raises CorruptResultsError on a table that does not match its sha256
         target = dst_root / rid
@@ -377,6 +382,8 @@ def _same_files(a: Path, b: Path) -> bool:
 
 # ------------------------------------------------------------------------------------ command line
 def main(argv: list[str] | None = None) -> int:
+    """``python -m curiosity_paper campaign``: train, list (``--dry-run``) or ship (``--ship``); 0 on success,
+    2 (with the message) on a bad argument or campaign file."""
     parser = argparse.ArgumentParser(prog="python -m curiosity_paper campaign", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--file", default=None, help=f"the campaign file (default {campaign_file()})")

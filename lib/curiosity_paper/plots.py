@@ -55,8 +55,6 @@ from curiosity_replay.analysis import stats
 from curiosity_replay.experiments.results import atomic_write_bytes
 
 # ------------------------------------------------------------------------------------------- buffers
-#: Display order of the buffers in every legend and bar chart: the paper's five, then the extras.
-BUFFER_ORDER: tuple[str, ...] = BUFFER_NAMES  # the library's order: one home (curiosity_replay.algos.buffers)
 
 #: One fixed colour per buffer, the same in every figure. Pure green, red and black are avoided because
 #: they mark detected boundaries / burst starts, burst ends and change points (Figs. 2, 20, 21).
@@ -88,10 +86,12 @@ def buffer_color(name: str) -> str:
 
 
 def order_buffers(names: Iterable[str]) -> list[str]:
-    """Unique buffer ids in :data:`BUFFER_ORDER`, unknown ones after them in alphabetical order."""
+    """Unique buffer ids in the order of :data:`~curiosity_replay.algos.buffers.BUFFER_NAMES` (the paper's five,
+    then the variants: the display order of every legend and bar chart), unknown ones after them in
+    alphabetical order."""
     unique = set(names)
-    known = [b for b in BUFFER_ORDER if b in unique]
-    return known + sorted(unique - set(BUFFER_ORDER))
+    known = [b for b in BUFFER_NAMES if b in unique]
+    return known + sorted(unique - set(BUFFER_NAMES))
 
 
 # ------------------------------------------------------------------------------------------- style
@@ -219,7 +219,7 @@ def plot_returns(eval_df: pd.DataFrame, *, task_labels: Sequence[str], change_po
         ylabel: y label (default "Evaluation reward", or "Success rate" for ``value="success"``).
 
     Each panel has one line per buffer (gid ``buffer:<id>``): the mean over seeds of the per-evaluation
-    mean of ``value``. One legend for the whole figure, buffers in :data:`BUFFER_ORDER`.
+    mean of ``value``. One legend for the whole figure, buffers in :data:`~curiosity_replay.algos.buffers.BUFFER_NAMES`.
     """
     _require(eval_df, ("buffer", "seed", "step", "eval_task", value), "plot_returns")
     _check_single_experiment(eval_df, "plot_returns")
@@ -369,7 +369,8 @@ def plot_composition(shares: pd.DataFrame, *, snapshot_times: Sequence[float], t
             (:func:`snapshot_shares`).
         snapshot_times: one panel per time, titled ``s = <time>``.
         task_labels: label of task ``k`` (0-based); tasks beyond them are labelled ``task <k>``.
-        buffers: the bars and their order (default: every buffer in ``shares``, in :data:`BUFFER_ORDER`).
+        buffers: the bars and their order (default: every buffer in ``shares``, in the order of
+            :data:`~curiosity_replay.algos.buffers.BUFFER_NAMES`).
         view: the view ``shares`` holds, for the y label ("Share of buffer", "(whole)" added for ``whole``).
         title: figure suptitle.
         tolerance: as for :func:`snapshot_shares` (e.g. 1 for the as-run times 110 976 / 146 157 of Fig. 18).

@@ -155,6 +155,8 @@ def _render_here(width: int, height: int, seed: int) -> dict[str, np.ndarray]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m curiosity_paper.render``: render the Meta-World tasks into ``--out`` (an .npz), or with
+    ``--check`` only say which offscreen backend renders here. Returns the exit status."""
     parser = argparse.ArgumentParser(prog="python -m curiosity_paper.render",
                                      description="Render the paper's Meta-World tasks into an .npz (MUJOCO_GL set).")
     parser.add_argument("--check", action="store_true",

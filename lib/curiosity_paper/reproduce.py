@@ -67,9 +67,12 @@ ARTIFACT_KINDS = ("figure", "table")
 #: Env steps per second of one run on one core of the reference machine (SAC update dominated, SPEC
 #: §3.10 sizes; measured 55-70 for Pendulum): the estimate of a notebook that trains by itself (ensure_runs).
 TYPICAL_STEPS_PER_S = 60
-#: What to do with runs no store holds: ``skip`` (the default of ``make reproduce``: print the command and the
-#: cost, draw what exists) or ``train`` (opt-in: train them first, with a progress bar per run).
+#: What to do with runs no store holds: ``skip`` (print the command and the cost, draw what exists) or
+#: ``train`` (opt-in: train them first, with a progress bar per run).
 MISSING_POLICIES = ("train", "skip")
+#: The policy of :func:`reproduce`, its command line and ``make reproduce`` when none is given: never train
+#: unasked, since a missing grid can cost hours to days (the Makefile's ``MISSING ?= skip`` is tested equal).
+DEFAULT_MISSING = "skip"
 _ENTRY_KEYS = {"id", "kind", "title", "notebook", "parameters", "outputs", "needs_runs", "requires"}
 
 shipped_results_dir = paths.shipped_results_dir
@@ -237,7 +240,7 @@ class ArtifactContext:
             ValueError: ``missing`` is not one of the three, or ``error`` and runs are missing.
             RuntimeError: ``skip`` and no run exists at all.
         """
-        if missing not in ("train", "skip", "error"):
+        if missing not in (*MISSING_POLICIES, "error"):
             raise ValueError(f"missing must be 'train', 'skip' or 'error'; got {missing!r}")
         jobs = make_jobs(self.env, self.setting, self.buffers, self.seeds, self.profile, self.results_dir,
                          checkpoint_every)
@@ -407,14 +410,14 @@ def run_commit(meta: Mapping[str, Any]) -> str:
 
 def training_commits(meta: Mapping[str, Any]) -> set[str]:
     """The commit that stored a run (:func:`run_commit`) and each commit that trained a stretch of it
-    (``provenance.segments``, written since issue 12's resumable multi-session runs; ``unknown`` ones left out)."""
+    (``provenance.segments``, which a run trained in several sessions records; ``unknown`` ones left out)."""
     segments = meta.get("provenance", {}).get("segments") or []
     return {run_commit(meta)} | {str(seg["git_commit"]) for seg in segments
                                  if isinstance(seg, dict) and seg.get("git_commit") not in (None, "unknown")}
 
 
 #: The profile whose artifacts sit directly in ``figures/`` (what the project ships); every other
-#: profile's go to ``figures/<profile>/`` so that rendering it never overwrites a shipped file (issue 12).
+#: profile's go to ``figures/<profile>/`` so that rendering it never overwrites a shipped file.
 FLAT_PROFILE = "quick"
 
 
@@ -535,10 +538,10 @@ def plan_missing(selected: Sequence[Artifact], *, profile: str, seeds: str, resu
 
 @dataclass(frozen=True)
 class CostEstimate:
-    """Seconds of one run of (env, setting, profile) on this machine, one torch thread, and how it was found."""
+    """Seconds of one run of (env, setting, profile) on this machine, one torch thread (``run_s``), and the
+    sentence that says how they were found (``source``: the probe's rate and evaluation time, and what
+    finished runs recorded)."""
 
-    steps_per_s: float
-    eval_s: float
     run_s: float
     source: str
 
@@ -546,26 +549,28 @@ class CostEstimate:
 @dataclass(frozen=True)
 class Probe:
     """What a timed probe of one env and profile measured: env steps per second with SAC and curiosity
-    updates, seconds per evaluation, and the sentence that says so."""
+    updates (``steps_per_s``), over how many timed steps (``steps``), and seconds per evaluation (``eval_s``).
+    :func:`estimate_cost` turns it into a :class:`CostEstimate` per setting."""
 
     steps_per_s: float
     steps: int
     eval_s: float
 
 
-def probe_speed(env: str, profile: str, *, probe_s: float = 4.0) -> Probe:
+def probe_speed(env: str, profile: str, *, probe_s: float = 4.0, buffer: str = "hrbts") -> Probe:
     """Time a short probe of a real run of ``env`` under ``profile`` on this machine, one torch thread.
 
-    The probe builds the run (prolonged setting, HRBTS: SAC plus the curiosity ensemble, the dearest per
-    step), fills the buffer to one batch and makes 10 updates without timing, then times SAC and curiosity
-    updates for about ``probe_s`` seconds, and env steps of a deterministic policy for the evaluations
-    (SPEC §3.11). The cost per step does not depend on the setting. Nothing is stored.
+    The probe builds the run (prolonged setting; by default HRBTS: SAC plus the curiosity ensemble, the
+    dearest per step; ``buffer="fifo"`` times SAC alone), fills the buffer to one batch and makes 10 updates
+    without timing, then times the updates for about ``probe_s`` seconds, and env steps of a deterministic
+    policy for the evaluations (SPEC §3.11). The cost per step does not depend on the setting. Nothing is
+    stored.
     """
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # as a sweep worker runs
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            exp = Experiment(RunSpec(env, "prolonged", "hrbts", 0, profile), ResultsStore(tmp))
+            exp = Experiment(RunSpec(env, "prolonged", buffer, 0, profile), ResultsStore(tmp))
             cfg = exp.cfg
             # Fill one batch and make a few untimed updates (torch's first calls allocate and dispatch).
             while exp.t < min(cfg.batch_size + 10, cfg.total_steps - 1):
@@ -596,7 +601,7 @@ def estimate_cost(env: str, setting: str, profile: str, probe: Probe,
     if recorded:
         source += (f"; {len(recorded)} finished {env}/{profile} runs in the stores recorded a median "
                    f"{float(np.median(recorded)):.0f} steps/s (run.json wall_time_s, the machine that trained them)")
-    return CostEstimate(probe.steps_per_s, probe.eval_s, run_s, source)
+    return CostEstimate(run_s, source)
 
 
 def _time_evaluation(exp: Any, steps: int = 20) -> float:
@@ -746,6 +751,9 @@ def train_missing(grid: MissingGrid, *, results: Path, workers: int, progress: b
 # -------------------------------------------------------------------------------------- the batch
 @dataclass
 class ArtifactResult:
+    """What :func:`reproduce` did with one manifest entry: its status, seconds, the outputs written and, for
+    a failed or skipped entry, why."""
+
     id: str
     status: str          # "ok", "failed" or "skipped" (no run exists and missing="skip", or a requirement unmet)
     seconds: float
@@ -766,7 +774,7 @@ class BatchResult(list[ArtifactResult]):
 def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds: str | None = None,
               figures: str | Path | None = None, results: str | Path = LOCAL_RESULTS_DIR,
               shipped: str | Path | None = None, workers: int = 2, executed: str | Path | None = None,
-              missing: str = "train", stop_on_error: bool = False, progress: bool = True,
+              missing: str = DEFAULT_MISSING, stop_on_error: bool = False, progress: bool = True,
               estimate: bool = True) -> BatchResult:
     """Execute the notebooks of the manifest entries ``ids`` (all by default) with papermill, in order.
 
@@ -779,7 +787,7 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
     Args:
         figures: output folder; ``None`` = the profile's: ``figures/`` for ``quick`` (what is shipped) and
             ``figures/<profile>/`` for any other, so a paper-profile render sits beside the quick one.
-        missing: ``skip`` (``make reproduce``'s default): never train; an entry is drawn from the runs that
+        missing: ``skip`` (the default, :data:`DEFAULT_MISSING`): never train; an entry is drawn from the runs that
             exist, and one with no run at all is reported as ``skipped``. ``train``: train each entry's missing
             runs before its notebook, in this process's pool, with a progress bar per run.
 
@@ -922,7 +930,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--paper-dir", default=None,
                         help=f"paper directory (hyperparams/, profiles/, artifacts.toml; or ${paths.PAPER_DIR_ENV})")
     parser.add_argument("--workers", type=int, default=2, help="parallel training runs (default 2)")
-    parser.add_argument("--missing", default="skip", choices=MISSING_POLICIES,
+    parser.add_argument("--missing", default=DEFAULT_MISSING, choices=MISSING_POLICIES,
                         help="runs no store holds: skip them (default: draw what exists, print the command and the "
                              "estimated cost of each) or train them (with a progress bar per run)")
     parser.add_argument("--no-estimate", action="store_true",

@@ -113,17 +113,28 @@ def readable_scales(env: str, run_cfg: dict, scales: Sequence[float] = SCALES) -
 
 
 def scale_rows(run: StoredRun) -> pd.DataFrame:
-    """One row per readable scale: scale, window, score (the last fifth's mean), threshold, passes."""
+    """One row per readable scale: scale, window, score (the last fifth's mean), threshold, passes, and
+    ``relative``: the share of the paper window's gain over the untrained policy (the evaluation at step 0)
+    that the window reaches (NaN when the run does not reach the paper's window).
+
+    The relative reading exists because absolute MuJoCo returns are not the paper's PyBullet returns (SPEC
+    §4.2): when no window reaches the paper's printed level, it still says whether a shorter window learns
+    the first task about as far as the paper's window does on this simulator."""
     env = run.meta["env"]
     bar = target(env)
     curve = first_task_curve(run, bar.value)
     paper_window = PROLONGED_SEGMENTS[env][0][1]
+    untrained = float(curve.loc[curve["step"] == 0, bar.value].mean())
+    scales = readable_scales(env, run.meta["config"])
+    full = window_score(curve, paper_window, bar.value) if 1.0 in scales else float("nan")
     rows = []
-    for s in readable_scales(env, run.meta["config"]):
+    for s in scales:
         window = scale_time(paper_window, s)
         score = window_score(curve, window, bar.value)
+        gain = full - untrained
         rows.append({"scale": s, "window": window, "score": score, "threshold": bar.threshold,
-                     "passes": bool(score >= bar.threshold)})
+                     "passes": bool(score >= bar.threshold),
+                     "relative": (score - untrained) / gain if gain > 0 else float("nan")})
     return pd.DataFrame(rows)
 
 
@@ -133,7 +144,7 @@ def sizing_runs(store: ResultsStore) -> list[StoredRun]:
     def answers(run: StoredRun) -> bool:
         m = run.meta
         variant = m.get("config", {}).get("schedule_variant")
-        return m.get("buffer") == "fifo" and m.get("seed") == 0 and m.get("setting") == "prolonged" and \
+        return m.get("buffer") == "fifo" and m.get("seed") == 0 and m.get("setting") in ("prolonged", SETTING) and \
             variant in ("first_task", "table4")
     return [r for r in store.runs() if answers(r)]
 
@@ -150,9 +161,10 @@ def describe(run: StoredRun) -> list[str]:
     lines = [f"**{env}**, {run.meta['profile']} profile, {kind} (run `{run.run_id}`, {steps:,} steps, "
              f"{run.meta['wall_time_s']:.0f} s wall): {bar.value} on the first task by step: {points}.", "",
              f"Bar: {bar.source}, i.e. {bar.threshold:.2f}.", "",
-             "| scale | first window | last-fifth score | passes |", "|---|---|---|---|"]
-    lines += [f"| {r.scale:g} | {r.window:,} | {r.score:.2f} | {'yes' if r.passes else 'no'} |"
-              for r in rows.itertuples()]
+             "| scale | first window | last-fifth score | passes the paper's bar | share of the paper window's gain |",
+             "|---|---|---|---|---|"]
+    lines += [f"| {r.scale:g} | {r.window:,} | {r.score:.2f} | {'yes' if r.passes else 'no'} | "
+              f"{'–' if pd.isna(r.relative) else f'{r.relative:.2f}'} |" for r in rows.itertuples()]
     passing = rows.loc[rows["passes"], "scale"]
     lines += ["", f"Smallest passing scale read from this run: {passing.min():g}." if len(passing) else
               f"No scale up to {rows['scale'].max():g} passes on this run."]
@@ -160,6 +172,7 @@ def describe(run: StoredRun) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m curiosity_paper sizing``: print the check of every sizing run found; 2 when there is none."""
     parser = argparse.ArgumentParser(prog="python -m curiosity_paper sizing", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--results", action="append", default=None,

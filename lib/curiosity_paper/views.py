@@ -130,7 +130,7 @@ def thin_trace(trace: pd.DataFrame, max_rows: int = 5000) -> pd.DataFrame:
 
 # ---------------------------------------------------------------------------------- paper tables
 def seed_counts(runs: pd.DataFrame) -> str:
-    """The seeds behind a figure or table, per buffer, for its title (issue 12: state the real count).
+    """The seeds behind a figure or table, per buffer, for its title, so a title states the real count.
 
     ``runs`` is the index of :meth:`~curiosity_paper.reproduce.ArtifactContext.ensure_runs` (columns
     buffer, seed). Gives ``"3 seeds per buffer"`` when every buffer has the same count, else the count of
@@ -150,7 +150,7 @@ def seed_counts(runs: pd.DataFrame) -> str:
 
 
 def phase_tables_both(eval_df: pd.DataFrame, phases: Sequence[Sequence[int]]) -> pd.DataFrame:
-    """Tables 5-9 with both phase statistics of SPEC §2 v side by side (issue 12).
+    """Tables 5-9 with both phase statistics of SPEC §2 v side by side, so neither reading hides the other.
 
     ``mean``/``std`` are the whole-window statistic (``stat="mean"``: the mean over every evaluation in
     [start, end)); ``end_mean``/``end_std`` the late-phase one (``stat="end"``: the last evaluation at or

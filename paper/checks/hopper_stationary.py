@@ -4,7 +4,9 @@ SAC [256, 256], batch 512, lr 3e-4, one update per env step, a FIFO of 50 000, 1
 steps; the mean deterministic return of 10 evaluation episodes every 5 000 steps is printed as JSON.
 Not a test (it takes ~25 minutes on one core).
 
-Usage: .venv/bin/python paper/checks/hopper_stationary.py [SEED] [STEPS]
+Usage: .venv/bin/python paper/checks/hopper_stationary.py [SEED] [STEPS] [UPDATE]
+
+UPDATE is ``SACConfig.update`` (``default`` or ``fast``; ``paper/checks/fast_update_learning.py`` runs both).
 """
 
 from __future__ import annotations
@@ -36,10 +38,10 @@ def evaluate(agent: SAC, env: gym.Env, index: int) -> float:
     return float(np.mean(returns))
 
 
-def main(seed: int = 0, steps: int = 100_000) -> None:
+def main(seed: int = 0, steps: int = 100_000, update: str = "default") -> None:
     torch.set_num_threads(1)
     env, eval_env = gym.make("Hopper-v5"), gym.make("Hopper-v5")
-    agent = SAC(11, 3, SACConfig(), seed=seed)
+    agent = SAC(11, 3, SACConfig(update=update), seed=seed)
     buf = make_buffer("fifo", 50_000, 11, 3, seed=seed)
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)
@@ -58,4 +60,4 @@ def main(seed: int = 0, steps: int = 100_000) -> None:
 
 
 if __name__ == "__main__":
-    main(*(int(a) for a in sys.argv[1:3]))
+    main(*(int(a) for a in sys.argv[1:3]), *sys.argv[3:4])

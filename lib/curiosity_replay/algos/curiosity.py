@@ -82,6 +82,10 @@ class CuriosityEnsemble:
             device); each training batch is gathered there and handed over pinned. Initial weights are
             drawn on the CPU, so they are the same on every device. :meth:`update` never waits for the
             device; :meth:`score_details` returns host arrays, so it does (the buffer needs the value now).
+        fast: evaluate the one-column output layers (inverse and reward heads of 1-D actions) member by
+            member (:attr:`~curiosity_replay.algos.nn.StackedMLP.narrow_products`), several times faster on
+            MKL than a batched product of one column; rounded differently, so off by default
+            (``SACConfig(update="fast")`` runs turn it on).
 
     Raises:
         ValueError: a parameter is out of range; the message names it and the allowed values.
@@ -103,6 +107,7 @@ class CuriosityEnsemble:
         train_zero_weight_heads: bool = False,
         seed: int | np.random.SeedSequence = 0,
         device: str = "cpu",
+        fast: bool = False,
     ) -> None:
         self.device = resolve_device(device, "CuriosityEnsemble device")
         self.weights = _validate(obs_dim, act_dim, members, weights, fifo_capacity, batch_size, lr, hidden,
@@ -122,6 +127,8 @@ class CuriosityEnsemble:
         # All three heads always exist (so the weights drawn for one head do not depend on the others'
         # weights); only the active ones are ever evaluated or stepped.
         self.nets = {h: StackedMLP(i, self.hidden, o, self.members, gen).to(self.device) for h, (i, o) in dims.items()}
+        for net in self.nets.values():
+            net.narrow_products = bool(check_bool("CuriosityEnsemble fast", fast))
         shared: dict[tuple[Any, ...], Tensor] = {}
         for net in self.nets.values():  # heads run one after another: one set of scratch buffers
             net.workspace = shared

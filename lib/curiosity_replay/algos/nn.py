@@ -170,6 +170,11 @@ class StackedMLP(nn.Module):
                 _xavier_uniform_(self.weights[-1][:, :, start : start + g], generator)
                 start += g
 
+    #: Evaluate output layers of at most :data:`NARROW_OUTPUT` columns member by member
+    #: (:func:`_narrow_product`) instead of with one ``bmm``. Off by default, since it changes the rounding
+    #: of those layers; ``SACConfig(update="fast")`` and ``CuriosityEnsemble(fast=True)`` turn it on.
+    narrow_products: bool = False
+
     def parameter_list(self, detach: bool = False) -> list[Tensor]:
         """Weights and biases interleaved by layer (w1, b1, w2, b2, ...); detached views if asked.
 
@@ -262,7 +267,10 @@ class StackedMLP(nn.Module):
             # a cold output buffer), then ReLU in place: no backward needs the pre-activation.
             if scratch:
                 out = self._buffer("out", i, (w.shape[0], x.shape[1], w.shape[2]), x.dtype)
-                x = torch.bmm(x, w, out=out).add_(b)
+                if self.narrow_products and w.shape[2] <= NARROW_OUTPUT:
+                    x = _narrow_product(x, w, out).add_(b)
+                else:
+                    x = torch.bmm(x, w, out=out).add_(b)
             else:
                 x = torch.bmm(x, w).add_(b)
             if i < n_layers - 1:
@@ -341,6 +349,26 @@ def _weight_grad(a: Tensor, grad: Tensor, out: Tensor) -> Tensor:
     if fan_out <= NARROW_OUTPUT:
         return out.copy_(torch.bmm(grad.transpose(1, 2), a).transpose(1, 2))
     return torch.bmm(a.transpose(1, 2), grad, out=out)
+
+
+def _narrow_product(x: Tensor, w: Tensor, out: Tensor) -> Tensor:
+    """x·W per member for a narrow W, written into ``out``.
+
+    MKL's batched product with one to a few output columns runs at a small fraction of its matrix-product
+    rate (several times slower than the same arithmetic as one product per member); with one column, a
+    product per member is a matrix-vector product, and with a few, the transposed product Wᵀ·xᵀ has the
+    long dimension last. Each entry is the same length-fan_in dot product, summed in another order.
+
+    Shape:
+        x: (K, B, fan_in), possibly a stride-0 expansion of one shared input; w: (K, fan_in, fan_out);
+        out: (K, B, fan_out)
+    """
+    for k in range(w.shape[0]):
+        if w.shape[2] == 1:
+            torch.mm(x[k], w[k], out=out[k])
+        else:
+            out[k].copy_(torch.mm(w[k].t().contiguous(), x[k].t()).t())  # a row-major Wᵀ: 2x faster
+    return out
 
 
 def _xavier_uniform_(weight: Tensor, generator: torch.Generator) -> None:

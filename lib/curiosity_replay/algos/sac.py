@@ -54,6 +54,9 @@ from curiosity_replay.algos.nn import FusedAdam, StackedMLP, parse_device, resol
 from curiosity_replay.validation import check_bool, check_choice, check_int, check_real, check_sequence
 
 PRECISIONS = ("fp32", "bf16")
+#: Forms of :meth:`SAC.update`: ``default`` (the numerics every shipped run has) and ``fast`` (the same
+#: losses and steps, computed with fewer and faster products, so rounded differently).
+UPDATES = ("default", "fast")
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 #: Added inside the log of the tanh Jacobian, SPEC §3.10 (as in the authors' code).
 TANH_EPS = 1e-6
@@ -95,6 +98,11 @@ class SACConfig:
             drawn on the CPU from the seeded generator whatever the device, so a run starts from the same
             weights everywhere; only the sampling noise comes from a generator on the device. Not part of
             any run id: a device changes the arithmetic's rounding, not what a run is.
+        update: ``"default"`` or ``"fast"``, the form of :meth:`SAC.update`. ``fast`` computes the same
+            SPEC §3.10 update with the policy evaluated once on the stacked batch [s'; s] (both samples come
+            from the policy before its step) and the narrow output layers as one product per member
+            (:attr:`~curiosity_replay.algos.nn.StackedMLP.narrow_products`); its sums run in another order, so
+            its bits differ from ``default``'s, which keeps the shipped runs' numerics.
 
     Raises:
         ValueError: a field is out of range; the message names the field and the allowed values.
@@ -114,6 +122,7 @@ class SACConfig:
     precision: str = "fp32"
     num_threads: int | None = None
     device: str = "cpu"
+    update: str = "default"
 
     def __post_init__(self) -> None:
         name = "SACConfig.{}".format
@@ -137,6 +146,7 @@ class SACConfig:
         if self.num_threads is not None:
             check_int(name("num_threads"), self.num_threads, 1, hint="or None to leave torch's setting alone")
         parse_device(self.device, name("device"))
+        check_choice(name("update"), self.update, UPDATES)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -315,6 +325,9 @@ class SAC:
         self.alpha_opt = FusedAdam([self.log_alpha], lr=cfg.lr)
         self._critic_params = self.critic.parameter_list(detach=True)
         self._target_params = self.critic_target.parameter_list(detach=True)
+        if cfg.update == "fast":
+            for net in (self.policy, self.critic, self.critic_target):
+                net.narrow_products = True
 
     # ----------------------------------------------------------------------------------------------
     @property
@@ -393,6 +406,8 @@ class SAC:
             temperature step), mean_q (mean of Q1 and Q2 before the critic step).
         """
         _check_finite_batch(batch)  # before anything is modified: one NaN would poison every weight for good
+        if self.config.update == "fast":
+            return self._update_fast(batch)
         cfg, dev = self.config, self.device
         obs = to_device(batch.obs, dev, torch.float32)
         action = to_device(batch.action, dev, torch.float32)
@@ -446,6 +461,63 @@ class SAC:
             "alpha": alpha[0],
             "mean_q": mean_q,
         }
+
+    def _update_fast(self, batch: Batch) -> dict[str, Tensor]:
+        """:meth:`update` in the ``fast`` form (:class:`SACConfig`): the same steps and losses.
+
+        Steps 1 and 4 sample the policy before its step (6), so one forward pass on the stacked batch
+        [s'; s] gives both samples, and one noise draw of 2B rows their noise (the first B for s'); the
+        policy's backward pass runs on the rows of s alone (views of that forward's cache).
+        """
+        cfg, dev = self.config, self.device
+        obs = to_device(batch.obs, dev, torch.float32)
+        action = to_device(batch.action, dev, torch.float32)
+        reward = to_device(batch.reward, dev, torch.float32)
+        next_obs = to_device(batch.next_obs, dev, torch.float32)
+        terminated = to_device(batch.terminated, dev)
+        n = obs.shape[0]
+        with self._numerics():
+            both = self._sample(torch.cat((next_obs, obs)))  # (2B, ·): rows [0, B) s', [B, 2B) s
+            nxt_action, cur_action = both.action[:n], both.action[n:]
+            nxt_log_prob, cur_log_prob = both.log_prob[:n], both.log_prob[n:]
+            cur = PolicySample(cur_action, cur_log_prob, both.noise[n:], both.std[n:], both.tanh[n:],
+                               both.raw_log_std[n:], [c[:, n:] for c in both.cache])
+
+            # 1. Target with the current temperature, policy and target critics.
+            alpha = self.log_alpha.exp()
+            next_q_out, _ = self.critic_target.forward_cached(torch.cat((next_obs, nxt_action), dim=-1))
+            next_q = next_q_out.float().squeeze(-1)
+            y = critic_target(reward, terminated, next_q[0], next_q[1], nxt_log_prob, alpha, cfg.gamma)
+
+            # 2. Both critics, one Adam step each.
+            q_out, cache = self.critic.forward_cached(torch.cat((obs, action), dim=-1))
+            q = q_out.float().squeeze(-1)
+            q_losses = critic_loss(q, y)
+            mean_q = q.mean()
+            grads, _ = self.critic.backward(cache, critic_loss_grad(q, y).unsqueeze(-1))
+            self.critic_opt.step(grads)  # type: ignore[arg-type]
+
+            # 5. Temperature step on the sample of step 4 (drawn above).
+            a_loss = alpha_loss(self.log_alpha, cur_log_prob, self.target_entropy)
+            self.alpha_opt.step([alpha_loss_grad(cur_log_prob, self.target_entropy)])
+            alpha = self.log_alpha.exp()
+
+            # 6. Policy step through the updated critics (input gradient only).
+            q_pi_out, cache = self.critic.forward_cached(torch.cat((obs, cur_action), dim=-1))
+            q_pi = q_pi_out.float().squeeze(-1)
+            pi_loss = policy_loss(cur_log_prob, q_pi[0], q_pi[1], alpha)
+            _, grad_x = self.critic.backward(cache, policy_loss_q_grad(q_pi[0], q_pi[1]).unsqueeze(-1),
+                                             weight_grads=False, input_grad=True)
+            grad_action = grad_x.sum(dim=0)[:, self.obs_dim :].float()  # type: ignore[union-attr]
+            head = policy_head_grad(grad_action, alpha / n, cur, self.scale, cfg.log_std_min, cfg.log_std_max)
+            grads, _ = self.policy.backward(cur.cache, head.unsqueeze(0))
+            self.policy_opt.step(grads)  # type: ignore[arg-type]
+
+            # 7. Polyak averaging.
+            torch._foreach_lerp_(self._target_params, self._critic_params, cfg.tau)
+
+        return {"q1_loss": q_losses[0], "q2_loss": q_losses[1], "pi_loss": pi_loss, "alpha_loss": a_loss,
+                "alpha": alpha[0], "mean_q": mean_q}
 
     # ----------------------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -104,6 +104,9 @@ def _positive(value: int | None, name: str, parser: argparse.ArgumentParser) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m curiosity_replay``: the library's commands (this module's docstring lists them). An
+    artifact command is refused with the one to use instead (2), since the library never imports the
+    artifact. Returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in ARTIFACT_COMMANDS:
         print(f"error: {argv[0]} is not a library command; use {ARTIFACT_COMMANDS[argv[0]]}", file=sys.stderr)

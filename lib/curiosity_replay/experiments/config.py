@@ -30,8 +30,9 @@ share of each task's exposure (window lengths / T), what a buffer of N can hold 
 k quiet offers, so that bursts shorter than k cannot be closed again (SPEC §3.7). Scaling T, all windows
 and k by s keeps every time ratio exactly (up to rounding); scaling N by b = s keeps the size/time
 ratios too. The window n and the threshold factor m are not scaled: n sets the noise of the rolling std
-and 1/m is a threshold on the curiosity's scale, neither a duration. What scaling gives up is learning
-time per task, so absolute returns change (SPEC §4.7).
+and 1/m is a threshold on the curiosity's scale, neither a duration. Nor is the log-shift rule's
+``detector.arl``, a false-alarm rate per offer that is the same for every environment and profile. What
+scaling gives up is learning time per task, so absolute returns change (SPEC §4.7).
 
 Errors are :class:`ConfigError` (a ``ValueError``): unknown env / setting / profile, a setting the paper
 did not run for that env, an unknown or missing key (naming the file, the key and the allowed keys), a
@@ -58,6 +59,9 @@ from typing import Any, NamedTuple
 from curiosity_replay import paths
 from curiosity_replay.algos.buffers import MTR_VARIANTS
 from curiosity_replay.algos.curiosity import active_heads
+from curiosity_replay.algos.sac import UPDATES as SAC_UPDATES
+from curiosity_replay.algos.shift_detector import BLOCK as _LOGSHIFT_BLOCK
+from curiosity_replay.algos.shift_detector import DEFAULT_ARL
 from curiosity_replay.tasks.schedules import (
     CONTROL_SETTINGS,
     ENVS,
@@ -78,8 +82,8 @@ from curiosity_replay.validation import check_bool, check_choice, check_int, che
 __all__ = [
     "ALIASES",
     "CURIOSITY_FEEDS",
+    "DETECTOR_KINDS",
     "HYPERPARAM_FILES",
-    "MTR_PRESETS",
     "PAPER_DIR_ENV",
     "PAPER_PROFILE",
     "ConfigError",
@@ -105,9 +109,6 @@ PAPER_PROFILE = "paper"
 #: Feeds of the curiosity-training FIFO (SPEC §2 b).
 CURIOSITY_FEEDS: tuple[str, ...] = ("evicted", "new")
 
-#: MTR presets (SPEC §2 o): the buffers' own table, so the config and the buffer cannot disagree.
-MTR_PRESETS: dict[str, dict[str, Any]] = MTR_VARIANTS
-
 _CURIOSITY_HEADS = ("w_fwd", "w_inv", "w_rew")
 
 # Keys an overlay / override may set: plain fields, group fields, scale keys.
@@ -117,11 +118,17 @@ _SCALAR_KEYS: tuple[str, ...] = (
     "time_scale", "buffer_scale",
 )
 _GROUP_KEYS: dict[str, tuple[str, ...]] = {
-    "sac": ("lr", "gamma", "tau", "hidden"),
-    "detector": ("n", "k", "m"),
+    "sac": ("lr", "gamma", "tau", "hidden", "update"),
+    "detector": ("n", "k", "m", "kind", "arl"),
     "curiosity": ("members", "weights", "fifo_frac", "feed", "train_zero_weight_heads", "log_for_all"),
     "mtr": ("variant", "n_sub", "beta", "no_waste"),
 }
+#: Group fields added after runs were shipped, with their defaults: :meth:`RunConfig.to_dict` leaves a field
+#: out while it holds its default, so the config hash and the run id of every earlier run stay what they were.
+_OPTIONAL_DEFAULTS: dict[str, dict[str, Any]] = {"sac": {"update": "default"},
+                                                 "detector": {"kind": "snr", "arl": DEFAULT_ARL}}
+#: The task separators HRBTS and hcb_ts can run: the paper's SNR rule and the scale-free log-shift rule.
+DETECTOR_KINDS: tuple[str, ...] = ("snr", "logshift")
 
 #: The SPEC §2 flag names that profiles and overrides accept besides the RunConfig field names: exactly the
 #: ones paper/DEVIATIONS.md documents as aliases (tests/test_config.py checks that each is named there).
@@ -286,12 +293,16 @@ class SACParams:
         gamma: discount γ (0.99).
         tau: Polyak factor τ of the target critics (0.005).
         hidden: hidden widths of the policy trunk and each critic ([256, 256]).
+        update: the form of the SAC update, ``default`` (the numerics of every shipped run) or ``fast``
+            (``curiosity_replay.algos.sac.SACConfig.update``: the same update with fewer and faster
+            products, rounded differently; it also makes the curiosity ensemble's narrow layers fast).
     """
 
     lr: float
     gamma: float
     tau: float
     hidden: tuple[int, ...]
+    update: str = "default"
 
     def __post_init__(self) -> None:
         _set(self, "lr", _real(("sac", "lr"), self.lr, 0.0, math.inf, low_open=True, high_open=True))
@@ -301,26 +312,40 @@ class SACParams:
         if not hidden:
             raise ConfigError("sac.hidden must list at least one layer width", ("sac", "hidden"))
         _set(self, "hidden", tuple(_int(("sac", "hidden"), h, 1) for h in hidden))
+        _set(self, "update", _choice(("sac", "update"), self.update, SAC_UPDATES))
 
 
 @dataclass(frozen=True)
 class DetectorParams:
-    """SNR task-boundary detector (paper Table 2 "n, k, m"; Tables 3/4 print "n, l, m"; SPEC §3.7).
+    """Task-boundary detector: the SNR rule (paper Table 2 "n, k, m"; Tables 3/4 print "n, l, m"; SPEC §3.7)
+    or the scale-free log-shift rule (:mod:`curiosity_replay.algos.shift_detector`).
 
     Attributes:
         n: window length (values).
         k: quiet-count threshold: a boundary needs more than k non-candidate offers before a candidate.
         m: SNR factor; for μ > 0 the candidate test is a rolling-std threshold σ > 1/m.
+        kind: ``snr`` (the paper's rule, the default; n, k, m) or ``logshift`` (arl; n, k, m unused).
+        arl: the log-shift rule's nominal in-control average run length in offers (its one setting);
+            it can differ from its default only with ``kind = "logshift"``.
     """
 
     n: int
     k: int
     m: float
+    kind: str = "snr"
+    arl: float = DEFAULT_ARL
 
     def __post_init__(self) -> None:
         _set(self, "n", _int(("detector", "n"), self.n, 1))
         _set(self, "k", _int(("detector", "k"), self.k, 0))
         _set(self, "m", _real(("detector", "m"), self.m, 0.0, math.inf, low_open=True, high_open=True))
+        _set(self, "kind", _choice(("detector", "kind"), self.kind, DETECTOR_KINDS))
+        _set(self, "arl", _real(("detector", "arl"), self.arl, 6.0 * _LOGSHIFT_BLOCK, math.inf, low_open=True,
+                                high_open=True))
+        if self.kind == "snr" and self.arl != DEFAULT_ARL:
+            raise ConfigError(f"detector.arl = {self.arl:g} sets the log-shift rule, but detector.kind is 'snr': "
+                              "set detector.kind = 'logshift' or drop detector.arl",
+                              ("detector", "arl"), ("detector", "kind"))
 
     @property
     def std_threshold(self) -> float:
@@ -399,7 +424,7 @@ class MTRParams:
     no_waste: bool
 
     def __post_init__(self) -> None:
-        _set(self, "variant", _choice(("mtr", "variant"), self.variant, MTR_PRESETS))
+        _set(self, "variant", _choice(("mtr", "variant"), self.variant, MTR_VARIANTS))
         _set(self, "n_sub", _int(("mtr", "n_sub"), self.n_sub, 1))
         _set(self, "beta", _real(("mtr", "beta"), self.beta, 0.0, 1.0, low_open=True, high_open=True))
         _set(self, "no_waste", _bool(("mtr", "no_waste"), self.no_waste))
@@ -628,7 +653,7 @@ class RunConfig:
         return {
             "hidden": self.sac.hidden, "lr": self.sac.lr, "gamma": self.sac.gamma, "tau": self.sac.tau,
             "batch_size": self.batch_size, "action_limit": self.action_limit,
-            "timeout_terminal": self.timeout_terminal,
+            "timeout_terminal": self.timeout_terminal, "update": self.sac.update,
         }
 
     def buffer_kwargs(self) -> dict[str, Any]:
@@ -637,13 +662,20 @@ class RunConfig:
             "capacity": self.buffer_size, "fifo_frac": self.fifo_frac, "n_sub": self.mtr.n_sub,
             "beta": self.mtr.beta, "no_waste": self.mtr.no_waste, "n": self.detector.n, "k": self.detector.k,
             "m": self.detector.m, "max_subreservoirs": self.max_subreservoirs,
+            "detector_kind": self.detector.kind, "arl": self.detector.arl,
         }
 
     # -- serialisation ---------------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
-        """Every field as JSON-ready data (nested dicts, lists; phases as [start, end, task])."""
-        return _jsonable(dataclasses.asdict(self))
+        """Every field as JSON-ready data (nested dicts, lists; phases as [start, end, task]); the fields of
+        :data:`_OPTIONAL_DEFAULTS` only where they differ from their defaults."""
+        out: dict[str, Any] = _jsonable(dataclasses.asdict(self))
+        for group, defaults in _OPTIONAL_DEFAULTS.items():
+            for name, default in defaults.items():
+                if out[group][name] == default:
+                    del out[group][name]
+        return out
 
     def config_hash(self) -> str:
         """First 16 hex digits of sha256 of the canonical JSON of :meth:`to_dict` (sorted keys, no spaces).
@@ -671,19 +703,22 @@ class RunConfig:
             sub = kwargs[group]
             if not isinstance(sub, Mapping):
                 raise ConfigError(f"RunConfig.from_dict: {group} must be a mapping; got {sub!r}", (group,))
-            _check_exact_keys(sub, _GROUP_KEYS[group], f"RunConfig.from_dict [{group}]")
+            _check_exact_keys(sub, _GROUP_KEYS[group], f"RunConfig.from_dict [{group}]",
+                              optional=tuple(_OPTIONAL_DEFAULTS.get(group, ())))
             kwargs[group] = gcls(**sub)
         return cls(**kwargs)
 
 
-def _check_exact_keys(data: Mapping[str, Any], allowed: Iterable[str], where: str) -> None:
+def _check_exact_keys(data: Mapping[str, Any], allowed: Iterable[str], where: str,
+                      optional: tuple[str, ...] = ()) -> None:
     allowed = tuple(allowed)
     unknown = [k for k in data if k not in allowed]
     if unknown:
         raise ConfigError(f"{where}: unknown key {unknown[0]!r}; allowed keys: {', '.join(allowed)}")
-    missing = [k for k in allowed if k not in data]
+    required = [k for k in allowed if k not in optional]
+    missing = [k for k in required if k not in data]
     if missing:
-        raise ConfigError(f"{where}: missing key {missing[0]!r}; required keys: {', '.join(allowed)}")
+        raise ConfigError(f"{where}: missing key {missing[0]!r}; required keys: {', '.join(required)}")
 
 
 def _jsonable(x: Any) -> Any:
@@ -907,8 +942,9 @@ def load_config(env: str, setting: str, profile: str = PAPER_PROFILE,
         The frozen, validated :class:`RunConfig`.
 
     A control setting of :data:`curiosity_replay.tasks.schedules.CONTROL_SETTINGS` (``prolonged_stationary``,
-    ``prolonged_shifted``; issue 12) loads its base setting with its ``schedule_variant``: the config says
-    setting ``prolonged`` and the variant, so the paper's settings keep their configs and run ids.
+    ``prolonged_shifted``, the detector controls of claim (g)) loads its base setting with its
+    ``schedule_variant``: the config says setting ``prolonged`` and the variant, so the paper's settings keep
+    their configs and run ids.
 
     Raises:
         ConfigError: (a ``ValueError``) with what is wrong and the allowed values.
@@ -977,14 +1013,14 @@ def _build(env: str, setting: str, profile: str, base: Mapping[tuple[str, ...], 
     if ("detector", "k") not in explicit:
         values[("detector", "k")] = scale_time(_int(("detector", "k"), base[("detector", "k")], 0), time_scale)
     variant = values[("mtr", "variant")]
-    if ("mtr", "variant") in explicit and variant in MTR_PRESETS:
-        for key, preset in MTR_PRESETS[variant].items():
+    if ("mtr", "variant") in explicit and variant in MTR_VARIANTS:
+        for key, preset in MTR_VARIANTS[variant].items():
             if ("mtr", key) not in explicit:
                 values[("mtr", key)] = preset
 
     groups: dict[str, Any] = {}
     for group, keys in _GROUP_KEYS.items():
-        kwargs = {k: values[(group, k)] for k in keys}
+        kwargs = {k: values[(group, k)] for k in keys if (group, k) in values}  # the rest: the defaults
         groups[group] = _GROUP_CLASSES[group](**kwargs)
 
     try:

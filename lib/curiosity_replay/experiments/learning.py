@@ -77,6 +77,7 @@ def learn_pendulum(
     precision: str = "fp32",
     threads: int | None = None,
     device: str = "cpu",
+    update: str = "default",
 ) -> dict[str, Any]:
     """Train SAC on Pendulum of a fixed ``length`` and evaluate it every ``eval_every`` env steps.
 
@@ -89,6 +90,7 @@ def learn_pendulum(
     early once their mean return is >= ``stop_at``.
 
     ``threads``: torch threads (a process-wide setting; ``None`` leaves it). ``device``: where SAC computes.
+    ``update``: the form of the SAC update (``SACConfig.update``: ``default`` or ``fast``).
 
     Returns:
         ``{"seed", "evals": [[step, mean_return], ...], "best" (None before the first evaluation),
@@ -115,7 +117,7 @@ def learn_pendulum(
     action_rng = np.random.default_rng(streams["actions"])
     buffer = make_buffer("fifo", REPLAY_CAPACITY, obs_dim, act_dim, seed=_seed_of(streams["buffer"]))
     sac = SAC(obs_dim, act_dim, SACConfig(action_limit=action_limit, precision=precision, num_threads=threads,
-                                          device=device), seed=streams["torch"])
+                                          device=device, update=update), seed=streams["torch"])
     batch = sac.config.batch_size
 
     evals: list[list[float]] = []
@@ -142,4 +144,4 @@ def learn_pendulum(
     best = max((r for _, r in evals), default=None)
     return {"seed": int(seed), "evals": evals, "best": best, "reached_at": reached, "steps": step,
             "wall_s": time.perf_counter() - t0, "action_limit": action_limit, "precision": precision,
-            "device": str(device), "torch_threads": torch.get_num_threads()}
+            "update": update, "device": str(device), "torch_threads": torch.get_num_threads()}

@@ -113,8 +113,9 @@ def parquet_encodings(frame: pd.DataFrame) -> dict[str, str]:
     (step counters compress to almost nothing) and ``BYTE_STREAM_SPLIT`` for floats (each byte of the
     float64 values in its own stream, which zstd then compresses about twice as well).
 
-    Both are lossless: a table reads back equal to the frame that was written, bit for bit (issue 12:
-    the per-step detector and curiosity traces of a paper-length run were 7 and 4.5 MB)."""
+    Both are lossless: a table reads back equal to the frame that was written, bit for bit. They matter
+    because the per-step detector and curiosity traces dominate a paper-length run (about 7 and 4.5 MB
+    with plain zstd)."""
     out: dict[str, str] = {}
     for name, dtype in frame.dtypes.items():
         if pd.api.types.is_bool_dtype(dtype):
@@ -136,6 +137,8 @@ def parquet_bytes_to(path: str | Path, frame: pd.DataFrame) -> None:
 
 
 def atomic_write_parquet(path: Path, frame: pd.DataFrame) -> None:
+    """Write ``frame`` to ``path`` as :func:`parquet_bytes_to` does, under a temporary name renamed into
+    place, so a reader never sees a half-written table; the temporary file is removed on any failure."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)

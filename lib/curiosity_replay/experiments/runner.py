@@ -150,6 +150,11 @@ class Experiment:
     # ------------------------------------------------------------------------------ construction
     def _build(self) -> None:
         cfg, s = self.cfg, self.streams
+        # Nothing of the library draws from torch's global generator (SAC and the ensemble own theirs; a test
+        # checks that a run leaves it untouched). It is seeded (SPEC §3.12) and checkpointed (``torch_rng``)
+        # anyway so that torch code that does draw from it, such as a user's network initialised by torch's
+        # defaults, repeats per seed and resumes bit-identically. Removing it would change no number of a
+        # shipped run, but would change the checkpoint format and what SPEC §3.12 promises.
         torch.manual_seed(int(s["torch"].generate_state(1)[0]))
         self.env = make_env(self.spec.env, self.schedule.value(0), seed=_int_seed(s["train_env"]),
                             task_id=self.schedule.task_id(0))
@@ -174,7 +179,7 @@ class Experiment:
                 self.obs_dim, self.act_dim, members=cur.members, weights=tuple(cur.weights),
                 fifo_capacity=cfg.curiosity_fifo_size, batch_size=cfg.batch_size,
                 train_zero_weight_heads=cur.train_zero_weight_heads,
-                seed=int(s["curiosity"].generate_state(1)[0]), device=self.device)
+                seed=int(s["curiosity"].generate_state(1)[0]), device=self.device, fast=cfg.sac.update == "fast")
         # Delay line equal to the main front FIFO: its head is the front's eviction (curiosity_feed="evicted").
         self.delay: deque[tuple[np.ndarray, np.ndarray, float, np.ndarray]] = deque()
         self.logs = RunLogs()
@@ -507,7 +512,7 @@ class Experiment:
         if getattr(buf, "detector", None) is not None:
             trace = buf.detector_trace()  # type: ignore[attr-defined]
             tables["detector"] = pd.DataFrame({k: np.asarray(v) for k, v in trace.items()})
-        if hasattr(buf, "boundaries"):
+        if buf.places_boundaries:
             bounds = pd.DataFrame(buf.boundaries, columns=["offer_index", "step", "n_subreservoirs"])
             # The buffer acts on a boundary when the triggering transition leaves the front (SPEC §5.1 item 4).
             bounds.insert(2, "env_time", bounds["step"] + self.front_capacity)

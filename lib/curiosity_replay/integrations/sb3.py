@@ -26,9 +26,18 @@ takes SB3's constructor arguments) but stores nothing in SB3's arrays: every tra
 ``handle_timeout_termination`` is on, as SB3's own buffer computes ``dones * (1 - timeouts)``. With
 ``n_envs`` > 1 the envs' transitions of one step are taken in env order, each a step of the stream.
 
+Seeds: SB3 does not hand its seed to ``replay_buffer_class``, so without ``seed`` the adapter takes the seed
+of the model that builds it (``SAC(..., seed=3)``), and derives the buffer's and the ensemble's streams from
+it as from an explicit ``seed``.
+
 Saving: SB3's ``save_replay_buffer`` pickles the object; pickling goes through the buffer's and the
 ensemble's ``state_dict`` (storage, RNG, detector, networks, optimisers, curiosity FIFO, delay line), so a
-``load_replay_buffer``-ed adapter continues, and samples, exactly as the saved one.
+``load_replay_buffer``-ed adapter continues, and samples, exactly as the saved one. It also keeps each env's
+last ``info["schedule_step"]``, which :meth:`CuriosityReplayBuffer.resume_schedule` hands back to the
+drifting envs of a resumed run.
+
+Logging: :class:`CuriosityLogCallback` writes the composition, boundaries, detector state and curiosity
+statistics to SB3's logger every N steps.
 """
 
 from __future__ import annotations
@@ -36,21 +45,24 @@ from __future__ import annotations
 import inspect
 import math
 from collections import deque
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 import torch
 from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.buffers import BaseBuffer, ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
+from stable_baselines3.common.vec_env import VecEnv
 
-from curiosity_replay.algos.buffers import BUFFER_NAMES, make_buffer
+from curiosity_replay.algos.buffers import BUFFER_NAMES, SampleInfo, make_buffer
 from curiosity_replay.algos.buffers.storage import Batch
 from curiosity_replay.algos.curiosity import CURIOSITY_FEEDS, CuriosityEnsemble, push_feed
 from curiosity_replay.experiments.config import load_config
-from curiosity_replay.validation import check_choice, check_real
+from curiosity_replay.validation import check_choice, check_int, check_real
 
-__all__ = ["CuriosityReplayBuffer"]
+__all__ = ["CuriosityLogCallback", "CuriosityReplayBuffer"]
 
 #: make_buffer's parameters that replay_buffer_kwargs may set (capacity, dims and seed come from SB3 / ``seed``).
 BUFFER_PARAMS = tuple(p for p in inspect.signature(make_buffer).parameters
@@ -60,6 +72,47 @@ ENSEMBLE_PARAMS = ("members", "weights", "batch_size", "lr", "hidden", "train_ze
 #: The paper's curiosity-FIFO fraction of N (SPEC §2 w: N·34 // 100).
 CURIOSITY_FIFO_FRAC = 0.34
 _STATE_VERSION = 1
+#: Frames above ``__init__`` searched for the SB3 model that builds the buffer (SB3 calls the class from
+#: ``OffPolicyAlgorithm._setup_model``; subclasses of the adapter add a frame each).
+_MODEL_SEARCH_DEPTH = 8
+
+
+def _model_seed() -> tuple[bool, int | None]:
+    """``(found, seed)`` of the SB3 model whose ``_setup_model`` is building this buffer.
+
+    SB3 does not pass its seed to ``replay_buffer_class``; it calls ``set_random_seed(model.seed)`` and then
+    builds the buffer from a method of the model, so the model is ``self`` of a calling frame.
+    """
+    frame = inspect.currentframe()
+    try:
+        frame = frame.f_back.f_back if frame is not None and frame.f_back is not None else None
+        for _ in range(_MODEL_SEARCH_DEPTH):
+            if frame is None:
+                break
+            owner = frame.f_locals.get("self")
+            if isinstance(owner, BaseAlgorithm):
+                seed = owner.seed
+                return True, None if seed is None else int(seed)
+            frame = frame.f_back
+        return False, None
+    finally:
+        del frame
+
+
+def _resolve_seed(seed: int | None) -> int:
+    """The buffer's seed: ``seed`` if given, else the building SB3 model's seed, else 0.
+
+    An SB3 model built with ``seed=None`` is not reproducible, so neither is its buffer: it then takes a
+    fresh seed from the OS (recorded, so a pickled buffer rebuilds with it).
+    """
+    if seed is not None:
+        return check_int("seed", seed, 0, hint="or leave it out to take the SB3 model's seed")
+    found, model_seed = _model_seed()
+    if not found:
+        return 0
+    if model_seed is None:
+        return int(np.random.SeedSequence().generate_state(1, dtype=np.uint32)[0])
+    return model_seed
 
 
 def _box_dim(space: Any, what: str) -> int:
@@ -94,6 +147,8 @@ class CuriosityReplayBuffer(ReplayBuffer):
         handle_timeout_termination: a time-limit truncation is not terminal (SB3's default, True).
         kind: one of :data:`~curiosity_replay.algos.buffers.BUFFER_NAMES`.
         seed: seeds the buffer (``make_buffer(seed=seed)``) and, through a child SeedSequence, the ensemble.
+            Default: the seed of the SB3 model that builds the buffer (``SAC(..., seed=3)`` gives 3; a model
+            with ``seed=None`` gives a fresh OS seed), or 0 for a buffer built outside SB3.
         paper: ``(env, setting)``: take every default (detector n, k, m, fifo_frac, MTR, curiosity members,
             weights, feed, FIFO fraction) from the paper's Appendix B table of that pair.
         curiosity: CuriosityEnsemble overrides (:data:`ENSEMBLE_PARAMS`); default members 1, weights
@@ -112,10 +167,11 @@ class CuriosityReplayBuffer(ReplayBuffer):
 
     def __init__(self, buffer_size: int, observation_space: spaces.Space, action_space: spaces.Space,
                  device: torch.device | str = "auto", n_envs: int = 1, optimize_memory_usage: bool = False,
-                 handle_timeout_termination: bool = True, *, kind: str = "hrbts", seed: int = 0,
+                 handle_timeout_termination: bool = True, *, kind: str = "hrbts", seed: int | None = None,
                  paper: tuple[str, str] | None = None, curiosity: dict[str, Any] | None = None,
                  curiosity_feed: str | None = None, curiosity_fifo_frac: float | None = None,
                  curiosity_start: int | None = None, **buffer_params: Any) -> None:
+        seed = _resolve_seed(seed)
         self._init_args = {
             "buffer_size": buffer_size, "observation_space": observation_space, "action_space": action_space,
             "device": str(device), "n_envs": n_envs, "optimize_memory_usage": optimize_memory_usage,
@@ -170,6 +226,11 @@ class CuriosityReplayBuffer(ReplayBuffer):
         self.curiosity_start = int(self.ensemble.batch_size if start is None and self.ensemble else start or 1)
         self.delay: deque[tuple[np.ndarray, np.ndarray, float, np.ndarray]] = deque()
         self.n_seen = 0  # transitions added so far = the global step of the next one
+        #: The curiosity of the last transition added, and the losses of the ensemble's last update (for logging).
+        self.last_curiosity: float | None = None
+        self.last_curiosity_losses: dict[str, torch.Tensor] = {}
+        #: Per env: the last ``info["schedule_step"]`` seen (the drifting env's next step), or None.
+        self.schedule_steps: list[int | None] = [None] * self.n_envs
 
     def reset(self) -> None:
         """Empty the buffer and start the curiosity models afresh."""
@@ -210,6 +271,8 @@ class CuriosityReplayBuffer(ReplayBuffer):
             terminated = terminated & ~np.array([bool(i.get("TimeLimit.truncated", False)) for i in infos])
         for i, info in enumerate(infos):
             self._add_one((o[i], act[i], float(rew[i]), o2[i]), bool(terminated[i]), info)
+            if "schedule_step" in info:
+                self.schedule_steps[i] = int(info["schedule_step"])
 
     def _add_one(self, transition: tuple[np.ndarray, np.ndarray, float, np.ndarray], terminated: bool,
                  info: dict[str, Any]) -> None:
@@ -217,6 +280,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
         cur = None
         if self.ensemble is not None:
             cur = float(self.ensemble.score(obs, action, np.float32(reward), next_obs)[0])
+            self.last_curiosity = cur
         value = info.get("task_value")
         self.buffer.add(obs, action, reward, next_obs, terminated, task=self._task(info), step=self.n_seen,
                         curiosity=cur, param=None if value is None else float(value))
@@ -225,25 +289,55 @@ class CuriosityReplayBuffer(ReplayBuffer):
             push_feed(self.ensemble, transition, feed=self.curiosity_feed, front_capacity=self.front_capacity,
                       delay=self.delay)
             if len(self.buffer) >= self.curiosity_start:
-                self.ensemble.update()
+                self.last_curiosity_losses = self.ensemble.update()
 
     # ----------------------------------------------------------------------------------------- sample
-    def sample(self, batch_size: int, env: Any = None) -> ReplayBufferSamples:
+    @overload
+    def sample(self, batch_size: int, env: Any = None, *, with_info: Literal[False] = False) -> ReplayBufferSamples:
+        ...
+
+    @overload
+    def sample(self, batch_size: int, env: Any = None, *,
+               with_info: Literal[True]) -> tuple[ReplayBufferSamples, SampleInfo]: ...
+
+    def sample(self, batch_size: int, env: Any = None, *,
+               with_info: bool = False) -> ReplayBufferSamples | tuple[ReplayBufferSamples, SampleInfo]:
         """``batch_size`` transitions as SB3 tensors on :attr:`device` (rewards / dones of shape (B, 1)).
 
         Drawn by the buffer's own policy and RNG. While it holds fewer than ``batch_size`` rows (SB3 starts
         training after ``learning_starts`` steps), rows are drawn uniformly with replacement from all stored
-        ones, as SB3's buffer does; the buffers' part-wise split needs at least a batch.
+        ones, as SB3's buffer does; the buffers' part-wise split needs at least a batch. ``with_info=True``
+        also returns the :class:`~curiosity_replay.algos.buffers.SampleInfo` of the rows (slot, part, task
+        id, step, ...), with the same draws.
         """
         n = len(self.buffer)
         if n == 0:
             raise ValueError("sample() on an empty CuriosityReplayBuffer; add transitions first (learning_starts >= 1)")
         if batch_size <= n:
-            batch = self.buffer.sample(batch_size)
+            batch, info = self.buffer.sample(batch_size, with_info=True) if with_info \
+                else (self.buffer.sample(batch_size), None)
         else:
             slots = np.concatenate(list(self.buffer.part_slots().values()))
-            batch = self.buffer.storage.gather(slots[self.buffer.rng.integers(0, n, size=batch_size)])
-        return self._to_samples(batch, env)
+            drawn = slots[self.buffer.rng.integers(0, n, size=batch_size)]
+            batch = self.buffer.storage.gather(drawn)
+            info = self.buffer.sample_info(drawn) if with_info else None
+        samples = self._to_samples(batch, env)
+        return (samples, info) if info is not None else samples
+
+    # ------------------------------------------------------------------------------------ composition
+    def composition(self, exclude_fifo: bool = False) -> dict[int, float]:
+        """``{task id: share}`` of the stored transitions (the buffer's ``composition``)."""
+        return self.buffer.composition(exclude_fifo)
+
+    def composition_by_part(self) -> dict[str, dict[int, int]]:
+        """Counts per task id inside each part of the buffer (``part_slots``' names)."""
+        return self.buffer.composition_by_part()
+
+    @property
+    def boundaries(self) -> list[tuple[int, int, int]]:
+        """The buffer's placed task boundaries (offer index, step, sub-reservoirs after); [] where it places
+        none."""
+        return self.buffer.boundaries
 
     def _to_samples(self, batch: Batch, env: Any) -> ReplayBufferSamples:
         shape, act_shape = self.obs_shape, tuple(self.action_space.shape or (self.act_dim,))
@@ -266,7 +360,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
             "version": _STATE_VERSION, "init": {**self._init_args, "device": str(self.device)},
             "buffer": self.buffer.state_dict(),
             "ensemble": None if self.ensemble is None else self.ensemble.state_dict(),
-            "delay": list(self.delay), "n_seen": self.n_seen,
+            "delay": list(self.delay), "n_seen": self.n_seen, "schedule_steps": list(self.schedule_steps),
         }
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -281,6 +375,145 @@ class CuriosityReplayBuffer(ReplayBuffer):
             self.ensemble.load_state_dict(state["ensemble"])
         self.delay = deque(state["delay"])
         self.n_seen = int(state["n_seen"])
+        # Buffers saved before the schedule steps were recorded load with none.
+        self.schedule_steps = list(state.get("schedule_steps", [None] * self.n_envs))
+
+    # ----------------------------------------------------------------------------------------- resume
+    def resume_schedule(self, env: Any) -> list[int | None]:
+        """Move every drifting env of ``env`` to the schedule step the buffer saw last, so a resumed run
+        continues the drift where the saved one stopped.
+
+        Call it after ``load_replay_buffer`` and before ``learn(..., reset_num_timesteps=False)``::
+
+            model = SAC.load("sac", env=env)
+            model.load_replay_buffer("rb.pkl")
+            model.replay_buffer.resume_schedule(model.get_env())
+
+        Args:
+            env: the model's VecEnv (``model.get_env()``, ``n_envs`` envs in the buffer's order) or one
+                Gymnasium env; each must hold a :class:`~curiosity_replay.tasks.envs.ScheduledEnv` (the
+                ``curiosity_replay/...`` ids), reached through its wrappers.
+
+        Returns:
+            The schedule step set on each env (None where the saved run's env reported none).
+
+        Raises:
+            ValueError: the buffer saw no ``info["schedule_step"]`` (its envs do not drift), or ``env`` has
+                another number of envs than the buffer.
+        """
+        steps = list(self.schedule_steps)
+        if all(s is None for s in steps):
+            raise ValueError("this buffer saw no info['schedule_step'], so there is no schedule to resume; the "
+                             "curiosity_replay/... Gymnasium ids report it (or pass start_step= to the env)")
+        if isinstance(env, VecEnv):
+            if env.num_envs != self.n_envs:
+                raise ValueError(f"env has {env.num_envs} envs and the buffer {self.n_envs}; pass the VecEnv the "
+                                 "buffer was filled from")
+            for i, step in enumerate(steps):
+                if step is not None:
+                    env.env_method("resume_at", step, indices=[i])
+        else:
+            if self.n_envs != 1:
+                raise ValueError(f"the buffer was filled from {self.n_envs} envs; pass the VecEnv (model.get_env())")
+            env.get_wrapper_attr("resume_at")(steps[0])
+        return steps
 
     def __repr__(self) -> str:
         return f"CuriosityReplayBuffer(kind={self.kind!r}, {self.buffer!r}, n_envs={self.n_envs})"
+
+
+class CuriosityLogCallback(BaseCallback):
+    """Records the buffer's state to SB3's logger (so to TensorBoard, CSV or stdout) every ``every`` steps.
+
+    Usage: ``model.learn(n, callback=CuriosityLogCallback(every=1000))`` with a model whose
+    ``replay_buffer_class`` is :class:`CuriosityReplayBuffer`. Keys, under ``prefix`` (``buffer/``):
+
+    * ``size``, ``n_seen``: stored transitions and transitions added;
+    * ``composition/task<i>``: share of task i (the long-term part only with ``exclude_fifo``);
+      ``part/<part>/task<i>``: count of task i in each part (``composition_by_part``);
+    * ``boundaries``, ``last_boundary_step``: placed task boundaries, and the step of the newest;
+    * ``detector/{mean,std,snr,candidate,quiet_count,n_seen}``: the SNR detector's state (hrbts, hcb_ts);
+    * ``curiosity/{last,mean,std,max}``: the newest curiosity and the stored rows' curiosity, and
+      ``curiosity/<head>_loss``: the ensemble's last training loss, mean over members (curiosity buffers).
+
+    Args:
+        every: record every this many env steps (``model.num_timesteps``; checked at the end of each
+            rollout, every ``train_freq`` steps), and at the end of training.
+        exclude_fifo: composition of the long-term part only, as the paper's figures (default True).
+        dump: write a logger row at each record (default True), so the rows are every ``every`` steps;
+            False leaves the values for SB3's own next dump (every ``log_interval`` episodes).
+        prefix: key prefix.
+
+    Raises:
+        TypeError: at the start of training, when the model's buffer is not a :class:`CuriosityReplayBuffer`.
+    """
+
+    def __init__(self, every: int = 1000, *, exclude_fifo: bool = True, dump: bool = True, prefix: str = "buffer/",
+                 verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.every = check_int("every", every, 1, hint="env steps between records, e.g. 1000")
+        self.exclude_fifo, self.dump, self.prefix = bool(exclude_fifo), bool(dump), str(prefix)
+        self._next = 0
+        self.records = 0
+
+    def _on_training_start(self) -> None:
+        buf = getattr(self.model, "replay_buffer", None)
+        if not isinstance(buf, CuriosityReplayBuffer):
+            raise TypeError("CuriosityLogCallback logs a CuriosityReplayBuffer; build the model with "
+                            f"replay_buffer_class=CuriosityReplayBuffer (its buffer is {type(buf).__name__})")
+        self._next = self.num_timesteps + self.every
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        # SB3 calls on_step before it stores the step's transition; at the rollout's end it is stored.
+        if self.num_timesteps >= self._next:
+            self.record()
+            self._next = self.num_timesteps + self.every
+
+    def _on_training_end(self) -> None:
+        self.record()
+
+    def record(self) -> None:
+        """Record (and with ``dump``, write) the buffer's state now."""
+        buf = getattr(self.model, "replay_buffer", None)
+        assert isinstance(buf, CuriosityReplayBuffer)  # checked at the start of training
+        values = buffer_log_values(buf, self.exclude_fifo)
+        for key, value in values.items():
+            self.logger.record(self.prefix + key, value)
+        if self.dump:
+            self.logger.dump(self.num_timesteps)
+        self.records += 1
+
+
+def buffer_log_values(buf: CuriosityReplayBuffer, exclude_fifo: bool = True) -> dict[str, float]:
+    """What :class:`CuriosityLogCallback` records, as ``{key: value}`` (keys without the prefix)."""
+    inner = buf.buffer
+    out: dict[str, float] = {"size": float(len(inner)), "n_seen": float(buf.n_seen)}
+    for task, share in sorted(inner.composition(exclude_fifo).items()):
+        out[f"composition/task{task}"] = share
+    for part, counts in inner.composition_by_part().items():
+        for task, count in sorted(counts.items()):
+            out[f"part/{part}/task{task}"] = float(count)
+    bounds = inner.boundaries
+    out["boundaries"] = float(len(bounds))
+    if bounds:
+        out["last_boundary_step"] = float(bounds[-1][1])
+    detector = getattr(inner, "detector", None)
+    if detector is not None:
+        for name in ("mean", "std", "snr", "quiet_count", "n_seen"):
+            out[f"detector/{name}"] = float(getattr(detector, name))
+        out["detector/candidate"] = float(detector.candidate)
+    if buf.ensemble is not None:
+        slots = np.concatenate(list(inner.part_slots().values()))
+        stored = inner.storage.curiosity[slots]
+        stored = stored[np.isfinite(stored)]
+        if buf.last_curiosity is not None:
+            out["curiosity/last"] = buf.last_curiosity
+        if stored.size:
+            out["curiosity/mean"], out["curiosity/std"] = float(stored.mean()), float(stored.std())
+            out["curiosity/max"] = float(stored.max())
+        for name, loss in buf.last_curiosity_losses.items():
+            out[f"curiosity/{name}"] = float(loss.mean())
+    return out

@@ -31,7 +31,7 @@ files. The module constants (:data:`TOTAL_STEPS`, :data:`PROLONGED_SEGMENTS`, :d
 :data:`TEST_VALUES` …) are views of the tables taken at import; a schedule reads the tables of the paper
 directory in force when it is built. What no table prints stays in this module, each with its reason: the
 segments the results Tables 8/9 report as phases, the figure-caption snapshot times, the detector controls
-of issue 12 and the symbols of the task names.
+of claim (g) and the symbols of the task names.
 
 Time scaling. ``time_scale`` s ∈ (0, 1] multiplies T, every change point, every phase bound and every
 snapshot time, each rounded half-up to an int (:func:`scale_time`, exact decimal arithmetic, so the same
@@ -46,7 +46,6 @@ from __future__ import annotations
 import bisect
 import functools
 import math
-import numbers
 import tomllib
 from collections.abc import Mapping, Sequence
 from decimal import ROUND_HALF_UP, Decimal
@@ -57,7 +56,7 @@ from typing import Any, NamedTuple, TypeVar
 import numpy as np
 
 from curiosity_replay import paths
-from curiosity_replay.validation import check_choice, check_real
+from curiosity_replay.validation import check_choice, check_real, is_int, is_real
 
 _T = TypeVar("_T")
 
@@ -124,7 +123,7 @@ SETTINGS_BY_ENV: dict[str, tuple[str, ...]] = {
 }
 
 #: Variants of the schedules: ``table4`` (every setting), ``as_run`` (frequent; SPEC §2 m, §4.6), and the
-#: two detector controls of the prolonged setting (issue 12; :data:`PROLONGED_CONTROL_SEGMENTS`).
+#: two detector controls of the prolonged setting (claim (g); :data:`PROLONGED_CONTROL_SEGMENTS`).
 SCHEDULE_VARIANTS: tuple[str, ...] = ("table4", "as_run", "stationary", "shifted", "first_task")
 FREQUENT_VARIANTS: tuple[str, ...] = ("table4", "as_run")
 PROLONGED_VARIANTS: tuple[str, ...] = ("table4", "stationary", "shifted", "first_task")
@@ -175,7 +174,7 @@ CAPTION_SNAPSHOT_TIMES: dict[tuple[str, str, str], tuple[int, ...]] = {
     ("hopper", "frequent", "as_run"): (150939, 217851, 376422),  # Fig. 19 (unchanged by as_run)
 }
 
-#: Controls for claim (g), "the detector finds the true boundaries" (issue 12): not settings of the paper, so
+#: Controls for claim (g), "the detector finds the true boundaries": not settings of the paper, so
 #: no table prints them; each is an edit of the env's prolonged table. ``stationary`` is the prolonged stream
 #: with no change at all (its first task for the whole of T), so every detection on it is a false one;
 #: ``shifted`` moves the first change point to the step given here (Table 2: 20 000) and keeps the others, so
@@ -235,12 +234,9 @@ class ScheduleRows(NamedTuple):
     episode_steps: int
 
 
-def _is_int(x: Any) -> bool:
-    return isinstance(x, int) and not isinstance(x, bool)
-
-
-def _is_real(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+def _is_finite_real(x: Any) -> bool:
+    """A finite real number (Python or numpy, not a bool): :func:`~curiosity_replay.validation.is_real`, finite."""
+    return is_real(x) and math.isfinite(x)
 
 
 def _row(table: Mapping[str, Any], row: str, where: str) -> Any:
@@ -255,7 +251,7 @@ def _bad(where: str, row: str, value: Any, must: str) -> TableError:
 
 def _reals(table: Mapping[str, Any], row: str, where: str) -> tuple[float, ...]:
     value = _row(table, row, where)
-    if not isinstance(value, list) or not value or not all(_is_real(v) for v in value):
+    if not isinstance(value, list) or not value or not all(_is_finite_real(v) for v in value):
         raise _bad(where, row, value, "must be a non-empty list of finite numbers")
     return tuple(float(v) for v in value)
 
@@ -264,28 +260,28 @@ def _segments(table: Mapping[str, Any], where: str, total: int,
               task_indices: bool) -> tuple[tuple[int, ...], tuple[Any, ...]]:
     """(change points, values) of rows ``variable_changed_at`` / ``changed_variable_value``, checked."""
     cps = _row(table, "variable_changed_at", where)
-    if (not isinstance(cps, list) or not cps or not all(_is_int(c) for c in cps) or cps[0] != 0
+    if (not isinstance(cps, list) or not cps or not all(is_int(c) for c in cps) or cps[0] != 0
             or any(b <= a for a, b in zip(cps, cps[1:], strict=False)) or cps[-1] >= total):
         raise _bad(where, "variable_changed_at", cps, f"must be strictly increasing integer env steps starting at 0, "
                    f"each below total_no_steps = {total}")
     values = _row(table, "changed_variable_value", where)
     if task_indices:
-        ok = isinstance(values, list) and all(_is_int(v) for v in values)
-        vals: tuple[Any, ...] = tuple(values) if ok else ()
+        ok = isinstance(values, list) and all(is_int(v) for v in values)
+        vals: tuple[Any, ...] = tuple(int(v) for v in values) if ok else ()
         must = "must be a list of integer task indices into task_names, one per change point"
     else:
-        ok = isinstance(values, list) and all(_is_real(v) for v in values)
+        ok = isinstance(values, list) and all(_is_finite_real(v) for v in values)
         vals = tuple(float(v) for v in values) if ok else ()
         must = "must be a list of finite numbers, one per change point"
     if not ok or len(vals) != len(cps):
         raise _bad(where, "changed_variable_value", values, f"{must} (variable_changed_at has {len(cps)})")
-    return tuple(cps), vals
+    return tuple(int(c) for c in cps), vals
 
 
 def _sine_rows(sec: Mapping[str, Any], where: str) -> tuple[float, tuple[float, float], tuple[float, ...]]:
     """(sine_freq, (min, max), test values) of a Table 3 section, checked."""
     freq = _row(sec, "sine_freq", where)
-    if not _is_real(freq) or freq <= 0:
+    if not _is_finite_real(freq) or freq <= 0:
         raise _bad(where, "sine_freq", freq, "must be a finite number > 0 (radians per env step)")
     rng = _reals(sec, "min_and_max_values", where)
     if len(rng) != 2 or not rng[0] < rng[1]:
@@ -307,8 +303,9 @@ def _read_section(path: Path, data: Mapping[str, Any], env: str, setting: str) -
         raise _bad(where, "environment_variable_changed", param,
                    f"must be one of {', '.join(_PARAM_NAMES_KNOWN)} (what this project's environments change)")
     total = _row(sec, "total_no_steps", where)
-    if not _is_int(total) or total < 1:
+    if not is_int(total) or total < 1:
         raise _bad(where, "total_no_steps", total, "must be an integer number of env steps >= 1")
+    total = int(total)
     freq = rng = None
     segments: dict[str, tuple[tuple[int, ...], tuple[Any, ...]]] = {}
     if setting == "sine":
@@ -330,8 +327,9 @@ def _read_section(path: Path, data: Mapping[str, Any], env: str, setting: str) -
                          "settings have three test tasks (min, mid, max; SPEC §4.7)")
     names = _task_names(sec, where, param, tests)
     episode = _row(sec, "max_steps_per_episode", where)
-    if not _is_int(episode) or episode < 1:
+    if not is_int(episode) or episode < 1:
         raise _bad(where, "max_steps_per_episode", episode, "must be an integer number of env steps >= 1")
+    episode = int(episode)
     return ScheduleRows(env, setting, path, total, param, tests, MappingProxyType(segments), freq, rng, names,
                         episode)
 
@@ -488,7 +486,7 @@ SINE_FREQS: dict[str, float] = {
     env: _present(_AT_IMPORT[(env, "sine")].sine_freq) for env in ENVS if "sine" in SETTINGS_BY_ENV[env]
 }
 
-#: The detector controls (issue 12) as (change points, values) in paper steps, keyed by (env, variant):
+#: The detector controls of claim (g) as (change points, values) in paper steps, keyed by (env, variant):
 #: edits of the prolonged table (see ``_CONTROLS``); time_scale applies as usual.
 PROLONGED_CONTROL_SEGMENTS: dict[tuple[str, str], tuple[tuple[int, ...], tuple[float, ...]]] = {
     key: _control_segments(_AT_IMPORT[(key[0], "prolonged")], key[1]) for key in _CONTROLS
@@ -531,7 +529,7 @@ def scale_time(t: int, time_scale: float) -> int:
         ValueError: t is not a non-negative int, or time_scale is not in (0, 1].
     """
     s = _check_time_scale(time_scale)
-    if isinstance(t, bool) or not isinstance(t, numbers.Integral) or int(t) < 0:
+    if not is_int(t) or int(t) < 0:
         raise ValueError(f"t must be a non-negative integer; got {t!r}")
     if s == 1.0:
         return int(t)
@@ -593,7 +591,7 @@ class Schedule:
         raise NotImplementedError(f"the {self.setting} schedule has no single most-exposed task")
 
     def _check_step(self, step: Any) -> int:
-        if isinstance(step, bool) or not isinstance(step, numbers.Integral):
+        if not is_int(step):
             # ValueError, not TypeError: every bad argument raises ValueError (one documented contract).
             raise ValueError(  # noqa: TRY004
                 f"step must be an integer env step in [0, {self.total_steps}) (0 <= step < total_steps); "
@@ -802,7 +800,7 @@ class ProlongedSchedule(_PiecewiseSchedule):
     (``table2_prolonged.toml``; Meta-World: ``metaworld_prolonged.toml``, SPEC §2 j): min → mid → max for
     Pendulum and Hopper, and for Walker2d, whose dominant task is the first; Meta-World reach →
     button-press-topdown → push (task indices 0 / 1 / 2). The phases of Tables 5-7 are these windows (not
-    Table 5's caption, SPEC §8.3). The controls ``stationary`` and ``shifted`` (issue 12) edit these rows;
+    Table 5's caption, SPEC §8.3). The controls ``stationary`` and ``shifted`` (claim (g)) edit these rows;
     ``first_task`` keeps only the first row and ends T at the first change point: the profile sizing check
     (the first task alone, for its window), which tells whether a profile's first window is long enough
     for SAC to learn the first task (paper/DEVIATIONS.md).
@@ -826,7 +824,7 @@ class ProlongedSchedule(_PiecewiseSchedule):
                 f"schedule_variant={variant!r} is not a variant of the prolonged setting (as_run exists only for "
                 f"the frequent setting); the prolonged setting has {', '.join(PROLONGED_VARIANTS)} (the authors' "
                 "code ran Table 2's change points, SPEC §2 n; stationary and shifted are the detector controls "
-                "of issue 12)"
+                "of claim (g), paper/REPRODUCTION.md)"
             )
         end = self._rows.total_steps
         if self.variant == "table4":
@@ -907,8 +905,7 @@ class SineSchedule(Schedule):
                 "'table4' only (the code's other frequencies are selected with sine_freq, SPEC §2 l)"
             )
         if (
-            isinstance(sine_freq, bool)
-            or not isinstance(sine_freq, numbers.Real)
+            not is_real(sine_freq)
             or not math.isfinite(float(sine_freq))
             or float(sine_freq) <= 0.0
         ):

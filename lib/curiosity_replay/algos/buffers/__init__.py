@@ -6,13 +6,15 @@ Build one by name with :func:`make_buffer`::
     buf.add(obs, action, reward, next_obs, terminated, task=0, step=t, curiosity=c)
     batch = buf.sample(512)        # Batch(obs, action, reward, next_obs, terminated)
     buf.composition(exclude_fifo=True)   # {task id: share}
+    batch, info = buf.sample(512, with_info=True)   # info: slot, part, task, step ... of every row
+    buf.boundaries                 # placed task boundaries ([] for the buffers that place none)
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from curiosity_replay.algos.buffers.base import ReplayBuffer, largest_remainder_split
+from curiosity_replay.algos.buffers.base import ReplayBuffer, SampleInfo, largest_remainder_split
 from curiosity_replay.algos.buffers.fifo import FIFOBuffer
 from curiosity_replay.algos.buffers.hybrid import (
     CuriousTaskSeparatedBuffer,
@@ -51,6 +53,8 @@ def make_buffer(
     oracle_boundaries: list[int] | None = None,
     record_trace: bool = False,
     max_subreservoirs: int | None = None,
+    detector_kind: str = "snr",
+    arl: float | None = None,
 ) -> ReplayBuffer:
     """Build the buffer called ``name`` (one of :data:`BUFFER_NAMES`).
 
@@ -68,6 +72,9 @@ def make_buffer(
             true task changes.
         record_trace: hrbts / hcb_ts: keep the detector's per-offer trace (Fig. 2).
         max_subreservoirs: hrbts / hcb_ts / oracle: cap on the number of sub-reservoirs (SPEC §2 y).
+        detector_kind: hrbts / hcb_ts: ``snr`` (the paper's rule, n, k, m) or ``logshift`` (the scale-free
+            rule of :mod:`curiosity_replay.algos.shift_detector`, whose one setting is ``arl``).
+        arl: ``logshift`` only: the nominal in-control average run length in offers (None: its default).
 
     Parameters a buffer does not use are ignored, so one parameter set can build every buffer.
 
@@ -91,7 +98,7 @@ def make_buffer(
                                          oracle_boundaries=oracle_boundaries, max_subreservoirs=max_subreservoirs)
     cls = TaskSeparatedBuffer if name == "hrbts" else CuriousTaskSeparatedBuffer
     return cls(capacity, obs_dim, act_dim, seed, fifo_frac, n=n, k=k, m=m, record_trace=record_trace,
-               max_subreservoirs=max_subreservoirs)
+               max_subreservoirs=max_subreservoirs, detector_kind=detector_kind, arl=arl)
 
 
 __all__ = [
@@ -106,6 +113,7 @@ __all__ = [
     "MultiTimescaleBuffer",
     "OracleTaskSeparatedBuffer",
     "ReplayBuffer",
+    "SampleInfo",
     "TaskSeparatedBuffer",
     "Transitions",
     "largest_remainder_split",

@@ -9,7 +9,8 @@ here so that every buffer behaves the same at its edges (DESIGN.md, "Every buffe
 from __future__ import annotations
 
 import copy
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal, overload
 
 import numpy as np
 
@@ -40,6 +41,31 @@ def largest_remainder_split(total: int, sizes: np.ndarray) -> np.ndarray:
     return draws
 
 
+@dataclass(frozen=True)
+class SampleInfo:
+    """Where each row of a batch came from (``sample(n, with_info=True)``), for studies of what was replayed.
+
+    The hidden fields (``task``, ``step``, ``param``) are the ones stored at ``add``; no policy read them to
+    draw the batch (SPEC §2 t).
+
+    Shape:
+        slot: (B,) int64, the storage slot of each row (a slot is reused once its row is evicted)
+        part: (B,) str, the part each row was drawn from (``part_slots``' names, e.g. ``fifo``, ``sub0``)
+        task: (B,) int16 ground-truth task id; step: (B,) int64 global env step
+        curiosity, param: (B,) as stored, NaN where none was given
+    """
+
+    slot: np.ndarray
+    part: np.ndarray
+    task: np.ndarray
+    step: np.ndarray
+    curiosity: np.ndarray
+    param: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.slot.shape[0])
+
+
 class ReplayBuffer:
     """Base class of every buffer: validation, the shared face, composition and state.
 
@@ -54,6 +80,8 @@ class ReplayBuffer:
     kind: ClassVar[str] = "base"
     #: whether ``add`` must be given a finite curiosity value (the policy reads it).
     needs_curiosity: ClassVar[bool] = False
+    #: whether the buffer places task boundaries (the task-separated buffers); the others report none.
+    places_boundaries: ClassVar[bool] = False
 
     def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, n_slots: int | None = None) -> None:
         self._capacity = check_int("capacity", capacity, 1)
@@ -96,7 +124,8 @@ class ReplayBuffer:
         """Add one transition (obs shape (S,)) or a batch of k (obs shape (k, S)), in order.
 
         ``task`` (ground-truth task id) and ``step`` (global env step) are stored for analysis only;
-        no policy reads them, except the ``oracle`` buffer, which reads ``task``. ``curiosity`` is the
+        no policy reads them, except the ``oracle`` buffer, which reads ``task`` (or, given
+        ``oracle_boundaries``, ``step``). ``curiosity`` is the
         per-transition curiosity (SPEC §3.5), required by the curiosity-driven buffers.
 
         Raises:
@@ -130,8 +159,19 @@ class ReplayBuffer:
         self.n_added += 1
         return slot
 
-    def sample(self, batch_size: int) -> Batch:
+    @overload
+    def sample(self, batch_size: int, *, with_info: Literal[False] = False) -> Batch: ...
+
+    @overload
+    def sample(self, batch_size: int, *, with_info: Literal[True]) -> tuple[Batch, SampleInfo]: ...
+
+    def sample(self, batch_size: int, *, with_info: bool = False) -> Batch | tuple[Batch, SampleInfo]:
         """A batch of exactly ``batch_size`` rows, drawn uniformly with replacement inside each part.
+
+        Args:
+            batch_size: rows to draw.
+            with_info: also return a :class:`SampleInfo` (slot, part, task id, step ... of every row). The
+                rows drawn, and the RNG draws, are the same either way.
 
         Raises:
             ValueError: ``batch_size`` < 1 or larger than the number of stored transitions.
@@ -142,7 +182,27 @@ class ReplayBuffer:
                 f"batch_size {batch_size} is larger than the {len(self)} transitions stored; "
                 f"sample at most len(buffer) rows (wait until the buffer holds >= batch_size)"
             )
-        return self.storage.gather(self._sample_slots(batch_size))
+        slots = self._sample_slots(batch_size)
+        batch = self.storage.gather(slots)
+        return (batch, self.sample_info(slots)) if with_info else batch
+
+    def sample_info(self, slots: np.ndarray) -> SampleInfo:
+        """The :class:`SampleInfo` of the rows at ``slots`` (shape (B,), stored slots, repeats allowed).
+
+        Raises:
+            ValueError: a slot that holds no stored transition.
+        """
+        slots = np.asarray(slots, np.int64)
+        part = np.full(self.storage.capacity, "", dtype=object)
+        for name, held in self.part_slots().items():
+            part[held] = name
+        names = part[slots]
+        if np.any(names == ""):
+            raise ValueError(f"slots {sorted(set(slots[names == ''].tolist()))} hold no stored transition")
+        st = self.storage
+        return SampleInfo(slot=slots.copy(), part=names.astype(str), task=st.task[slots].copy(),
+                          step=st.step[slots].copy(), curiosity=st.curiosity[slots].copy(),
+                          param=st.param[slots].copy())
 
     def _sample_slots(self, batch_size: int) -> np.ndarray:
         raise NotImplementedError
@@ -184,6 +244,12 @@ class ReplayBuffer:
             tasks, counts = np.unique(self.storage.task[slots], return_counts=True)
             out[name] = {int(t): int(c) for t, c in zip(tasks, counts)}
         return out
+
+    @property
+    def boundaries(self) -> list[tuple[int, int, int]]:
+        """Placed task boundaries: (offer index, step of the triggering transition, number of sub-reservoirs
+        after it). Empty for the buffers that place none (:attr:`places_boundaries` False)."""
+        return []
 
     # ---------------------------------------------------------------------------------------- state
     def state_dict(self) -> dict[str, Any]:

@@ -14,7 +14,7 @@ from the long-term part; while the long-term part holds fewer than its share, th
 from __future__ import annotations
 
 from fractions import Fraction
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -31,7 +31,8 @@ from curiosity_replay.algos.buffers.task_separated import (
     TaskSeparatedReservoir,
 )
 from curiosity_replay.algos.detector import SNRDetector
-from curiosity_replay.validation import check_int, check_real, check_sequence, fail, is_int
+from curiosity_replay.algos.shift_detector import DEFAULT_ARL, LogShiftDetector
+from curiosity_replay.validation import check_choice, check_int, check_real, check_sequence, fail, is_int
 
 
 def fifo_fraction(fifo_frac: Any) -> Fraction:
@@ -129,6 +130,9 @@ class TaskSeparatedBuffer(HybridBuffer):
     Args:
         n, k, m: the detector's window, quiet-count threshold and SNR factor (paper Table 2).
         record_trace: keep the detector's per-offer trace (paper Fig. 2).
+        detector_kind: ``snr`` (the paper's rule, the default) or ``logshift``
+            (:class:`~curiosity_replay.algos.shift_detector.LogShiftDetector`; n, k, m are then unused).
+        arl: the log-shift rule's nominal in-control average run length in offers (None: its default).
         max_subreservoirs: ignore boundaries once this many sub-reservoirs exist (SPEC §2 y; default:
             unbounded, as the paper and the authors' code).
     """
@@ -136,21 +140,33 @@ class TaskSeparatedBuffer(HybridBuffer):
     kind = "hrbts"
     key_kind = "uniform"
     needs_curiosity = True
+    places_boundaries: ClassVar[bool] = True
 
     def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, fifo_frac: float = 0.05, *,
                  n: int | None = None, k: int | None = None, m: float | None = None,
-                 record_trace: bool = False, max_subreservoirs: int | None = None) -> None:
-        if n is None or k is None or m is None:
-            raise ValueError(
-                f"buffer {self.kind!r} needs the detector parameters n, k and m (paper Table 2, e.g. "
-                f"Pendulum n=600, k=8000, m=1.5); got n={n!r}, k={k!r}, m={m!r}"
-            )
-        self.detector = SNRDetector(n, k, m, record_trace=record_trace)
+                 record_trace: bool = False, max_subreservoirs: int | None = None, detector_kind: str = "snr",
+                 arl: float | None = None) -> None:
+        check_choice("detector_kind", detector_kind, ("snr", "logshift"))
+        self.detector: SNRDetector | LogShiftDetector
+        if detector_kind == "logshift":
+            self.detector = LogShiftDetector(DEFAULT_ARL if arl is None else arl, record_trace=record_trace)
+        else:
+            if arl is not None and arl != DEFAULT_ARL:
+                raise ValueError(f"arl={arl!r} sets the log-shift rule; pass detector_kind='logshift' or drop arl")
+            if n is None or k is None or m is None:
+                raise ValueError(
+                    f"buffer {self.kind!r} needs the detector parameters n, k and m (paper Table 2, e.g. "
+                    f"Pendulum n=600, k=8000, m=1.5); got n={n!r}, k={k!r}, m={m!r}"
+                )
+            self.detector = SNRDetector(n, k, m, record_trace=record_trace)
         self.max_subreservoirs = max_subreservoirs
         super().__init__(capacity, obs_dim, act_dim, seed, fifo_frac)
 
     def config(self) -> dict[str, Any]:
         d = self.detector
+        if isinstance(d, LogShiftDetector):  # the SNR buffers' config stays as their checkpoints recorded it
+            return {**super().config(), "detector_kind": "logshift", "arl": d.arl,
+                    "max_subreservoirs": self.max_subreservoirs}
         return {**super().config(), "n": d.n, "k": d.k, "m": d.m, "max_subreservoirs": self.max_subreservoirs}
 
     def _boundary_source(self) -> BoundarySource:

@@ -5,8 +5,19 @@ task-separated reservoir) never copy rows between parts: they hand slot indices 
 one vectorised gather (DESIGN.md, "Buffers: one storage, small policies"; SPEC §3.1).
 
 Besides the five learning fields, each row carries fields no policy may read for decisions
-(SPEC §3.0, §2 t): the ground-truth ``task`` id, the global ``step`` (used only as the arrival
-tie-breaker), and the environment ``param``. ``curiosity`` is read only by the curiosity-driven policies.
+(SPEC §3.0, §2 t): the ground-truth ``task`` id, the global ``step`` and the environment ``param``.
+``step`` is for analysis: the composition's mean age, the step of each logged boundary and of each
+offered transition in the task-separated trace; only the ``oracle`` buffer's forced boundaries
+(``oracle_boundaries``, a test and ablation hook) are placed by it. Ties among equal keys are broken by
+the buffer's own arrival counter, never by ``step``. ``curiosity`` is read only by the curiosity-driven
+policies.
+
+One contract for what may be stored. :func:`make_row` (one transition, the per-env-step hot path) and
+:func:`make_transitions` (one or a batch) accept and refuse exactly the same values: real numeric
+learning fields that are finite *after* the cast to their float32 storage (a float64 ``1e39`` overflows
+to inf and is refused), ``terminated`` a bool or a number equal to 0 or 1, ``task`` and ``step``
+integers or integer-valued floats (not bools) in the range of their int16 / int64 storage,
+``curiosity`` finite and ``param`` finite in float32, each or ``None`` (stored as NaN, "not given").
 """
 
 from __future__ import annotations
@@ -104,16 +115,23 @@ def _scalar(name: str, value: Any, kind: str) -> Any:
             raise ValueError(f"{name} has shape {value.shape}; expected a scalar for one transition")
         value = value[()]
     if kind == "bool":
-        if isinstance(value, (bool, np.bool_)) or (isinstance(value, numbers.Integral) and value in (0, 1)):
+        # A number equal to 0 or 1 counts, as in a batch (``np.isin(terminated, (0, 1))``): 1.0 is accepted.
+        if isinstance(value, (bool, np.bool_)) or (isinstance(value, numbers.Real) and value in (0, 1)):
             return bool(value)
         raise ValueError(f"terminated must be a bool (or 0/1); got {value!r}")
     if kind == "int":
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-            if not (isinstance(value, numbers.Real) and float(value).is_integer()):
-                raise ValueError(f"{name} must be an integer; got {value!r}")
-        return int(value)
+        # Bools are refused, as a batch refuses a bool array; an integer-valued float is accepted, as there.
+        if not isinstance(value, (bool, np.bool_)):
+            if isinstance(value, numbers.Integral):
+                return int(value)
+            if isinstance(value, numbers.Real) and float(value).is_integer():
+                return int(float(value))
+        raise ValueError(f"{name} must be an integer; got {value!r}")
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must be a real number; got {value!r} ({type(value).__name__})")
+    if isinstance(value, int) and not -(2**63) <= value < 2**64:
+        # numpy holds no such int (np.asarray makes an object array of it), so a batch refuses it too.
+        raise ValueError(f"{name} is an integer beyond int64 and uint64; got {value!r}")
     out = float(value)
     if not math.isfinite(out):
         raise ValueError(f"{name} is {out}; it must be finite" +
@@ -122,6 +140,10 @@ def _scalar(name: str, value: Any, kind: str) -> Any:
 
 
 _TASK_MAX = int(np.iinfo(np.int16).max)
+_STEP_MAX = int(np.iinfo(np.int64).max)
+#: The smallest magnitude that rounds to inf in float32 (round to nearest even): float32's largest finite
+#: value 2**128 - 2**104 plus half its ulp (2**104).
+_FLOAT32_OVERFLOW = float(2**128 - 2**103)
 
 
 def make_row(obs_dim: int, act_dim: int, obs: Any, action: Any, reward: Any, next_obs: Any, terminated: Any,
@@ -137,6 +159,8 @@ def make_row(obs_dim: int, act_dim: int, obs: Any, action: Any, reward: Any, nex
     step_i = _scalar("step", step, "int")
     if step_i < 0:
         raise ValueError(f"step must be >= 0 (the global env step index); got {step_i}")
+    if step_i > _STEP_MAX:
+        raise ValueError(f"step must be <= {_STEP_MAX} (it is stored as int64); got {step_i}")
     s, a = obs_dim, act_dim
     packed = np.empty(2 * s + a + 2, np.float32)
     packed[:s] = _vector("obs", obs, s)
@@ -156,8 +180,18 @@ def make_row(obs_dim: int, act_dim: int, obs: Any, action: Any, reward: Any, nex
         math.nan if curiosity is None else _scalar("curiosity", curiosity, "real"),
         task_i,
         step_i,
-        math.nan if param is None else float(_scalar("param", param, "real")),
+        math.nan if param is None else _param32(param),
     )
+
+
+def _param32(param: Any) -> float:
+    """``param``, refused when its float32 storage would hold inf (:meth:`Storage.check_state` refuses inf).
+
+    A magnitude test, not a cast: casting would warn about the overflow before refusing it."""
+    out = _scalar("param", param, "real")
+    if abs(out) >= _FLOAT32_OVERFLOW:
+        raise ValueError(f"param is {param!r}, beyond float32; it must be finite in float32")
+    return out
 
 
 def _as_numeric(name: str, value: Any, allow_bool: bool = False) -> np.ndarray:
@@ -230,10 +264,13 @@ def make_transitions(
     task_arr = per_row("task", task)
     step_arr = per_row("step", step)
     for name, arr in (("task", task_arr), ("step", step_arr)):
-        if arr.dtype.kind == "f" and not np.array_equal(arr, np.round(arr)):
+        if arr.dtype.kind == "f" and not (np.isfinite(arr).all() and np.array_equal(arr, np.round(arr))):
             raise ValueError(f"{name} must hold integers; got {arr!r}")
     if (step_arr < 0).any():
         raise ValueError("step must be >= 0 (the global env step index)")
+    # A float is compared with 2**63 itself: 2**63 - 1 rounds up to 2**63 as a float.
+    if (step_arr >= 2.0**63).any() if step_arr.dtype.kind == "f" else (step_arr > _STEP_MAX).any():
+        raise ValueError(f"step must be <= {_STEP_MAX} (it is stored as int64)")
     info = np.iinfo(np.int16)
     if (task_arr < 0).any() or (task_arr > info.max).any():
         raise ValueError(f"task must be an integer id in [0, {info.max}]; got {task_arr!r}")
@@ -243,20 +280,32 @@ def make_transitions(
         cur_arr = per_row("curiosity", curiosity)
         if not np.isfinite(cur_arr).all():
             raise ValueError("curiosity must be finite; got NaN or inf (pass curiosity=None if it was not computed)")
-    param_arr = np.full(k, np.nan) if param is None else per_row("param", param)
-    for name, arr in (("obs", obs_arr), ("action", action_arr), ("next_obs", next_obs_arr), ("reward", reward_arr)):
+    # Cast first, then check: a float64 beyond float32 is stored as inf, so it is refused as make_row refuses it
+    # (the overflow warning of the cast is silenced because the refusal says it). The scalar fields reward and
+    # param go through float64 as make_row's float() does, so a large integer is rounded the same way (an
+    # int64 cast straight to float32 can round differently from one rounded to float64 first).
+    with np.errstate(over="ignore"):
+        learning = {"obs": obs_arr.reshape(k, obs_dim).astype(np.float32), "action": action_arr.astype(np.float32),
+                    "next_obs": next_obs_arr.astype(np.float32),
+                    "reward": reward_arr.astype(np.float64).astype(np.float32)}
+        param32 = (np.full(k, np.nan, np.float32) if param is None
+                   else per_row("param", param).astype(np.float64).astype(np.float32))
+    for name, arr in learning.items():
         if not np.isfinite(arr).all():
-            raise ValueError(f"{name} holds NaN or inf; every stored value must be finite")
+            raise ValueError(f"{name} holds NaN or inf (or values beyond float32); every stored value must be finite")
+    if param is not None and not np.isfinite(param32).all():
+        raise ValueError("param holds NaN or inf (or values beyond float32); it must be finite in float32 "
+                         "(pass param=None if there is none)")
     return Transitions(
-        obs=obs_arr.reshape(k, obs_dim).astype(np.float32),
-        action=action_arr.astype(np.float32),
-        reward=reward_arr.astype(np.float32),
-        next_obs=next_obs_arr.astype(np.float32),
+        obs=learning["obs"],
+        action=learning["action"],
+        reward=learning["reward"],
+        next_obs=learning["next_obs"],
         terminated=term_arr.astype(np.bool_),
         curiosity=cur_arr.astype(np.float64),
         task=task_arr.astype(np.int16),
         step=step_arr.astype(np.int64),
-        param=param_arr.astype(np.float32),
+        param=param32,
     )
 
 

@@ -22,6 +22,7 @@ from curiosity_replay.algos.buffers.base import largest_remainder_split
 from curiosity_replay.algos.buffers.reservoir import KeyPolicy, SlotHeap, _check_keys_kind
 from curiosity_replay.algos.buffers.storage import Storage
 from curiosity_replay.algos.detector import SNRDetector
+from curiosity_replay.algos.shift_detector import LogShiftDetector
 from curiosity_replay.validation import check_int
 
 
@@ -43,9 +44,10 @@ class BoundarySource:
 
 
 class DetectorBoundaries(BoundarySource):
-    """The SNR detector fed with the offered transition's curiosity (SPEC §2 e: a lag of C_f steps)."""
+    """A detector (the SNR rule or the log-shift rule) fed with the offered transition's curiosity (SPEC §2 e:
+    a lag of C_f steps)."""
 
-    def __init__(self, storage: Storage, detector: SNRDetector) -> None:
+    def __init__(self, storage: Storage, detector: SNRDetector | LogShiftDetector) -> None:
         self.storage = storage
         self.detector = detector
 
@@ -104,7 +106,8 @@ class TaskSeparatedReservoir:
         capacity: C_r, the long-term budget shared by all sub-reservoirs and the residual.
         key: uniform keys (HRBTS, oracle) or curiosity keys (hcb_ts).
         boundaries: what opens a new sub-reservoir.
-        storage: the buffer's storage (its ``step`` field is read only to log boundaries).
+        storage: the buffer's storage (its ``step`` field is read only to log boundaries and the offered
+            steps of the trace).
         arrival: the buffer's arrival stamp per slot (tie-breaker and residual order).
         free: hands a slot that left back to the storage.
         n_slots: size of the buffer's storage (for the shared slot -> member position map).

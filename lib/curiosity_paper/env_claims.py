@@ -1,0 +1,232 @@
+"""The paper's claims about Hopper, Walker2d and Meta-World, each a rule whose verdict can come out either way.
+
+Claims (a)-(g) of :mod:`curiosity_paper.pendulum_claims` are about Pendulum. §4 and the captions of Figs. 11-25 make
+further claims about the other three environments; each is written here as a testable claim, read with the
+rules of the Pendulum claims (:func:`curiosity_paper.verdicts.best_is_separated`: the claimed buffer first
+with its 95 % interval clear of the others' holds, another buffer clear above it does not hold, anything else
+is inconclusive; a claim of two halves holds when both hold and fails when either fails):
+
+* Hopper prolonged (Figs. 11, 13, Table 6): (h1) HRBTS keeps the most even composition at T; (h2) HRBTS
+  forgets the short initial task p = 0.75 least (whole-window mean of phase 2 on p = 0.75); (h3) FIFO or MTR
+  learns the last task p = 8.75 best (phase 3).
+* Walker2d prolonged (Figs. 16, 17, Table 7): (w1) HRBTS keeps the most even composition at T; (w2) FIFO
+  learns the later short tasks best and HRB worst (phase 2 on p = 7.4 and phase 3 on p = 13.4).
+* Meta-World prolonged (Figs. 14, 15): (m1) HRBTS keeps the most even composition at T; (m2) HRBTS forgets
+  the short initial task reach least (phase-2 mean return on reach).
+* Hopper frequent (Fig. 19, §4.2): (hf1) HCB does not keep the most even composition at T (unlike
+  Pendulum's (e)); (hf2) HRBTS detects no task boundary (a count: one detection on one seed refutes it).
+* Hopper sine (Fig. 25): (hs1) FIFO or MTR has the best return averaged over the three test tasks and the
+  whole run.
+
+A claim whose runs do not exist is ``not evaluated``; one seed per buffer gives ``inconclusive`` (the seed
+gate of the Pendulum claims).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from curiosity_paper.verdicts import (
+    FAILS,
+    HOLDS,
+    NOT_RUN,
+    UNCLEAR,
+    Claim,
+    SettingRuns,
+    best_is_separated,
+    both_stats_evidence,
+    ci,
+    detection_verdict,
+    gate_on_seeds,
+    lacks,
+    load_setting,
+    phase_table_with_ci,
+    snapshot_evenness,
+    stats_table,
+)
+from curiosity_paper.views import task_labels
+from curiosity_replay.algos.buffers import PAPER_BUFFERS
+from curiosity_replay.analysis import metrics
+
+#: The buffers that the paper credits with learning new tasks (Figs. 13, 14, 25).
+LEARNERS = ("fifo", "mtr")
+
+
+def group_verdict(stats: Mapping[str, tuple[float, float, float]], group: Sequence[str]) -> str:
+    """"The best buffer is one of ``group``": holds when the best member's interval clears every other
+    buffer's; does not hold when a buffer outside the group clears every member's; inconclusive otherwise."""
+    inside = {b: s for b, s in stats.items() if b in group}
+    outside = {b: s for b, s in stats.items() if b not in group}
+    if not inside or not outside:
+        return NOT_RUN
+    best = max(inside, key=lambda b: inside[b][0])
+    if all(inside[best][1] > hi for _, _, hi in outside.values()):
+        return HOLDS
+    if any(all(lo > i_hi for _, _, i_hi in inside.values()) for _, lo, _ in outside.values()):
+        return FAILS
+    return UNCLEAR
+
+
+def both(*verdicts: str) -> str:
+    """A claim of several halves: holds when all hold, does not hold when one fails, inconclusive otherwise."""
+    if FAILS in verdicts:
+        return FAILS
+    return HOLDS if all(v == HOLDS for v in verdicts) else UNCLEAR
+
+
+def _evenness_claim(key: str, text: str, runs: SettingRuns | None, best: str = "hrbts",
+                    negate: bool = False) -> Claim:
+    """Evenness of the non-FIFO part at T: ``best`` first and separated (or, with ``negate``, *not* first)."""
+    c = Claim(key, text)
+    if runs is None or lacks(runs, PAPER_BUFFERS, c):
+        return c
+    T = runs.cfg.total_steps
+    stats = snapshot_evenness(runs, T)
+    verdict = best_is_separated(stats, best)
+    c.verdict = {HOLDS: FAILS, FAILS: HOLDS}.get(verdict, verdict) if negate else verdict
+    c.runs.append(runs)
+    c.evidence += [f"Evenness E = −Σ p ln p / ln K of the non-FIFO part at s = T = {T} (1 = every task seen so "
+                   "far holds the same share):", "", *stats_table(stats, "E at T", seeds=runs.seed_counts)]
+    return c
+
+
+def _phase_claim(key: str, text: str, runs: SettingRuns | None,
+                 parts: Sequence[tuple[int, int, Callable[[dict], str], str]]) -> Claim:
+    """A claim on whole-window phase means: ``parts`` are (phase, eval task, rule on the stats, what)."""
+    c = Claim(key, text)
+    if runs is None or lacks(runs, PAPER_BUFFERS, c):
+        return c
+    verdicts = []
+    labels = task_labels(runs.cfg)
+    for phase, task, rule, what in parts:
+        stats, lines = both_stats_evidence(runs, phase, task, "hrbts")
+        verdicts.append(rule(stats))
+        start, end, _ = runs.cfg.schedule.phases[phase - 1]
+        c.evidence += [f"{what}: return on {labels[task]} in phase {phase} [{start}, {end}) ({verdicts[-1]}; "
+                       "whole-window mean, as the paper's tables print it):", "", *lines[:-2], ""]
+    c.verdict = both(*verdicts)
+    c.runs.append(runs)
+    return c
+
+
+def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:
+    """(h1)-(h3), Figs. 11 and 13, Table 6."""
+    return [
+        _evenness_claim("h1", "Hopper prolonged: HRBTS keeps the most even buffer composition (Fig. 11).", runs),
+        _phase_claim("h2", "Hopper prolonged: HRBTS forgets the short initial task p = 0.75 least (Fig. 13; "
+                           "Table 6 phase 2, p = 0.75: HRBTS 464.1 vs 233.5 to 374.3).", runs,
+                     [(2, 0, lambda s: best_is_separated(s, "hrbts"), "HRBTS first")]),
+        _phase_claim("h3", "Hopper prolonged: FIFO or MTR learns the last task p = 8.75 best (Fig. 13; Table 6 "
+                           "phase 3, p = 8.75: MTR 1015.5, FIFO 586.0, the others 147.7 to 336.4).", runs,
+                     [(3, 2, lambda s: group_verdict(s, LEARNERS), "FIFO or MTR first")]),
+    ]
+
+
+def claims_walker_prolonged(runs: SettingRuns | None) -> list[Claim]:
+    """(w1)-(w2), Figs. 16 and 17, Table 7."""
+    def fifo_best_hrb_worst(stats: dict) -> str:
+        return both(best_is_separated(stats, "fifo"), best_is_separated(stats, "hrb", higher=False))
+
+    return [
+        _evenness_claim("w1", "Walker2d prolonged: HRBTS keeps the most even buffer composition (Fig. 16).", runs),
+        _phase_claim("w2", "Walker2d prolonged: FIFO learns the later short tasks best and HRB worst (Fig. 17).",
+                     runs, [(2, 1, fifo_best_hrb_worst, "FIFO first, HRB last"),
+                            (3, 2, fifo_best_hrb_worst, "FIFO first, HRB last")]),
+    ]
+
+
+def claims_metaworld_prolonged(runs: SettingRuns | None) -> list[Claim]:
+    """(m1)-(m2), Figs. 14 and 15."""
+    return [
+        _evenness_claim("m1", "Meta-World prolonged: HRBTS keeps the most even buffer composition (Fig. 15).", runs),
+        _phase_claim("m2", "Meta-World prolonged: HRBTS forgets the short initial task reach least (Fig. 14).",
+                     runs, [(2, 0, lambda s: best_is_separated(s, "hrbts"), "HRBTS first")]),
+    ]
+
+
+def claims_hopper_frequent(runs: SettingRuns | None) -> list[Claim]:
+    """(hf1)-(hf2), Fig. 19 and §4.2."""
+    hf2 = Claim("hf2", "Hopper frequent: HRBTS detects no task boundary (§4.2), so it acts as HRB.")
+    hf2.count_based = True
+    if runs is not None and not lacks(runs, ["hrbts"], hf2):
+        b = runs.bounds
+        per_seed = {int(s): int(((b["buffer"] == "hrbts") & (b["seed"] == s)).sum()) for s in runs.seeds_of("hrbts")}
+        hf2.verdict = detection_verdict(per_seed)
+        hf2.runs.append(runs)
+        hf2.evidence.append("HRBTS detections per seed: " + ", ".join(f"seed {s}: {n}" for s, n in per_seed.items()))
+    return [_evenness_claim("hf1", "Hopper frequent: HCB does not keep the most even buffer composition (Fig. 19; "
+                                   "unlike Pendulum's (e)).", runs, best="hcb", negate=True), hf2]
+
+
+def claims_hopper_sine(runs: SettingRuns | None) -> list[Claim]:
+    """(hs1), Fig. 25: the whole-run return averaged over the three test tasks."""
+    c = Claim("hs1", "Hopper sine: FIFO or MTR does best on average over the three test tasks (Fig. 25).")
+    if runs is None or lacks(runs, PAPER_BUFFERS, c):
+        return [c]
+    curve = metrics.eval_curve(runs.evals)
+    per_run = curve.groupby(["buffer", "seed"], as_index=False)["return"].mean()
+    stats = {b: ci(g.sort_values("seed")["return"].to_numpy(float)) for b, g in per_run.groupby("buffer")}
+    c.verdict = group_verdict(stats, LEARNERS)
+    c.runs.append(runs)
+    c.evidence += ["Return averaged over the three test tasks and every evaluation of the run:", "",
+                   *stats_table(stats, "task-average return", digits=1, seeds=runs.seed_counts)]
+    return [c]
+
+
+@dataclass(frozen=True)
+class Part:
+    """One environment-setting part of the report: its claims, from which runs, beside which paper table."""
+
+    env: str
+    setting: str
+    claims: Callable[[SettingRuns | None], list[Claim]]
+    reported: str | None  # the paper's table in paper/reported/, if it prints one
+
+
+PARTS = (
+    Part("hopper", "prolonged", claims_hopper_prolonged, "table6_hopper_prolonged.csv"),
+    Part("walker2d", "prolonged", claims_walker_prolonged, "table7_walker_prolonged.csv"),
+    Part("metaworld", "prolonged", claims_metaworld_prolonged, None),
+    Part("hopper", "frequent", claims_hopper_frequent, "table9_hopper_frequent.csv"),
+    Part("hopper", "sine", claims_hopper_sine, None),
+)
+
+
+def evaluate_parts(profile: str, seeds: list[int], results: str | Path | None = None,
+                   shipped: str | Path | None = None) -> list[tuple[Part, SettingRuns | None, list[Claim]]]:
+    """Each part's runs (``None`` where none exist) and claims at ``profile``, seed-gated."""
+    out = []
+    for part in PARTS:
+        runs = load_setting(part.setting, profile, seeds, results, shipped, env=part.env)
+        claims = part.claims(runs)
+        for c in claims:
+            gate_on_seeds(c)
+        out.append((part, runs, claims))
+    return out
+
+
+def part_sections(profile: str, parts: Sequence[tuple[Part, SettingRuns | None, list[Claim]]]) -> list[str]:
+    """Markdown: per environment-setting part, the claims with their verdicts and evidence, and the phase
+    table beside the paper's where it prints one. Meta-World parts state the task versions."""
+    out = []
+    for part, runs, claims in parts:
+        out += [f"## {part.env.capitalize()} {part.setting} (`{profile}` profile)", ""]
+        if part.env == "metaworld":
+            out += ["Tasks: reach-v3, button-press-topdown-v3, push-v3 (the paper ran the -v2 tasks; SPEC §4.3). "
+                    "Meta-World ignores `reset(seed=...)`: each evaluation env is built once per run and continues "
+                    "its own stream, and the training env's task sampling lives in its own objects, so a resumed "
+                    "Meta-World run is not guaranteed bit-identical (paper/DEVIATIONS.md).", ""]
+        for c in claims:
+            out += [f"### ({c.key}) {c.text} **{c.verdict}**", "", *(c.evidence or ["No runs yet."]), ""]
+        if runs is not None and part.reported is not None:
+            out += [f"Ours beside the paper's {part.reported.split('_')[0].replace('table', 'Table ')}:", "",
+                    *phase_table_with_ci(runs, part.reported)]
+    return out
+
+
+def verdict_rows(parts: Sequence[tuple[Part, SettingRuns | None, list[Claim]]]) -> list[tuple[str, str]]:
+    """(claim text with its key, verdict) for every claim of ``parts``, in order."""
+    return [(f"({c.key}) {c.text}", c.verdict) for _, _, claims in parts for c in claims]
+

@@ -1,0 +1,292 @@
+"""The rules every claim of the report is read with: verdicts, intervals over seeds, a setting's runs and
+their phase statistics, and the seed gate.
+
+A verdict is ``holds`` when the claimed ordering is there and the 95 % intervals of the compared
+buffers do not overlap, ``does not hold`` when the ordering is reversed with separated intervals or a
+claimed fact is plainly absent, and ``inconclusive`` otherwise (including too few seeds). A claim whose
+runs do not exist yet is ``not evaluated``. Phase verdicts use the whole-window mean, as Tables 5-9 print
+it, with the late-phase statistic (``stat="end"``) beside it so that a reader sees whether the two readings
+agree. :mod:`curiosity_paper.pendulum_claims` and :mod:`curiosity_paper.env_claims` read the paper's claims
+with these rules; :mod:`curiosity_paper.report` writes them into ``paper/REPRODUCTION.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from curiosity_paper.labels import buffer_label
+from curiosity_paper.reproduce import (
+    ArtifactContext,
+    open_artifact,
+)
+from curiosity_paper.views import (
+    read_reported,
+    task_labels,
+)
+from curiosity_replay.algos.buffers import PAPER_BUFFERS
+from curiosity_replay.analysis import metrics
+from curiosity_replay.analysis.stats import bootstrap_mean_ci
+from curiosity_replay.experiments.config import RunConfig
+
+HOLDS, FAILS, UNCLEAR, NOT_RUN = "holds", "does not hold", "inconclusive", "not evaluated"
+
+
+MIN_SEEDS = 2  # a verdict other than inconclusive needs an interval, so at least 2 seeds per buffer
+
+
+@dataclass
+class Claim:
+    """One claim of the paper, its verdict and the evidence (a Markdown table and sentences)."""
+
+    key: str
+    text: str
+    verdict: str = NOT_RUN
+    evidence: list[str] = field(default_factory=list)
+    #: The buffers whose seed count decides whether the verdict needs more seeds (None: all of the setting's).
+    gated_by: tuple[str, ...] | None = None
+    #: The runs the verdict rests on (for the seed gate of :func:`gate_on_seeds`).
+    runs: list[SettingRuns] = field(default_factory=list)
+    #: A verdict from counts (detections), not estimates: one seed decides it, no interval needed.
+    count_based: bool = False
+
+
+def ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
+    """Mean over seeds and its 95 % percentile-bootstrap interval (degenerate for one seed).
+
+    :func:`curiosity_replay.analysis.stats.bootstrap_mean_ci` with its defaults
+    (:data:`~curiosity_replay.analysis.stats.N_RESAMPLES` resamples, seed 0): the figures' bands over the
+    same seeds are the same numbers.
+    """
+    return bootstrap_mean_ci(np.asarray(values, float))
+
+
+def fmt_ci(m: float, lo: float, hi: float, digits: int = 1) -> str:
+    """``"m [lo, hi]"`` with ``digits`` decimals: a mean and its interval as every table of the report prints them."""
+    return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def best_is_separated(stats: dict[str, tuple[float, float, float]], best: str, higher: bool = True) -> str:
+    """Verdict for "``best`` has the highest (``higher``) or lowest value": holds when it is first and
+    its interval is clear of every other buffer's, does not hold when another buffer is better with a
+    clear interval, inconclusive otherwise."""
+    sign = 1 if higher else -1
+    others = {b: s for b, s in stats.items() if b != best}
+    if best not in stats or not others:
+        return NOT_RUN
+    m, lo, hi = stats[best]
+    top = max(stats, key=lambda b: sign * stats[b][0])
+    if top == best:
+        clear = all((lo > o_hi) if higher else (hi < o_lo) for _, o_lo, o_hi in others.values())
+        return HOLDS if clear else UNCLEAR
+    t_m, t_lo, t_hi = stats[top]
+    beaten = (t_lo > hi) if higher else (t_hi < lo)
+    return FAILS if beaten else UNCLEAR
+
+
+def in_paper_order(buffers: Iterable[str]) -> list[str]:
+    """``buffers`` with the paper's five first, in its order, then any others as given."""
+    given = list(buffers)
+    return [b for b in PAPER_BUFFERS if b in given] + [b for b in given if b not in PAPER_BUFFERS]
+
+
+def stats_table(stats: dict[str, tuple[float, float, float]], header: str, digits: int = 3,
+                seeds: dict[str, int] | None = None) -> list[str]:
+    """A buffer-per-row Markdown table of mean [95 % CI]; with ``seeds``, a column of seeds per buffer."""
+    extra = " seeds |" if seeds is not None else ""
+    lines = [f"| buffer | {header} (mean over seeds [95 % CI]) |{extra}", "|---|---|" + ("---|" if extra else "")]
+    for b in in_paper_order(stats):
+        count = f" {seeds.get(b, 0)} |" if seeds is not None else ""
+        lines.append(f"| {buffer_label(b)} | {fmt_ci(*stats[b], digits=digits)} |{count}")
+    return lines
+
+
+# ------------------------------------------------------------------------------------------ loading
+@dataclass
+class SettingRuns:
+    """The runs of one Pendulum setting that exist, and their tables."""
+
+    ctx: ArtifactContext
+    index: pd.DataFrame
+    evals: pd.DataFrame
+    comp: pd.DataFrame
+    bounds: pd.DataFrame
+
+    @property
+    def cfg(self) -> RunConfig:
+        """The resolved configuration the runs share (the setting at this profile)."""
+        return self.ctx.config
+
+    def seeds_of(self, buffer: str) -> list[int]:
+        """The seeds of ``buffer`` that have a run, ascending."""
+        return sorted(self.index.loc[self.index["buffer"] == buffer, "seed"].tolist())
+
+    @property
+    def seed_counts(self) -> dict[str, int]:
+        """Seeds per buffer that have a run (titles state them)."""
+        return {b: int(n) for b, n in self.index.groupby("buffer", sort=False)["seed"].nunique().items()}
+
+
+def load_setting(setting: str, profile: str, seeds: list[int], results: str | Path | None,
+                 shipped: str | Path | None, buffers: Sequence[str] = PAPER_BUFFERS,
+                 env: str = "pendulum") -> SettingRuns | None:
+    """The existing runs of ``env``'s ``setting`` (``None`` if there is none)."""
+    kwargs: dict[str, Any] = {}
+    if results is not None:
+        kwargs["results"] = results
+    name = f"report_{setting}" if env == "pendulum" else f"report_{env}_{setting}"
+    ctx = open_artifact(name, env=env, setting=setting, profile=profile, seeds=seeds,
+                        buffers=list(buffers), shipped=shipped, **kwargs)
+    try:
+        index = ctx.ensure_runs(missing="skip", progress=False)
+    except RuntimeError:
+        return None
+    return SettingRuns(ctx, index, ctx.table("eval"), ctx.table("composition"), ctx.table("boundaries"))
+
+
+# ------------------------------------------------------------------------------------- the claims
+def lacks(runs: SettingRuns | None, needed: Sequence[str], claim: Claim) -> bool:
+    """True (and the claim says why) when a buffer the claim compares has no run: no verdict then."""
+    if runs is None:
+        return True
+    absent = [b for b in needed if b not in set(runs.index["buffer"])]
+    if absent:
+        claim.evidence.append(f"Not evaluated: no runs yet of {', '.join(buffer_label(b) for b in absent)}.")
+    return bool(absent)
+
+
+def values_by_buffer(frame: pd.DataFrame, value: str) -> dict[str, np.ndarray]:
+    """Per buffer, the column ``value`` of ``frame`` (columns buffer, seed, ``value``; a row per run), by seed."""
+    return {b: g.sort_values("seed")[value].to_numpy(float) for b, g in frame.groupby("buffer", sort=False)}
+
+
+def snapshot_evenness(runs: SettingRuns, step: int) -> dict[str, tuple[float, float, float]]:
+    """Per buffer, the evenness of the non-FIFO part at snapshot ``step``: mean over seeds [95 % CI]."""
+    cps = list(zip(runs.cfg.schedule.change_points, segment_tasks(runs.cfg), strict=True))
+    even = metrics.evenness_table(runs.comp, cps, view="non_fifo")
+    at = even[even["step"] == step]
+    return {b: ci(v) for b, v in values_by_buffer(at, "evenness").items()}
+
+
+def segment_tasks(cfg: RunConfig) -> list[int]:
+    """Task id of every segment of a piecewise (prolonged / frequent) schedule."""
+    return list(cfg.schedule.segment_tasks)  # type: ignore[attr-defined]
+
+
+PHASE_STATS = ("mean", "end")
+
+
+def phase_per_seed(runs: SettingRuns, phase: int, eval_task: int, stat: str = "mean") -> dict[str, np.ndarray]:
+    """Per buffer, the seeds' phase statistics (:func:`phase_frame`), in seed order."""
+    return values_by_buffer(phase_frame(runs, phase, eval_task, stat), "return")
+
+
+def phase_frame(runs: SettingRuns, phase: int, eval_task: int, stat: str = "mean") -> pd.DataFrame:
+    """Per-seed phase statistic (SPEC §2 v) of ``phase`` (1-based) on ``eval_task`` (0-based): columns
+    buffer, seed, return; one row per run.
+
+    ``stat="mean"``: the mean over every evaluation in [start, end) (the whole-window mean, Tables 5-9 and
+    the verdicts); ``"end"``: the last evaluation at or before ``end`` (the late-phase statistic,
+    :func:`curiosity_replay.analysis.metrics.phase_table`), what the task reached by the end of its window.
+    """
+    if stat not in PHASE_STATS:
+        raise ValueError(f"stat must be one of {PHASE_STATS}; got {stat!r}")
+    start, end, _ = runs.cfg.schedule.phases[phase - 1]
+    curve = metrics.eval_curve(runs.evals)
+    curve = curve[curve["eval_task"] == eval_task]
+    if stat == "mean":
+        inside = curve[(curve["step"] >= start) & (curve["step"] < end)]
+        per = inside.groupby(["buffer", "seed"], as_index=False)["return"].mean()
+    else:
+        per = curve[curve["step"] <= end].sort_values("step").groupby(["buffer", "seed"], as_index=False).last()
+    return per[["buffer", "seed", "return"]]
+
+
+def both_stats_evidence(runs: SettingRuns, phase: int, eval_task: int, what: str) -> tuple[dict, list[str]]:
+    """(whole-window stats, evidence) of one phase × test task: the mean the verdict uses, then the
+    late-phase statistic beside it, each with the seeds per buffer."""
+    frame = phase_frame(runs, phase, eval_task)
+    whole = {b: ci(v) for b, v in values_by_buffer(frame, "return").items()}
+    late = {b: ci(v) for b, v in phase_per_seed(runs, phase, eval_task, "end").items()}
+    n = runs.seed_counts
+    lines = ["| buffer | whole-window mean [95 % CI] (the verdict's) | whole-window mean per seed | "
+             "late-phase `end` [95 % CI] | seeds |", "|---|---|---|---|---|"]
+    for b in [b for b in PAPER_BUFFERS if b in whole]:
+        lines.append(f"| {buffer_label(b)} | {fmt_ci(*whole[b])} | {by_seed(frame[frame['buffer'] == b])} | "
+                     f"{fmt_ci(*late[b])} | {n.get(b, 0)} |")
+    end_verdict = best_is_separated(late, what)
+    return whole, [*lines, "", f"On the late-phase statistic the same rule would read: {end_verdict}."]
+
+
+def by_seed(frame: pd.DataFrame) -> str:
+    """``"seed 0: -301.2, seed 1: -313.6"``: one buffer's per-seed values (columns seed, return), so a
+    reader sees whether one seed alone widens an interval."""
+    return ", ".join(f"seed {int(r['seed'])}: {r['return']:.1f}" for _, r in frame.sort_values("seed").iterrows())
+
+
+def detection_verdict(per_seed: Mapping[int, int]) -> str:
+    """First half of (f), "detects no task boundaries": a count, so one detection on one seed refutes it.
+
+    Holds when HRBTS detects nothing on each of at least :data:`MIN_SEEDS` seeds; inconclusive with fewer.
+    """
+    if any(n > 0 for n in per_seed.values()):
+        return FAILS
+    return HOLDS if len(per_seed) >= MIN_SEEDS else (UNCLEAR if per_seed else NOT_RUN)
+
+
+def seed_count(n: int) -> str:
+    """``"1 seed"``, ``"3 seeds"``, ``"0 seeds"``."""
+    return f"{n} seed{'' if n == 1 else 's'}"
+
+
+# ------------------------------------------------------------------------------------------ tables
+def phase_table_with_ci(runs: SettingRuns, reported_file: str) -> list[str]:
+    """Tables 5 / 8 as Markdown: ours as mean [95 % CI] over seeds beside the paper's mean ± std."""
+    paper = read_reported(reported_file)
+    labels = task_labels(runs.cfg)
+    lines = []
+    n = runs.seed_counts
+    for phase, (start, end, task) in enumerate(runs.cfg.schedule.phases, start=1):
+        lines += [f"**Phase {phase}** [{start}, {end}), learner on {labels[task]}", "",
+                  "| test task | " + " | ".join(f"{buffer_label(b)} ({seed_count(n.get(b, 0))})"
+                                               for b in PAPER_BUFFERS) + " |",
+                  "|---|" + "---|" * len(PAPER_BUFFERS)]
+        for eval_task in range(3):
+            per = phase_per_seed(runs, phase, eval_task)
+            late = phase_per_seed(runs, phase, eval_task, "end")
+            cells = []
+            for b in PAPER_BUFFERS:
+                p = paper[(paper["phase"] == phase) & (paper["eval_task"] == eval_task + 1)
+                          & (paper["buffer"] == buffer_label(b))]
+                ptxt = f"{p['mean'].iloc[0]:.1f} ± {p['std'].iloc[0]:.1f}" if len(p) else "–"
+                ours = fmt_ci(*ci(per[b])) if b in per else "–"
+                late_txt = fmt_ci(*ci(late[b])) if b in late else "–"
+                cells.append(f"{ours}<br>end {late_txt}<br>paper {ptxt}")
+            lines.append(f"| {labels[eval_task]} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
+def gate_on_seeds(c: Claim) -> None:
+    """An interval needs two seeds: a holds / does not hold on fewer is reported as inconclusive, with what
+    the verdict would read. Verdicts from counts (:attr:`Claim.count_based`) are exempt."""
+    if c.verdict not in (HOLDS, FAILS) or c.count_based or not c.runs:
+        return
+    short: dict[str, int] = {}  # buffer -> its fewest seeds over the claim's settings, when < MIN_SEEDS
+    for runs in c.runs:
+        idx = runs.index if c.gated_by is None else runs.index[runs.index["buffer"].isin(c.gated_by)]
+        for buffer, n in idx.groupby("buffer")["seed"].nunique().items():
+            if n < MIN_SEEDS:
+                short[buffer] = min(int(n), short.get(buffer, int(n)))
+    if short:
+        names = ", ".join(f"{buffer_label(b)} ({seed_count(short[b])})" for b in in_paper_order(short))
+        c.evidence.append(f"Fewer than {MIN_SEEDS} seeds so far for {names}: an interval over one seed is a "
+                          f"point, so the verdict stays inconclusive (on these seeds the claim would read: "
+                          f"{c.verdict}).")
+        c.verdict = UNCLEAR
+
