@@ -71,13 +71,14 @@ def target(env: str) -> Target:
 
 def window_score(curve: pd.DataFrame, window: int, value: str) -> float:
     """Mean of ``value`` over the evaluations at steps in [0.8 ``window``, ``window``] (``curve``: columns
-    step and ``value``, one row per evaluation of the first task); for ``success``, the value at ``window``.
+    step and ``value``, one row per evaluation of the first task); for ``success``, the last evaluation at or
+    before ``window``.
 
     Raises:
         ValueError: no evaluation falls in that range.
     """
     if value == "success":
-        inside = curve[curve["step"] == window]
+        inside = curve[curve["step"] <= window].sort_values("step").tail(1)
     else:
         inside = curve[(curve["step"] >= 0.8 * window) & (curve["step"] <= window)]
     if inside.empty:
