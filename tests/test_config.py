@@ -346,7 +346,7 @@ def test_explicit_fields_are_not_scaled():
 
 def test_quick_profile_says_what_it_cuts_and_keeps_windows_proportional():
     text = (PAPER / "profiles" / "quick.toml").read_text()
-    assert "sizing runs" in text and "What it cuts" in text  # the halving of Hopper, Walker2d, Meta-World is checked
+    assert "sizing runs" in text and "What it cuts" in text  # Hopper's, Walker2d's and Meta-World's scale is checked
     for env, setting in COMBOS:
         paper, quick = load_config(env, setting), load_config(env, setting, "quick")
         s = quick.time_scale
@@ -361,7 +361,7 @@ def test_quick_profile_says_what_it_cuts_and_keeps_windows_proportional():
             assert quick.curiosity.members == 1 and quick.curiosity.weights == paper.curiosity.weights
         else:
             assert quick.curiosity == paper.curiosity
-        assert s == (0.3 if env == "pendulum" else 0.5)
+        assert s == {"pendulum": 0.3, "metaworld": 0.9}.get(env, 0.5)  # Meta-World: its sizing run
         if env == "pendulum" and setting == "prolonged":
             assert (quick.total_steps, quick.buffer_size, quick.change_points) == (45_000, 6_000, (0, 6_000, 36_000))
 
