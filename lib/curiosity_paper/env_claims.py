@@ -1,6 +1,6 @@
 """The paper's claims about Hopper, Walker2d and Meta-World, each a rule whose verdict can come out either way.
 
-Claims (a)-(g) of :mod:`curiosity_paper.pendulum_claims` are about Pendulum. §4 and the captions of Figs. 11-25 make
+Claims (a)-(g) of :mod:`curiosity_paper.pendulum_claims` are about Pendulum. The paper (paper §4, Figs. 11-25) makes
 further claims about the other three environments; each is written here as a testable claim, read with the
 rules of the Pendulum claims (:func:`curiosity_paper.verdicts.best_is_separated`: the claimed buffer first
 with its 95 % interval clear of the others' holds, another buffer clear above it does not hold, anything else
@@ -13,7 +13,7 @@ is inconclusive; a claim of two halves holds when both hold and fails when eithe
   learns the later short tasks best and HRB worst (phase 2 on p = 7.4 and phase 3 on p = 13.4).
 * Meta-World prolonged (Figs. 14, 15): (m1) HRBTS keeps the most even composition at T; (m2) HRBTS forgets
   the short initial task reach least (phase-2 mean return on reach).
-* Hopper frequent (Fig. 19, §4.2): (hf1) HCB does not keep the most even composition at T (unlike
+* Hopper frequent (Fig. 19, paper §4.2): (hf1) HCB does not keep the most even composition at T (unlike
   Pendulum's (e)); (hf2) HRBTS detects no task boundary (a count: one detection on one seed refutes it).
 * Hopper sine (Fig. 25): (hs1) FIFO or MTR has the best return averaged over the three test tasks and the
   whole run.
@@ -147,8 +147,8 @@ def claims_metaworld_prolonged(runs: SettingRuns | None) -> list[Claim]:
 
 
 def claims_hopper_frequent(runs: SettingRuns | None) -> list[Claim]:
-    """(hf1)-(hf2), Fig. 19 and §4.2."""
-    hf2 = Claim("hf2", "Hopper frequent: HRBTS detects no task boundary (§4.2), so it acts as HRB.")
+    """(hf1)-(hf2), Fig. 19 and paper §4.2."""
+    hf2 = Claim("hf2", "Hopper frequent: HRBTS detects no task boundary (paper §4.2), so it acts as HRB.")
     hf2.count_based = True
     if runs is not None and not lacks(runs, ["hrbts"], hf2):
         b = runs.bounds

@@ -3,7 +3,7 @@
 The SNR rule of HRBTS (:mod:`curiosity_replay.algos.detector`; Pathmanathan, Díaz-Rodríguez, Del Ser 2023,
 Eq. 1-4) needs three settings per environment: a window n, a quiet count k (scaled with the profile's
 time) and a factor m whose candidate test σ > 1/m is a threshold in the curiosity's own units (0.667 for
-Pendulum, 5 for Walker2d). Its §5.1 names that tuning as an open problem. :class:`LogShiftDetector` has one
+Pendulum, 5 for Walker2d). The paper names that tuning as an open problem (paper §5.1). :class:`LogShiftDetector` has one
 setting, a nominal in-control average run length ``arl`` (values between false alarms), which is neither a
 curiosity level nor a task length; everything else is fixed below and is the same for every environment
 and profile.
