@@ -123,6 +123,15 @@ def _check_params(n: Any, k: Any, m: Any) -> tuple[int, int, float]:
             check_real("m (SNR factor)", m, 0.0, low_open=True))
 
 
+def grow_columns(columns: dict[str, np.ndarray], used: int, capacity: int) -> dict[str, np.ndarray]:
+    """A detector trace's columns reallocated to ``capacity`` rows, the first ``used`` rows copied: the
+    amortised doubling that keeps recording a trace O(1) per value."""
+    grown = {key: np.empty(capacity, dtype=arr.dtype) for key, arr in columns.items()}
+    for key, arr in columns.items():
+        grown[key][:used] = arr[:used]
+    return grown
+
+
 class SNRDetector:
     """Streaming SNR task-change detector (paper Eq. 1-4 as run by the authors' code; SPEC §3.7).
 
@@ -384,13 +393,7 @@ class SNRDetector:
 
     def _grow_trace(self, capacity: int) -> None:
         assert self._tr is not None
-        capacity = max(capacity, _INITIAL_TRACE_CAPACITY)
-        new: dict[str, np.ndarray] = {}
-        for key, arr in self._tr.items():
-            grown = np.empty(capacity, dtype=arr.dtype)
-            grown[: self._tr_len] = arr[: self._tr_len]
-            new[key] = grown
-        self._tr = new
+        self._tr = grow_columns(self._tr, self._tr_len, max(capacity, _INITIAL_TRACE_CAPACITY))
 
     def trace(self) -> dict[str, np.ndarray]:
         """The recorded per-value trace (the series of paper Fig. 2; SPEC §5.1 item 4).

@@ -3,8 +3,9 @@
 The SNR rule of HRBTS (:mod:`curiosity_replay.algos.detector`; Pathmanathan, Díaz-Rodríguez, Del Ser 2023,
 Eq. 1-4) needs three settings per environment: a window n, a quiet count k (scaled with the profile's
 time) and a factor m whose candidate test σ > 1/m is a threshold in the curiosity's own units (0.667 for
-Pendulum, 5 for Walker2d). The paper names that tuning as an open problem (paper §5.1). :class:`LogShiftDetector` has one
-setting, a nominal in-control average run length ``arl`` (values between false alarms), which is neither a
+Pendulum, 5 for Walker2d). The paper names that tuning as an open problem (paper §5.1).
+:class:`LogShiftDetector` has one setting, a nominal in-control average run length ``arl`` (values between
+false alarms), which is neither a
 curiosity level nor a task length; everything else is fixed below and is the same for every environment
 and profile.
 
@@ -66,6 +67,7 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
+from curiosity_replay.algos.detector import grow_columns
 from curiosity_replay.validation import check_real
 
 __all__ = [
@@ -295,13 +297,7 @@ class LogShiftDetector:
 
     def _grow_trace(self, capacity: int) -> None:
         assert self._tr is not None
-        capacity = max(capacity, _INITIAL_TRACE_CAPACITY)
-        new: dict[str, np.ndarray] = {}
-        for key, arr in self._tr.items():
-            grown = np.empty(capacity, dtype=arr.dtype)
-            grown[: self._tr_len] = arr[: self._tr_len]
-            new[key] = grown
-        self._tr = new
+        self._tr = grow_columns(self._tr, self._tr_len, max(capacity, _INITIAL_TRACE_CAPACITY))
 
     def trace(self) -> dict[str, np.ndarray]:
         """The recorded per-value trace.
