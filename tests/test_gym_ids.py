@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from curiosity_replay.tasks.envs import SCHEDULED_IDS, ScheduledEnv
+from curiosity_replay.tasks.envs import SCHEDULED_IDS
+from curiosity_replay.tasks.scheduled import ScheduledEnv
 from curiosity_replay.tasks.schedules import SETTINGS_BY_ENV, make_schedule
 
 # Run in a fresh interpreter that never imports curiosity_replay itself: what a user gets after installing.

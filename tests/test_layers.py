@@ -36,11 +36,11 @@ RANKS = {
 UPWARD = {
     # A Gymnasium id accepts profile= (issue 14): a profile's schedule is the configuration's to resolve,
     # and config imports tasks.schedules at module level, so this one edge waits for the call.
-    ("curiosity_replay.tasks.envs", "curiosity_replay.experiments.config"),
+    ("curiosity_replay.tasks.scheduled", "curiosity_replay.experiments.config"),
 }
 #: Imports of project modules inside functions, each with its reason.
 DEFERRED = {
-    ("curiosity_replay.tasks.envs", "curiosity_replay.experiments.config"),  # see UPWARD
+    ("curiosity_replay.tasks.scheduled", "curiosity_replay.experiments.config"),  # see UPWARD
 }
 
 

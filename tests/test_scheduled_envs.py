@@ -6,7 +6,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from curiosity_replay.tasks.envs import SCHEDULED_IDS, ExplicitSchedule, ScheduledEnv, check_task_value
+from curiosity_replay.tasks.envs import SCHEDULED_IDS, check_task_value
+from curiosity_replay.tasks.scheduled import ExplicitSchedule, ScheduledEnv
 from curiosity_replay.tasks.schedules import make_schedule
 
 PENDULUM = "curiosity_replay/Pendulum-prolonged-v0"

@@ -26,7 +26,8 @@ from curiosity_replay.algos.curiosity import CuriosityEnsemble
 from curiosity_replay.algos.detector import SNRDetector, detect
 from curiosity_replay.algos.sac import SAC, SACConfig
 from curiosity_replay.experiments.config import RunConfig, load_config
-from curiosity_replay.tasks.envs import SCHEDULED_IDS, ScheduledEnv, make_env
+from curiosity_replay.tasks.envs import SCHEDULED_IDS, make_env
+from curiosity_replay.tasks.scheduled import ScheduledEnv
 from curiosity_replay.tasks.schedules import Schedule, make_schedule
 
 #: Public names loaded on first use, with their modules: the results store and the run machinery read and

@@ -391,7 +391,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
 
         Args:
             env: the model's VecEnv (``model.get_env()``, ``n_envs`` envs in the buffer's order) or one
-                Gymnasium env; each must hold a :class:`~curiosity_replay.tasks.envs.ScheduledEnv` (the
+                Gymnasium env; each must hold a :class:`~curiosity_replay.tasks.scheduled.ScheduledEnv` (the
                 ``curiosity_replay/...`` ids), reached through its wrappers.
 
         Returns:

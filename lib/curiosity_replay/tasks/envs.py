@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -52,11 +52,8 @@ from curiosity_replay.tasks.schedules import (
     METAWORLD_TASKS,
     SETTINGS_BY_ENV,
     TEST_VALUES,
-    TOTAL_STEPS,
-    make_schedule,
-    nearest_task,
 )
-from curiosity_replay.validation import check_choice, check_int, check_real, check_sequence, fail
+from curiosity_replay.validation import check_choice, check_int, check_real, fail
 
 __all__ = [
     "ENV_NAMES",
@@ -72,8 +69,8 @@ __all__ = [
     "NonStationaryPendulum",
     "NonStationaryWalker2d",
     "SCHEDULED_IDS",
-    "ExplicitSchedule",
-    "ScheduledEnv",
+    "TEST_VALUE_RTOL",
+    "check_env_name",
     "check_task_value",
     "gear_coefficients",
     "make_env",
@@ -94,13 +91,16 @@ GYM_IDS: dict[str, str] = {
 }
 
 #: Gymnasium ids of the drifting tasks: one per (env, setting) the paper runs (:data:`SETTINGS_BY_ENV`), each
-#: a :class:`ScheduledEnv` whose schedule advances with the env steps taken.
+#: a :class:`~curiosity_replay.tasks.scheduled.ScheduledEnv` whose schedule advances with the env steps taken.
 SCHEDULED_IDS: dict[tuple[str, str], str] = {
     (env, setting): f"curiosity_replay/{title}-{setting}-v0"
     for env, title in (("pendulum", "Pendulum"), ("hopper", "Hopper"), ("walker2d", "Walker2d"),
                        ("metaworld", "MetaWorld"))
     for setting in SETTINGS_BY_ENV[env]
 }
+#: The module of :class:`~curiosity_replay.tasks.scheduled.ScheduledEnv`, the entry point of the drifting ids:
+#: Gymnasium imports it on the first ``make`` of one (registering them imports nothing).
+SCHEDULED_MODULE = "curiosity_replay.tasks.scheduled"
 
 #: Torque per unit power and unit action, by actuated joint: PyBullet's power_coef (SPEC §2 i, §4.2).
 #: MuJoCo gear = coefficient × p, so the joint torque is coefficient × p × clip(a, −1, 1) as in PyBullet.
@@ -117,10 +117,11 @@ GEAR_COEFFICIENTS: dict[str, dict[str, float]] = {
 }
 
 #: Relative tolerance when matching a task value to a test value for the default task id.
-_TEST_VALUE_RTOL = 1e-6
+TEST_VALUE_RTOL = 1e-6
 
 
-def _check_name(name: str) -> str:
+def check_env_name(name: str) -> str:
+    """``name`` if it is one of :data:`ENV_NAMES`; else a ValueError that lists them."""
     return check_choice("environment name", name, ENV_NAMES)
 
 
@@ -144,7 +145,7 @@ def check_task_value(name: str, value: Any) -> Any:
     Pendulum length l and Hopper / Walker2d power p: a finite number > 0 (float); Meta-World: a task index
     0, 1 or 2 into :data:`METAWORLD_TASKS` (int).
     """
-    name = _check_name(name)
+    name = check_env_name(name)
     if name != "metaworld":
         return _check_positive(name, _TASK_VALUE_WHAT[name], value)
     ok = not isinstance(value, bool) and (
@@ -328,7 +329,7 @@ class NonStationaryEnv(gym.Wrapper):
     def _resolve_task_id(self, value: float, task_id: int | None) -> int:
         if task_id is None:
             for i, v in enumerate(self.test_values):
-                if math.isclose(float(value), float(v), rel_tol=_TEST_VALUE_RTOL, abs_tol=0.0):
+                if math.isclose(float(value), float(v), rel_tol=TEST_VALUE_RTOL, abs_tol=0.0):
                     return i
             return -1
         return check_int("task_id", task_id, -1, hint="-1 = unknown")
@@ -673,7 +674,7 @@ def make_env(
     Raises:
         ValueError: unknown name (the message lists the allowed names), or a task value out of range.
     """
-    cls = _FAMILIES[_check_name(name)]
+    cls = _FAMILIES[check_env_name(name)]
     _check_seed(seed)
     return cls(task_value, task_id=task_id, seed=seed, render_mode=render_mode)
 
@@ -686,8 +687,8 @@ def register_envs() -> None:
 
     ``gymnasium.make(GYM_IDS[name], task_value=..., seed=..., task_id=...)`` then returns the
     :class:`NonStationaryEnv` itself, and ``gymnasium.make(SCHEDULED_IDS[(env, setting)], ...)`` a
-    :class:`ScheduledEnv`: the time limit, order enforcing and (by default) env checking are already
-    inside them, so Gymnasium adds no wrappers of its own.
+    :class:`~curiosity_replay.tasks.scheduled.ScheduledEnv`: the time limit, order enforcing and (by default)
+    env checking are already inside them, so Gymnasium adds no wrappers of its own.
     """
     for name, cls in _FAMILIES.items():
         if GYM_IDS[name] in gym.registry:
@@ -704,265 +705,12 @@ def register_envs() -> None:
             continue
         gym.register(
             id=gym_id,
-            entry_point=f"{__name__}:ScheduledEnv",
+            entry_point=f"{SCHEDULED_MODULE}:ScheduledEnv",
             max_episode_steps=None,
             order_enforce=False,
             disable_env_checker=True,
             kwargs={"env": env, "setting": setting},
         )
-
-
-# --------------------------------------------------------------------------------- scheduled envs
-#: ``task_ids`` rule of :class:`ExplicitSchedule`: the nearest of the env's test values (SPEC §2 dd).
-NEAREST_TEST_VALUE = "nearest"
-
-
-def _is_test_value(value: float, test_values: tuple[Any, ...]) -> bool:
-    return any(math.isclose(value, float(v), rel_tol=_TEST_VALUE_RTOL, abs_tol=0.0) for v in test_values)
-
-
-def explicit_task_ids(env: str, values: tuple[Any, ...], task_ids: Any = None) -> tuple[int, ...]:
-    """The hidden task id of every segment of an explicit schedule (validated ``values``, one per segment).
-
-    Args:
-        env: one of :data:`ENV_NAMES`.
-        values: the segments' task values, already checked by :func:`check_task_value`.
-        task_ids: ``None`` (default): every distinct value has an id of its own: its index among the env's
-            test values (:data:`TEST_VALUES`) when every value is one of them, so a stream of the paper's
-            tasks reports the paper's ids, else its index among the schedule's distinct values in order of
-            first appearance (``values=(1.0, 1.1, 1.0, 1.2)`` gives 0, 1, 0, 2). A list of one int >= 0 per
-            segment, or a mapping {value: id} that covers every value, names them explicitly.
-            ``"nearest"``: the nearest test value (SPEC §2 dd), so always 0, 1 or 2.
-
-    Raises:
-        ValueError: a ``task_ids`` of the wrong length, a negative or non-int id, or a mapping that misses
-            a value; the message says what to pass.
-    """
-    tests = TEST_VALUES[env]
-    floats = [float(v) for v in values]
-    if task_ids is None:
-        if all(_is_test_value(v, tests) for v in floats):
-            return tuple(next(i for i, t in enumerate(tests) if _is_test_value(v, (t,))) for v in floats)
-        distinct: list[float] = []
-        for v in floats:
-            if v not in distinct:
-                distinct.append(v)
-        return tuple(distinct.index(v) for v in floats)
-    if isinstance(task_ids, str):
-        check_choice("task_ids", task_ids, (NEAREST_TEST_VALUE,),
-                     hint="or a list of one id per change point, or a mapping {value: id}")
-        return tuple(int(t) for t in nearest_task(np.asarray(floats, np.float64), tests))
-    hint = "task ids are ints >= 0, e.g. task_ids=(0, 1, 0) or task_ids={1.0: 0, 1.1: 1}"
-    if isinstance(task_ids, Mapping):
-        by_value = {float(check_task_value(env, k)): v for k, v in task_ids.items()}
-        missing = sorted({v for v in floats if v not in by_value})
-        if missing:
-            raise ValueError(f"task_ids maps {sorted(by_value)} but the schedule's values also hold {missing}; "
-                             "give every value an id")
-        ids = [by_value[v] for v in floats]
-    else:
-        ids = list(check_sequence("task_ids", task_ids, len(values), hint=f"one per change point; {hint}"))
-    return tuple(check_int(f"task_ids[{i}]", t, 0, hint=hint) for i, t in enumerate(ids))
-
-
-class ExplicitSchedule:
-    """A piecewise-constant schedule from explicit change points (for tests and custom streams).
-
-    Args:
-        env: one of :data:`ENV_NAMES`.
-        change_points: increasing env steps, the first 0; value i is in force on [c_i, c_{i+1}).
-        values: one task value per change point, each checked here (:func:`check_task_value`), so a bad
-            value fails when the env is built and not when its change point arrives.
-        total_steps: length T of the stream (default: the paper's T of ``env``).
-        task_ids: the hidden task id of every segment (:func:`explicit_task_ids`): by default every
-            distinct value has an id of its own, the paper's ids where every value is a test value.
-
-    Raises:
-        ValueError: change points that are not strictly increasing from 0, a value count that differs from
-            theirs, a value the env refuses, a ``total_steps`` <= the last change point, or bad ``task_ids``.
-    """
-
-    def __init__(self, env: str, change_points: Any, values: Any, total_steps: int | None = None,
-                 task_ids: Any = None) -> None:
-        self.env = _check_name(env)
-        cps = tuple(int(c) for c in change_points)
-        vals = tuple(values)
-        if not cps or cps[0] != 0 or any(b <= a for a, b in zip(cps, cps[1:])) or len(vals) != len(cps):
-            raise ValueError(
-                f"change_points must be strictly increasing env steps starting at 0, with one value each; got "
-                f"change_points={change_points!r}, values={values!r} (e.g. change_points=(0, 3000), values=(1.0, 1.8))"
-            )
-        for i, v in enumerate(vals):
-            try:
-                check_task_value(env, v)
-            except ValueError as err:
-                raise ValueError(f"values[{i}] (in force from env step {cps[i]}): {err}; pass one valid task value "
-                                 "per change point") from None
-        self.total_steps = int(TOTAL_STEPS[env] if total_steps is None else total_steps)
-        if self.total_steps <= cps[-1]:
-            raise ValueError(f"total_steps={self.total_steps} must exceed the last change point {cps[-1]}")
-        self.change_points, self.values = cps, vals
-        self.test_values = TEST_VALUES[env]
-        self._tasks = explicit_task_ids(env, vals, task_ids)
-
-    @property
-    def segment_tasks(self) -> tuple[int, ...]:
-        """Task id of every segment, aligned with :attr:`change_points`."""
-        return self._tasks
-
-    def _segment(self, step: int) -> int:
-        return int(np.searchsorted(self.change_points, step, side="right")) - 1
-
-    def value(self, step: int) -> Any:
-        return self.values[self._segment(step)]
-
-    def task_id(self, step: int) -> int:
-        return self._tasks[self._segment(step)]
-
-
-class ScheduledEnv(gym.Wrapper):
-    """A drifting task as one Gymnasium env: the (env, setting) schedule advances with the env steps taken.
-
-    The wrapper counts every ``step()`` over all episodes (a ``reset()`` without a seed does not rewind the
-    stream; a seeded one starts it again at its start step, 0 unless ``start_step`` or :meth:`resume_at`
-    moved it, so that a seeded env is deterministic) and,
-    before env step t, sets the task value of the schedule at t (SPEC §3.0; the runner's
-    ``Experiment._apply_schedule`` does the same). Past the schedule's T the last task stays. ``info``
-    of every ``reset`` and ``step`` carries the hidden ``task_id`` and ``task_value`` (SPEC §2 t) and the
-    ``schedule_step`` t. Meta-World switches task at the next reset (SPEC §2 h), as in the runner.
-
-    Args:
-        env: ``pendulum``, ``hopper``, ``walker2d`` or ``metaworld``.
-        setting: ``prolonged``, ``frequent`` or ``sine`` (Walker2d and Meta-World: prolonged only).
-        profile: take the schedule from this profile's configuration (``quick``, ``smoke``, ``paper``;
-            ``config.load_config``). Default ``None``: the paper's schedule (Appendix B, time scale 1).
-        time_scale: scale every time of the paper's schedule by this factor in (0, 1] (schedules.py).
-        change_points, values: an explicit piecewise schedule instead (:class:`ExplicitSchedule`), e.g.
-            an early change for a test; ``total_steps`` optionally sets its T. Every value is checked here.
-        task_ids: with ``change_points``: the hidden task id of every segment, a list of one id per change
-            point or a mapping {value: id}; default: every distinct value an id of its own (the paper's ids
-            where every value is one of the paper's test values; :func:`explicit_task_ids`).
-        start_step: the schedule step the stream starts at (and a seeded ``reset`` starts it again at), to
-            continue a run where it stopped; default 0. :meth:`resume_at` moves it later.
-        schedule_variant, sine_freq: passed to :func:`~curiosity_replay.tasks.schedules.make_schedule`.
-        seed, render_mode: passed to :func:`make_env`.
-
-    Raises:
-        ValueError: an (env, setting) the paper did not run, or conflicting / invalid schedule arguments.
-    """
-
-    def __init__(self, env: str = "pendulum", setting: str = "prolonged", *, profile: str | None = None,
-                 time_scale: float | None = None, change_points: Any = None, values: Any = None,
-                 total_steps: int | None = None, schedule_variant: str = "table4", sine_freq: float | None = None,
-                 seed: int | None = None, render_mode: str | None = None, task_ids: Any = None,
-                 start_step: int = 0) -> None:
-        self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
-        if task_ids is not None and change_points is None:
-            raise ValueError("task_ids names the segments of an explicit schedule: pass it with change_points and "
-                             "values (the paper's schedules keep the paper's task ids)")
-        self.schedule = _scheduled_schedule(env, setting, profile, time_scale, change_points, values, total_steps,
-                                            schedule_variant, sine_freq, task_ids)
-        self.env_name, self.setting = env, setting
-        self._start = check_int("start_step", start_step, 0, hint="the schedule step to start the stream at")
-        first = self._clamped(self._start)
-        inner = make_env(env, self.schedule.value(first), seed=seed, task_id=self.schedule.task_id(first),
-                         render_mode=render_mode)
-        super().__init__(inner)
-        self._t = self._start
-
-    @property
-    def schedule_step(self) -> int:
-        """The schedule step of the next ``step()``: env steps taken since the start step, plus it."""
-        return self._t
-
-    @property
-    def start_step(self) -> int:
-        """Where the stream starts, and where a seeded ``reset`` starts it again."""
-        return self._start
-
-    def resume_at(self, step: int) -> None:
-        """Continue the stream at schedule step ``step`` (a resumed run: where the saved one stopped).
-
-        ``step`` also becomes the start step, so the seeded ``reset`` that SB3's ``learn`` makes after a
-        ``load`` keeps it. The task of ``step`` applies at once (Meta-World: at the next ``reset``).
-        """
-        self._start = self._t = check_int("step", step, 0, hint="a schedule step, e.g. info['schedule_step']")
-        self._apply()
-
-    def _clamped(self, t: int) -> int:
-        return min(t, self.schedule.total_steps - 1)
-
-    @property
-    def spec(self) -> EnvSpec:  # type: ignore[override]
-        """The registered spec of this env, with the constructor arguments as kwargs."""
-        return EnvSpec(id=SCHEDULED_IDS[(self.env_name, self.setting)], entry_point=f"{__name__}:ScheduledEnv",
-                       max_episode_steps=None, order_enforce=False, disable_env_checker=True,
-                       kwargs=dict(self._init_kwargs))
-
-    def _apply(self) -> None:
-        t = self._clamped(self._t)
-        value = self.schedule.value(t)
-        if value != self.env.pending_task_value:  # type: ignore[attr-defined]
-            self.env.set_task(value, task_id=self.schedule.task_id(t))  # type: ignore[attr-defined]
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        """Start an episode; a ``seed`` also restarts the stream at :attr:`start_step` (Gymnasium: a seeded reset
-        fixes everything that follows), a reset without one continues it (what SB3 and the runner do between
-        episodes).
-        """
-        if seed is not None:
-            self._t = self._start
-            if self.env_name == "metaworld":
-                self._reseed_metaworld(int(seed))
-        self._apply()
-        obs, info = self.env.reset(seed=seed, options=options)
-        info["schedule_step"] = self._t
-        return obs, info
-
-    def _reseed_metaworld(self, seed: int) -> None:
-        """Meta-World ignores reset(seed) (SPEC §3.12): reseed every task env built so far as construction would.
-
-        ``gymnasium.make("Meta-World/MT1", seed=s)`` seeds the Sawyer env (``unwrapped.seed(s)``), whose
-        ``np_random`` also drives the task-variation draw; the variation list itself stays the one of the
-        construction seed. Rebuilding instead would cost seconds per seeded reset.
-        """
-        inner = self.env
-        assert isinstance(inner, NonStationaryMetaWorld)
-        for index, task_env in inner._task_envs.items():
-            task_env.unwrapped.seed(metaworld_task_seed(seed, index))  # type: ignore[attr-defined]
-        inner.action_space.seed(seed)
-
-    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        self._apply()
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        self._t += 1
-        info["schedule_step"] = self._t
-        return obs, reward, terminated, truncated, info
-
-
-def _scheduled_schedule(env: str, setting: str, profile: str | None, time_scale: float | None, change_points: Any,
-                        values: Any, total_steps: int | None, variant: str, sine_freq: float | None,
-                        task_ids: Any = None) -> Any:
-    """The schedule a :class:`ScheduledEnv` follows (see its Args)."""
-    if (env, setting) not in SCHEDULED_IDS:
-        allowed = ", ".join(f"{e}/{s}" for e, s in SCHEDULED_IDS)
-        raise ValueError(f"no drifting task for env={env!r}, setting={setting!r}; the paper ran: {allowed}")
-    chosen = [name for name, v in (("profile", profile), ("time_scale", time_scale),
-                                   ("change_points", change_points)) if v is not None]
-    if len(chosen) > 1:
-        raise ValueError(f"give at most one of profile, time_scale, change_points; got {', '.join(chosen)}")
-    if (change_points is None) != (values is None):
-        raise ValueError("change_points and values go together: pass both (one value per change point) or neither")
-    if total_steps is not None and change_points is None:
-        raise ValueError("total_steps applies to an explicit schedule (change_points, values) only")
-    if change_points is not None:
-        return ExplicitSchedule(env, change_points, values, total_steps, task_ids)
-    if profile is not None:
-        from curiosity_replay.experiments.config import load_config  # config imports this package's schedules only
-
-        return load_config(env, setting, profile).schedule
-    return make_schedule(env, setting, schedule_variant=variant, sine_freq=sine_freq,
-                         time_scale=1.0 if time_scale is None else time_scale)
 
 
 register_envs()
