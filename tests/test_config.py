@@ -16,19 +16,17 @@ import numpy as np
 import pytest
 
 from curiosity_replay.algos.buffers import BUFFER_NAMES, make_buffer
-from curiosity_replay.experiments import config as C
+from curiosity_replay.experiments import config_files as C
 from curiosity_replay.experiments.config import (
-    ALIASES,
     PAPER_DIR_ENV,
-    TABLE_ROWS,
-    ConfigError,
     RunConfig,
-    allowed_keys,
     available_profiles,
     hyperparameter_table,
     load_config,
     paper_dir,
 )
+from curiosity_replay.experiments.config_fields import ConfigError
+from curiosity_replay.experiments.config_files import ALIASES, TABLE_ROWS, allowed_keys
 from curiosity_replay.tasks.schedules import ENVS, SETTINGS_BY_ENV, scale_time
 from helpers import push_stream
 

@@ -20,6 +20,7 @@ import pytest
 
 from curiosity_replay import paths
 from curiosity_replay.tasks import schedules as S
+from curiosity_replay.tasks import table_rows as R
 from curiosity_replay.tasks.schedules import (
     ENVS,
     SETTINGS,
@@ -28,12 +29,12 @@ from curiosity_replay.tasks.schedules import (
     Phase,
     ProlongedSchedule,
     SineSchedule,
-    TableError,
     make_schedule,
     nearest_task,
     scale_time,
     schedule_rows,
 )
+from curiosity_replay.tasks.table_rows import TableError
 
 # --- Table 2 (prolonged), SPEC §4.4 and §2 j -----------------------------------------------------------
 TABLE2 = {
@@ -546,8 +547,8 @@ def test_schedules_follow_the_tables_of_the_paper_dir(tables):
 def test_tables_are_read_once_per_version(tables, monkeypatch):
     schedule_rows("hopper", "prolonged")
     reads = []
-    real = S.tomllib.load
-    monkeypatch.setattr(S.tomllib, "load", lambda fh: reads.append(fh.name) or real(fh))
+    real = R.tomllib.load
+    monkeypatch.setattr(R.tomllib, "load", lambda fh: reads.append(fh.name) or real(fh))
     for _ in range(3):
         ProlongedSchedule("hopper")
         SineSchedule("pendulum")
@@ -617,6 +618,7 @@ def test_a_wheel_layout_reads_the_packaged_tables(tmp_path):
         init.write_text("")
     shutil.copy(paths.__file__, pkg / "paths.py")
     shutil.copy(S.__file__, pkg / "tasks" / "schedules.py")
+    shutil.copy(R.__file__, pkg / "tasks" / "table_rows.py")
     shutil.copytree(HYPERPARAMS, pkg / "_paper" / "hyperparams")
     _edit(site / "curiosity_replay" / "_paper" / "hyperparams" / "table2_prolonged.toml",
           "variable_changed_at = [0, 250000, 350000]", "variable_changed_at = [0, 250000, 360000]")
@@ -635,13 +637,13 @@ def test_a_wheel_layout_reads_the_packaged_tables(tmp_path):
 def test_table_rows_accept_numpy_numbers_as_the_validation_family_does():
     """The table reader uses ``validation.is_int`` / ``is_real``: numpy integers and floats count (they are
     normalised to Python ints and floats), bools do not."""
-    cps, vals = S._segments({"variable_changed_at": [np.int64(0), np.int32(100)],
+    cps, vals = R._segments({"variable_changed_at": [np.int64(0), np.int32(100)],
                              "changed_variable_value": [1.0, np.float32(1.25)]}, "t", 200, task_indices=False)
     assert cps == (0, 100) and all(type(c) is int for c in cps) and vals == (1.0, 1.25)
-    _, tasks = S._segments({"variable_changed_at": [0, 5], "changed_variable_value": [np.int64(0), np.uint8(1)]},
+    _, tasks = R._segments({"variable_changed_at": [0, 5], "changed_variable_value": [np.int64(0), np.uint8(1)]},
                            "t", 10, task_indices=True)
     assert tasks == (0, 1) and all(type(t) is int for t in tasks)
     for bad in ([0, True], [False, 5]):
-        with pytest.raises(S.TableError, match="variable_changed_at"):
-            S._segments({"variable_changed_at": bad, "changed_variable_value": [1.0, 1.2]}, "t", 10,
+        with pytest.raises(R.TableError, match="variable_changed_at"):
+            R._segments({"variable_changed_at": bad, "changed_variable_value": [1.0, 1.2]}, "t", 10,
                         task_indices=False)

@@ -25,7 +25,8 @@ from curiosity_replay.algos.shift_detector import (
     detect_log_shift,
     threshold,
 )
-from curiosity_replay.experiments.config import ConfigError, RunConfig, load_config
+from curiosity_replay.experiments.config import RunConfig, load_config
+from curiosity_replay.experiments.config_fields import ConfigError
 from helpers import push_stream
 
 #: The longest delay of a change that lifts every following block above the threshold: the change

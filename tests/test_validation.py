@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from curiosity_replay.algos.curiosity import HEADS, CuriosityEnsemble, active_heads
-from curiosity_replay.experiments.config import ConfigError, CuriosityParams, load_config
+from curiosity_replay.experiments.config import CuriosityParams, load_config
+from curiosity_replay.experiments.config_fields import ConfigError
 from curiosity_replay.validation import check_bool, check_choice, check_int, check_real, check_sequence
 
 
