@@ -25,10 +25,9 @@ import numpy as np
 import pandas as pd
 
 from curiosity_paper.labels import buffer_label
-from curiosity_paper.reproduce import (
+from curiosity_paper.manifest import (
     LOCAL_RESULTS_DIR,
     REPO_DIR,
-    shipped_results_dir,
 )
 from curiosity_paper.verdicts import (
     FAILS,
@@ -55,6 +54,7 @@ from curiosity_paper.views import (
     synthetic_composition,
     task_labels,
 )
+from curiosity_replay import paths
 from curiosity_replay.algos.buffers import PAPER_BUFFERS
 from curiosity_replay.algos.detector import detect
 from curiosity_replay.analysis import metrics
@@ -384,7 +384,8 @@ def load_control(setting: str, profile: str, seeds: Sequence[int], results: str 
     def where(p: str | Path | None, default: Path) -> Path:
         return default if p is None else (Path(p) if Path(p).is_absolute() else REPO_DIR / p)
 
-    stores = [ResultsStore(where(shipped, shipped_results_dir())), ResultsStore(where(results, LOCAL_RESULTS_DIR))]
+    stores = [ResultsStore(where(shipped, paths.shipped_results_dir())),
+              ResultsStore(where(results, LOCAL_RESULTS_DIR))]
     found, rids, frames = [], [], []
     for seed in seeds:
         rid = RunSpec("pendulum", setting, "hrbts", int(seed), profile).run_id()

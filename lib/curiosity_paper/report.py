@@ -18,7 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from curiosity_paper import env_claims
+from curiosity_paper.context import DEFAULT_SEEDS, parse_seed_list
 from curiosity_paper.labels import buffer_label
+from curiosity_paper.manifest import FIGURES_DIR
 from curiosity_paper.pendulum_claims import (
     CONTROL_SETTINGS_G,
     ControlRuns,
@@ -33,11 +35,6 @@ from curiosity_paper.pendulum_claims import (
     consistency_checks,
     deviations_summary,
     load_control,
-)
-from curiosity_paper.reproduce import (
-    DEFAULT_SEEDS,
-    FIGURES_DIR,
-    parse_seed_list,
 )
 from curiosity_paper.verdicts import (
     Claim,

@@ -20,11 +20,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from curiosity_paper.labels import buffer_label
-from curiosity_paper.reproduce import (
+from curiosity_paper.context import (
     ArtifactContext,
     open_artifact,
 )
+from curiosity_paper.labels import buffer_label
 from curiosity_paper.views import (
     read_reported,
     task_labels,

@@ -55,6 +55,7 @@ def make_buffer(
     max_subreservoirs: int | None = None,
     detector_kind: str = "snr",
     arl: float | None = None,
+    task_similarity: bool = False,
 ) -> ReplayBuffer:
     """Build the buffer called ``name`` (one of :data:`BUFFER_NAMES`).
 
@@ -75,6 +76,8 @@ def make_buffer(
         detector_kind: hrbts / hcb_ts: ``snr`` (the paper's rule, n, k, m) or ``logshift`` (the scale-free
             rule of :mod:`curiosity_replay.algos.shift_detector`, whose one setting is ``arl``).
         arl: ``logshift`` only: the nominal in-control average run length in offers (None: its default).
+        task_similarity: hrbts / hcb_ts, beyond the paper: a task that comes back returns to its old
+            sub-reservoir (paper §5.1's second open problem; :mod:`curiosity_replay.algos.task_similarity`).
 
     Parameters a buffer does not use are ignored, so one parameter set can build every buffer.
 
@@ -98,7 +101,8 @@ def make_buffer(
                                          oracle_boundaries=oracle_boundaries, max_subreservoirs=max_subreservoirs)
     cls = TaskSeparatedBuffer if name == "hrbts" else CuriousTaskSeparatedBuffer
     return cls(capacity, obs_dim, act_dim, seed, fifo_frac, n=n, k=k, m=m, record_trace=record_trace,
-               max_subreservoirs=max_subreservoirs, detector_kind=detector_kind, arl=arl)
+               max_subreservoirs=max_subreservoirs, detector_kind=detector_kind, arl=arl,
+               task_similarity=task_similarity)
 
 
 __all__ = [

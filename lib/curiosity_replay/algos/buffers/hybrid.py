@@ -31,8 +31,17 @@ from curiosity_replay.algos.buffers.task_separated import (
     TaskSeparatedReservoir,
 )
 from curiosity_replay.algos.detector import SNRDetector
-from curiosity_replay.algos.shift_detector import DEFAULT_ARL, LogShiftDetector
-from curiosity_replay.validation import check_choice, check_int, check_real, check_sequence, fail, is_int
+from curiosity_replay.algos.shift_detector import BLOCK, DEFAULT_ARL, RUN, WARMUP, LogShiftDetector
+from curiosity_replay.algos.task_similarity import ProbeState
+from curiosity_replay.validation import (
+    check_bool,
+    check_choice,
+    check_int,
+    check_real,
+    check_sequence,
+    fail,
+    is_int,
+)
 
 
 def fifo_fraction(fifo_frac: Any) -> Fraction:
@@ -135,6 +144,9 @@ class TaskSeparatedBuffer(HybridBuffer):
         arl: the log-shift rule's nominal in-control average run length in offers (None: its default).
         max_subreservoirs: ignore boundaries once this many sub-reservoirs exist (SPEC §2 y; default:
             unbounded, as the paper and the authors' code).
+        task_similarity: beyond the paper (its §5.1 second open problem): a task that comes back returns to
+            its old sub-reservoir instead of opening another (:mod:`curiosity_replay.algos.task_similarity`).
+            Off by default: the paper's rule, bit for bit.
     """
 
     kind = "hrbts"
@@ -145,8 +157,9 @@ class TaskSeparatedBuffer(HybridBuffer):
     def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, fifo_frac: float = 0.05, *,
                  n: int | None = None, k: int | None = None, m: float | None = None,
                  record_trace: bool = False, max_subreservoirs: int | None = None, detector_kind: str = "snr",
-                 arl: float | None = None) -> None:
+                 arl: float | None = None, task_similarity: bool = False) -> None:
         check_choice("detector_kind", detector_kind, ("snr", "logshift"))
+        self.task_similarity = check_bool("task_similarity", task_similarity)
         self.detector: SNRDetector | LogShiftDetector
         if detector_kind == "logshift":
             self.detector = LogShiftDetector(DEFAULT_ARL if arl is None else arl, record_trace=record_trace)
@@ -164,10 +177,22 @@ class TaskSeparatedBuffer(HybridBuffer):
 
     def config(self) -> dict[str, Any]:
         d = self.detector
-        if isinstance(d, LogShiftDetector):  # the SNR buffers' config stays as their checkpoints recorded it
+        # Optional entries appear only when set, so the config stays as earlier checkpoints recorded it.
+        extra = {"task_similarity": True} if self.task_similarity else {}
+        if isinstance(d, LogShiftDetector):
             return {**super().config(), "detector_kind": "logshift", "arl": d.arl,
-                    "max_subreservoirs": self.max_subreservoirs}
-        return {**super().config(), "n": d.n, "k": d.k, "m": d.m, "max_subreservoirs": self.max_subreservoirs}
+                    "max_subreservoirs": self.max_subreservoirs, **extra}
+        return {**super().config(), "n": d.n, "k": d.k, "m": d.m, "max_subreservoirs": self.max_subreservoirs,
+                **extra}
+
+    def probe_length(self) -> int:
+        """Offers a task-similarity probe gathers after a boundary: the SNR rule's window n, at most k + 1 (the
+        rule cannot fire again sooner); the log-shift rule's (WARMUP + RUN)·BLOCK, its shortest spacing of
+        boundaries (:mod:`curiosity_replay.algos.task_similarity`, point 6)."""
+        d = self.detector
+        if isinstance(d, LogShiftDetector):
+            return (WARMUP + RUN) * BLOCK
+        return min(d.n, d.k + 1)
 
     def _boundary_source(self) -> BoundarySource:
         return DetectorBoundaries(self.storage, self.detector)
@@ -176,10 +201,16 @@ class TaskSeparatedBuffer(HybridBuffer):
         long = TaskSeparatedReservoir(self.long_capacity, KeyPolicy(self.key_kind, self.storage, self.rng),
                                       self._boundary_source(), self.storage, self.arrival,
                                       self.storage.free_slot, self.storage.capacity,
-                                      max_subreservoirs=self.max_subreservoirs)
+                                      max_subreservoirs=self.max_subreservoirs,
+                                      similarity=self._similarity())
         if self.detector is not None and self.detector.record_trace:
             long.offered_steps = []
         return long
+
+    def _similarity(self) -> ProbeState | None:
+        if not getattr(self, "task_similarity", False):  # the oracle has no such option
+            return None
+        return ProbeState(self.probe_length(), self.obs_dim, self.act_dim)
 
     def detector_trace(self) -> dict[str, np.ndarray]:
         """The detector's per-offer trace (paper Fig. 2; SPEC §5.1 item 4) with the offered transition's
@@ -200,6 +231,12 @@ class TaskSeparatedBuffer(HybridBuffer):
     def boundaries(self) -> list[tuple[int, int, int]]:
         """(offer index, step of the triggering transition, number of sub-reservoirs after it)."""
         return list(self.long.boundary_log)  # type: ignore[union-attr]
+
+    @property
+    def boundary_targets(self) -> list[int] | None:
+        """With ``task_similarity``: per boundary, the index of the sub-reservoir (``sub<j>``) that its data
+        went to, an older one when the task came back; None without it."""
+        return self.long.boundary_targets  # type: ignore[union-attr]
 
 
 class CuriousTaskSeparatedBuffer(TaskSeparatedBuffer):

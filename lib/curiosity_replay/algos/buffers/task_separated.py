@@ -8,6 +8,13 @@ Fig. 3). P stays sampleable and gives up its oldest item on every accepted inser
 Boundaries come from a :class:`BoundarySource`: the curiosity-SNR detector (HRBTS, hcb_ts), the true
 task changes (the ``oracle`` buffer, the only policy that reads the hidden ``task`` field), or a fixed
 list of step indices (``oracle_boundaries``, a test and ablation hook).
+
+Beyond the paper, ``similarity`` (a :class:`~curiosity_replay.algos.task_similarity.ProbeState`; the
+buffers' ``task_similarity`` option) sends a task that comes back to the sub-reservoir it had before
+(paper §5.1, the second open problem). A boundary opens R_{T+1} as the paper's rule does and gathers a probe
+of the offers that follow; if the probe is the task of a held R_j, R_{T+1} is merged into R_j (the C_r // T
+items of largest (key, arrival) of the two stay), the items the boundary moved into P that are still there go
+back to their sub-reservoirs, T and cap return to what they were, and R_j receives the data from then on.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from curiosity_replay.algos.buffers.reservoir import KeyPolicy, SlotHeap, _check
 from curiosity_replay.algos.buffers.storage import Storage
 from curiosity_replay.algos.detector import SNRDetector
 from curiosity_replay.algos.shift_detector import LogShiftDetector
+from curiosity_replay.algos.task_similarity import ProbeState
 from curiosity_replay.validation import check_int
 
 
@@ -113,11 +121,13 @@ class TaskSeparatedReservoir:
         n_slots: size of the buffer's storage (for the shared slot -> member position map).
         max_subreservoirs: boundaries found once this many sub-reservoirs exist are ignored (the
             detector still runs and logs them; SPEC §2 y). None: unbounded.
+        similarity: return a recurring task to its old sub-reservoir (module docstring); None: the
+            paper's rule, a new sub-reservoir at every boundary.
     """
 
     def __init__(self, capacity: int, key: KeyPolicy, boundaries: BoundarySource, storage: Storage,
                  arrival: np.ndarray, free: Callable[[int], None], n_slots: int,
-                 max_subreservoirs: int | None = None) -> None:
+                 max_subreservoirs: int | None = None, similarity: ProbeState | None = None) -> None:
         if max_subreservoirs is not None:
             check_int("max_subreservoirs", max_subreservoirs, 1)
         self.max_subreservoirs = max_subreservoirs
@@ -129,6 +139,9 @@ class TaskSeparatedReservoir:
         self.free = free
         self.position = np.zeros(n_slots, np.int64)
         self.subs: list[SlotHeap] = [SlotHeap(capacity, self.position)]
+        #: the sub-reservoir that receives data: always the newest without ``similarity``
+        self.active = 0
+        self.similarity = similarity
         self.cap = capacity
         self.residual = np.zeros(0, np.int64)  # slots ordered by arrival, oldest first
         self.residual_head = 0
@@ -150,12 +163,25 @@ class TaskSeparatedReservoir:
         """Offer the transition in ``slot`` (it just left the front FIFO); return whether it was kept."""
         if self.offered_steps is not None:
             self.offered_steps.append(int(self.storage.step[slot]))
-        if self.boundaries.is_boundary(slot) and (
-                self.max_subreservoirs is None or len(self.subs) < self.max_subreservoirs):
+        probe = self.similarity
+        fire = self.boundaries.is_boundary(slot) and (
+            self.max_subreservoirs is None or len(self.subs) < self.max_subreservoirs)
+        if fire and probe is not None and probe.active:
+            self._decide()  # a new boundary ends the running probe on the rows it has
+        if fire:
             self._boundary(slot)
+        complete = probe is not None and probe.active and probe.record(
+            self.storage.obs[slot], self.storage.action[slot], self.storage.next_obs[slot])
+        kept = self._insert(slot)
+        if complete:
+            self._decide()
+        return kept
+
+    def _insert(self, slot: int) -> bool:
+        """Offer ``slot`` to the active sub-reservoir (SPEC §3.8 ``offer``, after the detector)."""
         self.n_offered += 1
         key = self.key(slot)
-        newest = self.subs[-1]
+        newest = self.subs[self.active]
         grow = newest.size < self.cap
         # Strict: equal keys are rejected. cap is 0 only when there are more sub-reservoirs than C_r slots.
         if not grow and (self.cap == 0 or not key > newest.min_key()):
@@ -176,14 +202,72 @@ class TaskSeparatedReservoir:
         n_subs = len(self.subs) + 1
         self.cap = self.capacity // n_subs
         moved = [self.residual[self.residual_head:]]
-        for heap in self.subs:
+        record: list[tuple[int, float, int, int]] = []
+        for j, heap in enumerate(self.subs):
             surplus = max(0, heap.size - self.cap)
-            moved.append(np.array([heap.pop_min() for _ in range(surplus)], np.int64))
+            if self.similarity is not None:
+                for _ in range(surplus):
+                    key, arrival, _slot = heap.heap[0]
+                    record.append((j, key, arrival, heap.pop_min()))
+                moved.append(np.array([r[3] for r in record if r[0] == j], np.int64))
+            else:
+                moved.append(np.array([heap.pop_min() for _ in range(surplus)], np.int64))
         pool = np.concatenate(moved)
         self.residual = pool[np.argsort(self.arrival[pool], kind="stable")]
         self.residual_head = 0
         self.subs.append(SlotHeap(max(self.cap, 1), self.position))
+        self.active = len(self.subs) - 1
         self.boundary_log.append((self.n_offered, int(self.storage.step[slot]), n_subs))
+        if self.similarity is not None:
+            self.similarity.targets.append(self.active)
+            self.similarity.start(record)
+
+    def _held_rows(self, heap: SlotHeap) -> tuple[np.ndarray, np.ndarray]:
+        """A sub-reservoir's inputs (s, a) and targets Δs in arrival order.
+
+        Shape:
+            -> ((size, S + A), (size, S)) float64
+        """
+        slots = heap.occupied()
+        slots = slots[np.argsort(self.arrival[slots], kind="stable")]
+        st = self.storage
+        obs = st.obs[slots].astype(np.float64)
+        return np.concatenate([obs, st.action[slots]], axis=1), st.next_obs[slots] - obs
+
+    def _decide(self) -> None:
+        """End the probe of the newest sub-reservoir; return its data to a held task if it is one."""
+        probe = self.similarity
+        assert probe is not None and self.active == len(self.subs) - 1
+        match = probe.decide([self._held_rows(h) for h in self.subs[:-1]])
+        if match.target is None:
+            return
+        pool = self.residual[self.residual_head:]
+        # A moved slot may have been drained from the pool and reused by a newer transition meanwhile.
+        back = np.isin(probe.moved_slot, pool) & (self.arrival[probe.moved_slot] == probe.moved_arrival)
+        self.residual = pool[~np.isin(pool, probe.moved_slot[back])]
+        self.residual_head = 0
+        for i in np.flatnonzero(back):
+            self.subs[int(probe.moved_sub[i])].push(float(probe.moved_key[i]), int(probe.moved_arrival[i]),
+                                                    int(probe.moved_slot[i]))
+        probe_sub = self.subs.pop()
+        self.cap = self.capacity // len(self.subs)
+        target = self.subs[match.target]
+        for key, arrival, slot in sorted(probe_sub.heap, key=lambda e: e[1]):
+            if target.size < self.cap:
+                target.push(key, arrival, slot)
+            elif self.cap and key > target.min_key():
+                self.free(target.replace_min(key, arrival, slot))
+            else:
+                self.free(slot)
+        self.active = match.target
+        probe.targets[-1] = match.target
+        offer, step, _ = self.boundary_log[-1]
+        self.boundary_log[-1] = (offer, step, len(self.subs))
+
+    @property
+    def boundary_targets(self) -> list[int] | None:
+        """Per logged boundary, the sub-reservoir its data went to (None without ``similarity``)."""
+        return None if self.similarity is None else list(self.similarity.targets)
 
     def part_sizes(self) -> np.ndarray:
         return np.array([h.size for h in self.subs] + [self.residual_size], np.int64)
@@ -205,7 +289,7 @@ class TaskSeparatedReservoir:
         return parts
 
     def state_dict(self) -> dict[str, Any]:
-        return {
+        state = {
             "subs": [h.state_dict() for h in self.subs],
             "cap": self.cap,
             "residual": self.residual[self.residual_head:].copy(),
@@ -214,6 +298,10 @@ class TaskSeparatedReservoir:
             "boundaries": self.boundaries.state_dict(),
             "offered_steps": None if self.offered_steps is None else np.asarray(self.offered_steps, np.int64),
         }
+        if self.similarity is not None:  # without it the state is the paper rule's, key for key
+            state["active"] = self.active
+            state["similarity"] = self.similarity.state_dict()
+        return state
 
     def check_state(self, path: str, state: Any) -> np.ndarray:
         """Validate a :meth:`state_dict` whole; return the slots held by the sub-reservoirs and the residual.
@@ -221,7 +309,9 @@ class TaskSeparatedReservoir:
         Raises:
             ValueError: naming the entry.
         """
-        keys = ("subs", "cap", "residual", "n_offered", "boundary_log", "boundaries", "offered_steps")
+        keys: tuple[str, ...] = ("subs", "cap", "residual", "n_offered", "boundary_log", "boundaries", "offered_steps")
+        if self.similarity is not None:
+            keys = (*keys, "active", "similarity")
         sc.check_keys(path, state, keys)
         subs = state["subs"]
         if not isinstance(subs, list) or not subs:
@@ -239,7 +329,7 @@ class TaskSeparatedReservoir:
             raise ValueError(f"state entry '{path}.cap'={cap} does not equal C_r // T = {self.capacity // len(subs)}")
         held.append(sc.check_array(f"{path}.residual", state["residual"], "iu", (None,), lo=0, hi=n - 1))
         offered = sc.check_int(f"{path}.n_offered", state["n_offered"], 0)
-        sc.check_array(f"{path}.boundary_log", state["boundary_log"], "iu", (len(subs) - 1, 3), lo=0)
+        self._check_log(path, state, len(subs))
         self.boundaries.check_state(f"{path}.boundaries", state["boundaries"])
         steps = state["offered_steps"]
         if (steps is None) != (self.offered_steps is None):
@@ -249,8 +339,27 @@ class TaskSeparatedReservoir:
             sc.check_array(f"{path}.offered_steps", steps, "iu", (offered,), lo=0)
         return np.concatenate(held)
 
+    def _check_log(self, path: str, state: dict[str, Any], n_subs: int) -> None:
+        """The boundary log has a row per boundary: exactly T − 1 under the paper's rule, at least T − 1 with
+        ``similarity`` (a boundary that returns to a held task adds none); the probe state matches it."""
+        if self.similarity is None:
+            sc.check_array(f"{path}.boundary_log", state["boundary_log"], "iu", (n_subs - 1, 3), lo=0)
+            return
+        log = sc.check_array(f"{path}.boundary_log", state["boundary_log"], "iu", (None, 3), lo=0)
+        if len(log) < n_subs - 1:
+            raise ValueError(f"state entry '{path}.boundary_log' has {len(log)} rows, fewer than T - 1 = {n_subs - 1}")
+        active = sc.check_int(f"{path}.active", state["active"], 0, n_subs - 1)
+        self.similarity.check_state(f"{path}.similarity", state["similarity"], len(log), n_subs, len(self.position))
+        if state["similarity"]["active"] and active != n_subs - 1:
+            raise ValueError(f"state entry '{path}.active' is {active}; a running probe fills the newest "
+                             f"sub-reservoir {n_subs - 1}")
+
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.subs = [SlotHeap.from_state(h, self.position) for h in state["subs"]]
+        self.active = len(self.subs) - 1
+        if self.similarity is not None:
+            self.active = int(state["active"])
+            self.similarity.load_state_dict(state["similarity"])
         self.cap = int(state["cap"])
         self.residual = np.asarray(state["residual"], np.int64).copy()
         self.residual_head = 0

@@ -1,0 +1,340 @@
+"""HRBTS's ``task_similarity`` option: a task that comes back returns to its old sub-reservoir (paper §5.1).
+
+Synthetic streams whose answer is known: every task is a linear system Δs = W_task·(s, a) with a little
+noise, the curiosity rises at each task change (so that both detectors fire there), and the probe's
+decision is checked against the true tasks.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from curiosity_replay.algos.buffers import make_buffer
+from curiosity_replay.algos.buffers.task_separated import StepBoundaries
+from curiosity_replay.algos.task_similarity import (
+    ALPHA,
+    choose_match,
+    fit_dynamics,
+    rank_sum_test,
+    surprise,
+)
+
+SNR = dict(n=50, k=200, m=1.5)
+LOGSHIFT = dict(detector_kind="logshift")
+SEG = 3000  # steps per segment
+
+# Δs = 0.1·(M s + b a): a damped rotation whose rate and input gain make the task.
+TASKS = {
+    0: (np.array([[-0.5, 1.0], [-1.0, -0.5]]), np.array([0.0, 1.0])),
+    1: (np.array([[-0.5, -2.0], [2.0, -0.5]]), np.array([1.0, 0.0])),
+    2: (np.array([[-1.5, 0.5], [-0.5, -1.5]]), np.array([0.7, -0.7])),
+}
+
+
+# --- golden begin
+def golden_stream(buf, n_steps=6000, seed=3):
+    """A stream on which the detectors fire: curiosity with a burst of spread at every 1 500th step."""
+    rng = np.random.default_rng(seed)
+    obs = rng.normal(size=(n_steps, buf.obs_dim)).astype(np.float32)
+    act = rng.uniform(-1, 1, size=(n_steps, buf.act_dim)).astype(np.float32)
+    nxt = (obs + 0.1 * rng.normal(size=obs.shape)).astype(np.float32)
+    t = np.arange(n_steps)
+    since = t % 1500
+    cur = np.exp(0.2 * rng.normal(size=n_steps) + 3.0 * np.exp(-since / 100.0)) * 0.05
+    cur[since < 30] += 2.0 * np.abs(rng.normal(size=int((since < 30).sum())))
+    for i in range(n_steps):
+        buf.add(obs[i], act[i], float(i % 5), nxt[i], False, task=int(t[i] // 1500) % 3, step=int(t[i]),
+                curiosity=float(cur[i]))
+
+
+def state_digest(obj, h=None):
+    """sha256 over a nested state (dict keys sorted; arrays by dtype, shape and bytes)."""
+    top = h is None
+    h = hashlib.sha256() if top else h
+    if isinstance(obj, dict):
+        for key in sorted(obj, key=str):
+            h.update(repr(key).encode())
+            state_digest(obj[key], h)
+    elif isinstance(obj, (list, tuple)):
+        h.update(f"seq{len(obj)}".encode())
+        for item in obj:
+            state_digest(item, h)
+    elif isinstance(obj, np.ndarray):
+        h.update(f"{obj.dtype}{obj.shape}".encode())
+        h.update(np.ascontiguousarray(obj).tobytes())
+    else:
+        h.update(repr(obj).encode())
+    return h.hexdigest() if top else None
+
+
+def golden_digest(name, **kw):
+    """Digest of a buffer's state and of three batches after :func:`golden_stream`."""
+    buf = make_buffer(name, 1000, obs_dim=3, act_dim=1, seed=5, record_trace=True, **kw)
+    golden_stream(buf)
+    batches = [buf.sample(64) for _ in range(3)]
+    rows = [np.concatenate([b.obs, b.action, b.next_obs], axis=1) for b in batches]
+    return state_digest({"state": buf.state_dict(), "rows": rows, "boundaries": buf.boundaries})
+# --- golden end
+
+
+#: :func:`golden_digest` computed by the code before the option existed (its parent commit).
+GOLDEN = {
+    ("hrbts", "snr"): "64a888dbadbda774d65d510701bb59baa407ec73c6c658a3a00fd9b88bbecae9",
+    ("hrbts", "logshift"): "a18c6f9424e087d46158b1243850392eeab60e9d3d43c77b3f44a015e9d4c881",
+    ("hcb_ts", "snr"): "150fba71797ce883bbb219bd196e13ff79d4e405ea57f72c21dba9bcaceff9bc",
+}
+
+
+@pytest.mark.parametrize("name,kind", list(GOLDEN))
+def test_option_off_is_bit_identical_to_the_paper_rule(name, kind):
+    kw = dict(SNR) if kind == "snr" else dict(LOGSHIFT)
+    assert golden_digest(name, **kw) == GOLDEN[(name, kind)]
+    assert golden_digest(name, task_similarity=False, **kw) == GOLDEN[(name, kind)]
+    buf = make_buffer(name, 1000, obs_dim=3, act_dim=1, seed=5, task_similarity=False, **kw)
+    assert "task_similarity" not in buf.config()
+    assert buf.boundary_targets is None
+
+
+# ------------------------------------------------------------------------------------- synthetic tasks
+def task_stream(buf, tasks, *, seed=0, drift=0.0, spikes=True, seg=SEG, start=0, stop=None):
+    """Push one segment of ``seg`` steps per entry of ``tasks`` (task ids of :data:`TASKS`); only the steps
+    in [start, stop) are added, so that a stream can be cut and continued.
+
+    Episodes of 100 steps start from s ~ N(c, 0.5²), c drifting by ``drift`` per step; actions ~ U(−1, 1);
+    curiosity has a level and spread jump at every change of task (``spikes``) and is quiet otherwise.
+    """
+    rng = np.random.default_rng(seed)
+    step, s = 0, np.zeros(2)
+    for seg_i, task in enumerate(tasks):
+        m, b = TASKS[task]
+        for i in range(seg):
+            if step % 100 == 0:
+                s = drift * step + 0.5 * rng.normal(size=2)
+            a = rng.uniform(-1, 1, size=1)
+            s2 = s + 0.1 * (m @ s + b * a[0]) + 1e-3 * rng.normal(size=2)
+            jump = spikes and seg_i > 0 and tasks[seg_i - 1] != task
+            level = 3.0 * np.exp(-i / 100.0) if jump else 0.0
+            cur = 0.05 * np.exp(0.2 * rng.normal() + level)
+            if jump and i < 30:
+                cur += 2.0 * abs(rng.normal())
+            if start <= step and (stop is None or step < stop):
+                buf.add(s.astype(np.float32), a.astype(np.float32), 0.0, s2.astype(np.float32), False,
+                        task=int(task), step=step, curiosity=float(cur))
+            s = s2 if step % 100 != 99 else s
+            step += 1
+
+
+def build(kind="snr", name="hrbts", capacity=2000, seed=0, steps=None, **kw):
+    """An HRBTS with the option on; ``steps`` replaces the detector by forced boundaries at those steps."""
+    params = {**(SNR if kind == "snr" else LOGSHIFT), **kw}
+    buf = make_buffer(name, capacity, obs_dim=2, act_dim=1, seed=seed, task_similarity=True, **params)
+    if steps is not None:
+        buf.long.boundaries = StepBoundaries(buf.storage, steps)
+    return buf
+
+
+def main_task(buf):
+    """Per sub-reservoir, its most common true task."""
+    parts = buf.composition_by_part()
+    return [max(parts[f"sub{j}"].items(), key=lambda kv: kv[1])[0] for j in range(len(buf.long.subs))]
+
+
+@pytest.mark.parametrize("kind", ["snr", "logshift"])
+def test_a_recurring_task_returns_to_its_sub_reservoir(kind):
+    tasks = [0, 1, 0, 2, 1]
+    buf = build(kind)
+    task_stream(buf, tasks)
+    assert len(buf.long.subs) == 3
+    assert main_task(buf) == [0, 1, 2]
+    assert buf.boundary_targets == [1, 0, 2, 1]
+    assert [b[2] for b in buf.boundaries] == [2, 2, 3, 3]
+    # Every boundary is the first detection after a true change (the front delays it by C_f offers).
+    changes = np.array([SEG * i for i in range(1, 5)])
+    found = np.array([b[1] for b in buf.boundaries])
+    assert np.all((found >= changes) & (found < changes + 400))
+    # Each sub-reservoir holds its task almost alone: only the offers before a detection leak.
+    for j, part in enumerate(buf.composition_by_part()[f"sub{j}"] for j in range(3)):
+        assert part[main_task(buf)[j]] / sum(part.values()) > 0.85
+
+
+def test_without_the_option_each_recurrence_opens_a_sub_reservoir():
+    tasks = [0, 1, 0, 2, 1]
+    buf = make_buffer("hrbts", 2000, obs_dim=2, act_dim=1, seed=0, **SNR)
+    task_stream(buf, tasks)
+    assert len(buf.long.subs) == 5
+    assert buf.boundary_targets is None
+
+
+@pytest.mark.parametrize("kind", ["snr", "logshift"])
+def test_a_step_change_to_a_new_task_opens_a_new_sub_reservoir(kind):
+    buf = build(kind)
+    task_stream(buf, [0, 2])
+    assert len(buf.long.subs) == 2 and buf.boundary_targets == [1]
+    assert main_task(buf) == [0, 2]
+    assert buf.long.active == 1
+
+
+@pytest.mark.parametrize("kind", ["snr", "logshift"])
+def test_a_stationary_stream_opens_nothing(kind):
+    # Quiet curiosity: the detector stays silent; forced false alarms return to the one sub-reservoir.
+    buf = build(kind)
+    task_stream(buf, [0, 0, 0], spikes=False)
+    assert len(buf.long.subs) == 1 and buf.boundaries == []
+    forced = build(kind, steps=[2500, 5200, 7700])
+    task_stream(forced, [0, 0, 0], spikes=False)
+    assert len(forced.long.subs) == 1
+    assert forced.boundary_targets == [0, 0, 0]
+    assert [b[2] for b in forced.boundaries] == [1, 1, 1]
+    assert len(forced.long.subs[0].heap) + forced.long.residual_size == forced.long_capacity
+
+
+def test_a_slow_drift_of_the_states_opens_nothing():
+    # The visited states move far over the run (the policy drifts), the dynamics stay: boundaries forced
+    # every 1 500 steps all return to the one sub-reservoir.
+    buf = build(steps=list(range(1500, 9000, 1500)))
+    task_stream(buf, [0, 0, 0], spikes=False, drift=2e-4)
+    assert buf.boundary_targets == [0] * 5
+    assert len(buf.long.subs) == 1
+
+
+def test_returning_restores_the_split_and_keeps_the_budget():
+    buf = build(steps=[SEG, 2 * SEG])
+    task_stream(buf, [0, 1, 0], spikes=False)
+    long = buf.long
+    assert buf.boundary_targets == [1, 0]
+    assert long.cap == long.capacity // 2 and len(long.subs) == 2
+    assert long.size <= long.capacity
+    assert all(h.size <= long.cap for h in long.subs)
+    parts = buf.part_slots()
+    every = np.sort(np.concatenate([*parts.values(), np.asarray(buf.storage._free)]))
+    np.testing.assert_array_equal(every, np.arange(buf.storage.capacity))
+    # Task 0's sub-reservoir holds data of both its visits.
+    steps = buf.storage.step[parts["sub0"]]
+    assert steps.min() < SEG and steps.max() >= 2 * SEG
+
+
+def test_hcb_ts_with_the_option_returns_too():
+    buf = build(name="hcb_ts")
+    task_stream(buf, [0, 1, 0])
+    assert buf.boundary_targets == [1, 0] and main_task(buf) == [0, 1]
+
+
+# ---------------------------------------------------------------------------------------- state
+@pytest.mark.parametrize("kind", ["snr", "logshift"])
+@pytest.mark.parametrize("cut", [SEG + 150, SEG + 180, 2 * SEG])  # inside the probe (both kinds), after it
+def test_state_dict_round_trip_continues_bit_identically(kind, cut):
+    whole = build(kind, seed=4)
+    task_stream(whole, [0, 1, 0], seed=1)
+    first = build(kind, seed=4)
+    task_stream(first, [0, 1, 0], seed=1, stop=cut)
+    assert first.boundaries, "the cut falls after the first boundary"
+    second = build(kind, seed=4)
+    second.load_state_dict(copy.deepcopy(first.state_dict()))
+    assert state_digest(second.state_dict()) == state_digest(first.state_dict())
+    task_stream(second, [0, 1, 0], seed=1, start=cut)
+    assert state_digest(second.state_dict()) == state_digest(whole.state_dict())
+    np.testing.assert_array_equal(second.sample(128).obs, whole.sample(128).obs)
+    assert second.boundary_targets == whole.boundary_targets == [1, 0]
+
+
+def test_a_probe_is_running_at_the_round_trip_cut():
+    buf = build("logshift", seed=4)
+    task_stream(buf, [0, 1, 0], seed=1, stop=SEG + 180)
+    assert buf.long.similarity.active and 0 < buf.long.similarity.n < buf.probe_length()
+
+
+def test_a_damaged_similarity_state_is_refused_and_changes_nothing():
+    buf = build(steps=[SEG, 2 * SEG])
+    task_stream(buf, [0, 1, 0], spikes=False)
+    state = buf.state_dict()
+    before = state_digest(buf.state_dict())
+    for path, value in ((("similarity", "targets"), np.array([0, 7])), (("active",), 5),
+                        (("similarity", "n"), 10_000)):
+        bad = copy.deepcopy(state)
+        where = bad["policy"]["long"]
+        for key in path[:-1]:
+            where = where[key]
+        where[path[-1]] = value
+        with pytest.raises(ValueError, match="long"):
+            buf.load_state_dict(bad)
+        assert state_digest(buf.state_dict()) == before
+    off = make_buffer("hrbts", 2000, obs_dim=2, act_dim=1, seed=0, **SNR)
+    with pytest.raises(ValueError, match="task_similarity"):
+        off.load_state_dict(state)
+
+
+def test_config_records_the_option_only_when_on():
+    assert build().config()["task_similarity"] is True
+    with pytest.raises(ValueError, match="task_similarity"):
+        make_buffer("hrbts", 2000, obs_dim=2, act_dim=1, seed=0, task_similarity=1, **SNR)
+
+
+def test_probe_length_comes_from_the_detector():
+    assert build("snr").probe_length() == 50  # n = 50 < k + 1
+    assert build("snr", n=300, k=99).probe_length() == 100  # capped at k + 1
+    assert build("logshift").probe_length() == 100  # (WARMUP + RUN)·BLOCK
+
+
+# ----------------------------------------------------------------------------------------- the test
+def test_rank_sum_test_agrees_with_scipy():
+    rng = np.random.default_rng(0)
+    for n1, n2, shift in ((30, 200, 0.0), (50, 50, 0.5), (10, 400, -0.3)):
+        new = rng.normal(shift, 1.0, n1).round(1)  # rounded: ties
+        ref = rng.normal(0.0, 1.0, n2).round(1)
+        z, p = rank_sum_test(new, ref)
+        want = stats.mannwhitneyu(new, ref, alternative="greater", method="asymptotic", use_continuity=False)
+        assert p == pytest.approx(want.pvalue, rel=1e-9, abs=1e-12)
+    assert rank_sum_test(np.ones(3), np.ones(5)) == (0.0, 1.0)
+
+
+def test_the_level_holds_for_a_probe_of_the_same_task():
+    # Exchangeable rows of one task: a probe is called new in about ALPHA of the cases.
+    rng = np.random.default_rng(1)
+    w = rng.normal(size=(4, 3))
+    new = 0
+    trials = 400
+    for _ in range(trials):
+        x = rng.normal(size=(1200, 3))
+        y = np.c_[np.ones(1200), x] @ w + 0.1 * rng.standard_t(5, size=(1200, 3))
+        match = choose_match([(x[:1000], y[:1000])], x[1000:1100], y[1000:1100])
+        new += match.target is None
+    assert new / trials < 3 * ALPHA + 0.01
+
+
+def test_decisions_do_not_depend_on_the_units():
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(1000, 3))
+    y0 = x @ rng.normal(size=(3, 2)) + 0.01 * rng.normal(size=(1000, 2))
+    y1 = x @ rng.normal(size=(3, 2)) + 0.01 * rng.normal(size=(1000, 2))
+    probe_x = rng.normal(size=(100, 3))
+    probe_y = probe_x @ np.linalg.lstsq(x, y1, rcond=None)[0]
+    held = [(x, y0), (x, y1)]
+    base = choose_match(held, probe_x, probe_y)
+    assert base.target == 1
+    scaled = choose_match([(1e3 * a, 1e-4 * b) for a, b in held], 1e3 * probe_x, 1e-4 * probe_y)
+    assert scaled.target == base.target
+    np.testing.assert_allclose(scaled.z, base.z, rtol=1e-6)
+
+
+def test_a_sub_reservoir_too_small_to_fit_is_no_candidate():
+    rng = np.random.default_rng(3)
+    x, y = rng.normal(size=(4, 3)), rng.normal(size=(4, 2))
+    assert fit_dynamics(x[:2], y[:2]) is None
+    match = choose_match([(x, y)], x, y)
+    assert match.target is None and match.closest is None and np.isnan(match.z).all()
+
+
+def test_surprise_weighs_each_dimension_by_its_own_residual_variance():
+    rng = np.random.default_rng(4)
+    x = rng.normal(size=(2000, 2))
+    # Two noise dimensions six orders of magnitude apart weigh alike (each adds about 1), and an exactly
+    # predicted one adds nothing.
+    y = np.c_[x[:, 0], 1e3 * rng.normal(size=2000), 1e-3 * rng.normal(size=2000)]
+    model = fit_dynamics(x, y)
+    assert model is not None
+    assert surprise(model, x, y).mean() == pytest.approx(2.0, rel=0.05)
