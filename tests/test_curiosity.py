@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from curiosity_replay.algos.curiosity import HEADS, CuriosityEnsemble
+from curiosity_replay.algos.curiosity import HEADS, CuriosityEnsemble, TrainCadence
 
 S, A = 3, 1
 
@@ -204,6 +204,36 @@ def test_state_dict_round_trip_continues_bit_identically() -> None:
     np.testing.assert_array_equal(ens.score(*stream(4, 6)), other.score(*stream(4, 6)))
     with pytest.raises(ValueError, match="members"):
         CuriosityEnsemble(S, A, members=3, hidden=(32, 32), fifo_capacity=200).load_state_dict(state)
+
+
+
+def test_train_cadence_counts_updates_and_equals_direct_updates() -> None:
+    data = stream(100, seed=3)
+    direct = CuriosityEnsemble(S, A, hidden=(16, 16), batch_size=16, fifo_capacity=100, seed=0)
+    paced = CuriosityEnsemble(S, A, hidden=(16, 16), batch_size=16, fifo_capacity=100, seed=0)
+    direct.push(*data)
+    paced.push(*data)
+    # every=1 (the paper's): one update per tick, the same bits as calling update() directly.
+    every_one = TrainCadence()
+    for _ in range(5):
+        la, lb = direct.update(), every_one.tick(paced)
+        assert lb is not None and torch.equal(la["inverse_loss"], lb["inverse_loss"])
+    assert every_one.n_updates == 5
+    # every=4: nothing for three ticks, then four updates at once (or `updates` of them).
+    for updates, per_training in ((None, 4), (1, 1)):
+        cadence = TrainCadence(4, updates)
+        results = [cadence.tick(paced) for _ in range(8)]
+        assert [r is None for r in results] == [True, True, True, False] * 2
+        assert cadence.n_updates == 2 * per_training and cadence.ticks == 8
+    clone = TrainCadence(4, 1)
+    clone.load_state_dict(cadence.state_dict())
+    assert clone.state_dict() == {"ticks": 8, "n_updates": 2}
+    for bad in ({"every": 0}, {"every": 2, "updates": 0}, {"every": 1.5}):
+        with pytest.raises(ValueError, match="curiosity"):
+            TrainCadence(**bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="cadence.ticks"):
+        clone.load_state_dict({"ticks": -1, "n_updates": 0})
+    assert clone.ticks == 8  # a rejected state leaves it as it was
 
 
 def test_same_seed_same_models_and_batches() -> None:

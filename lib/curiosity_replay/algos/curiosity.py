@@ -21,6 +21,11 @@ N·34 // 100). *What* is pushed is the caller's choice, the ``curiosity_feed`` o
   yet (the first C_f transitions therefore enter twice: once now, once on eviction; the models lag the
   stream by C_f steps);
 * ``"new"``: push the new transition every step.
+
+Cost: scoring and training every step is most of a curiosity buffer's cost. What a caller can lower,
+without changing the paper's default: how often the nets train (:class:`TrainCadence`: every k
+transitions, k Adam steps at once or one), where they live (``device``), and how many transitions one
+score evaluates (:meth:`CuriosityEnsemble.score` takes a batch: one product per layer for k rows).
 """
 
 from __future__ import annotations
@@ -298,6 +303,64 @@ class CuriosityEnsemble:
         self._reward[...], self._next_obs[...] = fifo["reward"], fifo["next_obs"]
         self._write, self._size = int(fifo["write"]), int(fifo["size"])
         self.rng.bit_generator.state = copy.deepcopy(state["rng"])
+
+
+
+class TrainCadence:
+    """When a :class:`CuriosityEnsemble` trains, counted in the transitions it is told about (its cost knob).
+
+    The paper trains every curiosity net once per env step (``every=1``, the default, which is exactly
+    one :meth:`CuriosityEnsemble.update` per :meth:`tick`). ``every=k`` trains at every k-th tick only, and
+    then runs ``updates`` Adam steps back to back: by default k of them, so the ensemble takes as many
+    steps as the paper's, in bursts on a FIFO that moved k rows between them (the cost of an update stays
+    the same: this saves only the per-step overheads); ``updates=1`` takes one, so training costs about
+    1/k of the paper's. The scores between two trainings come from the same models.
+
+    Args:
+        every: ticks per training (>= 1).
+        updates: Adam steps per training (>= 1); ``None``: ``every``.
+
+    Raises:
+        ValueError: ``every`` or ``updates`` below 1 or not an int.
+    """
+
+    def __init__(self, every: int = 1, updates: int | None = None) -> None:
+        self.every = check_int("curiosity train_every", every, 1, hint="1 trains at every transition, as the paper")
+        self.updates = self.every if updates is None else check_int(
+            "curiosity updates", updates, 1, hint="Adam steps per training; leave it out for as many as train_every")
+        #: Ticks counted so far.
+        self.ticks = 0
+        #: Adam steps taken by :meth:`tick` so far (each active head and member steps in each).
+        self.n_updates = 0
+
+    def tick(self, ensemble: CuriosityEnsemble) -> dict[str, Tensor] | None:
+        """Count one transition and train ``ensemble`` if it is due; the losses of its last update, else None."""
+        self.ticks += 1
+        if self.ticks % self.every:
+            return None
+        losses: dict[str, Tensor] = {}
+        for _ in range(self.updates):
+            losses = ensemble.update()
+        self.n_updates += self.updates
+        return losses
+
+    def state_dict(self) -> dict[str, int]:
+        """The counters (the settings are the constructor's)."""
+        return {"ticks": self.ticks, "n_updates": self.n_updates}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`.
+
+        Raises:
+            ValueError: a counter is missing, negative or not an int.
+        """
+        sc.check_keys("cadence", state, ("ticks", "n_updates"))
+        ticks = sc.check_int("cadence.ticks", state["ticks"], 0)
+        self.n_updates = sc.check_int("cadence.n_updates", state["n_updates"], 0)
+        self.ticks = ticks
+
+    def __repr__(self) -> str:
+        return f"TrainCadence(every={self.every}, updates={self.updates}, ticks={self.ticks})"
 
 
 def push_feed(ensemble: CuriosityEnsemble, transition: tuple[np.ndarray, np.ndarray, float, np.ndarray], *,

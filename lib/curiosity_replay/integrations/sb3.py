@@ -22,6 +22,13 @@ takes SB3's constructor arguments) but stores nothing in SB3's arrays: every tra
 4. once the buffer holds ``curiosity_start`` rows: one Adam step of every curiosity net (one per env step, as
    the runner pairs it with each SAC update).
 
+Curiosity cost (the defaults are the paper's and give the runner's numbers): ``curiosity_train_every=k``
+trains the nets at every k-th transition only, ``curiosity_updates`` Adam steps at once (default k: as
+many steps as the paper's; 1: about 1/k of the training cost; :class:`~curiosity_replay.algos.curiosity.
+TrainCadence`); ``curiosity=dict(device="cuda")`` (or ``"auto"``: SB3's device) moves the nets; and
+``curiosity_batch_score=True`` scores the ``n_envs`` transitions of one vectorised step in one batch with
+the models as they were before that step, instead of one by one, each after the previous one's update.
+
 ``terminated`` is ``done`` and not a time-limit truncation (``info["TimeLimit.truncated"]``) when
 ``handle_timeout_termination`` is on, as SB3's own buffer computes ``dones * (1 - timeouts)``. With
 ``n_envs`` > 1 the envs' transitions of one step are taken in env order, each a step of the stream.
@@ -58,20 +65,24 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from curiosity_replay.algos.buffers import BUFFER_NAMES, SampleInfo, make_buffer
 from curiosity_replay.algos.buffers.storage import Batch
-from curiosity_replay.algos.curiosity import CURIOSITY_FEEDS, CuriosityEnsemble, push_feed
+from curiosity_replay.algos.curiosity import CURIOSITY_FEEDS, CuriosityEnsemble, TrainCadence, push_feed
 from curiosity_replay.experiments.config import load_config
-from curiosity_replay.validation import check_choice, check_int, check_real
+from curiosity_replay.validation import check_bool, check_choice, check_int, check_real
 
 __all__ = ["CuriosityLogCallback", "CuriosityReplayBuffer"]
 
 #: make_buffer's parameters that replay_buffer_kwargs may set (capacity, dims and seed come from SB3 / ``seed``).
 BUFFER_PARAMS = tuple(p for p in inspect.signature(make_buffer).parameters
                       if p not in ("name", "capacity", "obs_dim", "act_dim", "seed"))
-#: CuriosityEnsemble parameters that ``curiosity=dict(...)`` may set (dims, FIFO size and seed are derived).
-ENSEMBLE_PARAMS = ("members", "weights", "batch_size", "lr", "hidden", "train_zero_weight_heads")
+#: CuriosityEnsemble parameters that ``curiosity=dict(...)`` may set (dims, FIFO size and seed are derived;
+#: ``device="auto"`` is SB3's device).
+ENSEMBLE_PARAMS = ("members", "weights", "batch_size", "lr", "hidden", "train_zero_weight_heads", "device", "fast")
 #: The paper's curiosity-FIFO fraction of N (SPEC §2 w: N·34 // 100).
 CURIOSITY_FIFO_FRAC = 0.34
 _STATE_VERSION = 1
+#: The adapter's own keyword arguments (the rest of ``replay_buffer_kwargs`` are :data:`BUFFER_PARAMS`).
+ADAPTER_PARAMS = ("kind", "seed", "paper", "curiosity", "curiosity_feed", "curiosity_fifo_frac", "curiosity_start",
+                  "curiosity_train_every", "curiosity_updates", "curiosity_batch_score")
 #: Frames above ``__init__`` searched for the SB3 model that builds the buffer (SB3 calls the class from
 #: ``OffPolicyAlgorithm._setup_model``; subclasses of the adapter add a frame each).
 _MODEL_SEARCH_DEPTH = 8
@@ -152,11 +163,18 @@ class CuriosityReplayBuffer(ReplayBuffer):
         paper: ``(env, setting)``: take every default (detector n, k, m, fifo_frac, MTR, curiosity members,
             weights, feed, FIFO fraction) from the paper's Appendix B table of that pair.
         curiosity: CuriosityEnsemble overrides (:data:`ENSEMBLE_PARAMS`); default members 1, weights
-            (0, 1, 0) (inverse model only, Pendulum / Hopper), batch 512, lr 3e-4, [256, 256].
+            (0, 1, 0) (inverse model only, Pendulum / Hopper), batch 512, lr 3e-4, [256, 256], device
+            ``"cpu"`` (``"auto"``: SB3's ``device``; ``"cuda"``).
         curiosity_feed: ``evicted`` (as the authors ran it) or ``new`` (SPEC §2 b).
         curiosity_fifo_frac: curiosity-FIFO rows as a fraction of N (0.34; SPEC §2 w).
         curiosity_start: train the ensemble once the buffer holds this many rows (default: its batch size,
             as the runner starts updates once the buffer holds a batch).
+        curiosity_train_every: train the nets at every this many transitions from ``curiosity_start`` on
+            (default 1, the paper's).
+        curiosity_updates: Adam steps per training (default: ``curiosity_train_every``, as many as the paper's;
+            1: the cheapest).
+        curiosity_batch_score: score the ``n_envs`` transitions of one ``add`` in one batch with the models
+            of before it (default False: one by one, each after the previous one's update, as a stream).
         **buffer_params: :func:`~curiosity_replay.algos.buffers.make_buffer` parameters (:data:`BUFFER_PARAMS`),
             e.g. ``n=600, k=8000, m=1.5``; they win over ``paper``.
 
@@ -170,14 +188,18 @@ class CuriosityReplayBuffer(ReplayBuffer):
                  handle_timeout_termination: bool = True, *, kind: str = "hrbts", seed: int | None = None,
                  paper: tuple[str, str] | None = None, curiosity: dict[str, Any] | None = None,
                  curiosity_feed: str | None = None, curiosity_fifo_frac: float | None = None,
-                 curiosity_start: int | None = None, **buffer_params: Any) -> None:
+                 curiosity_start: int | None = None, curiosity_train_every: int = 1,
+                 curiosity_updates: int | None = None, curiosity_batch_score: bool = False,
+                 **buffer_params: Any) -> None:
         seed = _resolve_seed(seed)
         self._init_args = {
             "buffer_size": buffer_size, "observation_space": observation_space, "action_space": action_space,
             "device": str(device), "n_envs": n_envs, "optimize_memory_usage": optimize_memory_usage,
             "handle_timeout_termination": handle_timeout_termination, "kind": kind, "seed": seed, "paper": paper,
             "curiosity": dict(curiosity or {}), "curiosity_feed": curiosity_feed,
-            "curiosity_fifo_frac": curiosity_fifo_frac, "curiosity_start": curiosity_start, **buffer_params,
+            "curiosity_fifo_frac": curiosity_fifo_frac, "curiosity_start": curiosity_start,
+            "curiosity_train_every": curiosity_train_every, "curiosity_updates": curiosity_updates,
+            "curiosity_batch_score": curiosity_batch_score, **buffer_params,
         }
         check_choice("kind", kind, BUFFER_NAMES)
         if optimize_memory_usage:
@@ -186,8 +208,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
         unknown = sorted(set(buffer_params) - set(BUFFER_PARAMS))
         if unknown:
             raise ValueError(f"unknown replay_buffer_kwargs {unknown}; buffer parameters: {', '.join(BUFFER_PARAMS)}; "
-                             "adapter parameters: kind, seed, paper, curiosity, curiosity_feed, curiosity_fifo_frac, "
-                             "curiosity_start")
+                             f"adapter parameters: {', '.join(ADAPTER_PARAMS)}")
         bad = sorted(set(curiosity or {}) - set(ENSEMBLE_PARAMS))
         if bad:
             raise ValueError(f"unknown curiosity parameters {bad}; allowed: {', '.join(ENSEMBLE_PARAMS)}")
@@ -208,6 +229,9 @@ class CuriosityReplayBuffer(ReplayBuffer):
                                               fifo_frac if curiosity_fifo_frac is None else curiosity_fifo_frac,
                                               0.0, 1.0, low_open=True, hint="paper: 0.34")
         self._curiosity_start = curiosity_start
+        TrainCadence(curiosity_train_every, curiosity_updates)  # checked now, not at the first training
+        self._cadence_args = (curiosity_train_every, curiosity_updates)
+        self.curiosity_batch_score = check_bool("curiosity_batch_score", curiosity_batch_score)
         self._build()
 
     # ------------------------------------------------------------------------------------ construction
@@ -220,10 +244,18 @@ class CuriosityReplayBuffer(ReplayBuffer):
         if self.buffer.needs_curiosity:
             fifo = max(1, math.floor(self.buffer_size * self.curiosity_fifo_frac))
             ens_seed = np.random.SeedSequence(self.seed).spawn(1)[0]
+            params = dict(self._ensemble_params)
+            if params.get("device") == "auto":
+                params["device"] = str(self.device)
             self.ensemble = CuriosityEnsemble(self.obs_dim, self.act_dim, fifo_capacity=fifo, seed=ens_seed,
-                                              **self._ensemble_params)
+                                              **params)
+        #: When the ensemble trains (``curiosity_train_every``, ``curiosity_updates``).
+        self.cadence = TrainCadence(*self._cadence_args)
         start = self._curiosity_start
-        self.curiosity_start = int(self.ensemble.batch_size if start is None and self.ensemble else start or 1)
+        # `is not None`: an ensemble with an empty FIFO is falsy (len 0), which made the default 1, not a batch.
+        default_start = self.ensemble.batch_size if self.ensemble is not None else 1
+        self.curiosity_start = default_start if start is None else check_int(
+            "curiosity_start", start, 0, hint="rows stored before the ensemble trains; default its batch size")
         self.delay: deque[tuple[np.ndarray, np.ndarray, float, np.ndarray]] = deque()
         self.n_seen = 0  # transitions added so far = the global step of the next one
         #: The curiosity of the last transition added, and the losses of the ensemble's last update (for logging).
@@ -269,17 +301,22 @@ class CuriosityReplayBuffer(ReplayBuffer):
         terminated = np.asarray(done, bool).reshape(n)
         if self.handle_timeout_termination:
             terminated = terminated & ~np.array([bool(i.get("TimeLimit.truncated", False)) for i in infos])
+        # One batch of n rows through the nets instead of n single rows (curiosity_batch_score).
+        scores = self.ensemble.score(o, act, rew, o2) if self.ensemble is not None and self.curiosity_batch_score \
+            and n > 1 else None
         for i, info in enumerate(infos):
-            self._add_one((o[i], act[i], float(rew[i]), o2[i]), bool(terminated[i]), info)
+            self._add_one((o[i], act[i], float(rew[i]), o2[i]), bool(terminated[i]), info,
+                          None if scores is None else float(scores[i]))
             if "schedule_step" in info:
                 self.schedule_steps[i] = int(info["schedule_step"])
 
     def _add_one(self, transition: tuple[np.ndarray, np.ndarray, float, np.ndarray], terminated: bool,
-                 info: dict[str, Any]) -> None:
+                 info: dict[str, Any], cur: float | None = None) -> None:
+        """Score (unless ``cur`` is the row's batch score), store, feed and train for one transition."""
         obs, action, reward, next_obs = transition
-        cur = None
         if self.ensemble is not None:
-            cur = float(self.ensemble.score(obs, action, np.float32(reward), next_obs)[0])
+            if cur is None:
+                cur = float(self.ensemble.score(obs, action, np.float32(reward), next_obs)[0])
             self.last_curiosity = cur
         value = info.get("task_value")
         self.buffer.add(obs, action, reward, next_obs, terminated, task=self._task(info), step=self.n_seen,
@@ -289,7 +326,9 @@ class CuriosityReplayBuffer(ReplayBuffer):
             push_feed(self.ensemble, transition, feed=self.curiosity_feed, front_capacity=self.front_capacity,
                       delay=self.delay)
             if len(self.buffer) >= self.curiosity_start:
-                self.last_curiosity_losses = self.ensemble.update()
+                losses = self.cadence.tick(self.ensemble)
+                if losses is not None:
+                    self.last_curiosity_losses = losses
 
     # ----------------------------------------------------------------------------------------- sample
     @overload
@@ -361,6 +400,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
             "buffer": self.buffer.state_dict(),
             "ensemble": None if self.ensemble is None else self.ensemble.state_dict(),
             "delay": list(self.delay), "n_seen": self.n_seen, "schedule_steps": list(self.schedule_steps),
+            "cadence": self.cadence.state_dict(),
         }
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -377,6 +417,8 @@ class CuriosityReplayBuffer(ReplayBuffer):
         self.n_seen = int(state["n_seen"])
         # Buffers saved before the schedule steps were recorded load with none.
         self.schedule_steps = list(state.get("schedule_steps", [None] * self.n_envs))
+        if "cadence" in state:  # buffers saved before the cadence existed trained at every transition
+            self.cadence.load_state_dict(state["cadence"])
 
     # ----------------------------------------------------------------------------------------- resume
     def resume_schedule(self, env: Any) -> list[int | None]:
