@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pandas as pd
 import pytest
 
+from curiosity_replay.analysis import stats
 from curiosity_replay.analysis.metrics import (
+    BAND_COLUMNS,
     composition_shares,
+    curve_bands,
     detection_scores,
     detection_table,
     eval_curve,
@@ -18,6 +22,7 @@ from curiosity_replay.analysis.metrics import (
     min_share_ratio,
     phase_table,
     smoothed,
+    task_average,
 )
 
 # --------------------------------------------------------------------------------------------------
@@ -51,6 +56,35 @@ def test_eval_curve_averages_episodes():
     assert curve["buffer"].iloc[0] == "hrb"  # order of first appearance
     row = curve[(curve.buffer == "hrb") & (curve.seed == 1) & (curve.eval_task == 1) & (curve.step == 30)]
     assert row["return"].item() == 134.0
+
+
+def test_task_average_is_the_mean_over_test_tasks_per_seed_and_step():
+    avg = task_average(eval_curve(eval_frame()))
+    assert list(avg.columns) == ["buffer", "seed", "step", "return"]
+    assert list(dict.fromkeys(avg["buffer"])) == ["hrb", "fifo"] and len(avg) == 2 * 2 * 5
+    row = avg[(avg.buffer == "fifo") & (avg.seed == 1) & (avg.step == 30)].iloc[0]
+    assert row["return"] == -(30 + 50 + 4)  # tasks 0 and 1: base 34 and 134
+
+
+def test_curve_bands_put_the_mean_over_seeds_and_its_bootstrap_band_beside_each_seed():
+    curve = eval_curve(eval_frame())
+    curve.loc[(curve.buffer == "hrb") & (curve.seed == 1) & (curve.step == 40), "return"] += 7.0
+    bands = curve_bands(curve)
+    assert list(bands.columns) == [*curve.columns, *BAND_COLUMNS]
+    pd.testing.assert_frame_equal(bands[list(curve.columns)], curve)  # rows and values unchanged
+    at = bands[(bands.buffer == "hrb") & (bands.eval_task == 0) & (bands.step == 40)]
+    assert len(at) == 2 and at["n_seeds"].tolist() == [2, 2]
+    want = stats.bootstrap_mean_ci(np.array([40.0, 51.0]))
+    assert tuple(at[["mean_over_seeds", "band_low", "band_high"]].iloc[0]) == want
+    assert want[0] == 45.5 and want[1] < want[2]
+    # a step only one seed reached: its value, no spread
+    one = curve[~((curve.seed == 1) & (curve.step == 40))]
+    row = curve_bands(one).query("buffer == 'fifo' and eval_task == 1 and step == 40").iloc[0]
+    assert (row["mean_over_seeds"], row["band_low"], row["band_high"], row["n_seeds"]) == (-140, -140, -140, 1)
+    by_buffer = curve_bands(task_average(curve), by=("buffer",))
+    assert by_buffer.groupby(["buffer", "step"])["mean_over_seeds"].nunique().eq(1).all()
+    with pytest.raises(ValueError, match="several rows"):
+        curve_bands(curve, by=("buffer",))
 
 
 def test_phase_table_mean_over_window_then_population_std():

@@ -16,16 +16,16 @@ import pandas as pd
 import papermill as pm
 import pytest
 
-from curiosity_paper import reproduce
+from curiosity_paper import manifest, reproduce
 
-MANIFEST = reproduce.load_manifest()
-#: SPEC §5.3 / issue: the figures and tables that come from data or the code's state.
+MANIFEST = manifest.load_manifest()
+#: SPEC §5.3: the figures and tables that come from data or the code's state.
 EXPECTED = [f"fig{i}" for i in (2, 5, 6, 7, 8, *range(10, 26))] + [f"table{i}" for i in range(2, 10)]
 
 
 def test_every_paper_id_is_in_the_manifest_or_listed_with_a_reason():
     known = set(MANIFEST.ids) | set(MANIFEST.not_reproduced)
-    assert set(reproduce.PAPER_IDS) <= known, sorted(set(reproduce.PAPER_IDS) - known)
+    assert set(manifest.PAPER_IDS) <= known, sorted(set(manifest.PAPER_IDS) - known)
     assert all(len(reason) > 30 for reason in MANIFEST.not_reproduced.values())
     for pid in EXPECTED:
         assert pid in MANIFEST.ids or pid == "fig9", pid
@@ -69,11 +69,11 @@ def test_load_manifest_rejects_bad_entries(tmp_path):
     bad.write_text('[[artifact]]\nid = "fig2"\nkind = "plot"\ntitle = "t"\nnotebook = "rewards.ipynb"\n'
                    'outputs = ["fig2.png"]\n')
     with pytest.raises(ValueError, match="kind 'plot' is not one of"):
-        reproduce.load_manifest(bad)
+        manifest.load_manifest(bad)
     bad.write_text('[[artifact]]\nid = "fig2"\nkind = "figure"\ntitle = "t"\nnotebook = "nope.ipynb"\n'
                    'outputs = ["fig2.png"]\n')
     with pytest.raises(ValueError, match="does not exist"):
-        reproduce.load_manifest(bad)
+        manifest.load_manifest(bad)
     with pytest.raises(ValueError, match="unknown artifact id 'fig99'"):
         MANIFEST.get("fig99")
     with pytest.raises(ValueError, match="not reproduced"):
@@ -91,7 +91,7 @@ def _parameters(path) -> dict[str, object]:
     return out
 
 
-@pytest.mark.parametrize("path", sorted(reproduce.NOTEBOOK_DIR.glob("*.ipynb")), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", sorted(manifest.NOTEBOOK_DIR.glob("*.ipynb")), ids=lambda p: p.name)
 def test_notebooks_are_stored_without_outputs_and_take_literal_parameters(path):
     nb = nbformat.read(path, as_version=4)
     nbformat.validate(nb)
@@ -101,6 +101,33 @@ def test_notebooks_are_stored_without_outputs_and_take_literal_parameters(path):
     params = _parameters(path)
     assert {"artifact_id", "profile", "seeds", "figures", "results", "shipped", "workers"} <= set(params)
     assert any(path.name == a.notebook for a in MANIFEST.artifacts), f"{path.name} is in no manifest entry"
+
+
+@pytest.mark.parametrize("path", sorted(manifest.NOTEBOOK_DIR.glob("*.ipynb")), ids=lambda p: p.name)
+def test_notebooks_start_with_one_library_call_and_default_to_the_librarys_missing(path):
+    """The preamble is notebook.start (parameters checked, header printed, ctx / cfg / schedule / labels),
+    and a notebook run by hand skips missing runs as make reproduce does (reproduce.DEFAULT_MISSING)."""
+    assert _parameters(path)["missing"] == reproduce.DEFAULT_MISSING
+    nb = nbformat.read(path, as_version=4)
+    first = next(c for c in nb.cells if c.cell_type == "code" and "parameters" not in c.metadata.get("tags", []))
+    assert "notebook.start(artifact_id," in first.source, first.source
+    code = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
+    for derived in ("open_artifact", "views.task_labels(", "= cfg.schedule", "print(f\"{artifact_id}"):
+        assert derived not in code, f"{path.name} derives {derived!r} itself; notebook.start gives it"
+
+
+def test_notebook_start_gives_ctx_cfg_schedule_and_labels_and_prints_the_header(tmp_path, capsys):
+    from curiosity_paper import notebook, views
+
+    start = notebook.start("fig12", env="pendulum", setting="frequent", profile="smoke", seeds="0-1",
+                           buffers=["fifo", "hrb"], figures=tmp_path, results=tmp_path)
+    ctx, cfg, schedule, task_labels = start
+    assert (ctx.artifact_id, ctx.seeds, ctx.buffers, ctx.figures_dir) == ("fig12", [0, 1], ["fifo", "hrb"], tmp_path)
+    assert cfg is ctx.config and schedule is cfg.schedule and task_labels == views.task_labels(cfg)
+    assert start.header == "fig12: pendulum / frequent, profile smoke, seeds [0, 1], buffers ['fifo', 'hrb']"
+    assert capsys.readouterr().out == start.header + "\n"
+    with pytest.raises(ValueError, match="unknown profile 'huge'"):
+        notebook.start("fig12", profile="huge")
 
 
 @pytest.mark.parametrize(("params", "message"), [
@@ -114,13 +141,13 @@ def test_notebooks_are_stored_without_outputs_and_take_literal_parameters(path):
 @pytest.mark.notebook
 def test_bad_notebook_parameters_fail_in_the_first_cell_with_what_is_allowed(params, message, tmp_path):
     with pytest.raises(pm.PapermillExecutionError) as info:
-        pm.execute_notebook(str(reproduce.NOTEBOOK_DIR / "rewards.ipynb"), str(tmp_path / "out.ipynb"),
+        pm.execute_notebook(str(manifest.NOTEBOOK_DIR / "rewards.ipynb"), str(tmp_path / "out.ipynb"),
                             parameters={"figures": str(tmp_path), "results": str(tmp_path), **params},
-                            cwd=str(reproduce.REPO_DIR), progress_bar=False, kernel_name="python3")
+                            cwd=str(manifest.REPO_DIR), progress_bar=False, kernel_name="python3")
     err = info.value
     assert err.ename == "ValueError"
     assert re.search(message, err.evalue), err.evalue
-    source = nbformat.read(reproduce.NOTEBOOK_DIR / "rewards.ipynb", as_version=4)
+    source = nbformat.read(manifest.NOTEBOOK_DIR / "rewards.ipynb", as_version=4)
     first_work = next(c for c in source.cells
                       if c.cell_type == "code" and "parameters" not in c.metadata.get("tags", []))
     assert err.source == first_work.source, "the error must come from the first cell after the parameters"
@@ -208,7 +235,7 @@ def test_missing_skip_reports_an_entry_without_runs_as_skipped(tmp_path):
 
 
 def test_readme_figure_table_lists_every_manifest_entry():
-    text = (reproduce.REPO_DIR / "README.md").read_text()
+    text = (manifest.REPO_DIR / "README.md").read_text()
     for art in MANIFEST.artifacts:
         assert f"| {art.id} | {art.title} | `notebooks/{art.notebook}` |" in text, art.id
     for pid in MANIFEST.not_reproduced:

@@ -1,7 +1,8 @@
 """Figures (SPEC §5.2, §5.3): panel counts, one line per buffer with the right label and values, bands that are
 the report's intervals, change-point and boundary lines where they belong, composition bars equal to
-hand-computed mean shares and to the rows of the figure's CSV, and atomic PNG / PDF / JSON output. All
-frames are small synthetic tables shaped like the results store's."""
+hand-computed mean shares and to the rows of the figure's CSV, and atomic PNG / PDF / JSON output. The
+frames here are small synthetic tables shaped like the results store's; tests/test_views.py draws the
+shipped runs."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from curiosity_paper import plots, verdicts
+from curiosity_paper import plots, verdicts, views
 from curiosity_paper.labels import BUFFER_LABELS, buffer_label
 from curiosity_replay.algos.buffers import BUFFER_NAMES
 from curiosity_replay.analysis import metrics, stats
@@ -72,7 +73,7 @@ def test_step_and_thousands_formatting():
 
 def test_rc_params_untouched_by_import_and_plotting():
     before = dict(mpl.rcParams)
-    plots.plot_returns(eval_frame(), task_labels=LABELS)
+    plots.plot_returns(views.return_curves(eval_frame()), task_labels=LABELS)
     plots.plot_schedules([{"t": [0, 10], "value": [1, 2], "title": "a", "ylabel": "l"}])
     after = dict(mpl.rcParams)
     assert {k for k in before if before[k] != after[k]} == set()
@@ -81,7 +82,8 @@ def test_rc_params_untouched_by_import_and_plotting():
 # ------------------------------------------------------------------------------------------- returns
 def test_plot_returns_panels_lines_values_band_legend_and_change_points():
     df = eval_frame()
-    fig = plots.plot_returns(df, task_labels=LABELS, change_points=(0, 1500, 2500), title="Fig. 12")
+    fig = plots.plot_returns(views.return_curves(df), task_labels=LABELS, change_points=(0, 1500, 2500),
+                             title="Fig. 12")
     assert len(fig.axes) == 3
     assert [ax.get_title() for ax in fig.axes] == LABELS
     assert fig.axes[0].get_ylabel() == "Evaluation reward"
@@ -113,14 +115,17 @@ def band_edges(ax: Axes, buffer: str, steps) -> tuple[list[float], list[float]]:
 
 @pytest.mark.parametrize("seeds", [(0, 1, 2, 5), tuple(range(9))])
 def test_the_figures_band_is_the_reports_interval_for_the_same_seeds(seeds):
-    """One bootstrap (issue 16): at every step the band equals verdicts.ci of the seeds' per-evaluation means,
-    exactly, with the report's resample count and seed."""
+    """One bootstrap: at every step the band equals verdicts.ci of the seeds' per-evaluation means, exactly,
+    with the report's resample count and seed, and the figure's CSV holds the band it draws."""
     df = eval_frame(buffers=("hcb",), seeds=seeds, tasks=(0,))
     rng = np.random.default_rng(1)
     df["return"] = df["return"] + rng.normal(0, 30, len(df))
-    fig = plots.plot_returns(df, task_labels=LABELS)
+    curves = views.return_curves(df)
+    fig = plots.plot_returns(curves, task_labels=LABELS)
     ax = fig.axes[0]
     low, high = band_edges(ax, "hcb", STEPS)
+    at_step = curves.drop_duplicates("step").set_index("step")
+    assert (low, high) == (at_step["band_low"].tolist(), at_step["band_high"].tolist())
     per_eval = df.groupby(["seed", "step"])["return"].mean().unstack("step")
     for i, t in enumerate(STEPS):
         m, lo, hi = verdicts.ci(per_eval[t].to_numpy())
@@ -132,7 +137,7 @@ def test_the_figures_band_is_the_reports_interval_for_the_same_seeds(seeds):
 def test_a_step_some_seeds_lack_gets_the_interval_of_the_seeds_that_have_it():
     df = eval_frame(buffers=("hcb",), seeds=(0, 1, 2), tasks=(0,))
     df = df[~((df["seed"] == 2) & (df["step"] == 3000))]  # seed 2 stopped before its last evaluation
-    ax = plots.plot_returns(df, task_labels=LABELS).axes[0]
+    ax = plots.plot_returns(views.return_curves(df), task_labels=LABELS).axes[0]
     low, high = band_edges(ax, "hcb", [3000])
     per_eval = df.groupby(["seed", "step"])["return"].mean().unstack("step")
     assert (low[0], high[0]) == verdicts.ci(per_eval[3000].dropna().to_numpy())[1:]
@@ -141,29 +146,36 @@ def test_a_step_some_seeds_lack_gets_the_interval_of_the_seeds_that_have_it():
 def test_plot_returns_panel_subset_extra_lines_no_band_and_success():
     df = eval_frame()
     extra = {2: [(500, "green"), (900, "red")], 0: [(100, "green")]}
-    fig = plots.plot_returns(df, task_labels=LABELS, panels=[2], extra_lines=extra, band=False)
+    fig = plots.plot_returns(views.return_curves(df), task_labels=LABELS, panels=[2], extra_lines=extra, band=False)
     (ax,) = fig.axes
     assert ax.get_title() == "l = 1.8"
     assert vline_xs(ax, "extra:green") == [500.0] and vline_xs(ax, "extra:red") == [900.0]
     assert not [c for c in ax.collections if (c.get_gid() or "").startswith("band:")]
-    fig = plots.plot_returns(df, task_labels=LABELS, value="success")
+    fig = plots.plot_returns(views.return_curves(df, value="success"), task_labels=LABELS, value="success")
     assert fig.axes[0].get_ylabel() == "Success rate"
     # success = (seed + episode) odd: mean over 2 episodes = 0.5 for every seed
     np.testing.assert_allclose(buffer_lines(fig.axes[0])["fifo"].get_ydata(), 0.5)
 
 
-def test_plot_returns_refuses_mixed_experiments():
+def test_curves_refuse_mixed_experiments_and_the_plots_refuse_the_eval_table():
     df = eval_frame()
     df.loc[df.index[:5], "env"] = "hopper"
     with pytest.raises(ValueError, match="env"):
-        plots.plot_returns(df, task_labels=LABELS)
+        views.return_curves(df)
+    with pytest.raises(ValueError, match="env"):
+        views.task_average_curves(df)
+    with pytest.raises(ValueError, match="return_curves"):
+        plots.plot_returns(eval_frame(), task_labels=LABELS)
+    with pytest.raises(ValueError, match="task_average_curves"):
+        plots.plot_task_average(eval_frame(), schedule_t=[0], schedule_value=[1.0], value_label="l")
 
 
 def test_plot_task_average_mean_over_tasks_and_schedule_axis():
     df = eval_frame()
     t = np.array([0, 1000, 2000, 3000])
     v = np.array([1.0, 1.4, 1.8, 1.4])
-    fig = plots.plot_task_average(df, schedule_t=t, schedule_value=v, value_label="Pendulum length l")
+    curves = views.task_average_curves(df)
+    fig = plots.plot_task_average(curves, schedule_t=t, schedule_value=v, value_label="Pendulum length l")
     assert len(fig.axes) == 2
     main, twin = fig.axes
     assert twin.get_ylabel() == "Pendulum length l"
@@ -174,6 +186,9 @@ def test_plot_task_average_mean_over_tasks_and_schedule_axis():
     for b in ("fifo", "hcb"):
         want = [np.mean([ret(b, s, k, step, e) for s in (0, 1) for k in (0, 1, 2) for e in (0, 1)]) for step in STEPS]
         np.testing.assert_allclose(lines[b].get_ydata(), want)
+        low, high = band_edges(main, b, STEPS)
+        at_step = curves[curves["buffer"] == b].drop_duplicates("step").set_index("step")
+        assert (low, high) == (at_step["band_low"].tolist(), at_step["band_high"].tolist())
     assert legend_texts(fig) == ["FIFO", "HCB", "Pendulum length l"]
 
 
@@ -215,8 +230,14 @@ WHOLE_HRB = {1000: [(50 + 70) / 200, (50 + 30) / 200, 0.0], 2000: [(30 + 45) / 2
 
 
 def shares_of(comp: pd.DataFrame, view: str = "non_fifo") -> pd.DataFrame:
-    """The figure's input: metrics.composition_shares of one view over tasks 0-2 (as the notebook calls it)."""
+    """metrics.composition_shares of one view over tasks 0-2 (as the notebook calls it)."""
     return metrics.composition_shares(comp, view=view, tasks=[0, 1, 2])
+
+
+def drawn(comp: pd.DataFrame, times, view: str = "non_fifo", tolerance: float = 0, **kw) -> Figure:
+    """The composition figure of ``times`` from the view the notebook draws and writes."""
+    snaps = views.composition_snapshots(shares_of(comp, view), times, tolerance)
+    return plots.plot_composition(snaps, snapshot_times=times, task_labels=LABELS, view=view, **kw)
 
 
 @pytest.mark.parametrize("fifo_flag", [False, True])
@@ -231,7 +252,7 @@ def test_composition_shares_fifo_only_buffer_uses_whole_buffer_hybrid_excludes_f
 
 @pytest.mark.parametrize("fifo_flag", [False, True])
 def test_plot_composition_bar_heights_are_mean_non_fifo_shares(fifo_flag):
-    fig = plots.plot_composition(shares_of(comp_frame(fifo_flag)), snapshot_times=[1000, 2000], task_labels=LABELS)
+    fig = drawn(comp_frame(fifo_flag), [1000, 2000])
     assert len(fig.axes) == 2
     assert [ax.get_title() for ax in fig.axes] == ["s = 1\u2009000", "s = 2\u2009000"]
     assert fig.axes[0].get_ylabel() == "Share of buffer"
@@ -249,17 +270,17 @@ def test_plot_composition_bar_heights_are_mean_non_fifo_shares(fifo_flag):
 
 
 def test_plot_composition_whole_view_buffer_selection_and_missing_snapshot():
-    fig = plots.plot_composition(shares_of(comp_frame(), "whole"), snapshot_times=[1000, 2000, 2500],
-                                 task_labels=LABELS, buffers=["hrb"], view="whole")
+    fig = drawn(comp_frame(), [1000, 2000, 2500], "whole", buffers=["hrb"])
     assert len(fig.axes) == 3
     assert fig.axes[0].get_ylabel() == "Share of buffer (whole)"
     for ax, step in zip(fig.axes[:2], (1000, 2000)):
         assert [t.get_text() for t in ax.get_xticklabels()] == ["HRB"]
         np.testing.assert_allclose(bar_heights(ax)[:, 0], WHOLE_HRB[step])
     np.testing.assert_allclose(bar_heights(fig.axes[2]), 0.0)  # no snapshot at 2500
-    near = plots.plot_composition(shares_of(comp_frame()), snapshot_times=[1999], task_labels=LABELS, tolerance=1)
+    near = drawn(comp_frame(), [1999], tolerance=1)
     np.testing.assert_allclose(bar_heights(near.axes[0])[:, 1], NON_FIFO[2000]["hrb"])
-    assert plots.snapshot_shares(shares_of(comp_frame()), [1999], tolerance=1)["step"].unique().tolist() == [2000]
+    rows = views.composition_snapshots(shares_of(comp_frame()), [1999], tolerance=1)
+    assert rows["step"].unique().tolist() == [2000] and rows["time"].unique().tolist() == [1999]
 
 
 def with_empty_views() -> pd.DataFrame:
@@ -282,38 +303,43 @@ def with_empty_views() -> pd.DataFrame:
 def test_an_empty_view_is_nan_in_the_csv_and_left_out_of_the_bar():
     """SPEC §5.2: a seed whose view holds nothing has share NaN (count 0) and no say in the mean; a bar no
     seed has data for is empty."""
-    shares = shares_of(with_empty_views())
-    rows = plots.snapshot_shares(shares, [300, 500])
+    rows = views.composition_snapshots(shares_of(with_empty_views()), [300, 500])
     hrb0 = rows[(rows.buffer == "hrb") & (rows.seed == 0)]
     assert len(hrb0) == 6 and hrb0["share"].isna().all() and (hrb0["count"] == 0).all()
-    fig = plots.plot_composition(shares, snapshot_times=[300, 500], task_labels=LABELS)
+    fig = drawn(with_empty_views(), [300, 500])
     np.testing.assert_array_equal(bar_heights(fig.axes[0])[:, 1], 0.0)  # no seed: no bar
     np.testing.assert_allclose(bar_heights(fig.axes[1])[:, 1], [0.75, 0.25, 0.0])  # seed 1 alone
 
 
 @pytest.mark.parametrize("times, tolerance", [([300, 500, 1000, 2000], 0), ([499, 1999], 1)])
 def test_plotted_bars_equal_the_rows_of_the_figures_csv(times, tolerance):
-    """One computed value (issue 16): the notebook's CSV holds plots.snapshot_shares of the shares the figure
-    draws; every bar is the mean over seeds of those rows (NaN rows left out), every row has its bar."""
+    """One computed value: the notebook's CSV holds views.composition_snapshots, whose mean_share is every
+    bar (the mean over seeds of the rows' shares, NaN rows left out), and every row has its bar."""
     shares = shares_of(with_empty_views())
-    csv = plots.snapshot_shares(shares, times, tolerance)
-    fig = plots.plot_composition(shares, snapshot_times=times, task_labels=LABELS, tolerance=tolerance)
+    csv = views.composition_snapshots(shares, times, tolerance)
+    fig = plots.plot_composition(csv, snapshot_times=times, task_labels=LABELS)
     names = plots.order_buffers(shares["buffer"].unique())
     for ax, time in zip(fig.axes, times):
-        step = min(set(csv["step"]), key=lambda s: (abs(s - time), -s))
-        at = csv[csv["step"] == step]
+        step = min(set(shares["step"]), key=lambda s: (abs(s - time), -s))
+        at = csv[csv["time"] == time]
+        assert set(at["step"]) == {step}
         want = at.groupby(["task", "buffer"])["share"].mean().unstack("buffer").reindex(columns=names).fillna(0.0)
+        drawn_share = at.groupby(["task", "buffer"])["mean_share"].first().unstack("buffer")
+        drawn_share = drawn_share.reindex(columns=names).fillna(0.0)
         # atol: matplotlib keeps a stacked segment as its two edges, so its height is a difference of sums
         np.testing.assert_allclose(bar_heights(ax), want.to_numpy(), rtol=0, atol=1e-12)
-    assert set(csv.columns) == set(shares.columns)
+        np.testing.assert_allclose(bar_heights(ax), drawn_share.to_numpy(), rtol=0, atol=1e-12)
+    assert set(csv.columns) == {*shares.columns, "time", "mean_share"}
     assert csv.index.is_monotonic_increasing  # the rows of shares, in its order
 
 
-def test_plot_composition_wants_the_shares_not_the_composition_table():
+def test_plot_composition_wants_the_snapshots_not_the_composition_table():
     with pytest.raises(ValueError, match="composition_shares"):
-        plots.plot_composition(comp_frame(), snapshot_times=[1000], task_labels=LABELS)
+        views.composition_snapshots(comp_frame(), [1000])
+    with pytest.raises(ValueError, match="composition_snapshots"):
+        plots.plot_composition(shares_of(comp_frame()), snapshot_times=[1000], task_labels=LABELS)
     with pytest.raises(ValueError, match="view"):
-        plots.plot_composition(shares_of(comp_frame()), snapshot_times=[1000], task_labels=LABELS, view="front")
+        drawn(comp_frame(), [1000], view="front")
 
 
 # ------------------------------------------------------------------------------------------- detector
@@ -407,7 +433,8 @@ def test_plot_schedules_and_change_point_fractions():
 
 # ------------------------------------------------------------------------------------------- saving
 def test_save_figure_writes_png_pdf_json_atomically(tmp_path):
-    fig = plots.plot_returns(eval_frame(), task_labels=LABELS, change_points=(1500,), title="Fig. 12")
+    fig = plots.plot_returns(views.return_curves(eval_frame()), task_labels=LABELS, change_points=(1500,),
+                             title="Fig. 12")
     out = tmp_path / "figs" / "nested"
     sidecar = {"figure": "fig12", "runs": ["a", "b"], "path": tmp_path}
     paths = plots.save_figure(fig, out, "fig12_pendulum", sidecar)

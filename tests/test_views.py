@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -182,3 +184,72 @@ def test_sine_detection_checks_replay_the_recorded_stream():
     tampered = pd.concat([_streaming_trace(signal, cfg, 0, tamper=True)])
     runs = report.SettingRuns(_TraceContext(cfg, tampered), *[pd.DataFrame()] * 4)
     assert "does NOT reproduce" in "\n".join(pendulum_claims.sine_detection_checks(runs))
+
+
+# ------------------------------------------------------------------- curve figures from shipped runs
+SHIPPED_FIGURES = Path(__file__).resolve().parents[1] / "figures"
+
+
+def _band_at(ax, gid: str) -> dict[float, tuple[float, float]]:
+    """{step: (low, high)} of the band polygon ``gid`` of ``ax``, read from its vertices."""
+    (poly,) = [c for c in ax.collections if c.get_gid() == gid]
+    verts = poly.get_paths()[0].vertices
+    return {float(x): (float(verts[verts[:, 0] == x, 1].min()), float(verts[verts[:, 0] == x, 1].max()))
+            for x in np.unique(verts[:, 0])}
+
+
+def _assert_csv_is_drawn(csv: pd.DataFrame, axes, panels) -> None:
+    """Every line and band of ``axes`` (one Axes per test task of ``panels``, or one without eval_task) is the
+    CSV's ``mean_over_seeds`` / ``band_low`` / ``band_high`` of that buffer (and task), to the bit."""
+    drawn = 0
+    for ax, task in zip(axes, panels):
+        rows = csv if task is None else csv[csv["eval_task"] == task]
+        for buffer, line_rows in rows.groupby("buffer", sort=False):
+            per_step = line_rows.drop_duplicates("step").sort_values("step")
+            (line,) = [ln for ln in ax.get_lines() if ln.get_gid() == f"buffer:{buffer}"]
+            np.testing.assert_array_equal(line.get_xdata(), per_step["step"].to_numpy(float))
+            np.testing.assert_array_equal(line.get_ydata(), per_step["mean_over_seeds"].to_numpy(float))
+            band = _band_at(ax, f"band:{buffer}")
+            assert sorted(band) == per_step["step"].astype(float).tolist()
+            assert [band[float(s)] for s in per_step["step"]] == list(zip(per_step["band_low"], per_step["band_high"]))
+            assert (per_step["n_seeds"] > 1).all() and (per_step["band_low"] < per_step["band_high"]).any()
+            drawn += 1
+    assert drawn >= 5, "every buffer of the shipped grid is drawn"
+
+
+@pytest.mark.parametrize(("artifact_id", "setting", "panels"), [
+    ("fig12", "prolonged", []), ("fig20", "frequent", []), ("fig22", "sine", [0]), ("fig23", "sine", None)])
+def test_a_curve_figures_csv_holds_the_band_its_png_draws_on_the_shipped_runs(artifact_id, setting, panels, tmp_path):
+    """The reward figures drawn from the shipped Pendulum quick runs, as their notebooks draw them: the CSV
+    written beside the PNG, read back, holds each line and band the figure draws, and the per-seed values
+    beside them give that band again (the report's bootstrap of the seeds present at each step)."""
+    from curiosity_paper import notebook, plots
+    from curiosity_replay.analysis import stats
+
+    ctx, cfg, schedule, task_labels = notebook.start(artifact_id, env="pendulum", setting=setting, seeds="0-2",
+                                                     figures=tmp_path, results=tmp_path / "results")
+    runs = ctx.ensure_runs(missing="skip")
+    assert len(runs) == 15, "the shipped quick grid: five buffers, three seeds"
+    evals = ctx.table("eval")
+    if panels is None:
+        data = views.task_average_curves(evals)
+        t = np.linspace(0, cfg.total_steps - 1, 50).astype(int)
+        fig = plots.plot_task_average(data, schedule_t=t, schedule_value=schedule.values_array(t),
+                                      value_label=cfg.param_name)
+        axes, tasks = fig.axes[:1], [None]
+    else:
+        tasks = views.check_panels(panels, task_labels)
+        data = views.return_curves(evals, tasks)
+        fig = plots.plot_returns(data, task_labels=task_labels, change_points=schedule.change_points, panels=tasks)
+        axes = fig.axes
+    _assert_csv_is_drawn(data, axes, tasks)
+    ctx.save_figure(fig, data)  # the notebook's writer
+    csv = pd.read_csv(tmp_path / f"{artifact_id}.csv")
+    pd.testing.assert_frame_equal(csv, data.reset_index(drop=True), check_dtype=False)
+    # figures/<id>.csv as shipped: the same numbers, so the band it holds is the one its PNG draws.
+    shipped = pd.read_csv(SHIPPED_FIGURES / f"{artifact_id}.csv")
+    pd.testing.assert_frame_equal(shipped, csv)
+    keys = ["buffer", "step"] if panels is None else ["buffer", "eval_task", "step"]
+    for _, rows in list(csv.groupby(keys, sort=False))[::37]:
+        mean, low, high = stats.bootstrap_mean_ci(rows.sort_values("seed")["return"].to_numpy())
+        assert (mean, low, high) == tuple(rows[["mean_over_seeds", "band_low", "band_high"]].iloc[0])

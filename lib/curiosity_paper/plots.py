@@ -1,8 +1,11 @@
 """Figures of the paper from the tidy tables of the results store (SPEC §5.2, §5.3).
 
-Every function takes the frames that :meth:`curiosity_replay.experiments.results.ResultsStore.load_table` returns (the
-run key columns ``run_id, env, setting, buffer, seed, profile`` prepended to the logged table) and returns
-a :class:`matplotlib.figure.Figure`; nothing is shown and no global state is touched. Figures are built
+Every function draws numbers computed before it is called and returns a :class:`matplotlib.figure.Figure`;
+nothing is computed for the figure alone, shown, or left in global state. A curve figure draws the frame of
+:func:`curiosity_paper.views.return_curves` or :func:`~curiosity_paper.views.task_average_curves` (each
+seed's curve with the mean over seeds and its band beside it, :func:`curiosity_replay.analysis.metrics.curve_bands`),
+a composition figure the rows of :func:`curiosity_paper.views.composition_snapshots`; the notebook writes
+the figure's CSV from the same frame. Figures are built
 with :class:`~matplotlib.figure.Figure` directly (no pyplot figure manager), inside a ``seaborn``
 ``whitegrid`` :func:`matplotlib.rc_context`, so importing this module or calling a function leaves
 ``matplotlib.rcParams`` as it was. :func:`save_figure` writes PNG, PDF and a JSON sidecar atomically.
@@ -13,17 +16,17 @@ Map from paper figure to function (SPEC §5.3):
 Fig. 2                      :func:`plot_detector_trace`
 Figs. 5, 6, 8               :func:`plot_schedules`
 Fig. 7                      :func:`plot_change_point_fractions`
-Figs. 10, 11, 15, 16,       :func:`plot_composition` (shares from
-18, 19                      :func:`curiosity_replay.analysis.metrics.composition_shares`)
-Figs. 12, 13, 14, 17,       :func:`plot_returns` (``extra_lines`` for Figs. 20 / 21's burst lines)
-20, 21, 22, 24
-Figs. 23, 25                :func:`plot_task_average`
+Figs. 10, 11, 15, 16,       :func:`plot_composition` (rows of
+18, 19                      :func:`curiosity_paper.views.composition_snapshots`)
+Figs. 12, 13, 14, 17,       :func:`plot_returns` (frame of :func:`curiosity_paper.views.return_curves`;
+20, 21, 22, 24              ``extra_lines`` for Figs. 20 / 21's burst lines)
+Figs. 23, 25                :func:`plot_task_average` (:func:`curiosity_paper.views.task_average_curves`)
 ==========================  =======================================================================
 
-Aggregation (SPEC §5.2): curves are the mean over seeds of the per-evaluation mean return (mean over the
-evaluation episodes of one seed at one step), with a 95 % percentile-bootstrap band over seeds
-(:func:`curiosity_replay.analysis.stats.bootstrap_mean_bands`: at every step, the interval the report
-computes with :func:`~curiosity_replay.analysis.stats.bootstrap_mean_ci`, same resamples and seed);
+Aggregation (SPEC §5.2), done by the views: curves are the mean over seeds of the per-evaluation mean
+return (mean over the evaluation episodes of one seed at one step), with a 95 % percentile-bootstrap band
+over seeds (:func:`curiosity_replay.analysis.stats.bootstrap_mean_bands`: at every step, the interval the
+report computes with :func:`~curiosity_replay.analysis.stats.bootstrap_mean_ci`, same resamples and seed);
 composition bars are the mean share over seeds at the snapshot time of the shares of
 :func:`curiosity_replay.analysis.metrics.composition_shares`, by default of the non-FIFO part.
 """
@@ -51,7 +54,7 @@ from matplotlib.ticker import FuncFormatter
 
 from curiosity_paper.labels import buffer_label
 from curiosity_replay.algos.buffers import BUFFER_NAMES
-from curiosity_replay.analysis import stats
+from curiosity_replay.analysis.metrics import BAND_COLUMNS
 from curiosity_replay.experiments.results import atomic_write_bytes
 
 # ------------------------------------------------------------------------------------------- buffers
@@ -137,14 +140,6 @@ def format_thousands(value: float) -> str:
     return f"{int(round(value)):,}".replace(",", THIN_SPACE)
 
 
-def _check_single_experiment(frame: pd.DataFrame, what: str) -> None:
-    """Raise when ``frame`` mixes runs of different env / setting / profile (curves would be averaged)."""
-    for key in ("env", "setting", "profile"):
-        if key in frame.columns and frame[key].nunique(dropna=False) > 1:
-            raise ValueError(f"{what}: frame mixes several values of {key!r} ({sorted(map(str, frame[key].unique()))});"
-                             " filter it to one experiment first")
-
-
 def _require(frame: pd.DataFrame, columns: Iterable[str], what: str) -> None:
     missing = [c for c in columns if c not in frame.columns]
     if missing:
@@ -152,38 +147,37 @@ def _require(frame: pd.DataFrame, columns: Iterable[str], what: str) -> None:
 
 
 # ------------------------------------------------------------------------------------------- curves
-def seed_curves(frame: pd.DataFrame, value: str, by: Sequence[str] = ()) -> dict[tuple[Any, ...], pd.DataFrame]:
-    """Per group of ``by``: a ``seed × step`` table of the per-evaluation mean of ``value``.
-
-    The per-evaluation mean is the mean over the evaluation episodes of one seed at one step (and one
-    ``eval_task`` when it is in ``by``).
-    """
-    keys = [*by, "seed", "step"]
-    per_eval = frame.groupby(keys, sort=True)[value].mean()
-    out: dict[tuple[Any, ...], pd.DataFrame] = {}
-    if not by:
-        out[()] = per_eval.unstack("step")
-        return out
-    for group, sub in per_eval.groupby(level=list(range(len(by))), sort=True):
-        gkey = group if isinstance(group, tuple) else (group,)
-        out[gkey] = sub.droplevel(list(range(len(by)))).unstack("step")
-    return out
+#: Columns a curve figure reads: the line's keys and the mean over seeds with its band
+#: (:data:`curiosity_replay.analysis.metrics.BAND_COLUMNS`).
+CURVE_COLUMNS = ("buffer", "seed", "step", *BAND_COLUMNS)
 
 
-def _draw_curve(ax: Axes, table: pd.DataFrame, buffer: str, band: bool, **kw: Any) -> Line2D:
-    """Mean over seeds (rows) per step (columns) of ``table`` with its 95 % bootstrap band (SPEC §5.2).
+def _check_curves(curves: pd.DataFrame, keys: Sequence[str], what: str) -> None:
+    missing = [c for c in (*keys, *CURVE_COLUMNS) if c not in curves.columns]
+    if missing:
+        raise ValueError(f"{what}: curves lack columns {missing}; pass the frame of "
+                         "curiosity_paper.views.return_curves or task_average_curves (the figure's CSV), "
+                         "not the eval table itself")
 
-    The band at each step is :func:`curiosity_replay.analysis.stats.bootstrap_mean_ci` of the seeds with a
-    value there, with the report's resample count and seed (:data:`~curiosity_replay.analysis.stats.N_RESAMPLES`, 0).
-    """
-    steps = table.columns.to_numpy(dtype=float)
-    mean, low, high = stats.bootstrap_mean_bands(table.to_numpy(dtype=float))
+
+def _draw_curve(ax: Axes, rows: pd.DataFrame, buffer: str, band: bool, **kw: Any) -> Line2D:
+    """One line of :func:`~curiosity_replay.analysis.metrics.curve_bands` rows: the mean over seeds per step
+    and, where more than one seed makes the line, its 95 % bootstrap band (SPEC §5.2), as computed there."""
+    per_step = rows.drop_duplicates("step").sort_values("step", kind="stable")
+    steps = per_step["step"].to_numpy(dtype=float)
     color = buffer_color(buffer)
-    (line,) = ax.plot(steps, mean, color=color, label=buffer_label(buffer), gid=f"buffer:{buffer}", **kw)
-    if band and table.shape[0] > 1:
-        poly = ax.fill_between(steps, low, high, color=color, alpha=0.2, linewidth=0)
+    (line,) = ax.plot(steps, per_step["mean_over_seeds"].to_numpy(dtype=float), color=color,
+                      label=buffer_label(buffer), gid=f"buffer:{buffer}", **kw)
+    if band and rows["seed"].nunique() > 1:
+        poly = ax.fill_between(steps, per_step["band_low"].to_numpy(dtype=float),
+                               per_step["band_high"].to_numpy(dtype=float), color=color, alpha=0.2, linewidth=0)
         poly.set_gid(f"band:{buffer}")
     return line
+
+
+def _group(key: Any) -> tuple[Any, ...]:
+    """A ``groupby`` key as a tuple, whether pandas gives it as a scalar or a tuple."""
+    return tuple(int(k) if isinstance(k, np.integer) else k for k in (key if isinstance(key, tuple) else (key,)))
 
 
 def _vline(ax: Axes, x: float, *, color: str, gid: str, ls: str = "-", lw: float = 1.0, alpha: float = 1.0) -> None:
@@ -199,14 +193,15 @@ def _shared_legend(fig: Figure, handles: Sequence[Any], labels: Sequence[str], *
 
 
 # ------------------------------------------------------------------------------------------- returns
-def plot_returns(eval_df: pd.DataFrame, *, task_labels: Sequence[str], change_points: Iterable[float] = (),
+def plot_returns(curves: pd.DataFrame, *, task_labels: Sequence[str], change_points: Iterable[float] = (),
                  panels: Sequence[int] | None = None, title: str | None = None,
                  extra_lines: Mapping[int, Sequence[tuple[float, str]]] | None = None, band: bool = True,
                  value: str = "return", ylabel: str | None = None) -> Figure:
     """Evaluation reward vs env steps, one panel per test task (Figs. 12, 13, 14, 17, 20, 21, 22, 24).
 
     Args:
-        eval_df: the ``eval`` table (one row per evaluation episode) of one experiment, any buffers/seeds.
+        curves: :func:`curiosity_paper.views.return_curves` of one experiment (the figure's CSV): per buffer,
+            seed, ``eval_task`` and step, the mean over seeds and its band.
         task_labels: label of test task ``k`` (0-based ``eval_task``), e.g. ``["l = 1.0", "l = 1.4", ...]``.
         change_points: drawn as solid black vertical lines; a change point at 0 is skipped.
         panels: the 0-based ``eval_task`` ids to show, in this order (default: every task in the frame);
@@ -215,20 +210,19 @@ def plot_returns(eval_df: pd.DataFrame, *, task_labels: Sequence[str], change_po
         extra_lines: ``{eval_task: [(x, colour), ...]}`` extra vertical lines of that task's panel, for
             the green (burst start) / red (burst end) lines of Figs. 20 / 21.
         band: shade the 95 % bootstrap band over seeds (SPEC §5.2; the paper shows means only).
-        value: the column averaged (``"success"`` gives the project's success-rate version of Fig. 14).
+        value: the column the curves average, for the y label (``"success"``: the success rate of Fig. 14).
         ylabel: y label (default "Evaluation reward", or "Success rate" for ``value="success"``).
 
-    Each panel has one line per buffer (gid ``buffer:<id>``): the mean over seeds of the per-evaluation
-    mean of ``value``. One legend for the whole figure, buffers in :data:`~curiosity_replay.algos.buffers.BUFFER_NAMES`.
+    Each panel has one line per buffer (gid ``buffer:<id>``): the ``mean_over_seeds`` column, with the
+    ``band_low`` / ``band_high`` band (gid ``band:<id>``). One legend for the whole figure, buffers in
+    :data:`~curiosity_replay.algos.buffers.BUFFER_NAMES`.
     """
-    _require(eval_df, ("buffer", "seed", "step", "eval_task", value), "plot_returns")
-    _check_single_experiment(eval_df, "plot_returns")
-    frame = eval_df.assign(**{value: eval_df[value].astype(float)})
-    tasks = list(panels) if panels is not None else sorted(int(t) for t in frame["eval_task"].unique())
+    _check_curves(curves, ("eval_task",), "plot_returns")
+    tasks = list(panels) if panels is not None else sorted(int(t) for t in curves["eval_task"].unique())
     if not tasks:
         raise ValueError("plot_returns: no test task to plot")
-    buffers = order_buffers(frame["buffer"].unique())
-    curves = seed_curves(frame, value, by=("buffer", "eval_task"))
+    buffers = order_buffers(curves["buffer"].unique())
+    lines = {_group(k): rows for k, rows in curves.groupby(["buffer", "eval_task"], sort=False)}
     cps = [float(c) for c in change_points if float(c) != 0.0]
     ylabel = ylabel or ("Success rate" if value == "success" else RETURN_LABEL)
     with _style():
@@ -236,9 +230,9 @@ def plot_returns(eval_df: pd.DataFrame, *, task_labels: Sequence[str], change_po
         handles: dict[str, Line2D] = {}
         for ax, task in zip(axes[0], tasks):
             for buf in buffers:
-                table = curves.get((buf, task))
-                if table is not None and table.size:
-                    handles.setdefault(buf, _draw_curve(ax, table, buf, band))
+                rows = lines.get((buf, task))
+                if rows is not None and len(rows):
+                    handles.setdefault(buf, _draw_curve(ax, rows, buf, band))
             for cp in cps:
                 _vline(ax, cp, color=CHANGE_POINT_COLOR, gid="change_point")
             for x, color in (extra_lines or {}).get(task, ()):
@@ -254,26 +248,24 @@ def plot_returns(eval_df: pd.DataFrame, *, task_labels: Sequence[str], change_po
     return fig
 
 
-def plot_task_average(eval_df: pd.DataFrame, *, schedule_t: Sequence[float] | np.ndarray,
+def plot_task_average(curves: pd.DataFrame, *, schedule_t: Sequence[float] | np.ndarray,
                       schedule_value: Sequence[float] | np.ndarray, value_label: str, title: str | None = None,
                       band: bool = True) -> Figure:
     """Mean over the test tasks of the evaluation reward vs env steps, with the schedule (Figs. 23, 25).
 
-    Per seed and evaluation step the per-task mean returns are averaged over the test tasks; the line is
-    the mean over seeds with its 95 % bootstrap band. The schedule parameter (``schedule_value`` at times
-    ``schedule_t``, e.g. the pendulum length of the sine setting) is a grey step line on a secondary y
-    axis labelled ``value_label`` (the figure then has two Axes: the main one first, the twin second).
+    ``curves`` is :func:`curiosity_paper.views.task_average_curves` (the figure's CSV): per buffer, seed and
+    evaluation step the mean over the test tasks, with the mean over seeds and its 95 % bootstrap band,
+    which each line draws. The schedule parameter (``schedule_value`` at times ``schedule_t``, e.g. the
+    pendulum length of the sine setting) is a grey step line on a secondary y axis labelled
+    ``value_label`` (the figure then has two Axes: the main one first, the twin second).
     """
-    _require(eval_df, ("buffer", "seed", "step", "eval_task", "return"), "plot_task_average")
-    _check_single_experiment(eval_df, "plot_task_average")
-    per_task = eval_df.groupby(["buffer", "seed", "step", "eval_task"])["return"].mean().rename("return")
-    per_seed = per_task.groupby(level=["buffer", "seed", "step"]).mean().reset_index()
-    curves = seed_curves(per_seed, "return", by=("buffer",))
-    buffers = order_buffers(per_seed["buffer"].unique())
+    _check_curves(curves, (), "plot_task_average")
+    buffers = order_buffers(curves["buffer"].unique())
+    lines = {_group(k)[0]: rows for k, rows in curves.groupby(["buffer"], sort=False)}
     with _style():
         fig, axes = _figure(1, width=6.0, height=3.5)
         ax = axes[0][0]
-        handles = [_draw_curve(ax, curves[(b,)], b, band) for b in buffers]
+        handles = [_draw_curve(ax, lines[b], b, band) for b in buffers]
         ax.set_xlabel(STEP_LABEL)
         ax.set_ylabel("Mean evaluation reward")
         _step_axis(ax)
@@ -291,66 +283,27 @@ def plot_task_average(eval_df: pd.DataFrame, *, schedule_t: Sequence[float] | np
 
 
 # ------------------------------------------------------------------------------------------- composition
-#: Columns of :func:`curiosity_replay.analysis.metrics.composition_shares` that the composition figure reads.
-SHARE_COLUMNS = ("buffer", "seed", "step", "task", "share")
+#: Columns of :func:`curiosity_paper.views.composition_snapshots` that the composition figure reads.
+SNAPSHOT_COLUMNS = ("buffer", "seed", "step", "task", "share", "time", "mean_share")
 
 
-def _check_shares(shares: pd.DataFrame, what: str) -> None:
-    missing = [c for c in SHARE_COLUMNS if c not in shares.columns]
+def _check_snapshots(snapshots: pd.DataFrame, what: str) -> None:
+    missing = [c for c in SNAPSHOT_COLUMNS if c not in snapshots.columns]
     if missing:
-        raise ValueError(f"{what}: shares lacks columns {missing}; pass the shares of one view, "
+        raise ValueError(f"{what}: snapshots lack columns {missing}; pass the rows of one view at the panels' "
+                         "times, curiosity_paper.views.composition_snapshots(shares, times), where shares is "
                          "curiosity_replay.analysis.metrics.composition_shares(comp_df, view=..., tasks=...), "
                          "not the composition table itself")
 
 
-def _nearest_snapshot(shares: pd.DataFrame, time: float, tolerance: float) -> np.ndarray:
-    """Mask of the rows at the logged step nearest ``time`` within ``tolerance``, per (buffer, seed).
+def _bar_heights(snapshots: pd.DataFrame, time: float, tasks: Sequence[int], names: Sequence[str]) -> np.ndarray:
+    """tasks × buffers heights of one panel: the ``mean_share`` the view computed for that panel's time.
 
-    Ties (two steps equally far) go to the later step. A (buffer, seed) without a step that near has no row.
+    A buffer none of whose seeds has a share there (NaN), or with no snapshot that near, gets no bar
+    (height 0) (SPEC §5.2).
     """
-    if shares.empty:
-        return np.zeros(0, dtype=bool)
-    dist = (shares["step"].astype(float) - float(time)).abs()
-    near = dist <= tolerance
-    if not near.any():
-        return np.zeros(len(shares), dtype=bool)
-    keys = [shares["buffer"], shares["seed"]]
-    best = dist.where(near).groupby(keys).transform("min")
-    at_best = near & (dist == best)
-    latest = shares["step"].where(at_best).groupby(keys).transform("max")
-    return (at_best & (shares["step"] == latest)).to_numpy()
-
-
-def snapshot_shares(shares: pd.DataFrame, snapshot_times: Sequence[float], tolerance: float = 0) -> pd.DataFrame:
-    """The rows of ``shares`` that :func:`plot_composition` draws: the composition figure's data (its CSV).
-
-    Args:
-        shares: one view's shares, :func:`curiosity_replay.analysis.metrics.composition_shares` (columns
-            buffer, seed, step, task, count, share; one row per snapshot × task).
-        snapshot_times: the panels' times.
-        tolerance: a time matches, per (buffer, seed), the logged step nearest it within this many steps
-            (0: the exact step only).
-
-    Returns:
-        The matching rows of ``shares``, in its order, unchanged: an empty view keeps its rows with share
-        NaN (SPEC §5.2).
-    """
-    _check_shares(shares, "snapshot_shares")
-    keep = np.zeros(len(shares), dtype=bool)
-    for time in snapshot_times:
-        keep |= _nearest_snapshot(shares, time, tolerance)
-    return shares[keep]
-
-
-def _bar_heights(shares: pd.DataFrame, time: float, tolerance: float, tasks: Sequence[int],
-                 names: Sequence[str]) -> np.ndarray:
-    """tasks × buffers heights of one panel: the mean share over seeds at the snapshot nearest ``time``.
-
-    Seeds whose view is empty there (share NaN) are left out of the mean; a buffer with no such seed, or
-    no snapshot that near, gets no bar (height 0) (SPEC §5.2).
-    """
-    rows = shares[_nearest_snapshot(shares, time, tolerance)]
-    mean = rows.groupby(["buffer", "task"])["share"].mean().unstack("task")  # NaN shares skipped
+    rows = snapshots[snapshots["time"] == time].drop_duplicates(["buffer", "task"])
+    mean = rows.set_index(["buffer", "task"])["mean_share"].unstack("task")
     heights = np.zeros((len(tasks), len(names)))
     for j, buf in enumerate(names):
         if buf in mean.index:
@@ -358,22 +311,20 @@ def _bar_heights(shares: pd.DataFrame, time: float, tolerance: float, tasks: Seq
     return heights
 
 
-def plot_composition(shares: pd.DataFrame, *, snapshot_times: Sequence[float], task_labels: Sequence[str],
-                     buffers: Sequence[str] | None = None, view: str = "non_fifo", title: str | None = None,
-                     tolerance: float = 0) -> Figure:
+def plot_composition(snapshots: pd.DataFrame, *, snapshot_times: Sequence[float], task_labels: Sequence[str],
+                     buffers: Sequence[str] | None = None, view: str = "non_fifo", title: str | None = None) -> Figure:
     """Stacked bars of the buffer composition at each snapshot time (Figs. 10, 11, 15, 16, 18, 19).
 
     Args:
-        shares: the shares of one view, :func:`curiosity_replay.analysis.metrics.composition_shares`
-            (``view="non_fifo"``, the paper's, or ``"whole"``), the same frame the figure's CSV comes from
-            (:func:`snapshot_shares`).
+        snapshots: :func:`curiosity_paper.views.composition_snapshots` of one view's shares (``view="non_fifo"``,
+            the paper's, or ``"whole"``) at ``snapshot_times``, the frame the figure's CSV comes from: each
+            seed's shares at the panel's ``time`` and their ``mean_share`` over seeds, which the bars draw.
         snapshot_times: one panel per time, titled ``s = <time>``.
         task_labels: label of task ``k`` (0-based); tasks beyond them are labelled ``task <k>``.
-        buffers: the bars and their order (default: every buffer in ``shares``, in the order of
+        buffers: the bars and their order (default: every buffer in ``snapshots``, in the order of
             :data:`~curiosity_replay.algos.buffers.BUFFER_NAMES`).
-        view: the view ``shares`` holds, for the y label ("Share of buffer", "(whole)" added for ``whole``).
+        view: the view ``snapshots`` holds, for the y label ("Share of buffer", "(whole)" added for ``whole``).
         title: figure suptitle.
-        tolerance: as for :func:`snapshot_shares` (e.g. 1 for the as-run times 110 976 / 146 157 of Fig. 18).
 
     One bar per buffer whose segments are the mean share over seeds of each task at that snapshot; seeds
     whose view is empty there are left out of the mean (SPEC §5.2). Each panel's ``ax.containers[k]`` is
@@ -384,18 +335,18 @@ def plot_composition(shares: pd.DataFrame, *, snapshot_times: Sequence[float], t
         raise ValueError("plot_composition: no snapshot time")
     if view not in ("non_fifo", "whole"):
         raise ValueError(f"plot_composition: view must be 'non_fifo' or 'whole'; got {view!r}")
-    _check_shares(shares, "plot_composition")
+    _check_snapshots(snapshots, "plot_composition")
     tasks = list(range(len(task_labels)))
-    extra = sorted(int(t) for t in shares["task"].unique() if int(t) not in tasks)
+    extra = sorted(int(t) for t in snapshots["task"].unique() if int(t) not in tasks)
     tasks += extra
     labels = [*task_labels, *(f"task {t}" for t in extra)]
-    names = list(buffers) if buffers is not None else order_buffers(shares["buffer"].unique())
+    names = list(buffers) if buffers is not None else order_buffers(snapshots["buffer"].unique())
     palette = sns.color_palette("Set2", max(len(tasks), 3))
     with _style():
         fig, axes = _figure(len(snapshot_times), width=max(2.8, 0.8 * len(names) + 0.8), height=3.2, sharey=True)
         x = np.arange(len(names))
         for ax, time in zip(axes[0], snapshot_times):
-            heights = _bar_heights(shares, time, tolerance, tasks, names)
+            heights = _bar_heights(snapshots, time, tasks, names)
             bottom = np.zeros(len(names))
             for k, label in enumerate(labels):
                 ax.bar(x, heights[k], 0.7, bottom=bottom, color=palette[k % len(palette)], label=label,

@@ -1,10 +1,13 @@
-"""What each figure family draws, derived from configs, schedules, buffers and the paper's tables.
+"""What each figure family draws, derived from runs, configs, schedules, buffers and the paper's tables.
 
 The notebooks (``notebooks/``) call these helpers between :mod:`curiosity_paper.reproduce` (which
-finds the runs) and :mod:`curiosity_paper.plots` (which draws): snapshot and detection times scaled
-to the profile, the burst lines of the frequent setting, the schedule panels of Figs. 5-8, the
-HRBTS hand-over states of Fig. 3, and the paper-beside-ours phase tables (Tables 5-9) and
-hyper-parameter tables (Tables 2-4). Nothing here trains or plots.
+finds the runs) and :mod:`curiosity_paper.plots` (which draws): the curves of the reward figures with
+their bootstrap bands (Figs. 12-14, 17, 20-25), the composition bars at the snapshot times (Figs. 10,
+11, 15, 16, 18, 19), snapshot and detection times scaled to the profile, the burst lines of the frequent
+setting, the schedule panels of Figs. 5-8, the HRBTS hand-over states of Fig. 3, and the
+paper-beside-ours phase tables (Tables 5-9) and hyper-parameter tables (Tables 2-4). A figure's view is
+its one computed value: the notebook writes the figure's CSV from it and :mod:`curiosity_paper.plots`
+draws that same frame. Nothing here trains or plots.
 """
 
 from __future__ import annotations
@@ -100,6 +103,112 @@ def burst_lines(cfg: RunConfig) -> dict[int, list[tuple[int, str]]]:
         if end < sched.total_steps:
             lines[int(task)].append((int(end), "red"))
     return lines
+
+
+def _check_one_experiment(frame: pd.DataFrame, what: str) -> None:
+    """Raise when ``frame`` mixes runs of different env / setting / profile (their curves would be averaged)."""
+    for key in ("env", "setting", "profile"):
+        if key in frame.columns and frame[key].nunique(dropna=False) > 1:
+            raise ValueError(f"{what}: frame mixes several values of {key!r} ({sorted(map(str, frame[key].unique()))});"
+                             " filter it to one experiment first")
+
+
+def return_curves(eval_df: pd.DataFrame, panels: Sequence[int] | None = None, value: str = "return") -> pd.DataFrame:
+    """The numbers of a reward figure (Figs. 12, 13, 14, 17, 20, 21, 22, 24): what it draws and its CSV holds.
+
+    Args:
+        eval_df: the ``eval`` table of one experiment (one row per evaluation episode).
+        panels: the 0-based test tasks drawn (default: all).
+        value: the episode column (``success`` for Meta-World's success rate).
+
+    Returns:
+        :func:`curiosity_replay.analysis.metrics.eval_curve` of the ``panels`` (one row per buffer, seed,
+        test task and evaluation step) with its :func:`~curiosity_replay.analysis.metrics.curve_bands`:
+        the mean over seeds each line draws and the 95 % bootstrap band around it.
+
+    Raises:
+        ValueError: ``eval_df`` mixes experiments or lacks a column.
+    """
+    _check_one_experiment(eval_df, "return_curves")
+    curve = metrics.eval_curve(eval_df, value)
+    if panels is not None:
+        curve = curve[curve["eval_task"].isin(list(panels))].reset_index(drop=True)
+    return metrics.curve_bands(curve, value)
+
+
+def task_average_curves(eval_df: pd.DataFrame, value: str = "return") -> pd.DataFrame:
+    """The numbers of the task-average figure (Figs. 23, 25): what it draws and its CSV holds.
+
+    Returns:
+        :func:`curiosity_replay.analysis.metrics.task_average` of the ``eval`` table (per buffer, seed and
+        evaluation step, the mean over the test tasks) with its
+        :func:`~curiosity_replay.analysis.metrics.curve_bands` per buffer.
+
+    Raises:
+        ValueError: ``eval_df`` mixes experiments or lacks a column.
+    """
+    _check_one_experiment(eval_df, "task_average_curves")
+    average = metrics.task_average(metrics.eval_curve(eval_df, value), value)
+    return metrics.curve_bands(average, value, by=("buffer",))
+
+
+#: Columns of :func:`curiosity_replay.analysis.metrics.composition_shares` that a composition figure needs.
+SHARE_COLUMNS = ("buffer", "seed", "step", "task", "share")
+
+
+def _check_shares(shares: pd.DataFrame, what: str) -> None:
+    missing = [c for c in SHARE_COLUMNS if c not in shares.columns]
+    if missing:
+        raise ValueError(f"{what}: shares lacks columns {missing}; pass the shares of one view, "
+                         "curiosity_replay.analysis.metrics.composition_shares(comp_df, view=..., tasks=...), "
+                         "not the composition table itself")
+
+
+def _nearest_snapshot(shares: pd.DataFrame, time: float, tolerance: float) -> np.ndarray:
+    """Mask of the rows at the logged step nearest ``time`` within ``tolerance``, per (buffer, seed).
+
+    Ties (two steps equally far) go to the later step. A (buffer, seed) without a step that near has no row.
+    """
+    if shares.empty:
+        return np.zeros(0, dtype=bool)
+    dist = (shares["step"].astype(float) - float(time)).abs()
+    near = dist <= tolerance
+    if not near.any():
+        return np.zeros(len(shares), dtype=bool)
+    keys = [shares["buffer"], shares["seed"]]
+    best = dist.where(near).groupby(keys).transform("min")
+    at_best = near & (dist == best)
+    latest = shares["step"].where(at_best).groupby(keys).transform("max")
+    return (at_best & (shares["step"] == latest)).to_numpy()
+
+
+def composition_snapshots(shares: pd.DataFrame, snapshot_times: Sequence[float], tolerance: float = 0
+                          ) -> pd.DataFrame:
+    """The numbers of a composition figure (Figs. 10, 11, 15, 16, 18, 19): what its bars draw and its CSV holds.
+
+    Args:
+        shares: one view's shares, :func:`curiosity_replay.analysis.metrics.composition_shares` (columns
+            buffer, seed, step, task, count, share; one row per snapshot × task).
+        snapshot_times: the panels' times.
+        tolerance: a time matches, per (buffer, seed), the logged step nearest it within this many steps
+            (0: the exact step only; 1 for the as-run times 110 976 / 146 157 of Fig. 18).
+
+    Returns:
+        The matching rows of ``shares``, in its order and unchanged (an empty view keeps its rows with
+        share NaN, SPEC §5.2), with two columns added: ``time``, the panel's time the row belongs to, and
+        ``mean_share``, the bar's segment: the mean share over the seeds of that buffer, task and panel
+        whose view is not empty there (NaN where none is).
+
+    Raises:
+        ValueError: ``shares`` lacks a column of :data:`SHARE_COLUMNS`.
+    """
+    _check_shares(shares, "composition_snapshots")
+    parts = [shares[_nearest_snapshot(shares, time, tolerance)].assign(time=time) for time in snapshot_times]
+    rows = pd.concat(parts) if parts else shares.iloc[:0].assign(time=0)
+    rows = rows.sort_index(kind="stable")
+    # transform("mean") skips NaN as the bar's mean must: a seed with an empty view has no say (SPEC §5.2).
+    rows["mean_share"] = rows.groupby(["time", "buffer", "task"], sort=False)["share"].transform("mean")
+    return rows
 
 
 def concat(frames: Iterable[pd.DataFrame]) -> pd.DataFrame:

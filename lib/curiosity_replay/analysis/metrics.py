@@ -12,7 +12,9 @@ every other function keeps the 0-based ids of its input.
 
 Contents:
 
-* Paper tables (SPEC §2 v, §4.4, §4.6, §5.2): :func:`eval_curve`, :func:`phase_table`.
+* Paper tables and curves (SPEC §2 v, §4.4, §4.6, §5.2): :func:`eval_curve`, :func:`task_average`,
+  :func:`curve_bands` (the mean over seeds and its bootstrap band that a curve figure draws and its CSV
+  holds), :func:`phase_table`.
 * SPEC §7: :func:`smoothed` (p̄), :func:`forgetting` (item 2), :func:`detection_scores`,
   :func:`detection_table` (item 5), :func:`composition_shares`, :func:`evenness`, :func:`min_share_ratio`,
   :func:`evenness_table` (item 6; views of SPEC §2 t, §5.2).
@@ -31,8 +33,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from curiosity_replay.analysis import stats
+
 __all__ = [
+    "BAND_COLUMNS",
     "composition_shares",
+    "curve_bands",
     "detection_scores",
     "detection_table",
     "eval_curve",
@@ -42,11 +48,15 @@ __all__ = [
     "min_share_ratio",
     "phase_table",
     "smoothed",
+    "task_average",
 ]
 
 RUN_KEYS = ("buffer", "seed")
 CURVE_KEYS = ("buffer", "seed", "eval_task")
 SNAPSHOT_KEYS = ("buffer", "seed", "step")
+#: What :func:`curve_bands` adds to each row of a curve: the mean over seeds at that step, the 95 %
+#: percentile-bootstrap band around it, and how many seeds have a value there.
+BAND_COLUMNS = ("mean_over_seeds", "band_low", "band_high", "n_seeds")
 
 # --------------------------------------------------------------------------------------------------
 # Helpers
@@ -106,6 +116,76 @@ def eval_curve(eval_df: pd.DataFrame, value: str = "return") -> pd.DataFrame:
     curve = curve.sort_values(["seed", "eval_task", "step"], kind="stable")
     curve = curve.sort_values("buffer", key=lambda s: _order_key(s, order), kind="stable")
     return curve.reset_index(drop=True)
+
+
+def task_average(curve: pd.DataFrame, value: str = "return") -> pd.DataFrame:
+    """Per seed and evaluation step, the mean over the test tasks of :func:`eval_curve` (Figs. 23, 25).
+
+    Args:
+        curve: output of :func:`eval_curve` (columns buffer, seed, eval_task, step, ``value``).
+
+    Returns:
+        One row per (buffer, seed, step) with columns buffer, seed, step, ``value``, sorted by buffer
+        (order of first appearance), seed, step.
+    """
+    _require_columns(curve, (*CURVE_KEYS, "step", value), "curve")
+    order = _first_seen(curve["buffer"])
+    # Within a group the rows keep the curve's order (eval_task ascending), so every mean sums the same
+    # numbers in the same order however the groups are sorted.
+    out = curve.groupby(["buffer", "seed", "step"], sort=False, as_index=False)[value].mean()
+    out = out.sort_values(["seed", "step"], kind="stable")
+    out = out.sort_values("buffer", key=lambda s: _order_key(s, order), kind="stable")
+    return out.reset_index(drop=True)
+
+
+def _group_key(group: Any) -> tuple[Any, ...]:
+    return group if isinstance(group, tuple) else (group,)
+
+
+def curve_bands(curve: pd.DataFrame, value: str = "return", by: Sequence[str] = ("buffer", "eval_task")
+                ) -> pd.DataFrame:
+    """The curve a figure draws: mean over seeds with its 95 % bootstrap band, beside every seed's value.
+
+    Per group of ``by`` and evaluation step: the mean over the seeds with a value there and the percentile
+    interval of :func:`curiosity_replay.analysis.stats.bootstrap_mean_bands` (the report's resample count
+    :data:`~curiosity_replay.analysis.stats.N_RESAMPLES` and seed 0, so each step's band is the report's
+    :func:`~curiosity_replay.analysis.stats.bootstrap_mean_ci` of those seeds; SPEC §5.2). Seeds enter
+    the bootstrap in ascending order.
+
+    Args:
+        curve: one row per (``by``, seed, step) with column ``value``: :func:`eval_curve`, or
+            :func:`task_average` with ``by=("buffer",)``.
+        value: the per-seed column.
+        by: the columns that name one line (a buffer, and the test task of a panel).
+
+    Returns:
+        ``curve``'s rows and columns in its order, with :data:`BAND_COLUMNS` added: ``mean_over_seeds``,
+        ``band_low``, ``band_high`` (equal to the mean where one seed has a value) and ``n_seeds``,
+        repeated on the row of every seed of that line and step.
+
+    Raises:
+        ValueError: a column is missing, or two rows share a (``by``, seed, step).
+    """
+    keys = [*by, "seed", "step"]
+    _require_columns(curve, (*keys, value), "curve")
+    if curve.duplicated(keys).any():
+        raise ValueError(f"curve holds several rows for one ({', '.join(keys)}); pass one value per seed and "
+                         "step, e.g. metrics.eval_curve(eval_df)")
+    pieces = []
+    for group, rows in curve.groupby(list(by), sort=False):
+        table = rows.pivot(index="seed", columns="step", values=value).sort_index().sort_index(axis=1)
+        values = table.to_numpy(dtype=np.float64)
+        mean, low, high = stats.bootstrap_mean_bands(values)
+        piece = pd.DataFrame({"step": table.columns, BAND_COLUMNS[0]: mean, BAND_COLUMNS[1]: low,
+                              BAND_COLUMNS[2]: high, BAND_COLUMNS[3]: np.isfinite(values).sum(axis=0)})
+        for name, key in zip(by, _group_key(group), strict=True):
+            piece.insert(0, name, key)
+        pieces.append(piece)
+    if not pieces:
+        return curve.assign(**{c: pd.Series(dtype=np.int64 if c == "n_seeds" else np.float64) for c in BAND_COLUMNS})
+    bands = pd.concat(pieces, ignore_index=True)
+    out = curve.drop(columns=[c for c in BAND_COLUMNS if c in curve.columns])
+    return out.merge(bands, on=[*by, "step"], how="left", validate="many_to_one")
 
 
 def phase_table(eval_df: pd.DataFrame, phases: Sequence[Sequence[int]], *, stat: str = "mean",
