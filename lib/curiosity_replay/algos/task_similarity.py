@@ -17,7 +17,7 @@ Reasoning.
 2. *A model per sub-reservoir.* Each held sub-reservoir's data fit a least-squares model of the state
    change Δs = s' − s on the features of (s, a): affine, or with all second-order monomials where the
    sub-reservoir holds :data:`OBS_PER_PARAMETER` rows per coefficient (Harrell 2015, "Regression Modeling
-   Strategies", 2nd ed., §4.4: about 15 observations per parameter). This is the paper's own notion of
+   Strategies", 2nd ed., section 4.4: about 15 observations per parameter). This is the paper's own notion of
    novelty, the error of a forward model trained on experience (paper §2.2.1, Fig. 1), asked per task:
    data of the task a model was fit on do not surprise it, data of another task do. A linear model is
    enough for the question: Pendulum's θ̈ = 3g/(2l)·sin θ + 3/(m l²)·u is linear in (sin θ, u), with
@@ -73,7 +73,7 @@ __all__ = [
 
 #: Level of the rank-sum test: a true recurrence is opened as a new task with about this probability.
 ALPHA: float = 0.001
-#: Rows per coefficient the second-order model needs (else the affine one; Harrell 2015, §4.4).
+#: Rows per coefficient the second-order model needs (else the affine one; Harrell 2015, section 4.4).
 OBS_PER_PARAMETER: int = 15
 #: At most this many fit rows and as many held-out rows per sub-reservoir, evenly spaced in arrival order
 #: (the cost of a decision, not its statistics: far more rows than coefficients).

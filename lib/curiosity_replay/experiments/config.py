@@ -126,7 +126,8 @@ _CURIOSITY_HEADS = ("w_fwd", "w_inv", "w_rew")
 #: Group fields added after runs were shipped, with their defaults: :meth:`RunConfig.to_dict` leaves a field
 #: out while it holds its default, so the config hash and the run id of every earlier run stay what they were.
 _OPTIONAL_DEFAULTS: dict[str, dict[str, Any]] = {"sac": {"update": "default"},
-                                                 "detector": {"kind": "snr", "arl": DEFAULT_ARL}}
+                                                 "detector": {"kind": "snr", "arl": DEFAULT_ARL,
+                                                              "task_similarity": False}}
 #: The task separators HRBTS and hcb_ts can run: the paper's SNR rule and the scale-free log-shift rule.
 DETECTOR_KINDS: tuple[str, ...] = ("snr", "logshift")
 
@@ -179,6 +180,8 @@ class DetectorParams:
         kind: ``snr`` (the paper's rule, the default; n, k, m) or ``logshift`` (arl; n, k, m unused).
         arl: the log-shift rule's nominal in-control average run length in offers (its one setting);
             it can differ from its default only with ``kind = "logshift"``.
+        task_similarity: beyond the paper (the second open problem of paper §5.1), with either kind: a task that
+            comes back returns to its old sub-reservoir (:mod:`curiosity_replay.algos.task_similarity`).
     """
 
     n: int
@@ -186,12 +189,14 @@ class DetectorParams:
     m: float
     kind: str = "snr"
     arl: float = DEFAULT_ARL
+    task_similarity: bool = False
 
     def __post_init__(self) -> None:
         _set(self, "n", _int(("detector", "n"), self.n, 1))
         _set(self, "k", _int(("detector", "k"), self.k, 0))
         _set(self, "m", _real(("detector", "m"), self.m, 0.0, math.inf, low_open=True, high_open=True))
         _set(self, "kind", _choice(("detector", "kind"), self.kind, DETECTOR_KINDS))
+        _set(self, "task_similarity", _bool(("detector", "task_similarity"), self.task_similarity))
         _set(self, "arl", _real(("detector", "arl"), self.arl, 6.0 * _LOGSHIFT_BLOCK, math.inf, low_open=True,
                                 high_open=True))
         if self.kind == "snr" and self.arl != DEFAULT_ARL:
@@ -515,6 +520,7 @@ class RunConfig:
             "beta": self.mtr.beta, "no_waste": self.mtr.no_waste, "n": self.detector.n, "k": self.detector.k,
             "m": self.detector.m, "max_subreservoirs": self.max_subreservoirs,
             "detector_kind": self.detector.kind, "arl": self.detector.arl,
+            "task_similarity": self.detector.task_similarity,
         }
 
     # -- serialisation ---------------------------------------------------------------------------

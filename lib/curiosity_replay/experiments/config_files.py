@@ -36,7 +36,7 @@ _SCALAR_KEYS: tuple[str, ...] = (
 )
 _GROUP_KEYS: dict[str, tuple[str, ...]] = {
     "sac": ("lr", "gamma", "tau", "hidden", "update"),
-    "detector": ("n", "k", "m", "kind", "arl"),
+    "detector": ("n", "k", "m", "kind", "arl", "task_similarity"),
     "curiosity": ("members", "weights", "fifo_frac", "feed", "train_zero_weight_heads", "log_for_all"),
     "mtr": ("variant", "n_sub", "beta", "no_waste"),
 }

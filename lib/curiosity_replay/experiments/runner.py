@@ -516,6 +516,9 @@ class Experiment:
             bounds = pd.DataFrame(buf.boundaries, columns=["offer_index", "step", "n_subreservoirs"])
             # The buffer acts on a boundary when the triggering transition leaves the front (SPEC §5.1 item 4).
             bounds.insert(2, "env_time", bounds["step"] + self.front_capacity)
+            targets = getattr(buf, "boundary_targets", None)
+            if targets is not None:  # task_similarity: the sub-reservoir each boundary's data went to
+                bounds["subreservoir"] = np.asarray(targets, np.int64)
             tables["boundaries"] = bounds
         meta = {
             "env": self.spec.env, "setting": self.spec.setting, "buffer": self.spec.buffer,

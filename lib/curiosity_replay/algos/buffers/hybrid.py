@@ -144,7 +144,7 @@ class TaskSeparatedBuffer(HybridBuffer):
         arl: the log-shift rule's nominal in-control average run length in offers (None: its default).
         max_subreservoirs: ignore boundaries once this many sub-reservoirs exist (SPEC §2 y; default:
             unbounded, as the paper and the authors' code).
-        task_similarity: beyond the paper (its §5.1 second open problem): a task that comes back returns to
+        task_similarity: beyond the paper (the second open problem of paper §5.1): a task that comes back returns to
             its old sub-reservoir instead of opening another (:mod:`curiosity_replay.algos.task_similarity`).
             Off by default: the paper's rule, bit for bit.
     """
