@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_paper import render, reproduce
+from curiosity_paper import manifest, render, reproduce
 
 
 @pytest.mark.integration
@@ -56,8 +56,8 @@ def test_fig9_is_skipped_with_the_reason_where_no_backend_renders(monkeypatch, t
 
 
 def test_manifest_rejects_an_unknown_requirement(tmp_path):
-    text = reproduce.load_manifest().path.read_text().replace('requires = ["offscreen_gl"]', 'requires = ["gpu"]')
+    text = manifest.load_manifest().path.read_text().replace('requires = ["offscreen_gl"]', 'requires = ["gpu"]')
     bad = tmp_path / "artifacts.toml"
     bad.write_text(text)
     with pytest.raises(ValueError, match=r"unknown requires \['gpu'\]; allowed: offscreen_gl"):
-        reproduce.load_manifest(bad)
+        manifest.load_manifest(bad)

@@ -451,7 +451,7 @@ def test_tampered_curiosity_state_leaves_the_ensemble_untouched(how):
 
 # ---------------------------------------------------------------------------------- defect 6
 def test_corrupt_run_json_is_reported_not_treated_as_missing(tmp_path):
-    from curiosity_paper.reproduce import open_artifact
+    from curiosity_paper.context import open_artifact
 
     shipped, local = tmp_path / "shipped", tmp_path / "local"
     ctx = open_artifact("t", env="pendulum", setting="prolonged", profile="smoke", seeds="0", buffers="fifo",
@@ -519,11 +519,11 @@ def test_many_seeds_are_checked_quickly(tmp_path):
 def test_reproduce_workers_zero_is_checked_up_front(monkeypatch, capsys):
     import papermill
 
-    from curiosity_paper import reproduce
+    from curiosity_paper import reproduce_cli
 
     monkeypatch.setattr(papermill, "execute_notebook", lambda *a, **k: pytest.fail("a notebook ran"))
     with pytest.raises(SystemExit) as exc:
-        reproduce.main(["--only", "fig5", "--workers", "0"])
+        reproduce_cli.main(["--only", "fig5", "--workers", "0"])
     assert exc.value.code == 2
     assert "workers must be an integer >= 1" in capsys.readouterr().err
 

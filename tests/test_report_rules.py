@@ -14,7 +14,8 @@ import pandas as pd
 import pytest
 
 from curiosity_paper import pendulum_claims, report, verdicts, views
-from curiosity_paper.reproduce import FIGURES_DIR, profile_figures_dir, run_commit
+from curiosity_paper.context import run_commit
+from curiosity_paper.manifest import FIGURES_DIR, profile_figures_dir
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, is_compact
 from curiosity_replay.experiments.runner import RunSpec

@@ -9,7 +9,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from curiosity_paper import reproduce
+from curiosity_paper import manifest, planning, reproduce, reproduce_cli, training
+from curiosity_paper.context import NoRunsError, open_artifact
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, run_id
 from curiosity_replay.experiments.sweep import parse_buffers, parse_seeds
@@ -28,8 +29,8 @@ def test_plan_lists_exactly_the_runs_no_store_holds(tmp_path):
     shipped, local = tmp_path / "shipped", tmp_path / "local"
     _fake_run(shipped, "pendulum", "prolonged", "fifo", 0)
     _fake_run(local, "pendulum", "prolonged", "hrb", 1)
-    arts = reproduce.load_manifest().select(["fig10", "fig12", "fig2"])
-    grids = reproduce.plan_missing(arts, profile="smoke", seeds="0-1", results=local, shipped=shipped)
+    arts = manifest.load_manifest().select(["fig10", "fig12", "fig2"])
+    grids = planning.plan_missing(arts, profile="smoke", seeds="0-1", results=local, shipped=shipped)
     [grid] = grids.values()
     assert grid.key == "pendulum/prolonged/smoke" and grid.total_runs == 10
     assert sorted(grid.runs) == sorted((b, s) for b in parse_buffers("all") for s in (0, 1)
@@ -48,17 +49,17 @@ def test_plan_lists_exactly_the_runs_no_store_holds(tmp_path):
 
 
 def test_describe_missing_gives_commands_and_costs(tmp_path):
-    grid = reproduce.MissingGrid("hopper", "sine", "quick", 15, [("fifo", 0), ("fifo", 1), ("hrb", 0), ("hrb", 1)],
-                                 ["fig24"], {"fig24": (4, 15)})
-    probe = reproduce.Probe(steps_per_s=50.0, steps=100, eval_s=2.0)
-    cost = reproduce.estimate_cost("hopper", "sine", "quick", probe)
+    grid = planning.MissingGrid("hopper", "sine", "quick", 15, [("fifo", 0), ("fifo", 1), ("hrb", 0), ("hrb", 1)],
+                                ["fig24"], {"fig24": (4, 15)})
+    probe = planning.Probe(steps_per_s=50.0, steps=100, eval_s=2.0)
+    cost = planning.estimate_cost("hopper", "sine", "quick", probe)
     cfg = load_config("hopper", "sine", "quick")
     assert cost.run_s == cfg.total_steps / 50.0 + (cfg.total_steps // cfg.eval_interval + 1) * 2.0
-    text = reproduce.describe_missing({grid.key: grid}, {grid.key: cost}, results=tmp_path, workers=2)
+    text = planning.describe_missing({grid.key: grid}, {grid.key: cost}, results=tmp_path, workers=2)
     assert "--buffers fifo,hrb --seeds 0-1 --profile quick" in text
     assert "4 of 15 runs missing, needed by fig24" in text and "timed probe on this machine" in text
     assert "MISSING=train" in text
-    assert reproduce.batch_seconds(4, cost.run_s, 2) == 2 * cost.run_s
+    assert planning.batch_seconds(4, cost.run_s, 2) == 2 * cost.run_s
 
 
 def test_default_skip_never_trains_and_skips_entries_without_runs_without_a_kernel(tmp_path):
@@ -76,23 +77,61 @@ def test_make_and_the_cli_default_to_skip(monkeypatch):
     # A Python caller gets the same default as the command line, from the one constant.
     assert reproduce.DEFAULT_MISSING == "skip"
     assert inspect.signature(reproduce.reproduce).parameters["missing"].default == reproduce.DEFAULT_MISSING
+    assert reproduce_cli.DEFAULT_MISSING is reproduce.DEFAULT_MISSING
     seen: dict = {}
 
     def fake(*args, **kw):
         seen.update(kw)
         return reproduce.BatchResult()
 
-    monkeypatch.setattr(reproduce, "reproduce", fake)
-    assert reproduce.main(["--only", "fig2", "--no-estimate"]) == 0
+    monkeypatch.setattr(reproduce_cli, "reproduce", fake)
+    assert reproduce_cli.main(["--only", "fig2", "--no-estimate"]) == 0
     assert seen["missing"] == "skip" and seen["estimate"] is False
 
 
 @pytest.mark.slow
 def test_train_missing_trains_with_a_progress_line_per_run(tmp_path, capsys):
-    grid = reproduce.MissingGrid("pendulum", "prolonged", "smoke", 1, [("fifo", 0)], ["fig12"], {"fig12": (1, 1)})
-    [summary] = reproduce.train_missing(grid, results=tmp_path, workers=2)
+    grid = planning.MissingGrid("pendulum", "prolonged", "smoke", 1, [("fifo", 0)], ["fig12"], {"fig12": (1, 1)})
+    [summary] = training.train_missing(grid, results=tmp_path, workers=2)
     rid = run_id(load_config("pendulum", "prolonged", "smoke").to_dict(), "fifo", 0)
     assert summary["run_id"] == rid and ResultsStore(tmp_path).is_complete(rid)
     captured = capsys.readouterr()
     assert "[1/1] pendulum/prolonged/fifo/seed0/smoke done in" in captured.out
     assert "1200/1200" in captured.err and "step/s" in captured.err  # tqdm: steps, steps/s, time left
+
+
+def test_a_notebook_that_finds_no_run_is_skipped_by_its_error_type(tmp_path, monkeypatch):
+    """The kernel's NoRunsError reaches the batch by its class name: skipped under ``skip``, failed otherwise."""
+    import papermill
+
+    def no_runs(*args, **kw):
+        raise papermill.PapermillExecutionError(cell_index=1, exec_count=1, source="ctx.ensure_runs()",
+                                                ename=NoRunsError.__name__, evalue="no run of pendulum", traceback=[])
+
+    monkeypatch.setattr(papermill, "execute_notebook", no_runs)
+    kw = dict(profile="smoke", seeds="0", figures=tmp_path / "fig", results=tmp_path / "res",
+              shipped=tmp_path / "none", progress=False, estimate=False)
+    [skipped] = reproduce.reproduce(["fig5"], missing="skip", **kw)
+    assert skipped.status == "skipped" and skipped.error == reproduce.NO_RUN_YET
+    monkeypatch.setattr(papermill, "execute_notebook", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("boom")))
+    [failed] = reproduce.reproduce(["fig5"], missing="skip", **kw)
+    assert failed.status == "failed" and "RuntimeError: boom" in failed.error
+
+
+def test_ensure_runs_raises_no_runs_error_when_nothing_exists(tmp_path):
+    ctx = open_artifact("fig12", env="pendulum", setting="prolonged", profile="smoke", seeds="0", buffers="fifo",
+                        figures=tmp_path / "fig", results=tmp_path / "res", shipped=tmp_path / "none")
+    with pytest.raises(NoRunsError, match="no run of pendulum / prolonged"):
+        ctx.ensure_runs(missing="skip", progress=False)
+    assert issubclass(NoRunsError, RuntimeError)
+
+
+def test_describe_missing_heads_the_list_by_the_runs_state(tmp_path):
+    grid = planning.MissingGrid("pendulum", "prolonged", "smoke", 1, [("fifo", 0)], ["fig12"], {"fig12": (1, 1)})
+    text = {state: planning.describe_missing({grid.key: grid}, {}, results=tmp_path, workers=1, state=state)
+            for state in planning.MISSING_HEADS}
+    assert text["missing"].startswith("Missing: 1 runs") and "MISSING=train" in text["missing"]
+    assert text["trained"].startswith("Trained: 1 runs") and "MISSING=train" not in text["trained"]
+    assert text["not_trained"].startswith("Not trained (the default MISSING=skip")
+    with pytest.raises(ValueError, match="state must be one of"):
+        planning.describe_missing({grid.key: grid}, {}, results=tmp_path, workers=1, state="later")

@@ -206,7 +206,7 @@ def test_sweep_bar_notes_the_runs_in_training_and_each_finished_one(tmp_path, ca
 
 def test_a_resumed_run_records_which_process_trained_which_steps(tmp_path, monkeypatch):
     """provenance.segments: one entry per training process (steps, commit, CPU, wall time)."""
-    from curiosity_paper.reproduce import training_commits
+    from curiosity_paper.context import training_commits
     from curiosity_replay.experiments.runner import _segments_from_state
 
     spec = RunSpec("pendulum", "prolonged", "fifo", 0, "smoke", tuple(sorted(TINY.items())))

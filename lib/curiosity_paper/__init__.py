@@ -1,7 +1,12 @@
 """The reproducible artifact of Pathmanathan, Díaz-Rodríguez, Del Ser (2023), built on ``curiosity_replay``.
 
-* :mod:`curiosity_paper.reproduce`: the manifest (``paper/artifacts.toml``), the notebook context, papermill
-  execution of every figure and table;
+* :mod:`curiosity_paper.manifest`: the manifest (``paper/artifacts.toml``) and the artifact's directories;
+* :mod:`curiosity_paper.context`: the notebooks' entry point (``open_artifact``, the runs and outputs of one
+  notebook);
+* :mod:`curiosity_paper.planning`, :mod:`curiosity_paper.training`: the runs no store holds, their commands and
+  cost, and their training with a progress bar per run;
+* :mod:`curiosity_paper.reproduce`: papermill execution of every figure and table (its command line:
+  :mod:`curiosity_paper.reproduce_cli`);
 * :mod:`curiosity_paper.views`: the per-figure data the notebooks draw (runs -> tidy frames);
 * :mod:`curiosity_paper.plots`: the figures;
 * :mod:`curiosity_paper.report`: ``paper/REPRODUCTION.md``, a verdict per claim;

@@ -32,14 +32,25 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from curiosity_paper import reproduce
+from curiosity_paper.context import run_commit, training_commits
+from curiosity_paper.planning import cli_prefix, probe_speed
+from curiosity_paper.training import done_line
 from curiosity_replay import paths
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.livelog import CSV_NAME
 from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore, compact_run, run_id
 from curiosity_replay.experiments.runner import CURIOSITY_BUFFERS
 from curiosity_replay.experiments.status import run_status
-from curiosity_replay.experiments.sweep import EXECUTORS, Job, job_run_id, parse_buffers, parse_seeds, run_sweep
+from curiosity_replay.experiments.sweep import (
+    EXECUTORS,
+    Job,
+    job_run_id,
+    parse_buffers,
+    parse_seeds,
+    run_job,
+    run_sweep,
+    worker_pool,
+)
 
 #: The keys an ``[[entry]]`` of the campaign file may hold (``set`` and ``why`` are optional).
 ENTRY_KEYS = ("env", "setting", "profile", "buffers", "seeds", "set", "why")
@@ -209,7 +220,7 @@ def seconds_left(runs: Sequence[PlannedRun], speeds: Mapping[tuple[str, str, boo
 
     The speed is the run's own heartbeat while it trains, else the recorded median of its class
     (:func:`recorded_speeds`), else (with ``probe``) a timed probe of a real run of its class on this machine
-    (:func:`curiosity_paper.reproduce.probe_speed`: SAC updates, and curiosity updates for the buffers that
+    (:func:`curiosity_paper.planning.probe_speed`: SAC updates, and curiosity updates for the buffers that
     train the ensemble). A run with no speed from any of these is left out.
     """
     probed: dict[tuple[str, str, bool], float] = {}
@@ -226,7 +237,7 @@ def seconds_left(runs: Sequence[PlannedRun], speeds: Mapping[tuple[str, str, boo
             out[run.run_id] = (left / speeds[key], "recorded runs")
         elif probe:
             if key not in probed:
-                p = reproduce.probe_speed(run.job.env, run.job.profile, buffer="hrbts" if run.curiosity else "fifo")
+                p = probe_speed(run.job.env, run.job.profile, buffer="hrbts" if run.curiosity else "fifo")
                 n_evals = cfg.total_steps // cfg.eval_interval + 1
                 probed[key] = cfg.total_steps / (cfg.total_steps / p.steps_per_s + n_evals * p.eval_s)
             out[run.run_id] = (left / probed[key], "probe")
@@ -277,7 +288,7 @@ def format_plan(entries: Sequence[Entry], runs: Sequence[PlannedRun], left: Mapp
                  f"; about {hours:.1f} CPU hours left, {hours / max(workers, 1):.1f} h on {workers} workers" +
                  (f" ({unknown} runs without an estimate)" if unknown else ""))
     if counts["finished"]:
-        lines.append(f"ship the finished runs: {reproduce.cli_prefix().replace('curiosity_replay', 'curiosity_paper')}"
+        lines.append(f"ship the finished runs: {cli_prefix().replace('curiosity_replay', 'curiosity_paper')}"
                      f" campaign --results {results} --ship")
     return "\n".join(lines)
 
@@ -304,14 +315,14 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
         return run_sweep(jobs, workers=workers, executor="ray", address=address) if jobs else []
     done: list[dict[str, Any]] = []
     in_flight: dict[Future[dict[str, Any]], str] = {}
-    with reproduce.training_pool(workers) as pool:
+    with worker_pool(workers, progress=True) as pool:
         while True:
             while len(in_flight) < workers and (limit is None or len(done) + len(in_flight) < limit):
                 run = next_run(entries, results, shipped, frozenset(in_flight.values()))
                 if run is None:
                     break
                 print(f"campaign entry {run.entry}: {run.job.spec().label()} ({run.run_id}, {run.state})", flush=True)
-                in_flight[pool.submit(reproduce.train_one, run.job, "skip")] = run.run_id
+                in_flight[pool.submit(run_job, run.job, "skip", True)] = run.run_id
             if not in_flight:
                 return done
             finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
@@ -320,7 +331,7 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
                 summary = future.result()
                 if not summary.get("locked"):
                     done.append(summary)
-                    print(reproduce.done_line(summary, f"{len(done)} trained"), flush=True)
+                    print(done_line(summary, f"{len(done)} trained"), flush=True)
 
 
 # ------------------------------------------------------------------------------------------- ship
@@ -350,7 +361,7 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
         if run_id(meta["config"], meta["buffer"], int(meta["seed"])) != rid:
             raise CorruptResultsError(f"{run.path}: its run.json configuration hashes to another run id than "
                                       f"{rid}; it is not shipped")
-        commits = [reproduce.run_commit(meta), *reproduce.training_commits(meta)]
+        commits = [run_commit(meta), *training_commits(meta)]
         if not all(re.fullmatch(r"[0-9a-f]{40}", c) for c in commits):
             raise ValueError(f"{rid} was trained from a tree that is not a commit ({', '.join(sorted(set(commits)))}):"
                              " a shipped run names the commit that made it; train it again from a clean checkout")

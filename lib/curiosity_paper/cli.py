@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import sys
 
-from curiosity_paper import campaign, report, reproduce, sizing
+from curiosity_paper import campaign, report, reproduce_cli, sizing
 from curiosity_replay.experiments import cli as library_cli
 
-COMMANDS = {"reproduce": reproduce.main, "report": report.main, "campaign": campaign.main,
+COMMANDS = {"reproduce": reproduce_cli.main, "report": report.main, "campaign": campaign.main,
             "sizing": sizing.main}
 
 

@@ -1,6 +1,6 @@
 """Env steps per second of each environment on this machine, with and without the curiosity ensemble.
 
-For each env, a timed probe of a real run (:func:`curiosity_paper.reproduce.probe_speed`: SAC updates, one
+For each env, a timed probe of a real run (:func:`curiosity_paper.planning.probe_speed`: SAC updates, one
 torch thread, after the buffer holds one batch) with FIFO (SAC alone) and with HRBTS (SAC plus the curiosity
 ensemble of the profile), and the seconds of one evaluation; then the wall time of one prolonged run of the
 profile that these give. Prints a Markdown table (the README's cost figures) and, with ``--json``, one JSON
@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from curiosity_paper.reproduce import probe_speed
+from curiosity_paper.planning import probe_speed
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.tasks.schedules import ENVS
 

@@ -14,7 +14,7 @@ import re
 import sys
 import threading
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -103,26 +103,96 @@ class Job:
         return RunSpec(self.env, self.setting, self.buffer, self.seed, self.profile, self.overrides)
 
 
-def run_job(job: Job, on_locked: str = "wait") -> dict[str, Any]:
+#: The variables a run's progress bar reads, set for the run and restored after it (:func:`_progress_env`).
+_PROGRESS_VARS = ("TQDM_MININTERVAL", "CURIOSITY_REPLAY_NO_PROGRESS")
+
+
+@contextlib.contextmanager
+def _progress_env(progress: bool) -> Iterator[None]:
+    """The environment of one run: with ``progress`` its bar redraws at most every 2 s (a 2-core machine
+    must not spend its time drawing); without, the run's own bars stay off (they read the variable when the
+    run starts, not on import). Restored afterwards, so one process can run jobs of both kinds."""
+    saved = {k: os.environ.get(k) for k in _PROGRESS_VARS}
+    if progress:
+        os.environ.setdefault("TQDM_MININTERVAL", "2")
+        os.environ.pop("CURIOSITY_REPLAY_NO_PROGRESS", None)  # a sweep in this process may have set it
+    else:
+        os.environ.setdefault("CURIOSITY_REPLAY_NO_PROGRESS", "1")
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def run_job(job: Job, on_locked: str = "wait", progress: bool = False) -> dict[str, Any]:
     """Worker entry point: run (or resume) one job with one torch thread; return a summary.
 
+    The summary holds ``run_id``, ``label``, ``wall_s`` (this call) and ``run_wall_s`` (the stored run's).
     With ``on_locked="skip"``, a run that another process is training is not waited for: the summary
-    says ``"locked": True`` and the sweep comes back to it after its other jobs."""
-    os.environ.setdefault("CURIOSITY_REPLAY_NO_PROGRESS", "1")  # read when the run starts, not on import
+    says ``"locked": True`` (and holds the ``job``), and the sweep comes back to it after its other jobs.
+    With ``progress`` the run draws its bar (env steps, steps/s, time left, latest evaluation returns) on
+    the terminal, on the line :func:`worker_pool` gave its worker."""
     start = time.perf_counter()
-    try:
-        stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
-                                checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
-                                progress=False, threads=1, device=job.device, on_locked=on_locked,
-                                tensorboard=job.tensorboard)
-    except RunLockedError:
-        return {"job": job, "label": job.spec().label(), "locked": True, "run_wall_s": 0.0}
+    with _progress_env(progress):
+        try:
+            stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
+                                    checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
+                                    progress=progress, threads=1, device=job.device, on_locked=on_locked,
+                                    tensorboard=job.tensorboard)
+        except RunLockedError:
+            return {"job": job, "label": job.spec().label(), "locked": True, "wall_s": 0.0, "run_wall_s": 0.0}
     return {"run_id": stored.run_id, "label": job.spec().label(), "wall_s": time.perf_counter() - start,
             "run_wall_s": stored.meta["wall_time_s"]}
 
 
 def _skip_locked(job: Job) -> dict[str, Any]:
     return run_job(job, on_locked="skip")
+
+
+def _init_worker(slots: Any) -> None:
+    """Give each training worker its own line for its progress bar (tqdm reads TQDM_* defaults)."""
+    os.environ["TQDM_POSITION"] = str(slots.get())
+    os.environ.pop("CURIOSITY_REPLAY_NO_PROGRESS", None)
+
+
+def worker_pool(workers: int, progress: bool = False) -> ProcessPoolExecutor:
+    """A pool of ``workers`` training processes; with ``progress``, each draws its runs' progress bars on a
+    terminal line of its own."""
+    ctx = get_context("spawn")  # not fork: torch and MuJoCo do not survive a fork of a process that used them
+    if not progress:
+        return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    slots = ctx.Queue()
+    for i in range(workers):
+        slots.put(i)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(slots,))
+
+
+def run_jobs(jobs: Sequence[Job], workers: int, *, on_locked: str = "skip",
+             progress: bool = False) -> Iterator[dict[str, Any]]:
+    """Run ``jobs`` on this machine, ``workers`` at a time (in this process when one), and yield each job's
+    :func:`run_job` summary as it finishes: the one local executor of the sweep, the campaign and the
+    artifact's training of missing runs.
+
+    On a failure (or Ctrl-C) the queued runs are dropped instead of finished first; finished runs are stored
+    and running ones keep their checkpoints, so the next call picks up from there.
+    """
+    if workers == 1 or len(jobs) <= 1:
+        for job in jobs:
+            yield run_job(job, on_locked, progress)
+        return
+    pool = worker_pool(workers, progress)
+    try:
+        pending: set[Future] = {pool.submit(run_job, job, on_locked, progress) for job in jobs}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                yield future.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[int], profile: str,
@@ -247,23 +317,8 @@ class TrainingNote:
             self.thread.join()
 
 
-def _run_local(jobs: Sequence[Job], workers: int, address: str | None):
-    if workers == 1 or len(jobs) <= 1:
-        for job in jobs:
-            yield _skip_locked(job)
-        return
-    # spawn, not fork: torch and MuJoCo do not survive a fork of a process that already used them.
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
-    try:
-        pending: set[Future] = {pool.submit(_skip_locked, job) for job in jobs}
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                yield future.result()
-    finally:
-        # On a failure (or Ctrl-C) drop the queued runs instead of finishing them first; finished runs
-        # are stored and running ones keep their checkpoints, so the next sweep picks up from there.
-        pool.shutdown(wait=True, cancel_futures=True)
+def _run_local(jobs: Sequence[Job], workers: int, address: str | None) -> Iterator[dict[str, Any]]:
+    return run_jobs(jobs, workers)
 
 
 def _run_ray(jobs: Sequence[Job], workers: int, address: str | None):
