@@ -42,6 +42,7 @@ from curiosity_paper.verdicts import (
     detection_verdict,
     fmt_ci,
     lacks,
+    oracle_evenness,
     seed_count,
     segment_tasks,
     snapshot_evenness,
@@ -575,13 +576,8 @@ def consistency_checks(loaded: dict[str, SettingRuns | None]) -> list[str]:
                          f"{', '.join(f'{v:.3f}' for v in ref)} | {gap:.3f} |")
         if not runs.cfg.schedule.change_points:
             continue  # sine: no boundaries to tell an oracle
-        oracle = synthetic_composition(runs.cfg, "oracle")
-        cps = list(zip(runs.cfg.schedule.change_points, segment_tasks(runs.cfg), strict=True))
-        final = oracle[oracle["step"] == T]
-        seen = sorted({t for c, t in cps if c < T})
-        p = final.set_index("task")["share"].reindex(seen, fill_value=0.0).to_numpy()
         notes.append(f"- {setting}: the oracle (HRBTS told the true boundaries, no learner) reaches evenness "
-                     f"{metrics.evenness(p, len(seen)):.3f} at T; HRBTS in the runs: "
+                     f"{oracle_evenness(runs.cfg):.3f} at T; HRBTS in the runs: "
                      + (fmt_ci(*snapshot_evenness(runs, T)['hrbts'], digits=3)
                         if "hrbts" in set(runs.index["buffer"]) else "no runs") + ".")
     return ["FIFO, HRB and MTR keep transitions by the task sequence and their own random numbers only, so "

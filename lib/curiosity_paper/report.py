@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from curiosity_paper import env_claims
+from curiosity_paper import env_claims, open_problems
 from curiosity_paper.context import DEFAULT_SEEDS, parse_seed_list
 from curiosity_paper.labels import buffer_label
 from curiosity_paper.manifest import FIGURES_DIR
@@ -75,6 +75,8 @@ class ScaleReport:
     claims: list[Claim]
     #: The other environments' parts (:mod:`curiosity_paper.env_claims`): (part, its runs, its claims).
     parts: list[tuple[env_claims.Part, SettingRuns | None, list[Claim]]] = field(default_factory=list)
+    #: The open problems' live claims (:mod:`curiosity_paper.open_problems`).
+    open_claims: list[Claim] = field(default_factory=list)
 
     @property
     def has_runs(self) -> bool:
@@ -84,8 +86,8 @@ class ScaleReport:
 
     @property
     def all_claims(self) -> list[Claim]:
-        """Pendulum's claims (a)-(g), then the other environments', in the report's order."""
-        return [*self.claims, *(c for _, _, claims in self.parts for c in claims)]
+        """Pendulum's claims (a)-(g), the other environments', then the open problems', in the report's order."""
+        return [*self.claims, *(c for _, _, claims in self.parts for c in claims), *self.open_claims]
 
 
 def evaluate_scale(profile: str, seeds: list[int], results: str | Path | None = None,
@@ -99,7 +101,8 @@ def evaluate_scale(profile: str, seeds: list[int], results: str | Path | None = 
     for c in claims:
         gate_on_seeds(c)
     return ScaleReport(profile, seeds, loaded, controls, claims,
-                       env_claims.evaluate_parts(profile, seeds, results, shipped))
+                       env_claims.evaluate_parts(profile, seeds, results, shipped),
+                       open_problems.open_problem_claims(profile, seeds, open_problems.result_stores(results, shipped)))
 
 
 def verdict_table(scales: Sequence[ScaleReport]) -> list[str]:
@@ -189,6 +192,8 @@ def build_report(profiles: Sequence[str] | str, seeds: Mapping[str, list[int]] |
         out += _scale_sections(sc)
     for sc in scales:
         out += env_claims.part_sections(sc.profile, sc.parts)
+    out += open_problems.part_sections([(sc.profile, sc.open_claims) for sc in scales],
+                                       open_problems.result_stores(results, shipped))
     out += ["## Deviations", "", *deviations_summary(), ""]
     return "\n".join(out)
 

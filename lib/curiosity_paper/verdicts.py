@@ -27,6 +27,7 @@ from curiosity_paper.context import (
 from curiosity_paper.labels import buffer_label
 from curiosity_paper.views import (
     read_reported,
+    synthetic_composition,
     task_labels,
 )
 from curiosity_replay.algos.buffers import PAPER_BUFFERS
@@ -176,6 +177,17 @@ def snapshot_evenness(runs: SettingRuns, step: int) -> dict[str, tuple[float, fl
 def segment_tasks(cfg: RunConfig) -> list[int]:
     """Task id of every segment of a piecewise (prolonged / frequent) schedule."""
     return list(cfg.schedule.segment_tasks)  # type: ignore[attr-defined]
+
+
+def oracle_evenness(cfg: RunConfig) -> float:
+    """Evenness at T of the ``oracle`` (HRBTS told the true boundaries, fed the schedule with no learner,
+    :func:`curiosity_paper.views.synthetic_composition`) over the tasks seen before T: the reference for
+    HRBTS's evenness in a piecewise setting."""
+    T = cfg.total_steps
+    final = synthetic_composition(cfg, "oracle").query("step == @T")
+    seen = sorted({t for c, t in zip(cfg.schedule.change_points, segment_tasks(cfg), strict=True) if c < T})
+    shares = final.set_index("task")["share"].reindex(seen, fill_value=0.0).to_numpy()
+    return float(metrics.evenness(shares, len(seen)))
 
 
 PHASE_STATS = ("mean", "end")

@@ -1,0 +1,320 @@
+"""The paper's two open problems of HRBTS (paper §5.1), measured in live runs beside the paper's HRBTS.
+
+1. "The HRBTS buffer in its form requires a large amount of hyper-parameter tuning in order to find accurate
+   task boundaries." HRBTS with the scale-free log-shift separator (``detector.kind = "logshift"``, one
+   setting for every stream: :class:`curiosity_replay.algos.shift_detector.LogShiftDetector`) is trained
+   beside the shipped HRBTS runs with the paper's SNR rule and its tuned (n, k, m), same seeds:
+   (x1) on Pendulum prolonged it places every change point once and nothing else, on every seed;
+   (x2) on Pendulum sine it detects fewer boundaries than the SNR rule (paired by seed, none more);
+   (x3) on Pendulum prolonged the swap leaves what the runs show unchanged: the evenness at T and the
+   mean return over the test tasks and the whole run differ from the SNR HRBTS's by an amount whose 95 %
+   interval over seeds (paired differences) contains 0.
+2. "When a single task is encountered multiple times it would result in allocating multiple sub-buffers
+   for a single task." HRBTS with task similarity (``detector.task_similarity = true``): (y1) on Pendulum frequent
+   its evenness at T is above HRBTS's (interval of the paired difference above 0), the oracle's (HRBTS
+   told the true boundaries) beside it; (y2) it ends with as many sub-reservoirs as true tasks (3) on
+   every seed; (y3) on Pendulum prolonged, where no task recurs, it keeps HRBTS's sub-reservoir count on
+   every seed and its evenness at T within noise.
+
+Every claim is ``not evaluated`` until its runs exist, ``inconclusive`` with fewer than
+:data:`~curiosity_paper.verdicts.MIN_SEEDS` paired seeds, and otherwise holds or does not by the rule stated.
+The offline replay of every recorded stream (:mod:`curiosity_paper.separators`) comes first in the part.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from curiosity_paper.separators import MAX_LATENCY, goals, load_streams, render, run_detectors, score
+from curiosity_paper.verdicts import FAILS, HOLDS, MIN_SEEDS, NOT_RUN, UNCLEAR, Claim, ci, fmt_ci, oracle_evenness
+from curiosity_replay import paths
+from curiosity_replay.algos.shift_detector import DEFAULT_ARL, threshold
+from curiosity_replay.analysis import metrics
+from curiosity_replay.experiments.config import RunConfig, load_config
+from curiosity_replay.experiments.results import ResultsStore, StoredRun, run_id
+
+#: The live variants of HRBTS: label -> the config overrides that make it.
+LOGSHIFT: dict[str, Any] = {"detector.kind": "logshift"}
+SIMILARITY: dict[str, Any] = {"detector.task_similarity": True}
+
+
+@dataclass
+class Arm:
+    """The existing runs of one HRBTS configuration (the paper's, or a variant's overrides) at one setting.
+
+    ``evals``, ``comp`` and ``detector`` are the runs' tables stacked, with columns ``buffer`` (= ``label``)
+    and ``seed`` added; ``subreservoirs`` is each seed's final sub-reservoir count (boundaries table).
+    """
+
+    label: str
+    cfg: RunConfig
+    seeds: list[int] = field(default_factory=list)
+    evals: pd.DataFrame = field(default_factory=pd.DataFrame)
+    comp: pd.DataFrame = field(default_factory=pd.DataFrame)
+    detector: pd.DataFrame = field(default_factory=pd.DataFrame)
+    subreservoirs: dict[int, int] = field(default_factory=dict)
+
+
+def _find(stores: Sequence[Path], rid: str) -> StoredRun | None:
+    for root in stores:
+        store = ResultsStore(root)
+        if store.is_complete(rid):
+            return store.load(rid)
+    return None
+
+
+def load_arm(setting: str, profile: str, seeds: Sequence[int], stores: Sequence[Path],
+             overrides: Mapping[str, Any] | None = None, label: str = "hrbts", env: str = "pendulum") -> Arm:
+    """The HRBTS runs of (``env``, ``setting``, ``profile``, ``overrides``) that one of ``stores`` holds.
+
+    Raises:
+        ValueError: an override that the configuration refuses (an option this checkout lacks).
+    """
+    cfg = load_config(env, setting, profile, dict(overrides) if overrides else None)
+    as_dict = cfg.to_dict()
+    arm = Arm(label, cfg)
+    parts: dict[str, list[pd.DataFrame]] = {"eval": [], "composition": [], "detector": []}
+    for seed in seeds:
+        run = _find(stores, run_id(as_dict, "hrbts", int(seed)))
+        if run is None:
+            continue
+        arm.seeds.append(int(seed))
+        for name, frames in parts.items():
+            frames.append(run.table(name).assign(buffer=label, seed=int(seed)))
+        bounds = run.table("boundaries")
+        arm.subreservoirs[int(seed)] = int(bounds["n_subreservoirs"].iloc[-1]) if len(bounds) else 1
+    if arm.seeds:
+        arm.evals, arm.comp, arm.detector = (pd.concat(parts[k], ignore_index=True) for k in parts)
+    return arm
+
+
+def evenness_at_t(arm: Arm) -> dict[int, float]:
+    """Per seed, the evenness of the non-FIFO part at T (SPEC §7 item 6) against the true segments."""
+    sched = arm.cfg.schedule
+    if not sched.change_points:  # sine: no segments to be even over
+        return {}
+    pairs = list(zip(sched.change_points, sched.segment_tasks, strict=True))  # type: ignore[attr-defined]
+    even = metrics.evenness_table(arm.comp, pairs, view="non_fifo")
+    at = even[even["step"] == arm.cfg.total_steps]
+    return {int(s): float(e) for s, e in zip(at["seed"], at["evenness"], strict=True)}
+
+
+def mean_return(arm: Arm) -> dict[int, float]:
+    """Per seed, the mean evaluation return over the three test tasks and every evaluation of the run."""
+    curve = metrics.eval_curve(arm.evals)
+    return {int(s): float(g["return"].mean()) for s, g in curve.groupby("seed")}
+
+
+def detections(arm: Arm) -> dict[int, dict[str, Any]]:
+    """Per seed, :func:`curiosity_paper.separators.score` of the run's recorded boundaries (the triggering
+    transitions' steps) against the schedule's change points after step 0."""
+    cps = [int(c) for c in arm.cfg.schedule.change_points if int(c) > 0]
+    out = {}
+    for seed, g in arm.detector.groupby("seed"):
+        steps = g.loc[g["boundary"].to_numpy(bool), "step"].astype(int).tolist()
+        out[int(seed)] = score(steps, cps, len(g))
+    return out
+
+
+def paired(a: Mapping[int, float], b: Mapping[int, float]) -> np.ndarray:
+    """``a[s] - b[s]`` over the seeds both hold, in seed order."""
+    return np.array([a[s] - b[s] for s in sorted(set(a) & set(b))], dtype=np.float64)
+
+
+def difference_verdict(diff: np.ndarray, want: str) -> tuple[str, str]:
+    """(verdict, evidence line) for paired differences: ``want="zero"`` holds when the 95 % interval
+    contains 0 and fails when it excludes it; ``want="positive"`` holds when it lies above 0, fails when it
+    lies at or below 0 (no seed's resample improves), and is inconclusive when it straddles 0."""
+    if len(diff) == 0:
+        return NOT_RUN, "no paired seeds"
+    m, lo, hi = ci(diff)
+    text = f"paired difference over {len(diff)} seeds: {fmt_ci(m, lo, hi, digits=3)}"
+    if len(diff) < MIN_SEEDS:
+        return UNCLEAR, text
+    if want == "zero":
+        return (HOLDS if lo <= 0.0 <= hi else FAILS), text
+    return (HOLDS if lo > 0 else FAILS if hi <= 0 else UNCLEAR), text
+
+
+def _per_seed_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> list[str]:
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
+            *("| " + " | ".join(map(str, r)) + " |" for r in rows)]
+
+
+def _lacks(claim: Claim, *arms: Arm) -> bool:
+    """True (and the claim says which) when an arm has no run: the claim is not evaluated."""
+    absent = [a.label for a in arms if not a.seeds]
+    if absent:
+        claim.evidence.append(f"Not evaluated: no runs yet of {', '.join(absent)}.")
+    return bool(absent)
+
+
+def claim_x1(live: Arm, paper: Arm) -> Claim:
+    """(x1) Every change point of Pendulum prolonged found once, nothing else, on every seed."""
+    c = Claim("x1", "Live, HRBTS with the log-shift separator places every change point of Pendulum prolonged "
+                    "once and no other boundary, on every seed.")
+    if _lacks(c, live, paper):
+        return c
+    ours, theirs = detections(live), detections(paper)
+    exact = [s for s, r in ours.items() if r["recall"] == 1 and r["precision"] == 1]
+    c.verdict = FAILS if len(exact) < len(ours) else HOLDS if len(ours) >= MIN_SEEDS else UNCLEAR
+    rows = [(s, theirs.get(s, {}).get("detections", "–"), ours[s]["detections"], f"{ours[s]['true']} / "
+             f"{ours[s]['change_points']}", ours[s]["worst_latency"], theirs.get(s, {}).get("worst_latency", "–"))
+            for s in sorted(ours)]
+    c.evidence += [f"Exact on {len(exact)} of {len(ours)} seeds (true = first detection within 2 000 steps of a "
+                   "change point):", "", *_per_seed_table(
+                       ("seed", "SNR detections", "log-shift detections", "log-shift true / change points",
+                        "log-shift worst latency", "SNR worst latency"), rows)]
+    return c
+
+
+def claim_x2(live: Arm, paper: Arm) -> Claim:
+    """(x2) Fewer detections than the SNR rule on Pendulum sine: fewer in total, none more on a seed."""
+    c = Claim("x2", "Live on Pendulum sine, HRBTS with the log-shift separator detects fewer task boundaries "
+                    "than with the paper's SNR rule (paired by seed: fewer in total, more on none).")
+    if _lacks(c, live, paper):
+        return c
+    ours, theirs = detections(live), detections(paper)
+    both = sorted(set(ours) & set(theirs))
+    more = [s for s in both if ours[s]["detections"] > theirs[s]["detections"]]
+    total_ours = sum(ours[s]["detections"] for s in both)
+    total_theirs = sum(theirs[s]["detections"] for s in both)
+    if more or total_ours >= total_theirs:
+        c.verdict = FAILS if both else NOT_RUN
+    else:
+        c.verdict = HOLDS if len(both) >= MIN_SEEDS else UNCLEAR
+    c.evidence += [f"Detections over {len(both)} paired seeds: log-shift {total_ours}, SNR {total_theirs}:", "",
+                   *_per_seed_table(("seed", "SNR", "log-shift"),
+                                    [(s, theirs[s]["detections"], ours[s]["detections"]) for s in both])]
+    return c
+
+
+def claim_x3(live: Arm, paper: Arm) -> Claim:
+    """(x3) On prolonged, evenness at T and the mean return unchanged within the seeds' spread."""
+    c = Claim("x3", "Live on Pendulum prolonged, swapping the SNR rule for the log-shift separator leaves "
+                    "the evenness at T and the mean return over the test tasks unchanged (paired 95 % "
+                    "intervals contain 0).")
+    if _lacks(c, live, paper):
+        return c
+    verdicts = []
+    for what, measure, digits in (("evenness at T", evenness_at_t, 3), ("mean return", mean_return, 1)):
+        a, b = measure(live), measure(paper)
+        verdict, line = difference_verdict(paired(a, b), "zero")
+        verdicts.append(verdict)
+        ours_ci, theirs_ci = ci(list(a.values())), ci(list(b.values()))
+        c.evidence.append(f"- {what}: log-shift {fmt_ci(*ours_ci, digits=digits)}, SNR "
+                          f"{fmt_ci(*theirs_ci, digits=digits)}; {line} ({verdict}).")
+    c.verdict = FAILS if FAILS in verdicts else HOLDS if all(v == HOLDS for v in verdicts) else UNCLEAR
+    return c
+
+
+def claim_y1(live: Arm, paper: Arm) -> Claim:
+    """(y1) Frequent: task similarity lifts HRBTS's evenness at T (the oracle's beside it)."""
+    c = Claim("y1", "Live on Pendulum frequent, HRBTS with task similarity keeps a more even composition at T "
+                    "than HRBTS (paired interval above 0), towards the oracle's.")
+    if _lacks(c, live, paper):
+        return c
+    a, b = evenness_at_t(live), evenness_at_t(paper)
+    c.verdict, line = difference_verdict(paired(a, b), "positive")
+    oracle_even = oracle_evenness(paper.cfg)
+    c.evidence += [f"- evenness at T: with similarity {fmt_ci(*ci(list(a.values())), digits=3)}, HRBTS "
+                   f"{fmt_ci(*ci(list(b.values())), digits=3)}, oracle {oracle_even:.3f}; {line}."]
+    return c
+
+
+def claim_y2(live: Arm) -> Claim:
+    """(y2) Frequent: as many sub-reservoirs as true tasks at the end, on every seed."""
+    c = Claim("y2", "Live on Pendulum frequent, HRBTS with task similarity ends with one sub-reservoir per "
+                    "true task (3) on every seed.")
+    if _lacks(c, live):
+        return c
+    true_tasks = len(set(live.cfg.schedule.segment_tasks))  # type: ignore[attr-defined]
+    counts = live.subreservoirs
+    c.verdict = (FAILS if any(n != true_tasks for n in counts.values())
+                 else HOLDS if len(counts) >= MIN_SEEDS else UNCLEAR)
+    c.evidence += [f"Sub-reservoirs at T per seed against {true_tasks} true tasks:", "",
+                   *_per_seed_table(("seed", "sub-reservoirs"), sorted(counts.items()))]
+    return c
+
+
+def claim_y3(live: Arm, paper: Arm) -> Claim:
+    """(y3) Prolonged: the same sub-reservoir count as HRBTS on every seed, evenness at T within noise."""
+    c = Claim("y3", "Live on Pendulum prolonged, where no task recurs, HRBTS with task similarity keeps HRBTS's "
+                    "sub-reservoir count on every seed and its evenness at T (paired interval contains 0).")
+    if _lacks(c, live, paper):
+        return c
+    both = sorted(set(live.subreservoirs) & set(paper.subreservoirs))
+    same = all(live.subreservoirs[s] == paper.subreservoirs[s] for s in both)
+    verdict, line = difference_verdict(paired(evenness_at_t(live), evenness_at_t(paper)), "zero")
+    c.verdict = FAILS if not same or verdict == FAILS else verdict
+    c.evidence += [f"- evenness at T: {line} ({verdict}).", "",
+                   *_per_seed_table(("seed", "HRBTS sub-reservoirs", "with similarity"),
+                                    [(s, paper.subreservoirs[s], live.subreservoirs[s]) for s in both])]
+    return c
+
+
+def result_stores(results: str | Path | None = None, shipped: str | Path | None = None) -> list[Path]:
+    """The folders the part reads, shipped first: ``shipped`` (default ``paper/results/``) and ``results``
+    (default the local cache); relative paths are taken from the checkout root."""
+    return [paths.resolve(shipped) if shipped is not None else paths.shipped_results_dir(),
+            paths.resolve(results) if results is not None else paths.results_dir()]
+
+
+def offline_table(stores: Sequence[Path]) -> list[str]:
+    """The replay of every recorded HRBTS stream in ``stores`` (:mod:`curiosity_paper.separators`) as
+    Markdown, with the goals of the scale-free separator; what ``python -m benchmarks detectors`` prints."""
+    streams, seen = [], set()
+    for root in (Path(r) for r in stores):
+        for s in load_streams(root) if root.is_dir() else []:
+            if s["run_id"] not in seen:  # a run in two stores is one stream
+                seen.add(s["run_id"])
+                streams.append(s)
+    if not streams:
+        return ["No HRBTS run with a detector trace yet."]
+    result = run_detectors(streams, DEFAULT_ARL, MAX_LATENCY)
+    result.update({"arl": DEFAULT_ARL, "threshold": threshold(DEFAULT_ARL), "max_latency": MAX_LATENCY})
+    result["goals"] = goals(result["rows"])
+    return render(result).splitlines()
+
+
+def open_problem_claims(profile: str, seeds: Sequence[int], stores: Sequence[Path]) -> list[Claim]:
+    """Claims (x1)-(x3) and (y1)-(y3) at ``profile`` from the runs in ``stores`` (the first holding a run wins)."""
+    def arm(setting: str, overrides: Mapping[str, Any] | None, label: str) -> Arm | None:
+        try:
+            return load_arm(setting, profile, seeds, stores, overrides, label)
+        except ValueError:  # an option this checkout does not have: its claims are not evaluated
+            return None
+
+    paper = {s: load_arm(s, profile, seeds, stores) for s in ("prolonged", "frequent", "sine")}
+    shift = {s: arm(s, LOGSHIFT, "hrbts (log-shift)") for s in ("prolonged", "sine")}
+    similar = {s: arm(s, SIMILARITY, "hrbts (task similarity)") for s in ("prolonged", "frequent")}
+    empty = {s: Arm("hrbts (task similarity)", paper[s].cfg) for s in similar}
+    sim = {s: similar[s] or empty[s] for s in similar}
+    shift_p = shift["prolonged"] or Arm("hrbts (log-shift)", paper["prolonged"].cfg)
+    shift_s = shift["sine"] or Arm("hrbts (log-shift)", paper["sine"].cfg)
+    return [claim_x1(shift_p, paper["prolonged"]), claim_x2(shift_s, paper["sine"]),
+            claim_x3(shift_p, paper["prolonged"]), claim_y1(sim["frequent"], paper["frequent"]),
+            claim_y2(sim["frequent"]), claim_y3(sim["prolonged"], paper["prolonged"])]
+
+
+def part_sections(scales: Sequence[tuple[str, list[Claim]]], stores: Sequence[Path]) -> list[str]:
+    """The report's part on the open problems: the offline replay, then each scale's live claims."""
+    out = ["## Beyond the paper: the two open problems of HRBTS (paper §5.1)", "",
+           "The paper leaves two problems of HRBTS open: its separator needs (n, k, m) tuned per environment, and "
+           "a task that recurs opens a sub-reservoir per visit. The log-shift separator "
+           "(`detector.kind = \"logshift\"`, one setting for every stream) and task similarity "
+           "(`detector.task_similarity = true`) answer them; first offline, on every recorded curiosity stream "
+           "(`python -m benchmarks detectors` prints the same table), then in live runs beside HRBTS.", "",
+           "### Offline: every recorded stream through both separators", "", *offline_table(stores), ""]
+    for i, first in enumerate(scales[0][1] if scales else []):
+        out += [f"### ({first.key}) {first.text}", ""]
+        for profile, claims in scales:
+            out += [f"#### At the `{profile}` profile: **{claims[i].verdict}**", "",
+                    *(claims[i].evidence or ["No runs yet."]), ""]
+    return out

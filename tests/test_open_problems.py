@@ -1,0 +1,79 @@
+"""The open problems' live claims (curiosity_paper.open_problems) on the shipped HRBTS runs, where the answer
+is known: an arm compared with itself changes nothing, the SNR rule is exact on Pendulum prolonged, and the
+paper's HRBTS opens a sub-reservoir per burst on Pendulum frequent."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from curiosity_paper import open_problems as op
+from curiosity_paper.verdicts import FAILS, HOLDS, NOT_RUN, UNCLEAR
+from curiosity_replay.paths import shipped_results_dir
+
+SEEDS = [0, 1, 2]
+
+
+@pytest.fixture(scope="module")
+def stores():
+    root = shipped_results_dir()
+    if not root.is_dir():
+        pytest.skip("no shipped results (paper/results/) beside this installation")
+    return [root]
+
+
+@pytest.fixture(scope="module")
+def paper_arms(stores):
+    arms = {s: op.load_arm(s, "quick", SEEDS, stores) for s in ("prolonged", "frequent", "sine")}
+    for setting, arm in arms.items():
+        assert arm.seeds == SEEDS, f"the shipped quick HRBTS {setting} runs are seeds 0-2"
+    return arms
+
+
+def test_the_snr_rule_is_exact_on_prolonged_so_x1_holds_for_it(paper_arms) -> None:
+    arm = paper_arms["prolonged"]
+    scores = op.detections(arm)
+    assert all(s["recall"] == 1 and s["precision"] == 1 for s in scores.values())
+    assert op.claim_x1(arm, arm).verdict == HOLDS
+
+
+def test_an_arm_against_itself(paper_arms) -> None:
+    sine, pro, freq = paper_arms["sine"], paper_arms["prolonged"], paper_arms["frequent"]
+    assert op.claim_x2(sine, sine).verdict == FAILS  # not fewer detections than itself
+    assert op.claim_x3(pro, pro).verdict == HOLDS  # every paired difference is 0
+    assert op.claim_y3(pro, pro).verdict == HOLDS
+    y1 = op.claim_y1(freq, freq)
+    assert y1.verdict == FAILS  # a zero difference is not above 0 (the interval is degenerate at 0)
+    assert "oracle" in " ".join(y1.evidence)
+
+
+def test_the_papers_hrbts_opens_a_sub_reservoir_per_burst_on_frequent(paper_arms) -> None:
+    arm = paper_arms["frequent"]
+    assert min(arm.subreservoirs.values()) > 3
+    assert op.claim_y2(arm).verdict == FAILS
+
+
+def test_missing_live_runs_are_not_evaluated(stores, paper_arms) -> None:
+    claims = op.open_problem_claims("quick", SEEDS, [stores[0] / "no-such-folder"])
+    assert [c.key for c in claims] == ["x1", "x2", "x3", "y1", "y2", "y3"]
+    assert all(c.verdict == NOT_RUN for c in claims)
+    empty = op.Arm("hrbts (log-shift)", paper_arms["prolonged"].cfg)
+    assert op.claim_x1(empty, paper_arms["prolonged"]).verdict == NOT_RUN
+
+
+def test_difference_rules() -> None:
+    assert op.difference_verdict(np.array([]), "zero")[0] == NOT_RUN
+    assert op.difference_verdict(np.array([0.2]), "zero")[0] == UNCLEAR  # one seed decides nothing
+    assert op.difference_verdict(np.array([-0.1, 0.05, 0.1]), "zero")[0] == HOLDS
+    assert op.difference_verdict(np.array([0.2, 0.3, 0.25]), "zero")[0] == FAILS
+    assert op.difference_verdict(np.array([0.2, 0.3, 0.25]), "positive")[0] == HOLDS
+    assert op.difference_verdict(np.array([-0.2, -0.3, -0.25]), "positive")[0] == FAILS
+    assert op.difference_verdict(np.array([-0.2, 0.3, 0.25]), "positive")[0] == UNCLEAR
+
+
+def test_the_offline_table_reads_every_recorded_stream_once(stores) -> None:
+    lines = op.offline_table([stores[0], stores[0]])
+    text = "\n".join(lines)
+    assert "reproduces the recorded detections exactly on" in text
+    rows = [line for line in lines if line.startswith("| pendulum | prolonged | quick | 0 |")]
+    assert len(rows) == 2  # one per detector, the duplicate store read once
