@@ -109,6 +109,7 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
                    executed=(paths.resolve(executed) if executed is not None
                              else profile_figures_dir(FIGURES_DIR / "executed", profile) if figures is None
                              else None))
+    assert batch.executed is not None  # set by _Batch.__post_init__
     batch.executed.mkdir(parents=True, exist_ok=True)
     out = BatchResult()
     out.trained = missing == "train"

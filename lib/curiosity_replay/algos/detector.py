@@ -275,6 +275,10 @@ class SNRDetector:
 
         Raises:
             ValueError: if ``value`` is NaN or infinite; the detector state is left unchanged.
+
+        This is a hot path, inlined on purpose: HRBTS offers every transition it keeps, once per env step, so the
+        window update, the rolling moments and the test stay in one body with the state read into locals (a
+        Python call per step for each part would cost more than the arithmetic it does).
         """
         x = float(value)
         if x - x != 0.0:  # NaN or ±inf (x - x is NaN for both); cheaper than math.isfinite

@@ -206,6 +206,50 @@ def _as_numeric(name: str, value: Any, allow_bool: bool = False) -> np.ndarray:
     return arr
 
 
+def _check_ids(task_arr: np.ndarray, step_arr: np.ndarray) -> None:
+    """``task`` and ``step`` hold integers: step in [0, 2**63 - 1] (int64), task an int16 id >= 0.
+
+    Raises:
+        ValueError: naming the field and the range it must lie in.
+    """
+    for name, arr in (("task", task_arr), ("step", step_arr)):
+        if arr.dtype.kind == "f" and not (np.isfinite(arr).all() and np.array_equal(arr, np.round(arr))):
+            raise ValueError(f"{name} must hold integers; got {arr!r}")
+    if (step_arr < 0).any():
+        raise ValueError("step must be >= 0 (the global env step index)")
+    # A float is compared with 2**63 itself: 2**63 - 1 rounds up to 2**63 as a float.
+    if (step_arr >= 2.0**63).any() if step_arr.dtype.kind == "f" else (step_arr > _STEP_MAX).any():
+        raise ValueError(f"step must be <= {_STEP_MAX} (it is stored as int64)")
+    info = np.iinfo(np.int16)
+    if (task_arr < 0).any() or (task_arr > info.max).any():
+        raise ValueError(f"task must be an integer id in [0, {info.max}]; got {task_arr!r}")
+
+
+def _to_storage_floats(obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray, reward: np.ndarray,
+                       param: np.ndarray | None, k: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The float32 fields of a batch of ``k``, cast and then checked finite; ``param`` (``None``: NaN rows).
+
+    Raises:
+        ValueError: a field holds NaN or inf, or a value beyond float32.
+    """
+    # Cast first, then check: a float64 beyond float32 is stored as inf, so it is refused as make_row refuses it
+    # (the overflow warning of the cast is silenced because the refusal says it). The scalar fields reward and
+    # param go through float64 as make_row's float() does, so a large integer is rounded the same way (an
+    # int64 cast straight to float32 can round differently from one rounded to float64 first).
+    with np.errstate(over="ignore"):
+        learning = {"obs": obs.astype(np.float32), "action": action.astype(np.float32),
+                    "next_obs": next_obs.astype(np.float32), "reward": reward.astype(np.float64).astype(np.float32)}
+        param32 = (np.full(k, np.nan, np.float32) if param is None
+                   else param.astype(np.float64).astype(np.float32))
+    for name, arr in learning.items():
+        if not np.isfinite(arr).all():
+            raise ValueError(f"{name} holds NaN or inf (or values beyond float32); every stored value must be finite")
+    if param is not None and not np.isfinite(param32).all():
+        raise ValueError("param holds NaN or inf (or values beyond float32); it must be finite in float32 "
+                         "(pass param=None if there is none)")
+    return learning, param32
+
+
 def make_transitions(
     obs_dim: int,
     act_dim: int,
@@ -263,39 +307,16 @@ def make_transitions(
         raise ValueError("terminated must be boolean (or 0/1); got other values")
     task_arr = per_row("task", task)
     step_arr = per_row("step", step)
-    for name, arr in (("task", task_arr), ("step", step_arr)):
-        if arr.dtype.kind == "f" and not (np.isfinite(arr).all() and np.array_equal(arr, np.round(arr))):
-            raise ValueError(f"{name} must hold integers; got {arr!r}")
-    if (step_arr < 0).any():
-        raise ValueError("step must be >= 0 (the global env step index)")
-    # A float is compared with 2**63 itself: 2**63 - 1 rounds up to 2**63 as a float.
-    if (step_arr >= 2.0**63).any() if step_arr.dtype.kind == "f" else (step_arr > _STEP_MAX).any():
-        raise ValueError(f"step must be <= {_STEP_MAX} (it is stored as int64)")
-    info = np.iinfo(np.int16)
-    if (task_arr < 0).any() or (task_arr > info.max).any():
-        raise ValueError(f"task must be an integer id in [0, {info.max}]; got {task_arr!r}")
+    _check_ids(task_arr, step_arr)
     if curiosity is None:
         cur_arr = np.full(k, np.nan)
     else:
         cur_arr = per_row("curiosity", curiosity)
         if not np.isfinite(cur_arr).all():
             raise ValueError("curiosity must be finite; got NaN or inf (pass curiosity=None if it was not computed)")
-    # Cast first, then check: a float64 beyond float32 is stored as inf, so it is refused as make_row refuses it
-    # (the overflow warning of the cast is silenced because the refusal says it). The scalar fields reward and
-    # param go through float64 as make_row's float() does, so a large integer is rounded the same way (an
-    # int64 cast straight to float32 can round differently from one rounded to float64 first).
-    with np.errstate(over="ignore"):
-        learning = {"obs": obs_arr.reshape(k, obs_dim).astype(np.float32), "action": action_arr.astype(np.float32),
-                    "next_obs": next_obs_arr.astype(np.float32),
-                    "reward": reward_arr.astype(np.float64).astype(np.float32)}
-        param32 = (np.full(k, np.nan, np.float32) if param is None
-                   else per_row("param", param).astype(np.float64).astype(np.float32))
-    for name, arr in learning.items():
-        if not np.isfinite(arr).all():
-            raise ValueError(f"{name} holds NaN or inf (or values beyond float32); every stored value must be finite")
-    if param is not None and not np.isfinite(param32).all():
-        raise ValueError("param holds NaN or inf (or values beyond float32); it must be finite in float32 "
-                         "(pass param=None if there is none)")
+    param_arr = None if param is None else per_row("param", param)
+    learning, param32 = _to_storage_floats(obs_arr.reshape(k, obs_dim), action_arr, next_obs_arr, reward_arr,
+                                           param_arr, k)
     return Transitions(
         obs=learning["obs"],
         action=learning["action"],
