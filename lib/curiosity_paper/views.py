@@ -241,7 +241,7 @@ def thin_trace(trace: pd.DataFrame, max_rows: int = 5000) -> pd.DataFrame:
 def seed_counts(runs: pd.DataFrame) -> str:
     """The seeds behind a figure or table, per buffer, for its title, so a title states the real count.
 
-    ``runs`` is the index of :meth:`~curiosity_paper.reproduce.ArtifactContext.ensure_runs` (columns
+    ``runs`` is the index of :meth:`~curiosity_paper.context.ArtifactContext.ensure_runs` (columns
     buffer, seed). Gives ``"3 seeds per buffer"`` when every buffer has the same count, else the count of
     each, e.g. ``"seeds per buffer: FIFO 3, HRB 2"``.
 
