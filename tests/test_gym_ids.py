@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -15,6 +16,8 @@ from gymnasium.utils.env_checker import check_env
 from curiosity_replay.tasks.envs import SCHEDULED_IDS
 from curiosity_replay.tasks.scheduled import ScheduledEnv
 from curiosity_replay.tasks.schedules import SETTINGS_BY_ENV, make_schedule
+
+README = Path(__file__).resolve().parents[1] / "README.md"
 
 # Run in a fresh interpreter that never imports curiosity_replay itself: what a user gets after installing.
 FRESH = textwrap.dedent("""
@@ -66,6 +69,36 @@ def test_make_works_in_a_fresh_interpreter_from_the_installed_entry_point():
     assert out["types"] == ["ScheduledEnv"]
     assert out["task_ids"] == [make_schedule(env, setting).task_id(0) for env, setting in pairs]
 
+
+# What the README says of the id forms on the pinned Gymnasium, checked in an interpreter that imports nothing
+# of this package: the "curiosity_replay:" form works, the bare id is Gymnasium's own namespace error.
+FORMS = textwrap.dedent("""
+    import json, sys
+    import gymnasium as gym
+    out = {}
+    for gym_id in sys.argv[1:]:
+        try:
+            env = gym.make(gym_id)
+            out[gym_id] = ["ok", type(env).__name__]
+        except Exception as err:
+            out[gym_id] = [type(err).__name__, str(err)]
+    print(json.dumps(out))
+""")
+
+
+def test_which_id_forms_work_in_a_fresh_interpreter_as_the_readme_says():
+    bare = SCHEDULED_IDS[("pendulum", "prolonged")]
+    prefixed = "curiosity_replay:" + bare
+    proc = subprocess.run([sys.executable, "-c", FORMS, bare, prefixed], capture_output=True, text=True, timeout=300,
+                          cwd="/")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out[prefixed] == ["ok", "ScheduledEnv"]
+    if hasattr(gym.envs.registration, "load_plugin_envs"):  # Gymnasium < 1.0 loads the entry point itself
+        assert out[bare] == ["ok", "ScheduledEnv"]
+    else:
+        assert out[bare][0] == "NamespaceNotFound" and "Namespace curiosity_replay not found" in out[bare][1]
+        assert "Namespace curiosity_replay not found" in README.read_text()
 
 # check_env advises checking env.unwrapped; the ids are wrappers by design (the schedule lives in them).
 @pytest.mark.filterwarnings("ignore:.*different from the unwrapped version")

@@ -23,6 +23,7 @@ RANKS = {
     "curiosity_replay.paths": 0,
     "curiosity_replay.statecheck": 0,
     "curiosity_replay.validation": 0,
+    "curiosity_replay.extras": 0,
     "curiosity_replay.algos": 1,
     "curiosity_replay.tasks": 2,
     "curiosity_replay.analysis": 2,

@@ -1,10 +1,13 @@
 """The package installs from its wheel and works outside the repository.
 
-Builds the wheel (``pip wheel --no-deps --no-build-isolation``), installs it with ``--no-index`` into a
-fresh virtual environment whose only other path is the current environment's site-packages (for the
-dependencies: no registry needed; a path line in a .pth does not run that directory's own .pth files, so
-an editable install of the checkout there is invisible), and runs the ``curiosity-replay`` console script
-from a temporary directory, with neither the repository on the path nor as the working directory.
+Builds the wheel (``pip wheel --no-deps --no-build-isolation``), installs it as ``"<wheel>[sb3,experiments]"``
+(the SB3 adapter and the run machinery; pip checks that those extras' requirements are met) with
+``--no-index`` into a fresh virtual environment whose only other path is the current environment's
+site-packages (for the dependencies: no registry needed; a path line in a .pth does not run that
+directory's own .pth files, so an editable install of the checkout there is invisible), and runs the
+``curiosity-replay`` console script and the README's Stable-Baselines3 example (with its
+``CuriosityLogCallback``) from a temporary directory, with neither the repository on the path nor as the
+working directory.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ import zipfile
 from pathlib import Path
 
 import pytest
+
+from tests.test_sb3 import readme_example
 
 REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.integration
@@ -50,7 +55,8 @@ def installed(tmp_path_factory):
     # The dependencies: the site-packages this test runs in (pinned by environment.lock), not the package.
     (Path(site) / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     install = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-index", "-q",
-                              str(wheel)], capture_output=True, text=True, cwd=tmp, env=_clean_env(tmp))
+                              f"{wheel}[sb3,experiments]"], capture_output=True, text=True, cwd=tmp,
+                             env=_clean_env(tmp))
     assert install.returncode == 0, install.stdout + install.stderr  # pip also checks the declared dependencies
     work = tmp / "elsewhere"
     work.mkdir()
@@ -104,3 +110,34 @@ def test_console_script_runs_a_smoke_run_from_another_directory(installed):
                               env=_clean_env(work))
     # The default results folder when installed: results/ under the working directory (argparse wraps lines).
     assert helptext.returncode == 0 and str(work / "results") in "".join(helptext.stdout.split())
+
+
+
+#: Around the README example: count the callback's records, and say where the adapter was imported from.
+_BEFORE = """
+import curiosity_replay.integrations.sb3 as _adapter
+_records = []
+_record = _adapter.CuriosityLogCallback.record
+def _counted(self):
+    _records.append(self.num_timesteps)
+    _record(self)
+_adapter.CuriosityLogCallback.record = _counted
+"""
+_AFTER = """
+print("FROM", _adapter.__file__)
+print("RECORDS", _records)
+"""
+
+
+def test_readme_sb3_example_runs_from_the_installed_wheel(installed):
+    target, _, work = installed
+    example = work / "readme_sb3.py"
+    example.write_text(_BEFORE + readme_example() + _AFTER)
+    out = subprocess.run([str(target / "bin" / "python"), str(example)], capture_output=True, text=True, cwd=work,
+                         env=_clean_env(work), timeout=900)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    lines = dict(line.split(" ", 1) for line in out.stdout.splitlines() if line.startswith(("FROM ", "RECORDS ")))
+    assert Path(lines["FROM"]).is_relative_to(target), lines["FROM"]  # the wheel's adapter, not the checkout's
+    # CuriosityLogCallback(every=200) over the first 800 steps, and once more at the end of that training.
+    assert json.loads(lines["RECORDS"]) == [200, 400, 600, 800, 800]
+    assert (work / "hrbts.pkl").is_file()

@@ -26,6 +26,7 @@ from curiosity_replay.algos.curiosity import CuriosityEnsemble
 from curiosity_replay.algos.detector import SNRDetector, detect
 from curiosity_replay.algos.sac import SAC, SACConfig
 from curiosity_replay.experiments.config import RunConfig, load_config
+from curiosity_replay.extras import explain
 from curiosity_replay.tasks.envs import SCHEDULED_IDS, make_env
 from curiosity_replay.tasks.scheduled import ScheduledEnv
 from curiosity_replay.tasks.schedules import Schedule, make_schedule
@@ -47,7 +48,10 @@ def __getattr__(name: str) -> Any:
     module = ON_FIRST_USE.get(name)
     if module is None:
         raise AttributeError(f"module 'curiosity_replay' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
+    try:
+        value = getattr(importlib.import_module(module), name)
+    except ModuleNotFoundError as err:  # the run machinery is the extra "experiments"
+        raise explain(err, f"curiosity_replay.{name}") from err
     globals()[name] = value
     return value
 

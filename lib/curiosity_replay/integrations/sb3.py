@@ -57,11 +57,17 @@ from typing import Any, Literal, overload
 import numpy as np
 import torch
 from gymnasium import spaces
-from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.buffers import BaseBuffer, ReplayBuffer
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.type_aliases import ReplayBufferSamples
-from stable_baselines3.common.vec_env import VecEnv
+
+from curiosity_replay.extras import explain
+
+try:
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.buffers import BaseBuffer, ReplayBuffer
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.type_aliases import ReplayBufferSamples
+    from stable_baselines3.common.vec_env import VecEnv
+except ModuleNotFoundError as err:  # Stable-Baselines3 is the extra "sb3"
+    raise explain(err, "curiosity_replay.integrations.sb3 (the Stable-Baselines3 adapter)") from err
 
 from curiosity_replay.algos.buffers import BUFFER_NAMES, SampleInfo, make_buffer
 from curiosity_replay.algos.buffers.storage import Batch

@@ -46,6 +46,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.envs.registration import EnvSpec
 
+from curiosity_replay.extras import explain, missing_extra
 from curiosity_replay.tasks.schedules import (
     ENVS,
     EPISODE_STEPS,
@@ -484,7 +485,10 @@ class NonStationaryLocomotion(NonStationaryEnv):
         if task_value is None:
             task_value = TEST_VALUES[self.name][0]
         self._validate_value(task_value)  # before building anything
-        env = gym.make(self.gym_id, render_mode=render_mode)
+        try:
+            env = gym.make(self.gym_id, render_mode=render_mode)
+        except gym.error.DependencyNotInstalled as err:  # Gymnasium's MuJoCo envs without mujoco
+            raise missing_extra("mujoco", f"the {self.name} env ({self.gym_id})") from err
         model = env.unwrapped.model  # type: ignore[attr-defined]
         # Found once through each actuator's joint; set_task is then one vectorised write (the sine
         # setting calls it every step).
@@ -569,7 +573,10 @@ class NonStationaryMetaWorld(NonStationaryEnv):
                 (None: unseeded). The action space is seeded with ``seed``.
             render_mode: passed to every underlying ``gymnasium.make``.
         """
-        import metaworld  # noqa: F401  (registers the "Meta-World/..." ids; needs `packaging`)
+        try:
+            import metaworld  # noqa: F401  (registers the "Meta-World/..." ids; needs `packaging`)
+        except ModuleNotFoundError as err:
+            raise explain(err, "the metaworld env") from err
 
         self._mw_seed = _check_seed(seed)
         self._render_mode = render_mode
