@@ -52,6 +52,7 @@ WITHOUT_EXTRAS = textwrap.dedent("""
     out["hopper"] = error_of(lambda: curiosity_replay.make_env("hopper", 0.75))
     out["metaworld"] = error_of(lambda: curiosity_replay.make_env("metaworld", 0))
     out["results"] = error_of(lambda: curiosity_replay.ResultsStore)
+    out["paper"] = error_of(lambda: importlib.import_module("curiosity_paper"))
     print(json.dumps(out))
 """)
 
@@ -76,7 +77,8 @@ def test_without_the_extras_the_buffers_work_and_the_rest_names_its_extra():
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["loaded"] == []
-    for key, extra in (("sb3", "sb3"), ("hopper", "mujoco"), ("metaworld", "metaworld"), ("results", "experiments")):
+    for key, extra in (("sb3", "sb3"), ("hopper", "mujoco"), ("metaworld", "metaworld"), ("results", "experiments"),
+                       ("paper", "paper")):
         kind, named, message = out[key]
         assert kind == "MissingExtraError" and named == extra, (key, out[key])
         assert f'pip install "{DIST}[{extra}]"' in message, message

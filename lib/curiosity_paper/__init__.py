@@ -15,3 +15,27 @@
 ``python -m curiosity_paper reproduce|report`` (and ``run`` / ``sweep``, forwarded to the library's CLI).
 The library never imports this package.
 """
+
+import importlib.util
+
+from curiosity_replay.extras import missing_extra
+
+#: What every module of the artifact reads or draws with: the ``paper`` extra (MuJoCo comes with it, but
+#: only the Hopper, Walker2d and Fig. 9 paths need it, and they name their own extra).
+PAPER_MODULES = ("pandas", "pyarrow", "matplotlib", "seaborn")
+
+
+def _require_paper_extra() -> None:
+    """Raise :class:`curiosity_replay.extras.MissingExtraError` naming the ``paper`` extra when one of
+    :data:`PAPER_MODULES` is not installed, before any submodule fails with a bare ``No module named``."""
+    for module in PAPER_MODULES:
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except (ModuleNotFoundError, ValueError):
+            found = False
+        if not found:
+            raise missing_extra(module, "the paper artifact (curiosity_paper)", extra="paper")
+
+
+_require_paper_extra()
+
