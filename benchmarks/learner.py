@@ -3,7 +3,12 @@ runs it) beside Stable-Baselines3's SAC, all measured in the same process on ``P
 
 Every engine runs the paper's configuration (SPEC §3.10, §3.11, §4.7): [256, 256] networks, batch 512,
 lr 3e-4, a uniform replay of 20 000 transitions, 1024 uniform-random warm-up steps, then one gradient
-update per env step. The timed part is the ``--steps`` steps after the warm-up. To be fair under a
+update per env step. Our engines are trained by the runs' own loop
+(:class:`~curiosity_replay.experiments.loop.TrainLoop`), so what is timed is what trains a run: the
+library's pendulum (``Pendulum-v1`` in the non-stationary wrapper, at length 1.0) and, as in a run, SAC
+updates from the first full batch on, also during the warm-up (SB3 starts at ``learning_starts``). The timed
+part is the ``--steps`` steps after the warm-up, where every engine acts with its policy and updates once
+per step. To be fair under a
 fluctuating machine load, the timed steps are split into ``--rounds`` slices and the engines take turns;
 the load that *other* processes put on the machine during each engine's slices is reported beside its
 rate. The update's arithmetic rate is set against a plain ``torch.matmul`` peak measured in the same run.
@@ -17,14 +22,17 @@ Recorded results (date, machine, command, numbers, commit) are in ``benchmarks/R
 the matrix-product FLOPs of one whole env step (act and update; with curiosity also the score and the
 ensemble step) over (the peak of the 512x256x256 float32 products, ``mm`` or ``bmm``, measured in the
 same run x the measured step time); ``step_ms_breakdown`` (and ``..._curiosity``), the milliseconds per
-timed step spent in env, act, buffer, update and curiosity; and ``targets``, the project's speed goals
-(:data:`TARGETS`), which the table prints beside the measured values. ``--device cuda`` runs every engine on the GPU
-(our SAC, our curiosity ensemble and SB3); there the breakdown charges queued device work to the part
-that next waits for the device (``act``).
+timed step spent in env, act, buffer, update and curiosity (the loop's
+:class:`~curiosity_replay.experiments.loop.PartTimer`: ``env`` includes the schedule, reset and bookkeeping,
+``curiosity`` the score with its logged details, the feed and the ensemble step); and ``targets``, the
+project's speed goals (:data:`TARGETS`), which the table prints beside the measured values.
+``--device cuda`` runs every engine on the GPU (our SAC, our curiosity ensemble and SB3); there the
+breakdown charges queued device work to the part that next waits for the device (``act``).
 
 Our engines store into the library's ``fifo`` buffer (:func:`~curiosity_replay.algos.buffers.make_buffer`),
 so ``buffer`` in the breakdown is what a run pays for its replay. The learning check that trains SAC on
-Pendulum to a return threshold is :func:`curiosity_replay.experiments.learning.learn_pendulum`.
+Pendulum to a return threshold, through the same loop, is
+:func:`curiosity_replay.experiments.learning.learn_pendulum`.
 """
 
 from __future__ import annotations
@@ -51,6 +59,9 @@ from curiosity_replay.algos.curiosity import CuriosityEnsemble
 from curiosity_replay.algos.nn import resolve_device
 from curiosity_replay.algos.sac import SAC, SACConfig, update_flops
 from curiosity_replay.experiments.learning import REPLAY_CAPACITY, WARMUP_STEPS
+from curiosity_replay.experiments.loop import PARTS, LoopSettings, PartTimer, TrainLoop
+from curiosity_replay.experiments.runner import RunLogs, env_seed, seed_streams, stream_seed
+from curiosity_replay.tasks.envs import make_env
 
 ENV_ID = "Pendulum-v1"
 CAPACITY = REPLAY_CAPACITY
@@ -58,8 +69,6 @@ BATCH = 512
 WARMUP = WARMUP_STEPS
 HIDDEN = (256, 256)
 LR = 3e-4
-#: Parts of an env step in ``step_ms_breakdown``.
-PARTS = ("env", "act", "buffer", "update", "curiosity")
 #: The project's speed goals for one env step, printed beside the measured values: how close a step comes to
 #: the measured matrix-product peak, and how much faster than SB3 it is. Never asserted in a timed test, since
 #: a shared machine's speed changes from run to run.
@@ -128,10 +137,6 @@ class OtherLoad:
         return self.cpu_s / self.wall_s if self.wall_s > 0 else math.nan
 
 
-def _seed_int(ss: np.random.SeedSequence) -> int:
-    return int(ss.generate_state(1)[0])
-
-
 def _dims(env: gym.Env) -> tuple[int, int]:
     """(obs_dim, act_dim) of a Box-observation, Box-action env."""
     obs_shape, act_shape = env.observation_space.shape, env.action_space.shape
@@ -145,79 +150,52 @@ def _dims(env: gym.Env) -> tuple[int, int]:
 
 
 class OursEngine:
-    """Our SAC on Pendulum, optionally with a CuriosityEnsemble scored, fed and trained every step.
+    """Our SAC on Pendulum, trained by the runs' own loop (:class:`~curiosity_replay.experiments.loop.TrainLoop`),
+    optionally with a CuriosityEnsemble that scores, feeds and trains every step as in a run.
 
-    The curiosity path mirrors what HRBTS costs per step (SPEC §3.5, §3.11): score the new transition,
-    push into the curiosity FIFO (feed ``"new"``; ``"evicted"`` costs the same), one ensemble step per
-    SAC update.
+    Built as a run builds its parts (SPEC §3.12's streams, seeded by their names): the pendulum of
+    :func:`~curiosity_replay.tasks.envs.make_env` at length 1.0, the library's ``fifo`` buffer, and for the
+    curiosity engine the ensemble as HRBTS runs it (SPEC §3.5, §3.11: score the new transition and log its
+    details, push it into the curiosity FIFO, feed ``"new"``, one ensemble step per SAC update; a run that
+    logs curiosity beside another buffer, ``curiosity.log_for_all``, pays the same).
     """
 
     def __init__(self, seed: int, precision: str, curiosity_members: int = 0, action_limit: float = 1.0,
-                 device: str = "cpu", update: str = "default") -> None:
-        ss = np.random.SeedSequence(seed).spawn(6)  # SPEC §3.12 order
-        self.env = gym.make(ENV_ID)
-        self.env.action_space.seed(_seed_int(ss[1]))
-        self.obs, _ = self.env.reset(seed=_seed_int(ss[2]))
-        s, a = _dims(self.env)
-        self.buffer: ReplayBuffer = make_buffer("fifo", CAPACITY, s, a, seed=_seed_int(ss[4]))
+                 device: str = "cpu", update: str = "default", warmup: int = WARMUP) -> None:
+        streams = seed_streams(seed)
+        env = make_env("pendulum", 1.0, seed=env_seed(streams["train_env"]))
+        s, a = _dims(env)
+        self.buffer: ReplayBuffer = make_buffer("fifo", CAPACITY, s, a, seed=stream_seed(streams["buffer"]))
         cfg = SACConfig(hidden=HIDDEN, lr=LR, batch_size=BATCH, action_limit=action_limit, precision=precision,
                         device=device, update=update)
-        self.sac = SAC(s, a, cfg, seed=ss[0])
+        self.sac = SAC(s, a, cfg, seed=streams["torch"])
         self.ensemble = (
             CuriosityEnsemble(s, a, members=curiosity_members, weights=(0.0, 1.0, 0.0),
-                              fifo_capacity=CAPACITY * 34 // 100, batch_size=BATCH, lr=LR, hidden=HIDDEN, seed=ss[5],
-                              device=device, fast=update == "fast")
+                              fifo_capacity=CAPACITY * 34 // 100, batch_size=BATCH, lr=LR, hidden=HIDDEN,
+                              seed=stream_seed(streams["curiosity"]), device=device, fast=update == "fast")
             if curiosity_members else None
         )
-        self.steps = 0
-        self.last_info: dict[str, torch.Tensor] = {}
-        #: Seconds spent in each part of the step since the warm-up (see :data:`PARTS`).
-        self.part_s = dict.fromkeys(PARTS, 0.0)
-
-    def step(self, random_action: bool) -> None:
-        """One env step. Each part's wall time goes to :attr:`part_s` (on a GPU, work queued without a
-        wait is charged to the part that next waits for the device: ``act`` or the curiosity score)."""
-        clock, part = time.perf_counter, self.part_s
-        t0 = clock()
-        action = self.env.action_space.sample() if random_action else self.sac.act(self.obs)
-        t1 = clock()
-        next_obs, reward, terminated, truncated, _ = self.env.step(action)
-        t2 = clock()
-        if self.ensemble is not None:
-            self.ensemble.score(self.obs, action, reward, next_obs)
-            self.ensemble.push(self.obs, action, reward, next_obs)
-        t3 = clock()
-        self.buffer.add(self.obs, action, float(reward), next_obs, terminated, task=0, step=self.steps)
-        t5 = t6 = clock()
-        if not random_action and len(self.buffer) >= BATCH:
-            batch = self.buffer.sample(BATCH)
-            t5 = clock()
-            self.last_info = self.sac.update(batch)
-            t6 = clock()
-            if self.ensemble is not None:
-                self.ensemble.update()
-        t7 = clock()
-        self.obs = self.env.reset()[0] if terminated or truncated else next_obs
-        t8 = clock()
-        part["act"] += t1 - t0
-        part["env"] += (t2 - t1) + (t8 - t7)
-        part["curiosity"] += (t3 - t2) + (t7 - t6)
-        part["buffer"] += t5 - t3
-        part["update"] += t6 - t5
-        self.steps += 1
+        settings = LoopSettings(warmup_steps=warmup, batch_size=BATCH, episode_steps=env.max_episode_steps)
+        self.loop = TrainLoop(env, self.sac, self.buffer, np.random.default_rng(streams["actions"]), settings,
+                              RunLogs(), ensemble=self.ensemble)
+        #: Times each part of the timed steps (:data:`PARTS`); the loop uses it after the warm-up.
+        self.timer = PartTimer(PARTS)
 
     def warmup(self, n: int) -> None:
+        """The first ``n`` steps, untimed: uniform-random actions (the loop's ``warmup_steps``), and as in a
+        run one update per step as soon as the buffer holds a batch."""
         for _ in range(n):
-            self.step(random_action=True)
-        self.part_s = dict.fromkeys(PARTS, 0.0)
+            self.loop.step()
+        self.loop.timer = self.timer
 
     def step_ms(self, steps: int) -> dict[str, float]:
         """Mean milliseconds per step of each part over the ``steps`` timed steps."""
-        return {k: 1e3 * v / steps for k, v in self.part_s.items()}
+        return {k: 1e3 * v / steps for k, v in self.timer.seconds.items()}
 
     def run(self, n: int) -> None:
+        """``n`` timed steps (the policy acts; one SAC update, with curiosity also one ensemble step, each)."""
         for _ in range(n):
-            self.step(random_action=False)
+            self.loop.step()
 
 
 class SB3Engine:
@@ -393,15 +371,17 @@ def main(argv: list[str]) -> int:
     malloc_tuned = keep_freed_memory() if args.keep_freed_memory else False
     torch.set_num_threads(args.threads)
 
-    engines: dict[str, Any] = {"ours": OursEngine(args.seed, args.precision, device=device)}
+    def ours(members: int = 0, update: str = "default") -> OursEngine:
+        return OursEngine(args.seed, args.precision, curiosity_members=members, device=device, update=update,
+                          warmup=args.warmup)
+
+    engines: dict[str, Any] = {"ours": ours()}
     if not args.no_curiosity:
-        engines["ours+curiosity"] = OursEngine(args.seed, args.precision, curiosity_members=args.members,
-                                               device=device)
+        engines["ours+curiosity"] = ours(args.members)
     if not args.no_candidate:
-        engines["ours-fast"] = OursEngine(args.seed, args.precision, device=device, update="fast")
+        engines["ours-fast"] = ours(update="fast")
         if not args.no_curiosity:
-            engines["ours-fast+curiosity"] = OursEngine(args.seed, args.precision, curiosity_members=args.members,
-                                                        device=device, update="fast")
+            engines["ours-fast+curiosity"] = ours(args.members, update="fast")
     if not args.no_sb3:
         engines["sb3"] = SB3Engine(args.seed, args.warmup, device=device)
     for eng in engines.values():

@@ -1,12 +1,14 @@
 """The learning check: SAC learns stationary Pendulum (SPEC §3.10, §3.11 and §4.7; no task changes).
 
-:func:`learn_pendulum` is a small seeded train-and-evaluate loop built from the same parts a run uses
-(:mod:`~curiosity_replay.experiments.runner`): the library's :class:`~curiosity_replay.algos.sac.SAC`, its
-``fifo`` replay buffer, the pendulum of :func:`~curiosity_replay.tasks.envs.make_env` at one fixed length,
-and the six seed streams of SPEC §3.12 in the runner's order, used as the runner uses them (uniform
-warm-up actions from the ``actions`` stream, the buffer seeded from the ``buffer`` stream). The runner
-itself is not used: it needs a configured non-stationary stream, writes a results store and has no early
-stop, while this check stops at the first evaluation that reaches a threshold.
+:func:`learn_pendulum` trains through the runs' own training loop
+(:class:`~curiosity_replay.experiments.loop.TrainLoop`: warm-up, act, store, one update per env step once
+the buffer holds a batch) with the library's :class:`~curiosity_replay.algos.sac.SAC`, its ``fifo`` replay
+buffer, the pendulum of :func:`~curiosity_replay.tasks.envs.make_env` at one fixed length (no schedule) and
+the six seed streams of SPEC §3.12 (uniform warm-up actions from the ``actions`` stream, the buffer seeded
+from the ``buffer`` stream). What it adds around the loop is its own: evaluation envs that continue their
+streams, and a stop at the first evaluation that reaches a threshold. A run
+(:class:`~curiosity_replay.experiments.runner.Experiment`) is not used, since it needs a configured
+non-stationary stream and writes a results store.
 
 ``tests/test_learning.py`` (threshold −250 within 15 000 env steps for 3 of 4 seeds) and
 ``paper/checks/gpu.sh`` (the same check on a GPU) call it.
@@ -25,18 +27,14 @@ import torch
 
 from curiosity_replay.algos.buffers import make_buffer
 from curiosity_replay.algos.sac import SAC, SACConfig
-from curiosity_replay.experiments.runner import seed_streams
+from curiosity_replay.experiments.loop import LoopSettings, TrainLoop
+from curiosity_replay.experiments.runner import RunLogs, seed_streams, stream_seed
 from curiosity_replay.tasks.envs import NonStationaryEnv, make_env
 
 #: Replay capacity of the check (the paper's Pendulum FIFO, SPEC §3.11).
 REPLAY_CAPACITY = 20_000
 #: Uniform-random env steps before the policy acts (SPEC §3.11).
 WARMUP_STEPS = 1024
-
-
-def _seed_of(stream: np.random.SeedSequence) -> int:
-    """An int seed from a child stream, as the runner derives its buffer and curiosity seeds."""
-    return int(stream.generate_state(1)[0])
 
 
 def _positive_int(name: str, value: Any) -> int:
@@ -107,34 +105,25 @@ def learn_pendulum(
         raise ValueError(f"learn_pendulum: stop_at must be a finite return or None; got {stop_at!r}")
     t0 = time.perf_counter()
     streams = seed_streams(int(seed))
-    env = make_env("pendulum", length, seed=_seed_of(streams["train_env"]))
+    env = make_env("pendulum", length, seed=stream_seed(streams["train_env"]))
     eval_seeds = np.random.default_rng(streams["eval_envs"]).integers(0, 2**31, eval_episodes)
     eval_envs = [make_env("pendulum", length, seed=int(s)) for s in eval_seeds]
     obs_space, act_space = env.observation_space, env.action_space
     assert isinstance(act_space, gym.spaces.Box) and obs_space.shape is not None  # Pendulum's spaces are Boxes
     obs_dim, act_dim = int(np.prod(obs_space.shape)), int(np.prod(act_space.shape))
-    low, high = np.asarray(act_space.low, np.float64), np.asarray(act_space.high, np.float64)
     action_rng = np.random.default_rng(streams["actions"])
-    buffer = make_buffer("fifo", REPLAY_CAPACITY, obs_dim, act_dim, seed=_seed_of(streams["buffer"]))
+    buffer = make_buffer("fifo", REPLAY_CAPACITY, obs_dim, act_dim, seed=stream_seed(streams["buffer"]))
     sac = SAC(obs_dim, act_dim, SACConfig(action_limit=action_limit, precision=precision, num_threads=threads,
                                           device=device, update=update), seed=streams["torch"])
-    batch = sac.config.batch_size
+    settings = LoopSettings(warmup_steps=WARMUP_STEPS, batch_size=sac.config.batch_size,
+                            episode_steps=env.max_episode_steps)
+    loop = TrainLoop(env, sac, buffer, action_rng, settings, RunLogs())
 
     evals: list[list[float]] = []
     reached: int | None = None
-    obs = np.asarray(env.reset()[0], np.float32)
     step = 0
     for step in range(1, total_steps + 1):
-        if step <= WARMUP_STEPS:
-            action = action_rng.uniform(low, high).astype(np.float32)
-        else:
-            action = sac.act(obs)
-        next_obs, reward, terminated, truncated, _ = env.step(action)
-        next_obs = np.asarray(next_obs, np.float32)
-        buffer.add(obs, action, float(reward), next_obs, bool(terminated), task=0, step=step - 1)
-        if len(buffer) >= batch:
-            sac.update(buffer.sample(batch))
-        obs = np.asarray(env.reset()[0], np.float32) if terminated or truncated else next_obs
+        loop.step()
         if step % eval_every == 0:
             mean_return = float(evaluate(sac, eval_envs).mean())
             evals.append([step, mean_return])

@@ -1,13 +1,9 @@
 """One run = (env, setting, buffer, seed, profile): SAC on a non-stationary stream (SPEC §3.11).
 
-The loop, per env step t (SPEC §3.11, §2 r, bb):
-
-1. apply the schedule's task value for t (in place; Meta-World: from the next reset),
-2. act (uniform random for the first ``warmup_steps`` steps, then a policy sample), step the env,
-3. score the transition's curiosity with the current ensemble (curiosity buffers only),
-4. store it (and feed the curiosity FIFO, ``curiosity_feed``; SPEC §2 b),
-5. once the buffer holds a batch: one SAC update (+ one step of every curiosity net),
-6. every ``eval_interval`` steps: evaluate every test task and snapshot the buffer composition.
+Per env step t, the project's one training loop (:class:`~curiosity_replay.experiments.loop.TrainLoop`:
+schedule, act, env step, curiosity score, store and curiosity feed, one SAC update and one curiosity step
+once the buffer holds a batch), then every ``eval_interval`` steps: evaluate every test task and snapshot
+the buffer composition.
 
 Everything a figure needs is logged (SPEC §5.1) and written to the results store. Runs checkpoint at
 the first episode boundary after every ``checkpoint_every`` steps (agent, buffer, curiosity, RNG
@@ -34,11 +30,12 @@ import pandas as pd
 import torch
 
 from curiosity_replay.algos.buffers import BUFFER_NAMES, ReplayBuffer, make_buffer
-from curiosity_replay.algos.curiosity import CuriosityEnsemble, push_feed
+from curiosity_replay.algos.curiosity import CuriosityEnsemble
 from curiosity_replay.algos.sac import SAC, SACConfig, resolve_device
 from curiosity_replay.experiments import checkpoint as ckpt
 from curiosity_replay.experiments.config import RunConfig, load_config
 from curiosity_replay.experiments.livelog import CSV_NAME, LiveLog
+from curiosity_replay.experiments.loop import SAC_LOG_EVERY, LoopSettings, TrainLoop
 from curiosity_replay.experiments.results import (
     ResultsStore,
     StoredRun,
@@ -57,7 +54,6 @@ from curiosity_replay.tasks.envs import make_env
 CURIOSITY_BUFFERS = ("hrbts", "hcb", "hcb_ts")
 #: Order of the child seed streams (SPEC §3.12).
 STREAMS = ("torch", "actions", "train_env", "eval_envs", "buffer", "curiosity")
-SAC_LOG_EVERY = 1000
 
 
 @dataclass(frozen=True)
@@ -92,8 +88,13 @@ def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
     return dict(zip(STREAMS, np.random.SeedSequence(seed).spawn(len(STREAMS))))
 
 
-def _int_seed(seq: np.random.SeedSequence, *extra: int) -> int:
-    """A 31-bit int seed derived from ``seq`` and ``extra`` (for env reset(seed=...) calls)."""
+def stream_seed(seq: np.random.SeedSequence) -> int:
+    """The int seed a run gives a generator from its child stream ``seq`` (torch, buffer, curiosity)."""
+    return int(seq.generate_state(1)[0])
+
+
+def env_seed(seq: np.random.SeedSequence, *extra: int) -> int:
+    """A 31-bit int seed derived from ``seq`` and ``extra`` (for env construction and reset(seed=...) calls)."""
     return int(np.random.SeedSequence([*seq.generate_state(2), *extra]).generate_state(1)[0] & 0x7FFFFFFF)
 
 
@@ -155,23 +156,20 @@ class Experiment:
         # anyway so that torch code that does draw from it, such as a user's network initialised by torch's
         # defaults, repeats per seed and resumes bit-identically. Removing it would change no number of a
         # shipped run, but would change the checkpoint format and what SPEC §3.12 promises.
-        torch.manual_seed(int(s["torch"].generate_state(1)[0]))
-        self.env = make_env(self.spec.env, self.schedule.value(0), seed=_int_seed(s["train_env"]),
+        torch.manual_seed(stream_seed(s["torch"]))
+        self.env = make_env(self.spec.env, self.schedule.value(0), seed=env_seed(s["train_env"]),
                             task_id=self.schedule.task_id(0))
         obs_space, act_space = self.env.observation_space, self.env.action_space
         if not isinstance(act_space, gym.spaces.Box) or obs_space.shape is None:
             raise ValueError(f"{self.spec.env}: SAC needs Box observation and action spaces")
         self.obs_dim = int(np.prod(obs_space.shape))
         self.act_dim = int(np.prod(act_space.shape))
-        self.act_low = np.asarray(act_space.low, np.float64)
-        self.act_high = np.asarray(act_space.high, np.float64)
         self.action_rng = np.random.default_rng(s["actions"])
         self.agent = SAC(self.obs_dim, self.act_dim, SACConfig(**cfg.sac_kwargs(), device=self.device),
                          seed=s["torch"])
         self.buffer: ReplayBuffer = make_buffer(
             self.spec.buffer, obs_dim=self.obs_dim, act_dim=self.act_dim,
-            seed=int(s["buffer"].generate_state(1)[0]), record_trace=True, **cfg.buffer_kwargs())
-        self.front_capacity = int(getattr(self.buffer, "front_capacity", 0))
+            seed=stream_seed(s["buffer"]), record_trace=True, **cfg.buffer_kwargs())
         self.ensemble: CuriosityEnsemble | None = None
         if self.needs_curiosity:
             cur = cfg.curiosity
@@ -179,17 +177,14 @@ class Experiment:
                 self.obs_dim, self.act_dim, members=cur.members, weights=tuple(cur.weights),
                 fifo_capacity=cfg.curiosity_fifo_size, batch_size=cfg.batch_size,
                 train_zero_weight_heads=cur.train_zero_weight_heads,
-                seed=int(s["curiosity"].generate_state(1)[0]), device=self.device, fast=cfg.sac.update == "fast")
-        # Delay line equal to the main front FIFO: its head is the front's eviction (curiosity_feed="evicted").
-        self.delay: deque[tuple[np.ndarray, np.ndarray, float, np.ndarray]] = deque()
-        self.logs = RunLogs()
-        self.t = 0
-        self.n_updates = 0
-        self.obs: np.ndarray | None = None
-        self.episode_over = True
-        self.episode_return = 0.0
-        self.episode_length = 0
-        self.task_value = self.schedule.value(0)
+                seed=stream_seed(s["curiosity"]), device=self.device, fast=cfg.sac.update == "fast")
+        settings = LoopSettings(warmup_steps=cfg.warmup_steps, batch_size=cfg.batch_size,
+                                episode_steps=cfg.episode_steps, timeout_terminal=cfg.timeout_terminal,
+                                curiosity_feed=cfg.curiosity.feed)
+        #: The training loop; this class adds evaluation, snapshots, checkpoints and the store around it.
+        self.loop = TrainLoop(self.env, self.agent, self.buffer, self.action_rng, settings, RunLogs(),
+                              ensemble=self.ensemble, schedule=self.schedule)
+        self.front_capacity = self.loop.front_capacity
         self.elapsed_s = 0.0
         #: One entry per process that trained a stretch of the run (see :meth:`_start_segment`).
         self.segments: list[dict[str, Any]] = []
@@ -202,7 +197,7 @@ class Experiment:
             self.eval_envs = []
             for task, value in enumerate(self.schedule.test_values):
                 for episode in range(self.cfg.eval_episodes):
-                    seed = _int_seed(self.streams["eval_envs"], task, episode)
+                    seed = env_seed(self.streams["eval_envs"], task, episode)
                     env = make_env(self.spec.env, value, seed=seed, task_id=task)
                     self.eval_envs.append((task, float(value), episode, env))
         return self.eval_envs
@@ -216,7 +211,7 @@ class Experiment:
         """
         envs = self._eval_envs()
         eval_index = step // self.cfg.eval_interval
-        obs = np.stack([env.reset(seed=_int_seed(self.streams["eval_envs"], eval_index, task, episode))[0]
+        obs = np.stack([env.reset(seed=env_seed(self.streams["eval_envs"], eval_index, task, episode))[0]
                         for task, _, episode, env in envs]).astype(np.float32)
         returns = np.zeros(len(envs))
         success = np.zeros(len(envs), bool)
@@ -251,72 +246,30 @@ class Experiment:
                                               mean_cur))
 
     # ------------------------------------------------------------------------------------- a step
-    def _apply_schedule(self, t: int) -> None:
-        value = self.schedule.value(t)
-        if value != self.task_value:
-            self.env.set_task(value, task_id=self.schedule.task_id(t))
-            self.task_value = value
+    @property
+    def t(self) -> int:
+        """The next env step (the loop's)."""
+        return self.loop.t
 
-    def _curiosity(self, obs, action, reward, next_obs) -> float | None:
-        if self.ensemble is None:
-            return None
-        score = self.ensemble.score_details(obs[None], action[None], np.array([reward], np.float32),
-                                            next_obs[None])
-        if not self.logs.curiosity_columns:
-            self.logs.curiosity_columns = ["curiosity"] + [
-                f"{head}_{i}" for head, err in score.errors.items() for i in range(err.shape[0])]
-        row = [score.curiosity[0]] + [e for err in score.errors.values() for e in err[:, 0]]
-        self.logs.curiosity.append(np.array(row))
-        return float(score.curiosity[0])
+    @property
+    def n_updates(self) -> int:
+        """SAC updates so far (the loop's)."""
+        return self.loop.n_updates
 
-    def _feed_curiosity(self, transition: tuple[np.ndarray, np.ndarray, float, np.ndarray]) -> None:
-        assert self.ensemble is not None
-        push_feed(self.ensemble, transition, feed=self.cfg.curiosity.feed, front_capacity=self.front_capacity,
-                  delay=self.delay)
+    @property
+    def logs(self) -> RunLogs:
+        """Everything logged so far (the loop writes the step logs, this class the evaluations and snapshots)."""
+        return self.loop.logs  # type: ignore[return-value]  # built as a RunLogs in _build and _restore
 
     def step(self) -> bool:
-        """Run env step ``self.t``; return whether an episode ended with it."""
-        t, cfg = self.t, self.cfg
-        self._apply_schedule(t)
-        if self.episode_over:
-            self.obs = self.env.reset()[0]
-            self.episode_over, self.episode_return, self.episode_length = False, 0.0, 0
-        obs = np.asarray(self.obs, np.float32)
-        if t < cfg.warmup_steps:
-            action = self.action_rng.uniform(self.act_low, self.act_high).astype(np.float32)
-        else:
-            action = self.agent.act(obs)
-        next_obs, reward, term, trunc, _ = self.env.step(action)
-        # A profile may cut episodes shorter than the env's own limit (smoke runs); that is a truncation.
-        trunc = bool(trunc) or self.env.elapsed_steps >= cfg.episode_steps
-        next_obs = np.asarray(next_obs, np.float32)
-        reward = float(reward)
-        done_mask = bool(term) or (bool(trunc) and cfg.timeout_terminal)
-        cur = self._curiosity(obs, action, reward, next_obs)
-        self.buffer.add(obs, action, reward, next_obs, done_mask, task=self.schedule.task_id(t), step=t,
-                        curiosity=cur, param=float(self.task_value))
-        if self.ensemble is not None:
-            self._feed_curiosity((obs, action, reward, next_obs))
-        if len(self.buffer) >= cfg.batch_size:
-            losses = self.agent.update(self.buffer.sample(cfg.batch_size))
-            if self.ensemble is not None:
-                self.ensemble.update()
-            self.n_updates += 1
-            if self.n_updates % SAC_LOG_EVERY == 0:
-                self.logs.sac.append((t + 1, *(float(losses[k]) for k in
-                                               ("q1_loss", "q2_loss", "pi_loss", "alpha_loss", "alpha", "mean_q"))))
-        self.obs = next_obs
-        self.episode_return += reward
-        self.episode_length += 1
-        ended = bool(term or trunc)
-        if ended:
-            self.logs.episodes.append((t + 1, self.episode_return, self.episode_length, self.schedule.task_id(t)))
-            self.episode_over = True
-        self.t = t + 1
-        if self.t % cfg.eval_interval == 0 or self.t == cfg.total_steps:
-            self.evaluate(self.t)
-        if self.t % cfg.eval_interval == 0 or self.t in self.snapshot_times or self.t == cfg.total_steps:
-            self.snapshot(self.t)
+        """Run env step ``self.t`` through the loop, then evaluate and snapshot where due; return whether an
+        episode ended with it."""
+        ended = self.loop.step()
+        t, cfg = self.loop.t, self.cfg
+        if t % cfg.eval_interval == 0 or t == cfg.total_steps:
+            self.evaluate(t)
+        if t % cfg.eval_interval == 0 or t in self.snapshot_times or t == cfg.total_steps:
+            self.snapshot(t)
         return ended
 
     @property
@@ -330,14 +283,14 @@ class Experiment:
 
     def state_dict(self) -> dict[str, Any]:
         """Everything a resume needs, as tensors, numpy arrays and plain data (no objects of this code)."""
-        env = self.env.unwrapped
+        env, loop = self.env.unwrapped, self.loop
         return {
-            "run_id": self.rid, "t": self.t, "n_updates": self.n_updates, "task_value": self.task_value,
+            "run_id": self.rid, "t": loop.t, "n_updates": loop.n_updates, "task_value": loop.task_value,
             "elapsed_s": self.elapsed_s, "segments": [dict(seg) for seg in self.segments],
             "agent": self.agent.state_dict(), "buffer": self.buffer.state_dict(),
             "ensemble": None if self.ensemble is None else self.ensemble.state_dict(),
-            "delay": _pack_delay(self.delay, self.obs_dim, self.act_dim),
-            "logs": {f.name: getattr(self.logs, f.name) for f in fields(RunLogs)},
+            "delay": _pack_delay(loop.delay, self.obs_dim, self.act_dim),
+            "logs": {f.name: getattr(loop.logs, f.name) for f in fields(RunLogs)},
             "action_rng": self.action_rng.bit_generator.state,
             "env_rng": env.np_random.bit_generator.state, "torch_rng": torch.get_rng_state(),
         }
@@ -346,7 +299,7 @@ class Experiment:
         """Atomic write (temporary name + rename); only at an episode boundary, so no env state is needed.
 
         The file holds tensors and plain data only (:mod:`curiosity_replay.experiments.checkpoint`)."""
-        assert self.episode_over, "checkpoints are taken at episode boundaries"
+        assert self.loop.episode_over, "checkpoints are taken at episode boundaries"
         atomic_write_bytes(self.checkpoint_path, ckpt.dumps(self.state_dict()))
 
     def load_checkpoint(self) -> bool:
@@ -397,17 +350,18 @@ class Experiment:
         self.buffer.load_state_dict(state["buffer"])
         if self.ensemble is not None:
             self.ensemble.load_state_dict(state["ensemble"])
-        self.t, self.elapsed_s, self.n_updates = t, float(elapsed), n_updates
-        self.delay, self.logs, self.segments = delay, logs, segments
+        loop = self.loop
+        loop.t, loop.n_updates, loop.delay, loop.logs = t, n_updates, delay, logs
+        self.elapsed_s, self.segments = float(elapsed), segments
         self.action_rng.bit_generator.state = state["action_rng"]
         torch.set_rng_state(torch_rng)
-        if value != self.task_value:
-            self.env.set_task(value, task_id=self.schedule.task_id(max(self.t - 1, 0)))
-            self.task_value = value
+        if value != loop.task_value:
+            self.env.set_task(value, task_id=self.schedule.task_id(max(t - 1, 0)))
+            loop.task_value = value
         # The training env continues its own random stream from where the checkpoint left it.
         self.env.reset()
         self.env.unwrapped.np_random.bit_generator.state = state["env_rng"]
-        self.episode_over = True
+        loop.episode_over = True
 
     def _finish_checkpoints(self) -> None:
         """Remove the checkpoint and its folder (kept if something else, e.g. a moved-aside file, is in it)."""
