@@ -41,7 +41,6 @@ def test_an_arm_against_itself(paper_arms) -> None:
     sine, pro, freq = paper_arms["sine"], paper_arms["prolonged"], paper_arms["frequent"]
     assert op.claim_x2(sine, sine).verdict == FAILS  # not fewer detections than itself
     assert op.claim_x3(pro, pro).verdict == HOLDS  # every paired difference is 0
-    assert op.claim_y3(pro, pro).verdict == HOLDS
     y1 = op.claim_y1(freq, freq)
     assert y1.verdict == FAILS  # a zero difference is not above 0 (the interval is degenerate at 0)
     assert "oracle" in " ".join(y1.evidence)
@@ -53,6 +52,14 @@ def test_the_papers_hrbts_opens_a_sub_reservoir_per_burst_on_frequent(paper_arms
     assert op.claim_y2(arm).verdict == FAILS
 
 
+def test_the_papers_hrbts_opens_a_sub_reservoir_at_every_boundary(paper_arms) -> None:
+    """HRBTS never merges, so (y3)'s first half holds for it on every setting, and its evenness equals its own."""
+    for setting in ("prolonged", "frequent"):
+        arm = paper_arms[setting]
+        assert all(arm.subreservoirs[s] == arm.boundaries[s] + 1 for s in arm.seeds)
+    assert op.claim_y3(paper_arms["prolonged"], paper_arms["prolonged"]).verdict == HOLDS
+
+
 def test_missing_live_runs_are_not_evaluated(stores, paper_arms) -> None:
     claims = op.open_problem_claims("quick", SEEDS, [stores[0] / "no-such-folder"])
     assert [c.key for c in claims] == ["x1", "x2", "x3", "y1", "y2", "y3"]
@@ -62,13 +69,19 @@ def test_missing_live_runs_are_not_evaluated(stores, paper_arms) -> None:
 
 
 def test_difference_rules() -> None:
-    assert op.difference_verdict(np.array([]), "zero")[0] == NOT_RUN
-    assert op.difference_verdict(np.array([0.2]), "zero")[0] == UNCLEAR  # one seed decides nothing
-    assert op.difference_verdict(np.array([-0.1, 0.05, 0.1]), "zero")[0] == HOLDS
-    assert op.difference_verdict(np.array([0.2, 0.3, 0.25]), "zero")[0] == FAILS
-    assert op.difference_verdict(np.array([0.2, 0.3, 0.25]), "positive")[0] == HOLDS
-    assert op.difference_verdict(np.array([-0.2, -0.3, -0.25]), "positive")[0] == FAILS
-    assert op.difference_verdict(np.array([-0.2, 0.3, 0.25]), "positive")[0] == UNCLEAR
+    v = op.difference_verdict
+    assert v(np.array([]), "zero", 0.1)[0] == NOT_RUN
+    assert v(np.array([0.2]), "zero", 0.1)[0] == UNCLEAR  # one seed decides nothing
+    assert v(np.array([0.01, 0.02]), "zero", None)[0] == UNCLEAR  # no noise margin: no verdict
+    assert v(np.array([-0.1, 0.05, 0.1]), "zero", 0.2)[0] == HOLDS  # inside the noise
+    assert v(np.array([-0.1, 0.05, 0.1]), "zero", 0.05)[0] == UNCLEAR  # straddles the margin
+    assert v(np.array([0.2, 0.3, 0.25]), "zero", 0.1)[0] == FAILS  # beyond the noise on every resample
+    assert v(np.array([0.2, 0.3, 0.25]), "positive", 0.1)[0] == HOLDS
+    assert v(np.array([0.2, 0.3, 0.25]), "positive", 0.22)[0] == UNCLEAR  # better, but not beyond the noise
+    assert v(np.array([-0.2, -0.3, 0.0]), "positive", 0.1)[0] == FAILS
+    assert v(np.array([-0.2, 0.3, 0.25]), "positive", 0.1)[0] == UNCLEAR
+    assert op.seed_noise({0: 1.0, 1: 3.0}) == pytest.approx(2 * np.std([1.0, 3.0], ddof=1))
+    assert op.seed_noise({0: 1.0}) is None
 
 
 def test_the_offline_table_reads_every_recorded_stream_once(stores) -> None:

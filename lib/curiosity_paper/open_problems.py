@@ -7,14 +7,14 @@
    (x1) on Pendulum prolonged it places every change point once and nothing else, on every seed;
    (x2) on Pendulum sine it detects fewer boundaries than the SNR rule (paired by seed, none more);
    (x3) on Pendulum prolonged the swap leaves what the runs show unchanged: the evenness at T and the
-   mean return over the test tasks and the whole run differ from the SNR HRBTS's by an amount whose 95 %
-   interval over seeds (paired differences) contains 0.
+   mean return over the test tasks and the whole run are equivalent to the SNR HRBTS's within the seeds'
+   noise (:func:`difference_verdict`).
 2. "When a single task is encountered multiple times it would result in allocating multiple sub-buffers
    for a single task." HRBTS with task similarity (``detector.task_similarity = true``): (y1) on Pendulum frequent
-   its evenness at T is above HRBTS's (interval of the paired difference above 0), the oracle's (HRBTS
-   told the true boundaries) beside it; (y2) it ends with as many sub-reservoirs as true tasks (3) on
-   every seed; (y3) on Pendulum prolonged, where no task recurs, it keeps HRBTS's sub-reservoir count on
-   every seed and its evenness at T within noise.
+   its evenness at T is above HRBTS's by more than the seeds' noise, the oracle's (HRBTS told the true
+   boundaries) beside it; (y2) it ends with as many sub-reservoirs as true tasks (3) on every seed; (y3) on
+   Pendulum prolonged, where no task recurs, every boundary it detects opens a sub-reservoir, as HRBTS's
+   would (none is merged into an old one), on every seed, and its evenness at T is HRBTS's within noise.
 
 Every claim is ``not evaluated`` until its runs exist, ``inconclusive`` with fewer than
 :data:`~curiosity_paper.verdicts.MIN_SEEDS` paired seeds, and otherwise holds or does not by the rule stated.
@@ -49,7 +49,9 @@ class Arm:
     """The existing runs of one HRBTS configuration (the paper's, or a variant's overrides) at one setting.
 
     ``evals``, ``comp`` and ``detector`` are the runs' tables stacked, with columns ``buffer`` (= ``label``)
-    and ``seed`` added; ``subreservoirs`` is each seed's final sub-reservoir count (boundaries table).
+    and ``seed`` added; ``subreservoirs`` is each seed's sub-reservoir count after its last boundary and
+    ``boundaries`` its number of detected boundaries (the boundaries table: one row per detection, with the
+    count after it; a run that ends inside a task-similarity probe counts the undecided sub-reservoir).
     """
 
     label: str
@@ -59,6 +61,7 @@ class Arm:
     comp: pd.DataFrame = field(default_factory=pd.DataFrame)
     detector: pd.DataFrame = field(default_factory=pd.DataFrame)
     subreservoirs: dict[int, int] = field(default_factory=dict)
+    boundaries: dict[int, int] = field(default_factory=dict)
 
 
 def _find(stores: Sequence[Path], rid: str) -> StoredRun | None:
@@ -89,6 +92,7 @@ def load_arm(setting: str, profile: str, seeds: Sequence[int], stores: Sequence[
             frames.append(run.table(name).assign(buffer=label, seed=int(seed)))
         bounds = run.table("boundaries")
         arm.subreservoirs[int(seed)] = int(bounds["n_subreservoirs"].iloc[-1]) if len(bounds) else 1
+        arm.boundaries[int(seed)] = len(bounds)
     if arm.seeds:
         arm.evals, arm.comp, arm.detector = (pd.concat(parts[k], ignore_index=True) for k in parts)
     return arm
@@ -127,19 +131,47 @@ def paired(a: Mapping[int, float], b: Mapping[int, float]) -> np.ndarray:
     return np.array([a[s] - b[s] for s in sorted(set(a) & set(b))], dtype=np.float64)
 
 
-def difference_verdict(diff: np.ndarray, want: str) -> tuple[str, str]:
-    """(verdict, evidence line) for paired differences: ``want="zero"`` holds when the 95 % interval
-    contains 0 and fails when it excludes it; ``want="positive"`` holds when it lies above 0, fails when it
-    lies at or below 0 (no seed's resample improves), and is inconclusive when it straddles 0."""
+def seed_noise(values: Mapping[int, float]) -> float | None:
+    """The noise margin of a measure: twice its seed-to-seed standard deviation in the paper's arm (two
+    seeds of one arm differ by up to about 1.96·√2 ≈ 2.8 standard deviations 95 % of the time, so a
+    difference of means within 2 is what seeds alone produce); ``None`` with fewer than 2 seeds."""
+    v = np.array(list(values.values()), dtype=np.float64)
+    v = v[np.isfinite(v)]
+    return 2.0 * float(np.std(v, ddof=1)) if len(v) >= 2 else None
+
+
+def difference_verdict(diff: np.ndarray, want: str, margin: float | None) -> tuple[str, str]:
+    """(verdict, evidence line) for paired differences (live − paper, one per seed) against the noise
+    ``margin`` (:func:`seed_noise`), read on the 95 % interval [lo, hi] of their mean (:func:`ci`):
+
+    * ``want="zero"`` (an equivalence, a two one-sided reading): holds when [lo, hi] lies inside
+      [−margin, margin]; does not hold when it lies wholly outside (a difference beyond the seeds' noise);
+      inconclusive otherwise.
+    * ``want="positive"`` (an improvement): holds when lo > margin (better by more than the noise on every
+      resample); does not hold when hi ≤ 0 (no resample improves); inconclusive otherwise.
+
+    Fewer than :data:`~curiosity_paper.verdicts.MIN_SEEDS` paired seeds, or no margin, is inconclusive.
+    """
+    diff = diff[np.isfinite(diff)]
     if len(diff) == 0:
         return NOT_RUN, "no paired seeds"
     m, lo, hi = ci(diff)
     text = f"paired difference over {len(diff)} seeds: {fmt_ci(m, lo, hi, digits=3)}"
-    if len(diff) < MIN_SEEDS:
+    if margin is not None:
+        text += f", noise margin ±{margin:.3f}"
+    if len(diff) < MIN_SEEDS or margin is None:
         return UNCLEAR, text
     if want == "zero":
-        return (HOLDS if lo <= 0.0 <= hi else FAILS), text
-    return (HOLDS if lo > 0 else FAILS if hi <= 0 else UNCLEAR), text
+        if -margin <= lo and hi <= margin:
+            return HOLDS, text
+        return (FAILS if lo > margin or hi < -margin else UNCLEAR), text
+    return (HOLDS if lo > margin else FAILS if hi <= 0 else UNCLEAR), text
+
+
+def _ci_text(values: Mapping[int, float], digits: int) -> str:
+    """``mean [lo, hi]`` over the finite values, or ``–`` without one."""
+    v = [x for x in values.values() if np.isfinite(x)]
+    return fmt_ci(*ci(v), digits=digits) if v else "–"
 
 
 def _per_seed_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> list[str]:
@@ -198,18 +230,17 @@ def claim_x2(live: Arm, paper: Arm) -> Claim:
 def claim_x3(live: Arm, paper: Arm) -> Claim:
     """(x3) On prolonged, evenness at T and the mean return unchanged within the seeds' spread."""
     c = Claim("x3", "Live on Pendulum prolonged, swapping the SNR rule for the log-shift separator leaves "
-                    "the evenness at T and the mean return over the test tasks unchanged (paired 95 % "
-                    "intervals contain 0).")
+                    "the evenness at T and the mean return over the test tasks unchanged (equivalent within "
+                    "the seeds' noise).")
     if _lacks(c, live, paper):
         return c
     verdicts = []
     for what, measure, digits in (("evenness at T", evenness_at_t, 3), ("mean return", mean_return, 1)):
         a, b = measure(live), measure(paper)
-        verdict, line = difference_verdict(paired(a, b), "zero")
+        verdict, line = difference_verdict(paired(a, b), "zero", seed_noise(b))
         verdicts.append(verdict)
-        ours_ci, theirs_ci = ci(list(a.values())), ci(list(b.values()))
-        c.evidence.append(f"- {what}: log-shift {fmt_ci(*ours_ci, digits=digits)}, SNR "
-                          f"{fmt_ci(*theirs_ci, digits=digits)}; {line} ({verdict}).")
+        c.evidence.append(f"- {what}: log-shift {_ci_text(a, digits)}, SNR {_ci_text(b, digits)}; {line} "
+                          f"({verdict}).")
     c.verdict = FAILS if FAILS in verdicts else HOLDS if all(v == HOLDS for v in verdicts) else UNCLEAR
     return c
 
@@ -217,14 +248,14 @@ def claim_x3(live: Arm, paper: Arm) -> Claim:
 def claim_y1(live: Arm, paper: Arm) -> Claim:
     """(y1) Frequent: task similarity lifts HRBTS's evenness at T (the oracle's beside it)."""
     c = Claim("y1", "Live on Pendulum frequent, HRBTS with task similarity keeps a more even composition at T "
-                    "than HRBTS (paired interval above 0), towards the oracle's.")
+                    "than HRBTS (by more than the seeds' noise), towards the oracle's.")
     if _lacks(c, live, paper):
         return c
     a, b = evenness_at_t(live), evenness_at_t(paper)
-    c.verdict, line = difference_verdict(paired(a, b), "positive")
+    c.verdict, line = difference_verdict(paired(a, b), "positive", seed_noise(b))
     oracle_even = oracle_evenness(paper.cfg)
-    c.evidence += [f"- evenness at T: with similarity {fmt_ci(*ci(list(a.values())), digits=3)}, HRBTS "
-                   f"{fmt_ci(*ci(list(b.values())), digits=3)}, oracle {oracle_even:.3f}; {line}."]
+    c.evidence += [f"- evenness at T: with similarity {_ci_text(a, 3)}, HRBTS {_ci_text(b, 3)}, oracle "
+                   f"{oracle_even:.3f}; {line}."]
     return c
 
 
@@ -244,18 +275,22 @@ def claim_y2(live: Arm) -> Claim:
 
 
 def claim_y3(live: Arm, paper: Arm) -> Claim:
-    """(y3) Prolonged: the same sub-reservoir count as HRBTS on every seed, evenness at T within noise."""
-    c = Claim("y3", "Live on Pendulum prolonged, where no task recurs, HRBTS with task similarity keeps HRBTS's "
-                    "sub-reservoir count on every seed and its evenness at T (paired interval contains 0).")
+    """(y3) Prolonged: every detected boundary opens a sub-reservoir (none merged), evenness at T within noise."""
+    c = Claim("y3", "Live on Pendulum prolonged, where no task recurs, HRBTS with task similarity opens a "
+                    "sub-reservoir at every boundary it detects, as HRBTS does, on every seed, and keeps HRBTS's "
+                    "evenness at T (equivalent within the seeds' noise).")
     if _lacks(c, live, paper):
         return c
-    both = sorted(set(live.subreservoirs) & set(paper.subreservoirs))
-    same = all(live.subreservoirs[s] == paper.subreservoirs[s] for s in both)
-    verdict, line = difference_verdict(paired(evenness_at_t(live), evenness_at_t(paper)), "zero")
-    c.verdict = FAILS if not same or verdict == FAILS else verdict
-    c.evidence += [f"- evenness at T: {line} ({verdict}).", "",
-                   *_per_seed_table(("seed", "HRBTS sub-reservoirs", "with similarity"),
-                                    [(s, paper.subreservoirs[s], live.subreservoirs[s]) for s in both])]
+    merged = [s for s in live.seeds if live.subreservoirs[s] != live.boundaries[s] + 1]
+    b = evenness_at_t(paper)
+    verdict, line = difference_verdict(paired(evenness_at_t(live), b), "zero", seed_noise(b))
+    c.verdict = FAILS if merged or verdict == FAILS else verdict
+    c.evidence += [f"- seeds where a boundary returned to an old sub-reservoir: {merged or 'none'}.",
+                   f"- evenness at T: {line} ({verdict}).", "",
+                   *_per_seed_table(("seed", "detected boundaries", "sub-reservoirs at T",
+                                     "HRBTS (SNR) sub-reservoirs at T"),
+                                    [(s, live.boundaries[s], live.subreservoirs[s],
+                                      paper.subreservoirs.get(s, "–")) for s in live.seeds])]
     return c
 
 
