@@ -16,7 +16,7 @@ import pandas as pd
 import papermill as pm
 import pytest
 
-from curiosity_paper import manifest, reproduce
+from curiosity_paper import context, manifest, reproduce
 
 MANIFEST = manifest.load_manifest()
 #: SPEC §5.3: the figures and tables that come from data or the code's state.
@@ -106,8 +106,8 @@ def test_notebooks_are_stored_without_outputs_and_take_literal_parameters(path):
 @pytest.mark.parametrize("path", sorted(manifest.NOTEBOOK_DIR.glob("*.ipynb")), ids=lambda p: p.name)
 def test_notebooks_start_with_one_library_call_and_default_to_the_librarys_missing(path):
     """The preamble is notebook.start (parameters checked, header printed, ctx / cfg / schedule / labels),
-    and a notebook run by hand skips missing runs as make reproduce does (reproduce.DEFAULT_MISSING)."""
-    assert _parameters(path)["missing"] == reproduce.DEFAULT_MISSING
+    and a notebook run by hand skips missing runs as make reproduce does (context.DEFAULT_MISSING)."""
+    assert _parameters(path)["missing"] == context.DEFAULT_MISSING
     nb = nbformat.read(path, as_version=4)
     first = next(c for c in nb.cells if c.cell_type == "code" and "parameters" not in c.metadata.get("tags", []))
     assert "notebook.start(artifact_id," in first.source, first.source

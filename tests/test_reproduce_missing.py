@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from curiosity_paper import manifest, planning, reproduce, reproduce_cli, training
+from curiosity_paper import context, manifest, planning, reproduce, reproduce_cli, training
 from curiosity_paper.context import NoRunsError, open_artifact
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, run_id
@@ -75,9 +75,10 @@ def test_default_skip_never_trains_and_skips_entries_without_runs_without_a_kern
 def test_make_and_the_cli_default_to_skip(monkeypatch):
     assert re.search(r"^MISSING \?= skip$", (REPO / "Makefile").read_text(), flags=re.M)
     # A Python caller gets the same default as the command line, from the one constant.
-    assert reproduce.DEFAULT_MISSING == "skip"
-    assert inspect.signature(reproduce.reproduce).parameters["missing"].default == reproduce.DEFAULT_MISSING
-    assert reproduce_cli.DEFAULT_MISSING is reproduce.DEFAULT_MISSING
+    assert context.DEFAULT_MISSING == "skip"
+    assert inspect.signature(reproduce.reproduce).parameters["missing"].default == context.DEFAULT_MISSING
+    assert inspect.signature(context.ArtifactContext.ensure_runs).parameters["missing"].default == "skip"
+    assert reproduce_cli.DEFAULT_MISSING is context.DEFAULT_MISSING
     seen: dict = {}
 
     def fake(*args, **kw):

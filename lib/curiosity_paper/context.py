@@ -37,6 +37,10 @@ TYPICAL_STEPS_PER_S = 60
 #: What to do with runs no store holds: ``skip`` (print the command and the cost, draw what exists) or
 #: ``train`` (opt-in: train them first, with a progress bar per run).
 MISSING_POLICIES = ("train", "skip")
+#: The policy when none is given, in a notebook's ``ensure_runs``, :func:`curiosity_paper.reproduce.reproduce`,
+#: its command line and ``make reproduce``: never train unasked, since a missing grid can cost hours to days
+#: (the Makefile's ``MISSING ?= skip`` is tested equal).
+DEFAULT_MISSING = "skip"
 
 
 class NoRunsError(RuntimeError):
@@ -93,15 +97,16 @@ class ArtifactContext:
         return next((s for s in self.stores if s.is_complete(rid)), None)
 
     def ensure_runs(self, checkpoint_every: int | None = None, progress: bool = True,
-                    missing: str = "train") -> pd.DataFrame:
+                    missing: str = DEFAULT_MISSING) -> pd.DataFrame:
         """Find every (buffer, seed) of the grid in the stores; train the ones no store holds yet.
 
         Finished runs are found by their run id (the hash of the resolved configuration), so a shipped
         run is reused exactly when its configuration equals the one asked for.
 
         Args:
-            missing: ``train`` (run them through the sweep into the local cache), ``skip`` (go on with
-                the runs that exist; the returned index lists only those) or ``error``.
+            missing: ``skip`` (the default, :data:`DEFAULT_MISSING`: go on with the runs that exist; the
+                returned index lists only those), ``train`` (run them through the sweep into the local
+                cache) or ``error``.
 
         Raises:
             ValueError: ``missing`` is not one of the three, or ``error`` and runs are missing.
@@ -225,6 +230,18 @@ class ArtifactContext:
         assert not bad, f"{self.artifact_id}: non-finite values in columns {bad}"
 
 
+def check_profile(profile: str) -> None:
+    """Raise ``ValueError`` listing the profiles (``paper/profiles/``) unless ``profile`` is one of them."""
+    if profile not in available_profiles():
+        raise ValueError(f"unknown profile {profile!r}; allowed: {', '.join(available_profiles())}")
+
+
+def check_workers(workers: object) -> None:
+    """Raise ``ValueError`` unless ``workers`` (parallel training runs) is an integer >= 1."""
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise ValueError(f"workers must be an integer >= 1 (parallel training runs); got {workers!r}")
+
+
 def open_artifact(artifact_id: str, *, env: str, setting: str, profile: str = "quick",
                   seeds: str | int | Sequence[int] | None = None, buffers: str | Sequence[str] = "all",
                   figures: str | Path = FIGURES_DIR, results: str | Path = LOCAL_RESULTS_DIR,
@@ -250,12 +267,10 @@ def open_artifact(artifact_id: str, *, env: str, setting: str, profile: str = "q
         raise ValueError(f"artifact_id must be a non-empty name of letters, digits and '_' (e.g. 'fig12'); "
                          f"got {artifact_id!r}")
     env, setting = check_env_setting(env, setting)
-    if profile not in available_profiles():
-        raise ValueError(f"unknown profile {profile!r}; allowed: {', '.join(available_profiles())}")
+    check_profile(profile)
     seed_list = parse_seed_list(DEFAULT_SEEDS.get(profile, "0") if seeds is None else seeds)
     buffer_list = parse_buffers(buffers)
-    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
-        raise ValueError(f"workers must be an integer >= 1; got {workers!r}")
+    check_workers(workers)
     config = load_config(env, setting, profile)
     return ArtifactContext(artifact_id, env, setting, profile, seed_list, buffer_list, paths.resolve(figures),
                            paths.resolve(results),

@@ -15,7 +15,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from curiosity_paper.context import DEFAULT_SEEDS, MISSING_POLICIES, NoRunsError, parse_seed_list
+from curiosity_paper.context import (
+    DEFAULT_MISSING,
+    DEFAULT_SEEDS,
+    MISSING_POLICIES,
+    NoRunsError,
+    check_profile,
+    check_workers,
+    parse_seed_list,
+)
 from curiosity_paper.manifest import (
     FIGURES_DIR,
     LOCAL_RESULTS_DIR,
@@ -36,12 +44,8 @@ from curiosity_paper.planning import (
 )
 from curiosity_paper.training import train_missing
 from curiosity_replay import paths
-from curiosity_replay.experiments.config import available_profiles
 from curiosity_replay.experiments.results import ResultsStore
 
-#: The policy of :func:`reproduce`, its command line and ``make reproduce`` when none is given: never train
-#: unasked, since a missing grid can cost hours to days (the Makefile's ``MISSING ?= skip`` is tested equal).
-DEFAULT_MISSING = "skip"
 #: Why an entry with no run at all is skipped under ``missing="skip"``.
 NO_RUN_YET = "no run exists yet (see the commands below)"
 
@@ -94,11 +98,8 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
     """
     if missing not in MISSING_POLICIES:
         raise ValueError(f"missing must be one of {', '.join(MISSING_POLICIES)}; got {missing!r}")
-    if profile not in available_profiles():
-        raise ValueError(f"unknown profile {profile!r}; allowed: {', '.join(available_profiles())}")
-    # Up front, not in the first notebook that trains (after the ones before it ran).
-    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
-        raise ValueError(f"workers must be an integer >= 1 (parallel training runs); got {workers!r}")
+    check_profile(profile)
+    check_workers(workers)  # up front, not in the first notebook that trains (after the ones before it ran)
     seeds = seeds if seeds is not None else DEFAULT_SEEDS.get(profile, "0")
     parse_seed_list(seeds)
     selected = load_manifest().select(ids)

@@ -1,14 +1,14 @@
 """``python -m curiosity_paper reproduce``: the command line of the papermill batch.
 
 It parses the options, runs :func:`curiosity_paper.reproduce.reproduce` with them and prints its closing summary;
-``--missing`` defaults to :data:`curiosity_paper.reproduce.DEFAULT_MISSING`, the batch's own default.
+``--missing`` defaults to :data:`curiosity_paper.context.DEFAULT_MISSING`, the batch's own default.
 """
 
 from __future__ import annotations
 
-from curiosity_paper.context import MISSING_POLICIES
+from curiosity_paper.context import DEFAULT_MISSING, MISSING_POLICIES
 from curiosity_paper.manifest import FIGURES_DIR, LOCAL_RESULTS_DIR, load_manifest
-from curiosity_paper.reproduce import DEFAULT_MISSING, closing_summary, reproduce
+from curiosity_paper.reproduce import closing_summary, reproduce
 from curiosity_replay import paths
 from curiosity_replay.experiments.config import available_profiles
 
