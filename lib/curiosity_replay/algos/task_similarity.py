@@ -14,9 +14,9 @@ Reasoning.
    visited also move as the policy learns, within a task as much as across tasks. So the test compares
    dynamics, not the distribution of (s, a, s'): a two-sample test on the joint distribution would call
    the same task new whenever the policy has changed.
-2. *A model per sub-reservoir.* Each held sub-reservoir's data fit a least-squares model of the state
-   change Δs = s' − s on the features of (s, a): affine, or with all second-order monomials where the
-   sub-reservoir holds :data:`OBS_PER_PARAMETER` rows per coefficient (Harrell 2015, "Regression Modeling
+2. *A model per sub-reservoir.* Each held sub-reservoir's *side sample* (point 7) fits a least-squares
+   model of the state change Δs = s' − s on the features of (s, a): affine, or with all second-order
+   monomials where the sample holds :data:`OBS_PER_PARAMETER` rows per coefficient (Harrell 2015, "Regression Modeling
    Strategies", 2nd ed., section 4.4: about 15 observations per parameter). This is the paper's own notion of
    novelty, the error of a forward model trained on experience (paper §2.2.1, Fig. 1), asked per task:
    data of the task a model was fit on do not surprise it, data of another task do. A linear model is
@@ -27,15 +27,17 @@ Reasoning.
    (the prediction-interval variance of least squares): the negative Gaussian log-likelihood of a new row
    up to constants. Dimensions the model predicts exactly weigh most, and the units of the observation
    cancel.
-4. *The test.* The model is fit on alternate blocks, as long as the probe, of the sub-reservoir's rows in
+4. *The test.* The model is fit on alternate blocks, as long as the probe, of the side sample's rows in
    arrival order; the other blocks are held out (whole blocks, so that a held-out row's neighbours in time
-   are not in the fit). Each probe row is matched to its nearest held-out row in the model's input space,
-   without replacement (Rosenbaum 1989, "Optimal matching for observational studies", JASA 84(408)), so
-   that the reference visits the states the probe visits: where a model fits worse, both are more
-   surprising. A one-sided Wilcoxon-Mann-Whitney rank-sum test of "the probe is more surprising than the
-   matched held-out rows" (Mann & Whitney 1947, Ann. Math. Statist. 18(1)), in its normal approximation
-   with the tie correction, gives z and the p-value; ranks make it free of the surprise's scale and of
-   its distribution.
+   are not in the fit). When the m held-out rows are fewer than the probe's n rows, the probe is thinned
+   evenly to m rows: every pair of the test is then a distinct probe row and a distinct reference row (a
+   reused reference row would count twice while the test counts it once, and make it over-confident).
+   Each probe row is matched to its nearest held-out row in the model's input space, without replacement
+   (Rosenbaum 1989, "Optimal matching for observational studies", JASA 84(408)), so that the reference
+   visits the states the probe visits: where a model fits worse, both are more surprising. A one-sided
+   Wilcoxon-Mann-Whitney rank-sum test of "the probe is more surprising than the matched held-out rows"
+   (Mann & Whitney 1947, Ann. Math. Statist. 18(1)), in its normal approximation with the tie correction,
+   gives z and the p-value; ranks make it free of the surprise's scale and of its distribution.
 5. *The decision.* The closest held task is the one of smallest z (ties: the lower index). The probe
    returns to it when its p-value is at least :data:`ALPHA`; so a true recurrence is opened as a new task
    with probability about ALPHA, the threshold being a false-alarm rate, not a distance. The probe's rows
@@ -45,8 +47,14 @@ Reasoning.
    before the boundary is a candidate too: a detector's false alarm then returns to it.
 6. *The probe's length* comes from the detector: the SNR rule's window n, capped at k + 1 so that the
    probe ends before the rule can fire again; the log-shift rule's (WARMUP + RUN)·BLOCK values, the
-   shortest spacing of its boundaries. Nothing is drawn at random: the decision is a function of the
-   stored data, so it is as deterministic as the buffer.
+   shortest spacing of its boundaries. The decision is a function of the probe and the side samples, so
+   it is as deterministic as the buffer.
+7. *The side sample.* The test does not read a sub-reservoir's kept rows: with curiosity keys (hcb_ts)
+   those are its most curious rows, the ones a model fits worst, which would make every probe look
+   familiar. Each sub-reservoir instead keeps :class:`SideSample`, a uniform reservoir sample (Vitter 1985,
+   "Random sampling with a reservoir", ACM TOMS 11(1), Algorithm R) of the rows (s, a, Δs) of every
+   transition offered to it, kept or not, :func:`side_rows` rows at most, drawn from a generator of its
+   own seeded by the buffer's seed (the buffer's own draws stay what they are). The same for every key.
 """
 
 from __future__ import annotations
@@ -64,10 +72,12 @@ __all__ = [
     "OBS_PER_PARAMETER",
     "ProbeState",
     "Match",
+    "SideSample",
     "choose_match",
     "design_matrix",
     "fit_dynamics",
     "rank_sum_test",
+    "side_rows",
     "surprise",
 ]
 
@@ -78,6 +88,13 @@ OBS_PER_PARAMETER: int = 15
 #: At most this many fit rows and as many held-out rows per sub-reservoir, evenly spaced in arrival order
 #: (the cost of a decision, not its statistics: far more rows than coefficients).
 MAX_ROWS: int = 5_000
+#: A side sample holds this many probe lengths of rows (two fit blocks, two held-out blocks of a full probe)
+#: and at least :data:`MIN_SIDE_ROWS`.
+SIDE_PROBES: int = 4
+#: The smallest side sample (its fit half holds 15 rows per coefficient of a second-order model of 10 inputs).
+MIN_SIDE_ROWS: int = 2_000
+#: The side samples' generator: ``numpy.random.default_rng((buffer seed, SIDE_STREAM))``.
+SIDE_STREAM: int = 0x51DE
 # The residual variance of a dimension is floored at this fraction of the target's variance (plus the
 # smallest normal double), so a dimension that one sub-reservoir predicts exactly stays finite.
 _VAR_FLOOR = 1e-12
@@ -152,7 +169,7 @@ def surprise(model: DynamicsModel, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """
     z = design_matrix((np.asarray(x, np.float64) - model.mean) / model.scale, model.degree)
     resid = np.asarray(y, np.float64) - z @ model.coef
-    leverage = np.einsum("ij,jk,ik->i", z, model.gram_inv, z)
+    leverage = ((z @ model.gram_inv) * z).sum(axis=1)  # diag(Z G Zᵀ) without the (k, k) product
     return (resid**2 / model.var).sum(axis=1) / (1.0 + np.maximum(leverage, 0.0))
 
 
@@ -219,19 +236,24 @@ def matched_reference(model: DynamicsModel, probe_x: np.ndarray, hold_x: np.ndar
     """For each probe row in turn, the nearest held-out row not matched yet, in the model's standardised
     input space (greedy nearest-neighbour matching without replacement; Rosenbaum 1989, "Optimal matching
     for observational studies", JASA 84(408)). Without replacement, so that the reference is as many
-    distinct rows as the probe; once every held-out row is used, matching starts over.
+    distinct rows as the probe: the caller passes at most as many probe rows as there are held-out rows
+    (:func:`choose_match` thins the probe), since a reused reference row would count twice in the test.
+
+    Raises:
+        ValueError: more probe rows than held-out rows.
 
     Shape:
-        probe_x: (n, d); hold_x: (m, d) -> (n,) int64
+        probe_x: (n, d); hold_x: (m, d), n <= m -> (n,) int64, distinct
     """
+    if len(probe_x) > len(hold_x):
+        raise ValueError(f"{len(probe_x)} probe rows cannot be matched without replacement to {len(hold_x)} "
+                         "held-out rows; thin the probe first")
     px = (np.asarray(probe_x, np.float64) - model.mean) / model.scale
     hx = (np.asarray(hold_x, np.float64) - model.mean) / model.scale
     dist = (hx**2).sum(axis=1)[None, :] - 2.0 * px @ hx.T  # squared distance up to a per-row constant
     out = np.empty(len(px), np.int64)
     used = np.zeros(len(hx), bool)
     for i in range(len(px)):
-        if used.all():
-            used[:] = False
         row = np.where(used, np.inf, dist[i])
         out[i] = int(np.argmin(row))
         used[out[i]] = True
@@ -259,8 +281,12 @@ def choose_match(held: list[tuple[np.ndarray, np.ndarray]], probe_x: np.ndarray,
         model = fit_dynamics(fit_x, fit_y)
         if model is None or not len(hold_x):
             continue
-        new = surprise(model, probe_x, probe_y)
-        ref = surprise(model, hold_x, hold_y)[matched_reference(model, probe_x, hold_x)]
+        px, py = probe_x, probe_y
+        if len(px) > len(hold_x):  # at most one probe row per held-out row: thin the probe evenly
+            keep = (np.arange(len(hold_x)) * len(px)) // len(hold_x)
+            px, py = px[keep], py[keep]
+        new = surprise(model, px, py)
+        ref = surprise(model, hold_x, hold_y)[matched_reference(model, px, hold_x)]
         z[j], p[j] = rank_sum_test(new, ref)
     if np.isnan(z).all():
         return Match(None, None, z, p)
@@ -268,93 +294,216 @@ def choose_match(held: list[tuple[np.ndarray, np.ndarray]], probe_x: np.ndarray,
     return Match(closest if p[closest] >= alpha else None, closest, z, p)
 
 
-class ProbeState:
-    """What the task-separated reservoir keeps while a probe runs, and the target of every boundary.
+def side_rows(length: int) -> int:
+    """Rows a side sample holds for probes of ``length`` rows (point 7): SIDE_PROBES·length, at least
+    MIN_SIDE_ROWS; so a full probe meets at least as many held-out rows as it has."""
+    return max(SIDE_PROBES * int(length), MIN_SIDE_ROWS)
+
+
+class SideSample:
+    """A uniform reservoir sample of the rows offered to one sub-reservoir (point 7; Algorithm R).
 
     Attributes:
-        length: rows a probe gathers (point 6 of the module docstring).
-        alpha: level of the rank-sum test.
-        x, y: the probe's inputs (s, a) and targets Δs, the first ``n`` rows filled.
-        n: rows gathered; ``active`` is False between probes.
-        moved_sub, moved_key, moved_arrival, moved_slot: the items that the probed boundary moved from each
-            older sub-reservoir into the residual pool, restored when the probe returns to a held task.
-        targets: per logged boundary, the index of the sub-reservoir that its data went to.
+        x, y: inputs (s, a) and targets Δs of the first ``min(seen, size)`` rows.
+        arrival: the buffer's arrival stamp of each row (the test orders the rows by it).
+        seen: rows offered so far.
 
     Shape:
-        x: (length, S + A); y: (length, S) float64; moved_*: (r,)
+        x: (size, S + A); y: (size, S) float64; arrival: (size,) int64
     """
 
-    def __init__(self, length: int, obs_dim: int, act_dim: int, alpha: float = ALPHA) -> None:
+    def __init__(self, size: int, x_dim: int, y_dim: int) -> None:
+        self.size = int(size)
+        self.x = np.zeros((self.size, x_dim))
+        self.y = np.zeros((self.size, y_dim))
+        self.arrival = np.zeros(self.size, np.int64)
+        self.seen = 0
+
+    @property
+    def filled(self) -> int:
+        return min(self.seen, self.size)
+
+    def offer(self, x: np.ndarray, y: np.ndarray, arrival: int, rng: np.random.Generator) -> None:
+        """Offer one row: the first ``size`` are kept, the i-th (0-based) replaces a uniform random one with
+        probability size / (i + 1).
+
+        Shape:
+            x: (S + A,); y: (S,)
+        """
+        i = self.seen
+        if i >= self.size:
+            i = int(rng.integers(0, self.seen + 1))
+        self.seen += 1
+        if i < self.size:
+            self.x[i], self.y[i], self.arrival[i] = x, y, arrival
+
+    def rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """The rows in arrival order. Shape: -> ((filled, S + A), (filled, S))."""
+        order = np.argsort(self.arrival[: self.filled], kind="stable")
+        return self.x[order], self.y[order]
+
+    def state_dict(self) -> dict[str, Any]:
+        k = self.filled
+        return {"x": self.x[:k].copy(), "y": self.y[:k].copy(), "arrival": self.arrival[:k].copy(),
+                "seen": self.seen}
+
+    def check_state(self, path: str, state: Any) -> None:
+        """Raise ValueError unless ``state`` is a valid :meth:`state_dict` of a sample of this size."""
+        sc.check_keys(path, state, ("x", "y", "arrival", "seen"))
+        k = min(sc.check_int(f"{path}.seen", state["seen"], 0), self.size)
+        sc.check_array(f"{path}.x", state["x"], "f", (k, self.x.shape[1]), finite=True)
+        sc.check_array(f"{path}.y", state["y"], "f", (k, self.y.shape[1]), finite=True)
+        sc.check_array(f"{path}.arrival", state["arrival"], "iu", (k,), lo=0)
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.seen = int(state["seen"])
+        k = self.filled
+        self.x[:k], self.y[:k], self.arrival[:k] = state["x"], state["y"], state["arrival"]
+
+
+class ProbeState:
+    """What the task-separated reservoir keeps for ``task_similarity``: the running probe, the side sample
+    of every sub-reservoir, and the target of every boundary.
+
+    While a probe runs its offers are held aside, in slots of their own (the buffer's storage has
+    ``length`` spare slots), and nothing else in the reservoir moves; the decision places them.
+
+    Args:
+        length: rows a probe gathers (point 6 of the module docstring).
+        obs_dim, act_dim: S and A.
+        seed: the buffer's seed; the side samples draw from ``default_rng((seed, SIDE_STREAM))``.
+        alpha: level of the rank-sum test.
+
+    Attributes:
+        x, y: the probe's inputs (s, a) and targets Δs, the first ``n`` rows filled.
+        keys, slots, arrivals: the probe rows' reservoir keys (drawn when offered), storage slots and
+            arrival stamps.
+        n: rows gathered, 1 <= n < length while ``active``, 0 between probes.
+        samples: per sub-reservoir, its :class:`SideSample`.
+        targets: per logged boundary, the index of the sub-reservoir that its data went to; -1 for the
+            boundary whose probe is still running.
+
+    Shape:
+        x: (length, S + A); y: (length, S) float64; keys: (length,) float64; slots, arrivals: (length,) int64
+    """
+
+    def __init__(self, length: int, obs_dim: int, act_dim: int, seed: int = 0, alpha: float = ALPHA) -> None:
         self.length = int(length)
         self.alpha = float(alpha)
         self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
         self.x = np.zeros((self.length, obs_dim + act_dim))
         self.y = np.zeros((self.length, obs_dim))
+        self.keys = np.zeros(self.length, np.float64)
+        self.slots = np.zeros(self.length, np.int64)
+        self.arrivals = np.zeros(self.length, np.int64)
         self.n = 0
         self.active = False
-        self.moved_sub = np.zeros(0, np.int64)
-        self.moved_key = np.zeros(0, np.float64)
-        self.moved_arrival = np.zeros(0, np.int64)
-        self.moved_slot = np.zeros(0, np.int64)
+        self.rng = np.random.default_rng((int(seed), SIDE_STREAM))
+        self.side_rows = side_rows(self.length)
+        self.samples: list[SideSample] = [self._new_sample()]
         self.targets: list[int] = []
 
-    def start(self, moved: list[tuple[int, float, int, int]]) -> None:
-        """Begin a probe; ``moved`` lists (sub-reservoir, key, arrival, slot) of the items moved to the pool."""
-        self.active, self.n = True, 0
-        self.moved_sub = np.array([m[0] for m in moved], np.int64)
-        self.moved_key = np.array([m[1] for m in moved], np.float64)
-        self.moved_arrival = np.array([m[2] for m in moved], np.int64)
-        self.moved_slot = np.array([m[3] for m in moved], np.int64)
+    def _new_sample(self) -> SideSample:
+        return SideSample(self.side_rows, self.obs_dim + self.act_dim, self.obs_dim)
 
-    def record(self, obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> bool:
+    @staticmethod
+    def row(obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A transition's input (s, a) and target Δs = s' − s in float64. Shape: -> ((S + A,), (S,))."""
+        o = np.asarray(obs, np.float64)
+        return np.concatenate([o, np.asarray(action, np.float64)]), np.asarray(next_obs, np.float64) - o
+
+    def observe(self, j: int, obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray, arrival: int) -> None:
+        """Offer a transition that went straight to sub-reservoir ``j`` to that one's side sample."""
+        x, y = self.row(obs, action, next_obs)
+        self.samples[j].offer(x, y, arrival, self.rng)
+
+    def start(self) -> None:
+        """Begin a probe (its boundary's target is -1 until the decision)."""
+        self.active, self.n = True, 0
+        self.targets.append(-1)
+
+    def record(self, obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray, key: float, slot: int,
+               arrival: int) -> bool:
         """Add one offered transition to the probe; return whether the probe is now complete.
 
         Shape:
             obs, next_obs: (S,); action: (A,)
         """
-        self.x[self.n, : self.obs_dim] = obs
-        self.x[self.n, self.obs_dim :] = action
-        self.y[self.n] = np.asarray(next_obs, np.float64) - np.asarray(obs, np.float64)
+        self.x[self.n], self.y[self.n] = self.row(obs, action, next_obs)
+        self.keys[self.n], self.slots[self.n], self.arrivals[self.n] = key, slot, arrival
         self.n += 1
         return self.n == self.length
 
-    def decide(self, held: list[tuple[np.ndarray, np.ndarray]]) -> Match:
-        """End the probe and decide it on the rows gathered (:func:`choose_match`)."""
-        self.active = False
-        return choose_match(held, self.x[: self.n], self.y[: self.n], self.alpha)
+    def decide(self) -> Match:
+        """Decide the probe on the rows gathered against every side sample (:func:`choose_match`)."""
+        return choose_match([s.rows() for s in self.samples], self.x[: self.n], self.y[: self.n], self.alpha)
 
-    _KEYS = ("n", "active", "x", "y", "moved_sub", "moved_key", "moved_arrival", "moved_slot", "targets")
+    def finish(self, target: int) -> list[tuple[float, int, int]]:
+        """End the probe: its rows join the side sample of ``target`` (a new one when ``target`` is the
+        count of samples), the boundary's target is set; return the probe's (key, arrival, slot) in order."""
+        if target == len(self.samples):
+            self.samples.append(self._new_sample())
+        for i in range(self.n):
+            self.samples[target].offer(self.x[i], self.y[i], int(self.arrivals[i]), self.rng)
+        self.targets[-1] = target
+        rows = [(float(self.keys[i]), int(self.arrivals[i]), int(self.slots[i])) for i in range(self.n)]
+        self.active, self.n = False, 0
+        return rows
+
+    def probe_slots(self) -> np.ndarray:
+        """The slots of the probe's rows. Shape: -> (n,) int64."""
+        return self.slots[: self.n].copy()
+
+    _KEYS = ("n", "active", "x", "y", "keys", "slots", "arrivals", "samples", "rng", "targets")
 
     def state_dict(self) -> dict[str, Any]:
-        return {"n": self.n, "active": self.active, "x": self.x[: self.n].copy(), "y": self.y[: self.n].copy(),
-                "moved_sub": self.moved_sub.copy(), "moved_key": self.moved_key.copy(),
-                "moved_arrival": self.moved_arrival.copy(), "moved_slot": self.moved_slot.copy(),
+        n = self.n
+        return {"n": n, "active": self.active, "x": self.x[:n].copy(), "y": self.y[:n].copy(),
+                "keys": self.keys[:n].copy(), "slots": self.slots[:n].copy(), "arrivals": self.arrivals[:n].copy(),
+                "samples": [s.state_dict() for s in self.samples], "rng": dict(self.rng.bit_generator.state),
                 "targets": np.asarray(self.targets, np.int64)}
 
-    def check_state(self, path: str, state: Any, n_boundaries: int, n_subs: int, n_slots: int) -> None:
-        """Validate a :meth:`state_dict` against the reservoir's boundary count, sub-reservoirs and slots.
+    def check_state(self, path: str, state: Any, n_boundaries: int, n_subs: int, n_slots: int) -> np.ndarray:
+        """Validate a :meth:`state_dict` against the reservoir's boundary count, sub-reservoirs and slots;
+        return the probe's slots.
 
         Raises:
             ValueError: naming the entry.
         """
         sc.check_keys(path, state, self._KEYS)
-        n = sc.check_int(f"{path}.n", state["n"], 0, self.length)
         if not isinstance(state["active"], (bool, np.bool_)):
             raise ValueError(f"state entry '{path}.active' must be a bool")
+        active = bool(state["active"])
+        n = sc.check_int(f"{path}.n", state["n"], 1 if active else 0, self.length - 1 if active else 0)
+        if active and n_boundaries < 1:
+            raise ValueError(f"state entry '{path}.active' is true, but no boundary is logged")
         sc.check_array(f"{path}.x", state["x"], "f", (n, self.obs_dim + self.act_dim), finite=True)
         sc.check_array(f"{path}.y", state["y"], "f", (n, self.obs_dim), finite=True)
-        sub = sc.check_array(f"{path}.moved_sub", state["moved_sub"], "iu", (None,), lo=0, hi=max(n_subs - 1, 0))
-        r = len(sub)
-        sc.check_array(f"{path}.moved_key", state["moved_key"], "f", (r,), finite=True)
-        sc.check_array(f"{path}.moved_arrival", state["moved_arrival"], "iu", (r,), lo=0)
-        sc.check_array(f"{path}.moved_slot", state["moved_slot"], "iu", (r,), lo=0, hi=n_slots - 1)
-        sc.check_array(f"{path}.targets", state["targets"], "iu", (n_boundaries,), lo=0, hi=max(n_subs - 1, 0))
+        sc.check_array(f"{path}.keys", state["keys"], "f", (n,), finite=True)
+        slots = sc.check_array(f"{path}.slots", state["slots"], "iu", (n,), lo=0, hi=n_slots - 1)
+        sc.check_array(f"{path}.arrivals", state["arrivals"], "iu", (n,), lo=0)
+        samples = state["samples"]
+        if not isinstance(samples, list) or len(samples) != n_subs:
+            raise ValueError(f"state entry '{path}.samples' must list one side sample per sub-reservoir ({n_subs})")
+        for j, sample in enumerate(samples):
+            self.samples[0].check_state(f"{path}.samples[{j}]", sample)
+        sc.check_bit_generator_state(f"{path}.rng", state["rng"], type(self.rng.bit_generator).__name__)
+        targets = sc.check_array(f"{path}.targets", state["targets"], "iu", (n_boundaries,), lo=-1, hi=n_subs - 1)
+        undecided = np.flatnonzero(targets == -1)
+        if undecided.size and (not active or undecided.tolist() != [n_boundaries - 1]):
+            raise ValueError(f"state entry '{path}.targets' may hold -1 only for the last boundary, while its "
+                             "probe runs")
+        if active and not undecided.size:
+            raise ValueError(f"state entry '{path}.targets' must end with -1 while a probe runs")
+        return np.asarray(slots, np.int64)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.n, self.active = int(state["n"]), bool(state["active"])
-        self.x[: self.n], self.y[: self.n] = state["x"], state["y"]
-        self.moved_sub = np.asarray(state["moved_sub"], np.int64).copy()
-        self.moved_key = np.asarray(state["moved_key"], np.float64).copy()
-        self.moved_arrival = np.asarray(state["moved_arrival"], np.int64).copy()
-        self.moved_slot = np.asarray(state["moved_slot"], np.int64).copy()
+        n = self.n
+        self.x[:n], self.y[:n] = state["x"], state["y"]
+        self.keys[:n], self.slots[:n], self.arrivals[:n] = state["keys"], state["slots"], state["arrivals"]
+        self.samples = [self._new_sample() for _ in state["samples"]]
+        for sample, saved in zip(self.samples, state["samples"]):
+            sample.load_state_dict(saved)
+        self.rng.bit_generator.state = dict(state["rng"])
         self.targets = [int(t) for t in state["targets"]]

@@ -67,12 +67,16 @@ class HybridBuffer(ReplayBuffer):
                 f"long-term part of {self.long_capacity} slots; both need >= 1 (raise capacity)"
             )
         self._frac = frac
-        super().__init__(capacity, obs_dim, act_dim, seed)
+        super().__init__(capacity, obs_dim, act_dim, seed, n_slots=capacity + self._spare_slots())
         self.front = SlotRing(self.front_capacity)
         self.long = self._make_long_part()
 
     def _make_long_part(self) -> KeyedReservoir | TaskSeparatedReservoir:
         raise NotImplementedError
+
+    def _spare_slots(self) -> int:
+        """Storage slots beyond the budget N that the long-term part may hold for a while (0: none)."""
+        return 0
 
     def config(self) -> dict[str, Any]:
         return {**super().config(), "fifo_frac": self.fifo_frac}
@@ -145,8 +149,9 @@ class TaskSeparatedBuffer(HybridBuffer):
         max_subreservoirs: ignore boundaries once this many sub-reservoirs exist (SPEC §2 y; default:
             unbounded, as the paper and the authors' code).
         task_similarity: beyond the paper (the second open problem of paper §5.1): a task that comes back returns to
-            its old sub-reservoir instead of opening another (:mod:`curiosity_replay.algos.task_similarity`).
-            Off by default: the paper's rule, bit for bit.
+            its old sub-reservoir instead of opening another (:mod:`curiosity_replay.algos.task_similarity`;
+            the probe's rows wait in probe_length() spare storage slots until its decision). Off by default:
+            the paper's rule, bit for bit.
     """
 
     kind = "hrbts"
@@ -210,7 +215,12 @@ class TaskSeparatedBuffer(HybridBuffer):
     def _similarity(self) -> ProbeState | None:
         if not getattr(self, "task_similarity", False):  # the oracle has no such option
             return None
-        return ProbeState(self.probe_length(), self.obs_dim, self.act_dim)
+        return ProbeState(self.probe_length(), self.obs_dim, self.act_dim, self.seed)
+
+    def _spare_slots(self) -> int:
+        """With ``task_similarity``, a probe's rows wait in slots of their own until its decision: the storage
+        has probe_length() slots beyond N, and the buffer holds up to N + probe_length() rows meanwhile."""
+        return self.probe_length() if getattr(self, "task_similarity", False) else 0
 
     def detector_trace(self) -> dict[str, np.ndarray]:
         """The detector's per-offer trace (paper Fig. 2; SPEC §5.1 item 4) with the offered transition's

@@ -157,110 +157,90 @@ class TaskSeparatedReservoir:
 
     @property
     def size(self) -> int:
-        return sum(h.size for h in self.subs) + self.residual_size
+        return sum(h.size for h in self.subs) + self.residual_size + (self.similarity.n if self.similarity else 0)
 
     def offer(self, slot: int) -> bool:
-        """Offer the transition in ``slot`` (it just left the front FIFO); return whether it was kept."""
+        """Offer the transition in ``slot`` (it just left the front FIFO); return whether it was kept (with
+        ``similarity``, a probe row counts as kept until the probe's decision places it)."""
         if self.offered_steps is not None:
             self.offered_steps.append(int(self.storage.step[slot]))
         probe = self.similarity
-        fire = self.boundaries.is_boundary(slot) and (
-            self.max_subreservoirs is None or len(self.subs) < self.max_subreservoirs)
-        if fire and probe is not None and probe.active:
-            self._decide()  # a new boundary ends the running probe on the rows it has
+        found = self.boundaries.is_boundary(slot)
+        if found and probe is not None and probe.active:
+            self._decide()  # a new boundary ends the running probe on the rows it has, before the limit is read
+        fire = found and (self.max_subreservoirs is None or len(self.subs) < self.max_subreservoirs)
+        if probe is None:
+            if fire:
+                self._boundary(slot)
+            return self._insert(slot)
         if fire:
-            self._boundary(slot)
-        complete = probe is not None and probe.active and probe.record(
-            self.storage.obs[slot], self.storage.action[slot], self.storage.next_obs[slot])
-        kept = self._insert(slot)
-        if complete:
+            self.boundary_log.append((self.n_offered, int(self.storage.step[slot]), len(self.subs)))
+            probe.start()
+        if not probe.active:
+            st = self.storage
+            probe.observe(self.active, st.obs[slot], st.action[slot], st.next_obs[slot], int(self.arrival[slot]))
+            return self._insert(slot)
+        self.n_offered += 1
+        st = self.storage
+        if probe.record(st.obs[slot], st.action[slot], st.next_obs[slot], self.key(slot), slot,
+                        int(self.arrival[slot])):
             self._decide()
-        return kept
+        return True
 
     def _insert(self, slot: int) -> bool:
         """Offer ``slot`` to the active sub-reservoir (SPEC §3.8 ``offer``, after the detector)."""
         self.n_offered += 1
-        key = self.key(slot)
-        newest = self.subs[self.active]
-        grow = newest.size < self.cap
+        return self._place(slot, self.key(slot), int(self.arrival[slot]))
+
+    def _place(self, slot: int, key: float, arrival: int) -> bool:
+        """Put ``slot`` into the active sub-reservoir by its rule: grow below cap, else replace the minimum
+        when ``key`` is larger. The paper's rule frees the oldest residual item on every accepted insert;
+        with ``similarity`` only on a growth (a replacement frees the item it replaces), so that the total
+        never falls."""
+        target = self.subs[self.active]
+        grow = target.size < self.cap
         # Strict: equal keys are rejected. cap is 0 only when there are more sub-reservoirs than C_r slots.
-        if not grow and (self.cap == 0 or not key > newest.min_key()):
+        if not grow and (self.cap == 0 or not key > target.min_key()):
             self.free(slot)
             return False
-        if self.residual_size:
+        if self.residual_size and (grow or self.similarity is None):
             self.free(int(self.residual[self.residual_head]))
             self.residual_head += 1
-        arrival = int(self.arrival[slot])
         if grow:
-            newest.push(key, arrival, slot)
+            target.push(key, arrival, slot)
         else:
-            self.free(newest.replace_min(key, arrival, slot))
+            self.free(target.replace_min(key, arrival, slot))
         return True
 
-    def _boundary(self, slot: int) -> None:
-        """Open R_{T+1}: each older sub-reservoir moves its lowest-priority surplus into the residual."""
+    def _boundary(self, slot: int | None) -> None:
+        """Open R_{T+1}: each older sub-reservoir moves its lowest-priority surplus into the residual (and
+        log the boundary of ``slot``; None: it is logged already, the decision of a probe)."""
         n_subs = len(self.subs) + 1
         self.cap = self.capacity // n_subs
         moved = [self.residual[self.residual_head:]]
-        record: list[tuple[int, float, int, int]] = []
-        for j, heap in enumerate(self.subs):
+        for heap in self.subs:
             surplus = max(0, heap.size - self.cap)
-            if self.similarity is not None:
-                for _ in range(surplus):
-                    key, arrival, _slot = heap.heap[0]
-                    record.append((j, key, arrival, heap.pop_min()))
-                moved.append(np.array([r[3] for r in record if r[0] == j], np.int64))
-            else:
-                moved.append(np.array([heap.pop_min() for _ in range(surplus)], np.int64))
+            moved.append(np.array([heap.pop_min() for _ in range(surplus)], np.int64))
         pool = np.concatenate(moved)
         self.residual = pool[np.argsort(self.arrival[pool], kind="stable")]
         self.residual_head = 0
         self.subs.append(SlotHeap(max(self.cap, 1), self.position))
         self.active = len(self.subs) - 1
-        self.boundary_log.append((self.n_offered, int(self.storage.step[slot]), n_subs))
-        if self.similarity is not None:
-            self.similarity.targets.append(self.active)
-            self.similarity.start(record)
-
-    def _held_rows(self, heap: SlotHeap) -> tuple[np.ndarray, np.ndarray]:
-        """A sub-reservoir's inputs (s, a) and targets Δs in arrival order.
-
-        Shape:
-            -> ((size, S + A), (size, S)) float64
-        """
-        slots = heap.occupied()
-        slots = slots[np.argsort(self.arrival[slots], kind="stable")]
-        st = self.storage
-        obs = st.obs[slots].astype(np.float64)
-        return np.concatenate([obs, st.action[slots]], axis=1), st.next_obs[slots] - obs
+        if slot is not None:
+            self.boundary_log.append((self.n_offered, int(self.storage.step[slot]), n_subs))
 
     def _decide(self) -> None:
-        """End the probe of the newest sub-reservoir; return its data to a held task if it is one."""
+        """Decide the running probe: a new task gets R_{T+1} by the paper's rule at a boundary, a held task
+        R_j; then the probe's rows are placed into it in their order, each by the receiver's rule."""
         probe = self.similarity
-        assert probe is not None and self.active == len(self.subs) - 1
-        match = probe.decide([self._held_rows(h) for h in self.subs[:-1]])
+        assert probe is not None and probe.active
+        match = probe.decide()
         if match.target is None:
-            return
-        pool = self.residual[self.residual_head:]
-        # A moved slot may have been drained from the pool and reused by a newer transition meanwhile.
-        back = np.isin(probe.moved_slot, pool) & (self.arrival[probe.moved_slot] == probe.moved_arrival)
-        self.residual = pool[~np.isin(pool, probe.moved_slot[back])]
-        self.residual_head = 0
-        for i in np.flatnonzero(back):
-            self.subs[int(probe.moved_sub[i])].push(float(probe.moved_key[i]), int(probe.moved_arrival[i]),
-                                                    int(probe.moved_slot[i]))
-        probe_sub = self.subs.pop()
-        self.cap = self.capacity // len(self.subs)
-        target = self.subs[match.target]
-        for key, arrival, slot in sorted(probe_sub.heap, key=lambda e: e[1]):
-            if target.size < self.cap:
-                target.push(key, arrival, slot)
-            elif self.cap and key > target.min_key():
-                self.free(target.replace_min(key, arrival, slot))
-            else:
-                self.free(slot)
-        self.active = match.target
-        probe.targets[-1] = match.target
+            self._boundary(None)
+        else:
+            self.active = match.target
+        for key, arrival, slot in probe.finish(self.active):
+            self._place(slot, key, arrival)
         offer, step, _ = self.boundary_log[-1]
         self.boundary_log[-1] = (offer, step, len(self.subs))
 
@@ -270,22 +250,30 @@ class TaskSeparatedReservoir:
         return None if self.similarity is None else list(self.similarity.targets)
 
     def part_sizes(self) -> np.ndarray:
-        return np.array([h.size for h in self.subs] + [self.residual_size], np.int64)
+        """Sizes of [R_1, ..., R_T, P], and of the running probe's rows with ``similarity``."""
+        probe = [] if self.similarity is None else [self.similarity.n]
+        return np.array([h.size for h in self.subs] + [self.residual_size] + probe, np.int64)
 
     def sample(self, k: int, rng: np.random.Generator) -> np.ndarray:
-        """Split ``k`` over [R_1, ..., R_T, P] by largest remainder on sizes; uniform inside each."""
+        """Split ``k`` over [R_1, ..., R_T, P(, probe)] by largest remainder on sizes; uniform inside each."""
         draws = largest_remainder_split(k, self.part_sizes())
+        t = len(self.subs)
         out = []
-        for heap, d in zip(self.subs, draws[:-1]):
+        for heap, d in zip(self.subs, draws[:t]):
             if d:
                 out.append(heap.sample(int(d), rng))
-        if draws[-1]:
-            out.append(self.residual[self.residual_head + rng.integers(0, self.residual_size, int(draws[-1]))])
+        if draws[t]:
+            out.append(self.residual[self.residual_head + rng.integers(0, self.residual_size, int(draws[t]))])
+        if self.similarity is not None and draws[t + 1]:
+            out.append(self.similarity.slots[rng.integers(0, self.similarity.n, int(draws[t + 1]))])
         return np.concatenate(out)
 
     def part_slots(self) -> dict[str, np.ndarray]:
+        """Slots of ``sub<j>``, ``residual`` and, with ``similarity``, ``probe`` (the running probe's rows)."""
         parts = {f"sub{j}": h.occupied() for j, h in enumerate(self.subs)}
         parts["residual"] = self.residual[self.residual_head:].copy()
+        if self.similarity is not None:
+            parts["probe"] = self.similarity.probe_slots()
         return parts
 
     def state_dict(self) -> dict[str, Any]:
@@ -329,7 +317,10 @@ class TaskSeparatedReservoir:
             raise ValueError(f"state entry '{path}.cap'={cap} does not equal C_r // T = {self.capacity // len(subs)}")
         held.append(sc.check_array(f"{path}.residual", state["residual"], "iu", (None,), lo=0, hi=n - 1))
         offered = sc.check_int(f"{path}.n_offered", state["n_offered"], 0)
-        self._check_log(path, state, len(subs))
+        probe_slots = self._check_log(path, state, len(subs))
+        if probe_slots is not None:
+            held.append(probe_slots)
+            _check_keys_kind(f"{path}.similarity.keys", state["similarity"]["keys"], self.key.kind)
         self.boundaries.check_state(f"{path}.boundaries", state["boundaries"])
         steps = state["offered_steps"]
         if (steps is None) != (self.offered_steps is None):
@@ -339,20 +330,22 @@ class TaskSeparatedReservoir:
             sc.check_array(f"{path}.offered_steps", steps, "iu", (offered,), lo=0)
         return np.concatenate(held)
 
-    def _check_log(self, path: str, state: dict[str, Any], n_subs: int) -> None:
+    def _check_log(self, path: str, state: dict[str, Any], n_subs: int) -> np.ndarray | None:
         """The boundary log has a row per boundary: exactly T − 1 under the paper's rule, at least T − 1 with
-        ``similarity`` (a boundary that returns to a held task adds none); the probe state matches it."""
+        ``similarity`` (a boundary that returns to a held task adds none); the probe state matches it.
+        Return the running probe's slots (None without ``similarity``)."""
         if self.similarity is None:
             sc.check_array(f"{path}.boundary_log", state["boundary_log"], "iu", (n_subs - 1, 3), lo=0)
-            return
+            return None
         log = sc.check_array(f"{path}.boundary_log", state["boundary_log"], "iu", (None, 3), lo=0)
         if len(log) < n_subs - 1:
             raise ValueError(f"state entry '{path}.boundary_log' has {len(log)} rows, fewer than T - 1 = {n_subs - 1}")
-        active = sc.check_int(f"{path}.active", state["active"], 0, n_subs - 1)
-        self.similarity.check_state(f"{path}.similarity", state["similarity"], len(log), n_subs, len(self.position))
-        if state["similarity"]["active"] and active != n_subs - 1:
-            raise ValueError(f"state entry '{path}.active' is {active}; a running probe fills the newest "
-                             f"sub-reservoir {n_subs - 1}")
+        if len(log) and log[-1, 2] != n_subs:
+            raise ValueError(f"state entry '{path}.boundary_log' ends with {log[-1, 2]} sub-reservoirs; "
+                             f"{n_subs} hold data")
+        sc.check_int(f"{path}.active", state["active"], 0, n_subs - 1)
+        return self.similarity.check_state(f"{path}.similarity", state["similarity"], len(log), n_subs,
+                                           len(self.position))
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.subs = [SlotHeap.from_state(h, self.position) for h in state["subs"]]
