@@ -44,6 +44,9 @@ def test_an_arm_against_itself(paper_arms) -> None:
     y1 = op.claim_y1(freq, freq)
     assert y1.verdict == FAILS  # a zero difference is not above 0 (the interval is degenerate at 0)
     assert "oracle" in " ".join(y1.evidence)
+    phases = op.phase_means(freq)
+    assert len(phases) == len(freq.cfg.schedule.phases) and all(set(p) == set(SEEDS) for p in phases)
+    assert any(line.startswith("| 1 | [") for line in y1.evidence)  # the first phase of the l = 1.0 table
 
 
 def test_the_papers_hrbts_opens_a_sub_reservoir_per_burst_on_frequent(paper_arms) -> None:

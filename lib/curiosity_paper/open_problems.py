@@ -255,8 +255,30 @@ def claim_y1(live: Arm, paper: Arm) -> Claim:
     c.verdict, line = difference_verdict(paired(a, b), "positive", seed_noise(b))
     oracle_even = oracle_evenness(paper.cfg)
     c.evidence += [f"- evenness at T: with similarity {_ci_text(a, 3)}, HRBTS {_ci_text(b, 3)}, oracle "
-                   f"{oracle_even:.3f}; {line}."]
+                   f"{oracle_even:.3f}; {line}.", "",
+                   "Return on the first task (l = 1.0) in Table 8's phases (whole-window mean over seeds [95 % CI]):",
+                   "", *first_task_phases(live, paper)]
     return c
+
+
+def phase_means(arm: Arm, eval_task: int = 0) -> list[dict[int, float]]:
+    """Per phase of the schedule (Tables 5-9: [start, end)), per seed, the mean evaluation return on
+    ``eval_task`` over the evaluations inside the phase (the whole-window statistic of the report)."""
+    curve = metrics.eval_curve(arm.evals)
+    curve = curve[curve["eval_task"] == eval_task]
+    out = []
+    for start, end, _ in arm.cfg.schedule.phases:
+        inside = curve[(curve["step"] >= start) & (curve["step"] < end)]
+        out.append({int(s): float(g["return"].mean()) for s, g in inside.groupby("seed")})
+    return out
+
+
+def first_task_phases(live: Arm, paper: Arm) -> list[str]:
+    """A Markdown table: per phase, both arms' return on the first task (mean [95 % CI] over seeds)."""
+    rows = [(i, f"[{start}, {end})", _ci_text(ours, 1), _ci_text(theirs, 1))
+            for i, ((start, end, _), ours, theirs) in enumerate(
+                zip(paper.cfg.schedule.phases, phase_means(live), phase_means(paper), strict=True), start=1)]
+    return _per_seed_table(("phase", "steps", live.label, paper.label), rows)
 
 
 def claim_y2(live: Arm) -> Claim:
