@@ -19,7 +19,9 @@ from curiosity_replay.algos.buffers.task_separated import StepBoundaries
 from curiosity_replay.algos.task_similarity import (
     ALPHA,
     choose_match,
+    design_matrix,
     fit_dynamics,
+    matched_reference,
     rank_sum_test,
     surprise,
 )
@@ -338,3 +340,183 @@ def test_surprise_weighs_each_dimension_by_its_own_residual_variance():
     model = fit_dynamics(x, y)
     assert model is not None
     assert surprise(model, x, y).mean() == pytest.approx(2.0, rel=0.05)
+
+
+# ------------------------------------------------------------------------------------ capacity and shares
+def watch_capacity(buf, every=25):
+    """Check after every ``every``-th offer to the long-term part that it holds min(placed offers, C_r) rows
+    outside the running probe, and never more than cap per sub-reservoir; return the log of checks."""
+    long, checks = buf.long, []
+    offer = long.offer
+
+    def checked(slot):
+        kept = offer(slot)
+        if long.n_offered % every == 0:
+            probe = long.similarity.n
+            held = long.size - probe
+            assert held == min(long.n_offered - probe, long.capacity), (long.n_offered, held)
+            assert all(h.size <= long.cap for h in long.subs)
+            assert len(buf) <= buf.capacity + buf.probe_length()
+            checks.append(held)
+        return kept
+
+    long.offer = checked
+    return checks
+
+
+@pytest.mark.parametrize("tasks,steps,targets", [
+    # true boundaries, then a false alarm every 300 steps in the last three segments: all 29 return to sub 2
+    ([0, 1, 2, 2, 2], [SEG, 2 * SEG, *range(2 * SEG + 300, 5 * SEG, 300)], [1, 2] + [2] * 29),
+    ([0, 1, 0, 1], [SEG, 2 * SEG, 3 * SEG], [1, 0, 1]),
+])
+def test_returns_keep_the_full_capacity_and_equal_shares(tasks, steps, targets):
+    buf = build(steps=steps)
+    checks = watch_capacity(buf)
+    task_stream(buf, tasks, spikes=False)
+    long = buf.long
+    assert buf.boundary_targets == targets
+    t = len(set(tasks))
+    assert len(long.subs) == t and long.cap == long.capacity // t
+    # Every sub-reservoir holds its share C_r // T, the rounding remainder stays in the residual: C_r kept.
+    assert [h.size for h in long.subs] == [long.capacity // t] * t
+    assert long.size == long.capacity == 1900
+    assert long.residual_size == long.capacity % t
+    assert checks and checks[-1] == long.capacity
+    assert main_task(buf) == sorted(set(tasks))
+
+
+def test_a_new_task_is_placed_as_the_paper_rule_places_it():
+    # One true change: the decision "new" makes the paper's boundary and places the probe's rows as the
+    # paper's rule inserts them, so the parts hold the same transitions as without the option (no batch is
+    # drawn, so both buffers' generators give the same keys in the same order).
+    on = build(steps=[SEG])
+    task_stream(on, [0, 2], spikes=False)
+    off = make_buffer("hrbts", 2000, obs_dim=2, act_dim=1, seed=0, **SNR)
+    off.long.boundaries = StepBoundaries(off.storage, [SEG])
+    task_stream(off, [0, 2], spikes=False)
+    assert on.boundary_targets == [1]
+    np.testing.assert_array_equal(on.long.part_sizes()[:-1], off.long.part_sizes())
+    for part in ("sub0", "sub1", "residual"):
+        np.testing.assert_array_equal(np.sort(on.storage.step[on.part_slots()[part]]),
+                                      np.sort(off.storage.step[off.part_slots()[part]]))
+
+
+def test_a_boundary_during_a_probe_decides_it_before_the_limit_is_read():
+    # max_subreservoirs = 2: a false alarm's probe is cut short by a second false alarm 10 offers later; the
+    # first returns to sub 0, so the second is not at the limit and probes too; the true change then opens sub 1.
+    buf = build(steps=[2500, 2510, 2 * SEG], max_subreservoirs=2)
+    task_stream(buf, [0, 0, 1], spikes=False)
+    assert buf.boundary_targets == [0, 0, 1]
+    assert [b[2] for b in buf.boundaries] == [1, 1, 2]
+
+
+def test_the_boundaries_table_records_the_count_after_the_decision():
+    buf = build(steps=[SEG, 2 * SEG])
+    task_stream(buf, [0, 1, 0], spikes=False, stop=SEG + buf.front_capacity + 10)
+    # Inside the probe: the sub-reservoirs that hold data (the probe's rows are the part "probe"), target -1.
+    assert buf.long.similarity.active
+    assert buf.boundaries[-1][2] == len(buf.long.subs) == 1 and buf.boundary_targets == [-1]
+    assert len(buf.part_slots()["probe"]) == 10
+    task_stream(buf, [0, 1, 0], spikes=False, start=SEG + buf.front_capacity + 10)
+    assert buf.boundary_targets == [1, 0]
+    assert [b[2] for b in buf.boundaries] == [2, 2] and len(buf.long.subs) == 2
+    assert len(buf.part_slots()["probe"]) == 0
+
+
+# ------------------------------------------------------------------------------- the side sample (hcb_ts)
+def noisy_stream(buf, deltas, seg=3000, seed=0):
+    """One segment per entry of ``deltas``: task 0 of :data:`TASKS` with its rotation matrix shifted by the
+    entry, noise N(0, 0.01²), curiosity = the squared noise (the most curious rows are the noisiest)."""
+    rng = np.random.default_rng(seed)
+    m, b = TASKS[0]
+    for i, d in enumerate(deltas):
+        s = rng.normal(size=(seg, 2)).astype(np.float32)
+        a = rng.uniform(-1, 1, size=(seg, 1)).astype(np.float32)
+        e = 0.01 * rng.standard_normal(size=(seg, 2))
+        nxt = (s + 0.1 * (s @ (m + d).T + a * b) + e).astype(np.float32)
+        buf.add(s, a, np.zeros(seg), nxt, np.zeros(seg, bool), task=np.full(seg, i),
+                step=np.arange(i * seg, (i + 1) * seg), curiosity=(e**2).sum(1))
+
+
+def test_hcb_ts_tests_on_a_uniform_side_sample_not_on_its_most_curious_rows():
+    buf = build(name="hcb_ts", capacity=1053, steps=[3000, 6000], n=300, k=1000)
+    noisy_stream(buf, [0.0, 0.1, 0.0])
+    assert buf.boundary_targets == [1, 0]  # the shifted task is new, the first comes back
+    # The same probe tested on sub 0's kept rows (its noisiest) finds nothing new.
+    long, st = buf.long, buf.storage
+    kept = long.subs[0].occupied()
+    kept = kept[st.step[kept] < 3000]
+    kept_x = np.c_[st.obs[kept], st.action[kept]].astype(np.float64)
+    kept_y = (st.next_obs[kept] - st.obs[kept]).astype(np.float64)
+    rng = np.random.default_rng(9)
+    s, a = rng.normal(size=(300, 2)), rng.uniform(-1, 1, size=(300, 1))
+    m, b = TASKS[0]
+    probe_y = 0.1 * (s @ (m + 0.1).T + a * b) + 0.01 * rng.standard_normal(size=(300, 2))
+    assert choose_match([(kept_x, kept_y)], np.c_[s, a], probe_y).target == 0
+    assert choose_match([long.similarity.samples[0].rows()], np.c_[s, a], probe_y).target is None
+    # The side sample is a uniform sample of everything offered to sub 0, over both of its visits.
+    sample = long.similarity.samples[0]
+    assert sample.seen > sample.size == 2000
+    arrival = sample.arrival[: sample.filled]
+    assert arrival.min() < 300 and arrival.max() >= 6000 and 0.25 < (arrival >= 6000).mean() < 0.75
+
+
+# ---------------------------------------------------------------------------- the level with few rows held
+def test_the_level_holds_when_fewer_rows_are_held_out_than_the_probe_has():
+    # 130 rows held: 100 fit, 30 held out, for a probe of 100 rows. Matching that reused the 30 reference
+    # rows about 3 times each called 1.7 % of these probes new at level 1e-3; thinned to 30 pairs, 0.2 %.
+    rng = np.random.default_rng(1)
+    w = rng.normal(size=(4, 3))
+    trials, new = 500, 0
+    for _ in range(trials):
+        x = rng.normal(size=(230, 3))
+        y = np.c_[np.ones(230), x] @ w + 0.1 * rng.standard_t(5, size=(230, 3))
+        new += choose_match([(x[:130], y[:130])], x[130:], y[130:]).target is None
+    assert new / trials <= 3 * ALPHA
+
+
+def test_matching_refuses_more_probe_rows_than_held_out_rows():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(50, 2))
+    model = fit_dynamics(x, x @ rng.normal(size=(2, 2)))
+    assert model is not None
+    assert len(set(matched_reference(model, x[:20], x[20:]).tolist())) == 20
+    with pytest.raises(ValueError, match="without replacement"):
+        matched_reference(model, x[:31], x[31:])
+
+
+def test_leverage_is_the_quadratic_form():
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(300, 3))
+    y = x @ rng.normal(size=(3, 2)) + rng.normal(size=(300, 2))
+    model = fit_dynamics(x, y)
+    assert model is not None
+    z = design_matrix((x - model.mean) / model.scale, model.degree)
+    lev = np.einsum("ij,jk,ik->i", z, model.gram_inv, z)
+    resid = y - z @ model.coef
+    want = (resid**2 / model.var).sum(axis=1) / (1.0 + lev)
+    np.testing.assert_allclose(surprise(model, x, y), want, rtol=1e-12)
+
+
+def test_a_running_probe_state_is_checked():
+    buf = build(steps=[SEG])
+    task_stream(buf, [0, 1], spikes=False, stop=SEG + buf.front_capacity + 10)
+    state = buf.state_dict()
+    sim = state["policy"]["long"]["similarity"]
+    assert sim["active"] and sim["n"] == 10
+    length = buf.probe_length()
+    full = copy.deepcopy(state)
+    f = full["policy"]["long"]["similarity"]
+    f["n"] = length  # the next offer would write past the probe
+    for key, width in (("x", 3), ("y", 2)):
+        f[key] = np.zeros((length, width))
+    for key in ("keys", "slots", "arrivals"):
+        f[key] = np.zeros(length, f[key].dtype)
+    no_log = copy.deepcopy(state)
+    no_log["policy"]["long"]["boundary_log"] = np.zeros((0, 3), np.int64)
+    no_log["policy"]["long"]["similarity"]["targets"] = np.zeros(0, np.int64)
+    undecided_early = copy.deepcopy(state)
+    undecided_early["policy"]["long"]["similarity"]["active"] = False
+    for bad in (full, no_log, undecided_early):
+        with pytest.raises(ValueError, match="similarity"):
+            buf.load_state_dict(bad)
