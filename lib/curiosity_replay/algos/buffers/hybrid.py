@@ -239,13 +239,15 @@ class TaskSeparatedBuffer(HybridBuffer):
 
     @property
     def boundaries(self) -> list[tuple[int, int, int]]:
-        """(offer index, step of the triggering transition, number of sub-reservoirs after it)."""
+        """(offer index, step of the triggering transition, number of sub-reservoirs after it; with
+        ``task_similarity``, after its probe's decision, or holding data now while the probe runs)."""
         return list(self.long.boundary_log)  # type: ignore[union-attr]
 
     @property
     def boundary_targets(self) -> list[int] | None:
         """With ``task_similarity``: per boundary, the index of the sub-reservoir (``sub<j>``) that its data
-        went to, an older one when the task came back; None without it."""
+        went to, an older one when the task came back, -1 for a boundary whose probe still runs (a run that
+        ends inside a probe; its rows are the part ``probe``); None without it."""
         return self.long.boundary_targets  # type: ignore[union-attr]
 
 

@@ -11,10 +11,22 @@ list of step indices (``oracle_boundaries``, a test and ablation hook).
 
 Beyond the paper, ``similarity`` (a :class:`~curiosity_replay.algos.task_similarity.ProbeState`; the
 buffers' ``task_similarity`` option) sends a task that comes back to the sub-reservoir it had before
-(paper §5.1, the second open problem). A boundary opens R_{T+1} as the paper's rule does and gathers a probe
-of the offers that follow; if the probe is the task of a held R_j, R_{T+1} is merged into R_j (the C_r // T
-items of largest (key, arrival) of the two stay), the items the boundary moved into P that are still there go
-back to their sub-reservoirs, T and cap return to what they were, and R_j receives the data from then on.
+(paper §5.1, the second open problem). A boundary does not change the reservoir at once: the next L offers
+form a *probe*, held in L spare storage slots of their own (the part ``probe``, sampled like the others),
+while R_1..R_T and P stay as they are. The decision then settles it. A new task: the paper's boundary (R_{T+1},
+cap = C_r // (T + 1), the surplus into P), and the probe's rows are inserted into R_{T+1} in their order with
+the keys drawn when they were offered, as the paper's rule would have inserted them. A held task R_j: the
+probe's rows are inserted into R_j by the same rule, T and cap stay, and R_j receives the data from then on.
+With ``similarity`` an accepted insert frees the oldest residual item only when the receiver grows (a
+replacement frees what it replaces), so the long-term total never falls: it holds min(C_r, offers placed)
+outside the probe whenever no boundary came before C_r offers. The sub-reservoirs' side samples, the
+test's data, see every offer (:mod:`~curiosity_replay.algos.task_similarity`, point 7).
+
+The boundary log gets its row when the boundary is found, with the count T of sub-reservoirs holding data and
+target -1 (:attr:`TaskSeparatedReservoir.boundary_targets`); the decision sets the count after it (T + 1 or T)
+and the target. A run that ends inside a probe therefore records the count without the probe and target -1
+for its last boundary, the probe's rows in the part ``probe``. A boundary found during a probe first decides
+that probe on the rows it has, then meets ``max_subreservoirs`` (no probe starts at the limit).
 """
 
 from __future__ import annotations
@@ -246,7 +258,8 @@ class TaskSeparatedReservoir:
 
     @property
     def boundary_targets(self) -> list[int] | None:
-        """Per logged boundary, the sub-reservoir its data went to (None without ``similarity``)."""
+        """Per logged boundary, the sub-reservoir its data went to, -1 while its probe runs (None without
+        ``similarity``)."""
         return None if self.similarity is None else list(self.similarity.targets)
 
     def part_sizes(self) -> np.ndarray:
