@@ -50,8 +50,9 @@ class Arm:
 
     ``evals``, ``comp`` and ``detector`` are the runs' tables stacked, with columns ``buffer`` (= ``label``)
     and ``seed`` added; ``subreservoirs`` is each seed's sub-reservoir count after its last boundary and
-    ``boundaries`` its number of detected boundaries (the boundaries table: one row per detection, with the
-    count after it; a run that ends inside a task-similarity probe counts the undecided sub-reservoir).
+    ``boundaries`` its number of decided boundaries (the boundaries table: one row per detection, with the
+    count after its decision; with task similarity a run that ends inside a probe logs its last row with
+    ``subreservoir = -1``, undecided, and the count without the probe: that row is not counted).
     """
 
     label: str
@@ -92,7 +93,8 @@ def load_arm(setting: str, profile: str, seeds: Sequence[int], stores: Sequence[
             frames.append(run.table(name).assign(buffer=label, seed=int(seed)))
         bounds = run.table("boundaries")
         arm.subreservoirs[int(seed)] = int(bounds["n_subreservoirs"].iloc[-1]) if len(bounds) else 1
-        arm.boundaries[int(seed)] = len(bounds)
+        decided = bounds["subreservoir"] != -1 if "subreservoir" in bounds else np.ones(len(bounds), bool)
+        arm.boundaries[int(seed)] = int(np.count_nonzero(decided))
     if arm.seeds:
         arm.evals, arm.comp, arm.detector = (pd.concat(parts[k], ignore_index=True) for k in parts)
     return arm
