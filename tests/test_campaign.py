@@ -80,6 +80,21 @@ def test_an_interrupted_run_is_planned_for_training(tmp_path):
     assert again.state == "interrupted" and again.state in campaign.TO_TRAIN
 
 
+def test_a_long_campaign_reads_its_file_again_before_each_run(tmp_path, capsys):
+    """Entries are re-read before each run: an entry removed meanwhile is not trained (nothing here is),
+    and a file that stops parsing keeps the entries read before, with a warning."""
+    path = write(tmp_path, SMOKE_ENTRY)
+    entries = campaign.load_campaign(path)
+    assert campaign.train(entries, tmp_path / "results", workers=1, shipped=tmp_path / "shipped",
+                          reload=lambda: []) == []
+    assert not (tmp_path / "results").exists() or not any((tmp_path / "results").glob("*/run.json"))
+    path.write_text("[[entry]]\nenv = 3\n")
+    kept = campaign._reread(lambda: campaign.load_campaign(path), entries)
+    assert kept == entries and "not re-read" in capsys.readouterr().out
+    path.write_text(SMOKE_ENTRY + SMOKE_ENTRY.replace('["fifo"]', '["hrb"]'))
+    assert len(campaign._reread(lambda: campaign.load_campaign(path), entries)) == 2
+
+
 @pytest.mark.slow
 def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
     """A smoke run trained by the campaign, listed as finished, shipped (checked, moved), then listed as shipped."""

@@ -26,7 +26,7 @@ import re
 import shutil
 import statistics
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -302,11 +302,15 @@ def next_run(entries: Sequence[Entry], results: Path, shipped: str | os.PathLike
 
 def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor: str = "local",
           address: str | None = None, limit: int | None = None,
-          shipped: str | os.PathLike[str] | None = None) -> list[dict[str, Any]]:
+          shipped: str | os.PathLike[str] | None = None,
+          reload: Callable[[], Sequence[Entry]] | None = None) -> list[dict[str, Any]]:
     """Train the runs of the plan that are :data:`TO_TRAIN`, in plan order, ``workers`` at a time.
 
     The plan is read again before each run starts, so a run that another process (a second campaign, a
-    sweep) took up meanwhile is left to it, and a run shipped meanwhile is not trained again. ``limit``
+    sweep) took up meanwhile is left to it, and a run shipped meanwhile is not trained again; with
+    ``reload`` (the command line passes the campaign file's loader) the entries are read again too, so an
+    entry added to the file while a long campaign runs takes its place in the order (a file that no longer
+    parses is reported and the last good entries are kept). ``limit``
     caps how many runs this call starts. With ``executor="ray"`` the runs to train go to the cluster as one
     sweep (:func:`curiosity_replay.experiments.sweep.run_sweep`).
     """
@@ -318,6 +322,7 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
     with worker_pool(workers, progress=True) as pool:
         while True:
             while len(in_flight) < workers and (limit is None or len(done) + len(in_flight) < limit):
+                entries = _reread(reload, entries)
                 run = next_run(entries, results, shipped, frozenset(in_flight.values()))
                 if run is None:
                     break
@@ -332,6 +337,17 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
                 if not summary.get("locked"):
                     done.append(summary)
                     print(done_line(summary, f"{len(done)} trained"), flush=True)
+
+
+def _reread(reload: Callable[[], Sequence[Entry]] | None, entries: Sequence[Entry]) -> Sequence[Entry]:
+    """``reload()``, or ``entries`` (with a warning) when there is no loader or the file no longer parses."""
+    if reload is None:
+        return entries
+    try:
+        return reload()
+    except (ValueError, FileNotFoundError) as err:
+        print(f"campaign file not re-read ({err}); going on with the entries read before", flush=True)
+        return entries
 
 
 # ------------------------------------------------------------------------------------------- ship
@@ -430,7 +446,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         ResultsStore(results).check_writable()
         done = train(entries, results, workers=args.workers, executor=args.executor, address=args.address,
-                     limit=args.limit)
+                     limit=args.limit, reload=lambda: load_campaign(args.file))
         print(f"{len(done)} runs trained into {results}; ship them with --ship")
         return 0
     except (ValueError, FileNotFoundError, FileExistsError) as err:
