@@ -133,9 +133,9 @@ def test_legacy_checkpoint_resumes_bit_identically(tmp_path):
     a.evaluate(0)
     a.snapshot(0)
     step_to(a, 200)  # an episode boundary (Pendulum episodes are 200 steps)
-    assert a.episode_over
+    assert a.loop.episode_over
     legacy = a.state_dict()
-    legacy["delay"], legacy["logs"] = list(a.delay), a.logs  # the first format's layout
+    legacy["delay"], legacy["logs"] = list(a.loop.delay), a.loop.logs  # the first format's layout
     b = Experiment(spec, ResultsStore(tmp_path / "b"))
     b.checkpoint_path.parent.mkdir(parents=True)
     torch.save(legacy, b.checkpoint_path)  # pickles numpy arrays and the RunLogs object, like the old code
