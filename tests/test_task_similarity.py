@@ -84,18 +84,30 @@ def golden_digest(name, **kw):
 # --- golden end
 
 
+#: The buffers' settings of :data:`GOLDEN`.
+GOLDEN_KW = {
+    "snr": SNR,
+    "logshift": LOGSHIFT,
+    "default": {},
+    "snr_max2": {**SNR, "max_subreservoirs": 2},
+}
 #: :func:`golden_digest` computed by the code before the option existed (its parent commit).
 GOLDEN = {
     ("hrbts", "snr"): "64a888dbadbda774d65d510701bb59baa407ec73c6c658a3a00fd9b88bbecae9",
     ("hrbts", "logshift"): "a18c6f9424e087d46158b1243850392eeab60e9d3d43c77b3f44a015e9d4c881",
     ("hcb_ts", "snr"): "150fba71797ce883bbb219bd196e13ff79d4e405ea57f72c21dba9bcaceff9bc",
+    ("oracle", "default"): "3902c895ba6ba9ee90b3c5f945666aa70a6ea07635395b92f11215524b6fc90a",
+    ("hrbts", "snr_max2"): "3a487745e362c1266135af833f1a584529b09181fdcf6070552d66d504c489cf",
+    ("hcb_ts", "logshift"): "a946281a59a78ac6e451bd3cc5ae2e4620f56a9137e0ab3212eab90cbaff4910",
 }
 
 
 @pytest.mark.parametrize("name,kind", list(GOLDEN))
 def test_option_off_is_bit_identical_to_the_paper_rule(name, kind):
-    kw = dict(SNR) if kind == "snr" else dict(LOGSHIFT)
+    kw = dict(GOLDEN_KW[kind])
     assert golden_digest(name, **kw) == GOLDEN[(name, kind)]
+    if name == "oracle":  # no such option
+        return
     assert golden_digest(name, task_similarity=False, **kw) == GOLDEN[(name, kind)]
     buf = make_buffer(name, 1000, obs_dim=3, act_dim=1, seed=5, task_similarity=False, **kw)
     assert "task_similarity" not in buf.config()
@@ -520,3 +532,51 @@ def test_a_running_probe_state_is_checked():
     for bad in (full, no_log, undecided_early):
         with pytest.raises(ValueError, match="similarity"):
             buf.load_state_dict(bad)
+
+
+# ------------------------------------------------------------------------------------ max_subreservoirs
+def test_at_the_limit_a_recurring_task_still_returns():
+    # max_subreservoirs = number of tasks: the recurrences are probed at the limit and return, each sub pure.
+    steps = [SEG * i for i in range(1, 6)]
+    tasks = [0, 1, 2, 0, 1, 2]
+    free = build(steps=steps)
+    task_stream(free, tasks, spikes=False)
+    limited = build(steps=steps, max_subreservoirs=3)
+    task_stream(limited, tasks, spikes=False)
+    for buf in (free, limited):
+        assert buf.boundary_targets == [1, 2, 0, 1, 2]
+        assert [b[2] for b in buf.boundaries] == [2, 3, 3, 3, 3]
+        for j in range(3):
+            assert set(buf.composition_by_part()[f"sub{j}"]) == {j}
+
+
+def test_at_the_limit_a_new_task_stays_where_the_paper_rule_puts_it():
+    # max_subreservoirs = 2 and a third task: no held task matches, so its data stay in the active sub 1.
+    buf = build(steps=[SEG, 2 * SEG], max_subreservoirs=2)
+    task_stream(buf, [0, 1, 2], spikes=False)
+    assert buf.boundary_targets == [1, 1] and len(buf.long.subs) == 2 and buf.long.active == 1
+    assert [b[2] for b in buf.boundaries] == [2, 2]
+    assert set(buf.composition_by_part()["sub1"]) == {1, 2}
+
+
+# ------------------------------------------------------------------------------------ small probes
+def test_min_p_value_is_the_p_of_a_complete_separation():
+    from curiosity_replay.algos.task_similarity import min_p_value
+    for n1, n2 in ((1, 1), (6, 6), (7, 7), (5, 40)):
+        assert min_p_value(n1, n2) == pytest.approx(rank_sum_test(np.arange(n2, n2 + n1), np.arange(n2))[1])
+    assert min_p_value(6, 6) > ALPHA > min_p_value(7, 7)
+
+
+@pytest.mark.parametrize("n", [1, 3, 6])
+def test_a_probe_too_small_to_be_called_new_is_new(n):
+    # Very different dynamics and too few rows for the test to reach its level: new, not a silent return.
+    rng = np.random.default_rng(n)
+    x = rng.normal(size=(1000, 3))
+    y = x @ rng.normal(size=(3, 2)) + 0.01 * rng.normal(size=(1000, 2))
+    probe_x = rng.normal(size=(n, 3))
+    probe_y = 100.0 * probe_x @ rng.normal(size=(3, 2))
+    match = choose_match([(x, y)], probe_x, probe_y)
+    assert match.target is None and match.closest is None
+    # Seven rows can be told apart.
+    probe_x = rng.normal(size=(7, 3))
+    assert choose_match([(x, y)], probe_x, 100.0 * probe_x @ rng.normal(size=(3, 2))).closest == 0

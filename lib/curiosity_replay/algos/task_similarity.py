@@ -43,7 +43,12 @@ Reasoning.
    with probability about ALPHA, the threshold being a false-alarm rate, not a distance. The probe's rows
    are consecutive, hence serially dependent, which makes the p-values smaller than nominal: the level is
    set low (1e-3) for that reason, and an error of this kind opens a new sub-reservoir, the paper's own
-   behaviour. A sub-reservoir too small to fit the affine model is no candidate. The sub-reservoir in use
+   behaviour. A sub-reservoir too small to fit the affine model is no candidate, and neither is one whose
+   test could not reach ALPHA at all: with n pairs the largest attainable z, every probe row above every
+   reference row, is √(3n²/(2n + 1)) (:func:`min_p_value`), whose p-value is below 1e-3 only from n = 7 on.
+   A probe of fewer rows (cut short by the next boundary, thinned to few held-out rows, or a detector of
+   small n or k) would otherwise always return; it is called new instead, the error of the paper's own
+   rule. The sub-reservoir in use
    before the boundary is a candidate too: a detector's false alarm then returns to it.
 6. *The probe's length* comes from the detector: the SNR rule's window n, capped at k + 1 so that the
    probe ends before the rule can fire again; the log-shift rule's (WARMUP + RUN)·BLOCK values, the
@@ -76,6 +81,7 @@ __all__ = [
     "choose_match",
     "design_matrix",
     "fit_dynamics",
+    "min_p_value",
     "rank_sum_test",
     "side_rows",
     "surprise",
@@ -173,6 +179,15 @@ def surprise(model: DynamicsModel, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return (resid**2 / model.var).sum(axis=1) / (1.0 + np.maximum(leverage, 0.0))
 
 
+def min_p_value(n1: int, n2: int) -> float:
+    """The smallest p-value :func:`rank_sum_test` can give for samples of n1 and n2 values without ties:
+    U = n1·n2, z_max = √(3·n1·n2 / (n1 + n2 + 1)), p = 1 − Φ(z_max) (1 for an empty sample)."""
+    if n1 < 1 or n2 < 1:
+        return 1.0
+    z_max = math.sqrt(3.0 * n1 * n2 / (n1 + n2 + 1))
+    return 0.5 * math.erfc(z_max / math.sqrt(2.0))
+
+
 def rank_sum_test(new: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
     """One-sided Wilcoxon-Mann-Whitney test that ``new`` is stochastically larger than ``ref`` (point 4).
 
@@ -207,7 +222,8 @@ class Match:
     Attributes:
         target: index of the sub-reservoir the probe returns to; None: a new task.
         closest: index of the candidate of smallest z; None when no sub-reservoir was a candidate.
-        z, p: per held sub-reservoir, the rank-sum statistic and p-value (NaN: not a candidate).
+        z, p: per held sub-reservoir, the rank-sum statistic and p-value (NaN: not a candidate, too small
+            to fit or too few pairs for the test to reach its level).
 
     Shape:
         z, p: (T,) float64
@@ -279,7 +295,8 @@ def choose_match(held: list[tuple[np.ndarray, np.ndarray]], probe_x: np.ndarray,
             continue
         fit_x, fit_y, hold_x, hold_y = _halves(x, y, len(probe_x))
         model = fit_dynamics(fit_x, fit_y)
-        if model is None or not len(hold_x):
+        pairs = min(len(probe_x), len(hold_x))
+        if model is None or min_p_value(pairs, pairs) >= alpha:  # no fit, or a test that cannot reject
             continue
         px, py = probe_x, probe_y
         if len(px) > len(hold_x):  # at most one probe row per held-out row: thin the probe evenly

@@ -26,7 +26,9 @@ The boundary log gets its row when the boundary is found, with the count T of su
 target -1 (:attr:`TaskSeparatedReservoir.boundary_targets`); the decision sets the count after it (T + 1 or T)
 and the target. A run that ends inside a probe therefore records the count without the probe and target -1
 for its last boundary, the probe's rows in the part ``probe``. A boundary found during a probe first decides
-that probe on the rows it has, then meets ``max_subreservoirs`` (no probe starts at the limit).
+that probe on the rows it has. At ``max_subreservoirs`` a boundary still starts a probe, decided among the
+held sub-reservoirs only: a held task R_j takes it back, otherwise the data stay where the paper's rule at
+the limit puts them, in the active sub-reservoir (its boundary is logged with target = that one).
 """
 
 from __future__ import annotations
@@ -132,7 +134,8 @@ class TaskSeparatedReservoir:
         free: hands a slot that left back to the storage.
         n_slots: size of the buffer's storage (for the shared slot -> member position map).
         max_subreservoirs: boundaries found once this many sub-reservoirs exist are ignored (the
-            detector still runs and logs them; SPEC §2 y). None: unbounded.
+            detector still runs and logs them; SPEC §2 y); with ``similarity`` such a boundary still probes,
+            deciding among the held sub-reservoirs only. None: unbounded.
         similarity: return a recurring task to its old sub-reservoir (module docstring); None: the
             paper's rule, a new sub-reservoir at every boundary.
     """
@@ -178,14 +181,13 @@ class TaskSeparatedReservoir:
             self.offered_steps.append(int(self.storage.step[slot]))
         probe = self.similarity
         found = self.boundaries.is_boundary(slot)
-        if found and probe is not None and probe.active:
-            self._decide()  # a new boundary ends the running probe on the rows it has, before the limit is read
-        fire = found and (self.max_subreservoirs is None or len(self.subs) < self.max_subreservoirs)
         if probe is None:
-            if fire:
+            if found and not self.at_limit:
                 self._boundary(slot)
             return self._insert(slot)
-        if fire:
+        if found and probe.active:
+            self._decide()  # a new boundary ends the running probe on the rows it has, before the limit is read
+        if found:  # at the limit too: the probe may still return a recurring task to its old sub-reservoir
             self.boundary_log.append((self.n_offered, int(self.storage.step[slot]), len(self.subs)))
             probe.start()
         if not probe.active:
@@ -198,6 +200,11 @@ class TaskSeparatedReservoir:
                         int(self.arrival[slot])):
             self._decide()
         return True
+
+    @property
+    def at_limit(self) -> bool:
+        """Whether ``max_subreservoirs`` sub-reservoirs exist (a boundary then opens none)."""
+        return self.max_subreservoirs is not None and len(self.subs) >= self.max_subreservoirs
 
     def _insert(self, slot: int) -> bool:
         """Offer ``slot`` to the active sub-reservoir (SPEC §3.8 ``offer``, after the detector)."""
@@ -243,14 +250,16 @@ class TaskSeparatedReservoir:
 
     def _decide(self) -> None:
         """Decide the running probe: a new task gets R_{T+1} by the paper's rule at a boundary, a held task
-        R_j; then the probe's rows are placed into it in their order, each by the receiver's rule."""
+        R_j; then the probe's rows are placed into it in their order, each by the receiver's rule. At
+        ``max_subreservoirs`` the decision is among the held sub-reservoirs only: a held task R_j, else the
+        paper's rule at the limit (the boundary is ignored, the active sub-reservoir keeps receiving)."""
         probe = self.similarity
         assert probe is not None and probe.active
         match = probe.decide()
-        if match.target is None:
-            self._boundary(None)
-        else:
+        if match.target is not None:
             self.active = match.target
+        elif not self.at_limit:
+            self._boundary(None)
         for key, arrival, slot in probe.finish(self.active):
             self._place(slot, key, arrival)
         offer, step, _ = self.boundary_log[-1]
