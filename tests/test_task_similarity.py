@@ -580,3 +580,41 @@ def test_a_probe_too_small_to_be_called_new_is_new(n):
     # Seven rows can be told apart.
     probe_x = rng.normal(size=(7, 3))
     assert choose_match([(x, y)], probe_x, 100.0 * probe_x @ rng.normal(size=(3, 2))).closest == 0
+
+
+# ------------------------------------------------------------------------------------ detection latency
+def test_the_latency_window_is_the_detectors():
+    assert build("snr", n=300, k=1000).latency_window() == 300
+    assert build("snr", n=300, k=99).latency_window() == 300  # the window, not the (capped) probe
+    assert build("logshift").latency_window() == build("logshift").probe_length() == 100
+
+
+def test_side_rows_of_the_last_window_before_a_boundary_are_left_out():
+    from curiosity_replay.algos.task_similarity import SideSample
+    sample = SideSample(10, 1, 1)
+    rng = np.random.default_rng(0)
+    for t in (4, 0, 3, 1, 2):
+        sample.offer(np.array([float(t)]), np.array([0.0]), t, rng)
+    np.testing.assert_array_equal(sample.rows()[0][:, 0], [0, 1, 2, 3, 4])
+    np.testing.assert_array_equal(sample.rows((2, 4))[0][:, 0], [0, 1, 4])
+
+
+def test_a_late_detection_does_not_merge_a_new_task_into_the_previous_one():
+    # The boundary comes D = 300 offers after the change to a slightly shifted task (delta = 0.05): those 300
+    # rows of the new task sit in sub 0's side sample. Left out (W = n = 300), the shift is found in 3 of 4
+    # seeds with a larger z in each; kept, in 1 of 4.
+    found = {}
+    for latency in (0, 300):
+        found[latency] = []
+        for seed in range(4):
+            buf = make_buffer("hrbts", 4000, obs_dim=2, act_dim=1, seed=seed, task_similarity=True, n=300,
+                              k=1000, m=1.5)
+            assert buf.long.similarity.latency == 300
+            buf.long.similarity.latency = latency
+            buf.long.boundaries = StepBoundaries(buf.storage, [3300])
+            decide, matches = buf.long.similarity.decide, []
+            buf.long.similarity.decide = lambda decide=decide, matches=matches: matches.append(decide()) or matches[-1]
+            noisy_stream(buf, [0.0, 0.05], seed=seed)
+            found[latency].append((buf.boundary_targets[0] == 1, matches[0].z[0]))
+    assert sum(new for new, _ in found[300]) >= 3 and sum(new for new, _ in found[0]) <= 1
+    assert all(with_[1] > without[1] for with_, without in zip(found[300], found[0]))

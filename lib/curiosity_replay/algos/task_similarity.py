@@ -60,6 +60,15 @@ Reasoning.
    "Random sampling with a reservoir", ACM TOMS 11(1), Algorithm R) of the rows (s, a, Δs) of every
    transition offered to it, kept or not, :func:`side_rows` rows at most, drawn from a generator of its
    own seeded by the buffer's seed (the buffer's own draws stay what they are). The same for every key.
+8. *Detection latency.* A detector fires some offers after the true change, so the last offers before a
+   boundary are already the new task's, in the side sample of the sub-reservoir in use: they would make
+   the probe look familiar to it. The test therefore leaves out the side rows that arrived in the last W
+   offers before the boundary (the probe's first row), W the detector's window (:class:`ProbeState`'s
+   ``latency``): for the SNR rule its n, since a change is seen once its values fill the window of the
+   last n values, on which the rule fires; for the log-shift rule the probe's length (WARMUP + RUN)·BLOCK,
+   since it fires on the last value of RUN exceeding blocks, at most (RUN + 1)·BLOCK values after a
+   change that falls inside a block, and the WARMUP blocks bound it further. A later detection still
+   leaks; a row left out of a recurrence's own test only makes the test a little smaller.
 """
 
 from __future__ import annotations
@@ -354,9 +363,13 @@ class SideSample:
         if i < self.size:
             self.x[i], self.y[i], self.arrival[i] = x, y, arrival
 
-    def rows(self) -> tuple[np.ndarray, np.ndarray]:
-        """The rows in arrival order. Shape: -> ((filled, S + A), (filled, S))."""
-        order = np.argsort(self.arrival[: self.filled], kind="stable")
+    def rows(self, skip: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The rows in arrival order, without those whose arrival lies in [skip[0], skip[1]) (point 8).
+        Shape: -> ((k, S + A), (k, S)), k <= filled."""
+        arrival = self.arrival[: self.filled]
+        order = np.argsort(arrival, kind="stable")
+        if skip is not None:
+            order = order[(arrival[order] < skip[0]) | (arrival[order] >= skip[1])]
         return self.x[order], self.y[order]
 
     def state_dict(self) -> dict[str, Any]:
@@ -390,6 +403,8 @@ class ProbeState:
         obs_dim, act_dim: S and A.
         seed: the buffer's seed; the side samples draw from ``default_rng((seed, SIDE_STREAM))``.
         alpha: level of the rank-sum test.
+        latency: W, the detector's window (point 8): the side rows that arrived in the last W offers before a
+            boundary are left out of its test. 0: none.
 
     Attributes:
         x, y: the probe's inputs (s, a) and targets Δs, the first ``n`` rows filled.
@@ -404,8 +419,10 @@ class ProbeState:
         x: (length, S + A); y: (length, S) float64; keys: (length,) float64; slots, arrivals: (length,) int64
     """
 
-    def __init__(self, length: int, obs_dim: int, act_dim: int, seed: int = 0, alpha: float = ALPHA) -> None:
+    def __init__(self, length: int, obs_dim: int, act_dim: int, seed: int = 0, alpha: float = ALPHA,
+                 latency: int = 0) -> None:
         self.length = int(length)
+        self.latency = int(latency)
         self.alpha = float(alpha)
         self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
         self.x = np.zeros((self.length, obs_dim + act_dim))
@@ -452,8 +469,11 @@ class ProbeState:
         return self.n == self.length
 
     def decide(self) -> Match:
-        """Decide the probe on the rows gathered against every side sample (:func:`choose_match`)."""
-        return choose_match([s.rows() for s in self.samples], self.x[: self.n], self.y[: self.n], self.alpha)
+        """Decide the probe on the rows gathered against every side sample (:func:`choose_match`), without
+        the side rows of the last ``latency`` offers before its boundary (point 8)."""
+        start = int(self.arrivals[0])
+        skip = (start - self.latency, start)
+        return choose_match([s.rows(skip) for s in self.samples], self.x[: self.n], self.y[: self.n], self.alpha)
 
     def finish(self, target: int) -> list[tuple[float, int, int]]:
         """End the probe: its rows join the side sample of ``target`` (a new one when ``target`` is the

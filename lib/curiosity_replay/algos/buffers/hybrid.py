@@ -199,6 +199,13 @@ class TaskSeparatedBuffer(HybridBuffer):
             return (WARMUP + RUN) * BLOCK
         return min(d.n, d.k + 1)
 
+    def latency_window(self) -> int:
+        """W, the offers before a boundary whose side rows a task-similarity test leaves out (they may be the
+        new task's, detected late): the SNR rule's window n; the log-shift rule's probe length
+        (:mod:`curiosity_replay.algos.task_similarity`, point 8)."""
+        d = self.detector
+        return self.probe_length() if isinstance(d, LogShiftDetector) else int(d.n)
+
     def _boundary_source(self) -> BoundarySource:
         return DetectorBoundaries(self.storage, self.detector)
 
@@ -215,7 +222,7 @@ class TaskSeparatedBuffer(HybridBuffer):
     def _similarity(self) -> ProbeState | None:
         if not getattr(self, "task_similarity", False):  # the oracle has no such option
             return None
-        return ProbeState(self.probe_length(), self.obs_dim, self.act_dim, self.seed)
+        return ProbeState(self.probe_length(), self.obs_dim, self.act_dim, self.seed, latency=self.latency_window())
 
     def _spare_slots(self) -> int:
         """With ``task_similarity``, a probe's rows wait in slots of their own until its decision: the storage
