@@ -267,7 +267,7 @@ def test_a_damaged_similarity_state_is_refused_and_changes_nothing():
     task_stream(buf, [0, 1, 0], spikes=False)
     state = buf.state_dict()
     before = state_digest(buf.state_dict())
-    for path, value in ((("similarity", "targets"), np.array([0, 7])), (("active",), 5),
+    for path, value in ((("similarity", "targets"), np.array([0, 7])), (("active",), 5), (("active",), 1),
                         (("similarity", "n"), 10_000)):
         bad = copy.deepcopy(state)
         where = bad["policy"]["long"]
@@ -618,3 +618,31 @@ def test_a_late_detection_does_not_merge_a_new_task_into_the_previous_one():
             found[latency].append((buf.boundary_targets[0] == 1, matches[0].z[0]))
     assert sum(new for new, _ in found[300]) >= 3 and sum(new for new, _ in found[0]) <= 1
     assert all(with_[1] > without[1] for with_, without in zip(found[300], found[0]))
+
+
+# ------------------------------------------------------------------------------------ low-severity rules
+def test_a_boundary_before_the_budget_is_full_still_fills_it():
+    # The first boundary comes after 1 500 of C_r = 1 900 offers: 550 rows go to the residual, and the
+    # growth of sub 1 frees none of them until the long-term part holds C_r.
+    buf = build(steps=[1600, 3200])
+    checks = watch_capacity(buf)
+    task_stream(buf, [0, 1, 0], spikes=False, seg=1600)
+    assert buf.boundary_targets == [1, 0] and checks[-1] == buf.long.capacity
+
+
+def test_the_closest_candidate_is_the_one_of_smallest_effect_not_of_smallest_z():
+    # Two copies of one task: the big side sample gives a larger |z| for the same effect; with a probe that
+    # is a little off both, the effect size, not z, picks the closer one.
+    rng = np.random.default_rng(6)
+    w = rng.normal(size=(3, 2))
+    x = rng.normal(size=(4000, 3))
+    y = x @ w + 0.1 * rng.normal(size=(4000, 2))
+    probe_x = rng.normal(size=(200, 3))
+    probe_y = probe_x @ w + 0.1 * rng.normal(size=(200, 2))
+    match = choose_match([(x[:400], y[:400]), (x, y)], probe_x, probe_y)
+    assert match.closest == int(np.nanargmin(match.effect))
+    new, ref = rng.normal(0.3, 1, 40), rng.normal(0, 1, 60)
+    from curiosity_replay.algos.task_similarity import rank_sum
+    u, z, p = rank_sum(new, ref)
+    assert (z, p) == rank_sum_test(new, ref)
+    assert u == pytest.approx(stats.mannwhitneyu(new, ref, alternative="greater").statistic)

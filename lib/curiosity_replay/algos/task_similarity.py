@@ -38,7 +38,9 @@ Reasoning.
    Wilcoxon-Mann-Whitney rank-sum test of "the probe is more surprising than the matched held-out rows"
    (Mann & Whitney 1947, Ann. Math. Statist. 18(1)), in its normal approximation with the tie correction,
    gives z and the p-value; ranks make it free of the surprise's scale and of its distribution.
-5. *The decision.* The closest held task is the one of smallest z (ties: the lower index). The probe
+5. *The decision.* The closest held task is the one of smallest effect size U/(n1·n2), the share of
+   pairs in which the probe row is the more surprising (ties: the lower index), not of smallest z, which
+   grows with √n and so would favour a candidate tested on fewer rows. The probe
    returns to it when its p-value is at least :data:`ALPHA`; so a true recurrence is opened as a new task
    with probability about ALPHA, the threshold being a false-alarm rate, not a distance. The probe's rows
    are consecutive, hence serially dependent, which makes the p-values smaller than nominal: the level is
@@ -91,6 +93,7 @@ __all__ = [
     "design_matrix",
     "fit_dynamics",
     "min_p_value",
+    "rank_sum",
     "rank_sum_test",
     "side_rows",
     "surprise",
@@ -209,6 +212,13 @@ def rank_sum_test(new: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
     Shape:
         new: (n1,), ref: (n2,), n1, n2 >= 1
     """
+    u, zval, p = rank_sum(new, ref)
+    return zval, p
+
+
+def rank_sum(new: np.ndarray, ref: np.ndarray) -> tuple[float, float, float]:
+    """:func:`rank_sum_test` with the Mann-Whitney U of ``new`` first: (U, z, p); U/(n1·n2) is the effect
+    size, the share of pairs in which ``new`` is the larger (ties count one half)."""
     n1, n2 = len(new), len(ref)
     pooled = np.concatenate([np.asarray(new, np.float64), np.asarray(ref, np.float64)])
     _, inverse, counts = np.unique(pooled, return_inverse=True, return_counts=True)
@@ -219,9 +229,9 @@ def rank_sum_test(new: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
     n = n1 + n2
     var = n1 * n2 / 12.0 * ((n + 1) - float((counts**3 - counts).sum()) / (n * (n - 1) if n > 1 else 1))
     if var <= 0.0:
-        return 0.0, 1.0
+        return float(u), 0.0, 1.0
     zval = (u - n1 * n2 / 2.0) / math.sqrt(var)
-    return zval, 0.5 * math.erfc(zval / math.sqrt(2.0))
+    return float(u), zval, 0.5 * math.erfc(zval / math.sqrt(2.0))
 
 
 @dataclass(frozen=True)
@@ -230,18 +240,20 @@ class Match:
 
     Attributes:
         target: index of the sub-reservoir the probe returns to; None: a new task.
-        closest: index of the candidate of smallest z; None when no sub-reservoir was a candidate.
+        closest: index of the candidate of smallest effect; None when no sub-reservoir was a candidate.
         z, p: per held sub-reservoir, the rank-sum statistic and p-value (NaN: not a candidate, too small
             to fit or too few pairs for the test to reach its level).
+        effect: per held sub-reservoir, U/(n1·n2) (NaN: not a candidate).
 
     Shape:
-        z, p: (T,) float64
+        z, p, effect: (T,) float64
     """
 
     target: int | None
     closest: int | None
     z: np.ndarray
     p: np.ndarray
+    effect: np.ndarray
 
 
 def _halves(x: np.ndarray, y: np.ndarray, block: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -299,6 +311,7 @@ def choose_match(held: list[tuple[np.ndarray, np.ndarray]], probe_x: np.ndarray,
     """
     z = np.full(len(held), np.nan)
     p = np.full(len(held), np.nan)
+    effect = np.full(len(held), np.nan)
     for j, (x, y) in enumerate(held):
         if len(x) < 2:
             continue
@@ -313,11 +326,12 @@ def choose_match(held: list[tuple[np.ndarray, np.ndarray]], probe_x: np.ndarray,
             px, py = px[keep], py[keep]
         new = surprise(model, px, py)
         ref = surprise(model, hold_x, hold_y)[matched_reference(model, px, hold_x)]
-        z[j], p[j] = rank_sum_test(new, ref)
+        u, z[j], p[j] = rank_sum(new, ref)
+        effect[j] = u / (len(new) * len(ref))
     if np.isnan(z).all():
-        return Match(None, None, z, p)
-    closest = int(np.nanargmin(z))
-    return Match(closest if p[closest] >= alpha else None, closest, z, p)
+        return Match(None, None, z, p, effect)
+    closest = int(np.nanargmin(effect))
+    return Match(closest if p[closest] >= alpha else None, closest, z, p, effect)
 
 
 def side_rows(length: int) -> int:

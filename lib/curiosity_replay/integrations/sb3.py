@@ -277,7 +277,8 @@ class CuriosityReplayBuffer(ReplayBuffer):
 
     # -------------------------------------------------------------------------------------------- add
     def size(self) -> int:
-        """Transitions stored (at most ``buffer_size``)."""
+        """Transitions stored: at most ``buffer_size``, or buffer_size + probe_length() while an HRBTS /
+        hcb_ts with ``task_similarity`` holds a probe in its spare slots."""
         return len(self.buffer)
 
     def _task(self, info: dict[str, Any]) -> int:

@@ -18,8 +18,8 @@ cap = C_r // (T + 1), the surplus into P), and the probe's rows are inserted int
 the keys drawn when they were offered, as the paper's rule would have inserted them. A held task R_j: the
 probe's rows are inserted into R_j by the same rule, T and cap stay, and R_j receives the data from then on.
 With ``similarity`` an accepted insert frees the oldest residual item only when the receiver grows (a
-replacement frees what it replaces), so the long-term total never falls: it holds min(C_r, offers placed)
-outside the probe whenever no boundary came before C_r offers. The sub-reservoirs' side samples, the
+replacement frees what it replaces) and while the long-term part holds C_r, so the long-term total never
+falls: it holds min(C_r, offers placed) outside the probe. The sub-reservoirs' side samples, the
 test's data, see every offer (:mod:`~curiosity_replay.algos.task_similarity`, point 7).
 
 The boundary log gets its row when the boundary is found, with the count T of sub-reservoirs holding data and
@@ -171,6 +171,11 @@ class TaskSeparatedReservoir:
         return len(self.residual) - self.residual_head
 
     @property
+    def long_size(self) -> int:
+        """Rows held by the sub-reservoirs and the residual (a running probe's rows not counted)."""
+        return sum(h.size for h in self.subs) + self.residual_size
+
+    @property
     def size(self) -> int:
         return sum(h.size for h in self.subs) + self.residual_size + (self.similarity.n if self.similarity else 0)
 
@@ -214,15 +219,16 @@ class TaskSeparatedReservoir:
     def _place(self, slot: int, key: float, arrival: int) -> bool:
         """Put ``slot`` into the active sub-reservoir by its rule: grow below cap, else replace the minimum
         when ``key`` is larger. The paper's rule frees the oldest residual item on every accepted insert;
-        with ``similarity`` only on a growth (a replacement frees the item it replaces), so that the total
-        never falls."""
+        with ``similarity`` only on a growth while the long-term part holds C_r (a replacement frees the item
+        it replaces; below C_r there is room), so that the total never falls and reaches C_r."""
         target = self.subs[self.active]
         grow = target.size < self.cap
+        full = self.similarity is None or (grow and self.long_size >= self.capacity)
         # Strict: equal keys are rejected. cap is 0 only when there are more sub-reservoirs than C_r slots.
         if not grow and (self.cap == 0 or not key > target.min_key()):
             self.free(slot)
             return False
-        if self.residual_size and (grow or self.similarity is None):
+        if self.residual_size and full:
             self.free(int(self.residual[self.residual_head]))
             self.residual_head += 1
         if grow:
@@ -365,9 +371,14 @@ class TaskSeparatedReservoir:
         if len(log) and log[-1, 2] != n_subs:
             raise ValueError(f"state entry '{path}.boundary_log' ends with {log[-1, 2]} sub-reservoirs; "
                              f"{n_subs} hold data")
-        sc.check_int(f"{path}.active", state["active"], 0, n_subs - 1)
-        return self.similarity.check_state(f"{path}.similarity", state["similarity"], len(log), n_subs,
-                                           len(self.position))
+        active = sc.check_int(f"{path}.active", state["active"], 0, n_subs - 1)
+        slots = self.similarity.check_state(f"{path}.similarity", state["similarity"], len(log), n_subs,
+                                            len(self.position))
+        decided = [int(t) for t in state["similarity"]["targets"] if t >= 0]
+        if active != (decided[-1] if decided else 0):
+            raise ValueError(f"state entry '{path}.active'={active} is not the last decided target "
+                             f"({decided[-1] if decided else 0})")
+        return slots
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.subs = [SlotHeap.from_state(h, self.position) for h in state["subs"]]
