@@ -146,6 +146,37 @@ def test_legacy_checkpoint_resumes_bit_identically(tmp_path):
     same(run_state(a), run_state(b))
 
 
+class _Killed(Exception):
+    pass
+
+
+def test_hopper_frequent_hcb_evicted_resumes_bit_identically(tmp_path, monkeypatch):
+    """Hopper's early terminations in the frequent setting with HCB and the evicted feed (the delay line as
+    long as the front is in the checkpoint): killed between two checkpoints and resumed, the run equals an
+    uninterrupted one. Both under one torch thread: a run and its reference must share the thread count
+    (``run_experiment`` and the CLI set one; ``Experiment`` alone keeps torch's default), or their matrix
+    products round differently and the tables differ without any fault of the checkpoint."""
+    spec = RunSpec("hopper", "frequent", "hcb", 1, "smoke", (("curiosity.feed", "evicted"), ("sac.hidden", (32, 32))))
+    straight = Experiment(spec, ResultsStore(tmp_path / "a")).run(checkpoint_every=300, progress=False)
+    original = Experiment.step
+
+    def step(self):
+        if self.t == 777:
+            raise _Killed
+        return original(self)
+
+    monkeypatch.setattr(Experiment, "step", step)
+    with pytest.raises(_Killed):
+        Experiment(spec, ResultsStore(tmp_path / "b")).run(checkpoint_every=300, progress=False)
+    monkeypatch.setattr(Experiment, "step", original)
+    probe = Experiment(spec, ResultsStore(tmp_path / "b"))
+    assert probe.load_checkpoint() and 600 <= probe.t < 777 and probe.loop.delay  # resumes mid-run, line full
+    resumed = Experiment(spec, ResultsStore(tmp_path / "b")).run(checkpoint_every=300, progress=False)
+    assert sorted(straight.tables) == sorted(resumed.tables)
+    for name in straight.tables:
+        pd.testing.assert_frame_equal(straight.table(name), resumed.table(name), check_exact=True)
+
+
 def test_new_checkpoint_holds_only_plain_data(tmp_path):
     exp = Experiment(tiny_spec("hcb"), ResultsStore(tmp_path))
     step_to(exp, 200)
