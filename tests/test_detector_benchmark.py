@@ -14,6 +14,7 @@ from benchmarks import detectors
 from curiosity_paper import separators
 from curiosity_replay.algos.shift_detector import DEFAULT_ARL, detect_log_shift
 from curiosity_replay.experiments.results import ResultsStore
+from curiosity_replay.experiments.runner import RunSpec
 from curiosity_replay.paths import shipped_results_dir
 
 
@@ -21,9 +22,9 @@ def _shipped_run(setting: str, profile: str = "quick", seed: int = 0) -> Path:
     root = shipped_results_dir()
     if not root.is_dir():
         pytest.skip("no shipped results (paper/results/) beside this installation")
-    index = ResultsStore(root).index(buffer="hrbts", setting=setting, profile=profile, seed=seed)
-    assert len(index) == 1, f"expected one shipped HRBTS {setting} {profile} seed {seed} run"
-    return root / index["run_id"].iloc[0]
+    rid = RunSpec("pendulum", setting, "hrbts", seed, profile).run_id()  # the default detector's run
+    assert ResultsStore(root).is_complete(rid), f"expected the shipped HRBTS {setting} {profile} seed {seed} run"
+    return root / rid
 
 
 @pytest.fixture(scope="module")

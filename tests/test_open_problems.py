@@ -91,5 +91,5 @@ def test_the_offline_table_reads_every_recorded_stream_once(stores) -> None:
     lines = op.offline_table([stores[0], stores[0]])
     text = "\n".join(lines)
     assert "reproduces the recorded detections exactly on" in text
-    rows = [line for line in lines if line.startswith("| pendulum | prolonged | quick | 0 |")]
-    assert len(rows) == 2  # one per detector, the duplicate store read once
+    rows = [line for line in lines if line.startswith("| pendulum | prolonged | quick | 0 | snr |")]
+    assert len(rows) == 2  # the SNR-recorded stream: one row per detector, the duplicate store read once
