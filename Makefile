@@ -25,15 +25,20 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -m pip check
 	touch $(STAMP)
 
+# Tests run in TEST_WORKERS pytest-xdist processes (one per core here); TEST_WORKERS=0 runs them in this one.
+# Tests that share the smoke runs stay in one process (tests/conftest.py).
+TEST_WORKERS ?= 2
+XDIST = -n $(TEST_WORKERS) --dist loadgroup
+
 # The fast loop: lint, types and the unit tests (no learning runs, papermill kernels or wheel builds).
 check: $(STAMP)
 	$(VENV)/bin/ruff check lib tests benchmarks paper/checks
 	$(VENV)/bin/mypy
-	$(PY) -m pytest -q -m "not slow and not integration and not notebook"
+	$(PY) -m pytest -q $(XDIST) -m "not slow and not integration and not notebook"
 
-# Everything, the fast tier included: what CI runs (.ci/run).
+# Everything, the fast tier included: what CI runs (.ci/run). --durations lists the slowest tests.
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(XDIST) --durations=15
 
 bench: $(STAMP)
 	$(PY) -m benchmarks buffers
@@ -66,7 +71,7 @@ report: $(STAMP)
 lock:
 	rm -rf /tmp/curiosity_replay_lock && $(PYTHON_SYSTEM) -m venv /tmp/curiosity_replay_lock
 	/tmp/curiosity_replay_lock/bin/pip install --quiet torch==2.13.0 gymnasium mujoco==3.3.0 metaworld==3.1.1 \
-	    packaging jupyter ipykernel papermill seaborn pandas numpy scipy tqdm pytest hypothesis stable-baselines3 ray \
+	    packaging jupyter ipykernel papermill seaborn pandas numpy scipy tqdm pytest pytest-xdist hypothesis stable-baselines3 ray \
 	    pyarrow matplotlib mypy ruff setuptools tensorboard
 	{ sed -n '1,3p' environment.lock; /tmp/curiosity_replay_lock/bin/pip freeze --all | grep -v '^pip==' \
 	    | sed 's/^torch==2.13.0+cpu/torch==2.13.0/'; } > environment.lock.new && mv environment.lock.new environment.lock

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import copy
 import math
+import subprocess
+import sys
 from collections.abc import Iterator
 
 import numpy as np
@@ -493,3 +495,15 @@ def test_bf16_precision_runs_and_stays_close_to_fp32() -> None:
         i32, i16 = fp32.update(b), bf16.update(b)
     assert all(p.dtype == torch.float32 for p in bf16.policy.parameters())
     assert float(i16["q1_loss"]) == pytest.approx(float(i32["q1_loss"]), rel=0.05)
+
+
+def test_deterministic_algorithms_are_on_without_importing_the_compiler() -> None:
+    """The runner's switch sets torch's eager flag (not warn-only) in a fresh interpreter and leaves the
+    inductor compiler unimported (its import costs seconds per run process)."""
+    code = ("import sys, torch\n"
+            "from curiosity_replay.algos.nn import use_deterministic_algorithms\n"
+            "use_deterministic_algorithms()\n"
+            "print(torch.are_deterministic_algorithms_enabled(), torch.is_deterministic_algorithms_warn_only_enabled(),"
+            " 'torch._inductor' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["True", "False", "False"]

@@ -19,6 +19,7 @@ import copy
 import itertools
 import math
 import os
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -81,6 +82,20 @@ def resolve_device(device: Any, name: str = "device") -> torch.device:
             raise ValueError(f"{name}={device!r}, but only {torch.cuda.device_count()} CUDA device(s) are visible")
         os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
     return dev
+
+
+def use_deterministic_algorithms() -> None:
+    """Ask torch for deterministic kernels, process-wide (the same eager flag as
+    ``torch.use_deterministic_algorithms(True)``).
+
+    The public call also imports the inductor compiler to set its own flag, 2.5 s in every process that
+    starts a run; the learner runs eagerly, so the eager flag is set directly, and inductor's too when
+    the process has already imported it (a caller of ``torch.compile``).
+    """
+    torch._C._set_deterministic_algorithms(True, warn_only=False)
+    inductor = sys.modules.get("torch._inductor.config")
+    if inductor is not None:
+        inductor.deterministic = True  # type: ignore[attr-defined]
 
 
 def to_device(array: Any, device: torch.device, dtype: torch.dtype | None = None) -> Tensor:

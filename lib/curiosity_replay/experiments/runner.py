@@ -31,6 +31,7 @@ import torch
 
 from curiosity_replay.algos.buffers import BUFFER_NAMES, ReplayBuffer, make_buffer
 from curiosity_replay.algos.curiosity import CuriosityEnsemble
+from curiosity_replay.algos.nn import use_deterministic_algorithms
 from curiosity_replay.algos.sac import SAC, SACConfig, resolve_device
 from curiosity_replay.experiments import checkpoint as ckpt
 from curiosity_replay.experiments.config import RunConfig, load_config
@@ -394,7 +395,7 @@ class Experiment:
 
     def _train(self, checkpoint_every: int | None, progress: bool,
                tensorboard: str | os.PathLike[str] | None) -> StoredRun:
-        torch.use_deterministic_algorithms(True)
+        use_deterministic_algorithms()
         resumed = self.load_checkpoint()
         heartbeat = Heartbeat(self.store.run_dir(self.rid) / PROGRESS_NAME, self.rid, self.spec.label(),
                               self.cfg.total_steps, self.t, resumed)  # before the first evaluation (a minute)
