@@ -59,7 +59,7 @@ def test_the_same_seed_learns_the_same_and_another_seed_differently() -> None:
     ({"total_steps": 0}, "total_steps must be an integer >= 1"),
     ({"eval_every": 2.5}, "eval_every must be an integer >= 1"),
     ({"eval_episodes": True}, "eval_episodes must be an integer >= 1"),
-    ({"stop_at": float("nan")}, "stop_at must be a finite return or None"),
+    ({"stop_at": float("nan")}, "stop_at must be a finite number; got nan; or None"),
     ({"length": -1.0}, "pendulum length l"),
 ])
 def test_bad_arguments_fail_before_training_with_a_clear_message(kwargs: dict[str, object], message: str) -> None:

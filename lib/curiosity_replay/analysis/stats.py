@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 from scipy.stats import trim_mean
 
+from curiosity_replay.validation import check_int, check_real
+
 __all__ = [
     "LEVEL",
     "N_RESAMPLES",
@@ -65,15 +67,11 @@ _BAND_CHUNK_ELEMENTS = 1 << 22
 
 
 def _check_level(level: float) -> float:
-    if not 0.0 < float(level) < 1.0:
-        raise ValueError(f"level must lie in (0, 1), e.g. 0.95; got {level!r}")
-    return float(level)
+    return check_real("level", level, 0.0, 1.0, low_open=True, high_open=True, hint="e.g. 0.95")
 
 
 def _check_reps(reps: int) -> int:
-    if isinstance(reps, bool) or int(reps) != reps or reps < 1:
-        raise ValueError(f"reps must be a positive integer, e.g. {N_RESAMPLES}; got {reps!r}")
-    return int(reps)
+    return check_int("reps", reps, 1, hint=f"e.g. {N_RESAMPLES}")
 
 
 def _percentiles(level: float) -> list[float]:

@@ -16,7 +16,6 @@ non-stationary stream and writes a results store.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -30,17 +29,12 @@ from curiosity_replay.algos.sac import SAC, SACConfig
 from curiosity_replay.experiments.loop import LoopSettings, TrainLoop
 from curiosity_replay.experiments.runner import RunLogs, seed_streams, stream_seed
 from curiosity_replay.tasks.envs import NonStationaryEnv, make_env
+from curiosity_replay.validation import check_int, check_real
 
 #: Replay capacity of the check (the paper's Pendulum FIFO, SPEC §3.11).
 REPLAY_CAPACITY = 20_000
 #: Uniform-random env steps before the policy acts (SPEC §3.11).
 WARMUP_STEPS = 1024
-
-
-def _positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"learn_pendulum: {name} must be an integer >= 1; got {value!r}")
-    return int(value)
 
 
 def evaluate(sac: SAC, envs: Sequence[NonStationaryEnv]) -> np.ndarray:
@@ -98,11 +92,11 @@ def learn_pendulum(
     Raises:
         ValueError: a count below 1, a non-finite ``stop_at``, or a value SAC or the env rejects.
     """
-    total_steps = _positive_int("total_steps", total_steps)
-    eval_every = _positive_int("eval_every", eval_every)
-    eval_episodes = _positive_int("eval_episodes", eval_episodes)
-    if stop_at is not None and not math.isfinite(stop_at):
-        raise ValueError(f"learn_pendulum: stop_at must be a finite return or None; got {stop_at!r}")
+    total_steps = check_int("total_steps", total_steps, 1)
+    eval_every = check_int("eval_every", eval_every, 1)
+    eval_episodes = check_int("eval_episodes", eval_episodes, 1)
+    if stop_at is not None:
+        check_real("stop_at", stop_at, hint="or None to train every step")
     t0 = time.perf_counter()
     streams = seed_streams(int(seed))
     env = make_env("pendulum", length, seed=stream_seed(streams["train_env"]))
