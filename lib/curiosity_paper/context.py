@@ -27,6 +27,7 @@ from curiosity_replay.experiments.config import RunConfig, available_profiles, l
 from curiosity_replay.experiments.results import ResultsStore, atomic_write_bytes, git_commit
 from curiosity_replay.experiments.sweep import make_jobs, parse_buffers, parse_seeds, run_sweep
 from curiosity_replay.tasks.schedules import check_env_setting
+from curiosity_replay.validation import check_int
 
 #: Seeds per profile when none are given: what the project ships for ``quick``, the paper's 8 otherwise.
 DEFAULT_SEEDS: dict[str, str] = {"paper": "0-7", "quick": "0-2", "smoke": "0"}
@@ -238,8 +239,7 @@ def check_profile(profile: str) -> None:
 
 def check_workers(workers: object) -> None:
     """Raise ``ValueError`` unless ``workers`` (parallel training runs) is an integer >= 1."""
-    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
-        raise ValueError(f"workers must be an integer >= 1 (parallel training runs); got {workers!r}")
+    check_int("workers", workers, 1, hint="the number of parallel training runs")
 
 
 def open_artifact(artifact_id: str, *, env: str, setting: str, profile: str = "quick",

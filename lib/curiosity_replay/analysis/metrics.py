@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from curiosity_replay.analysis import stats
+from curiosity_replay.validation import check_int
 
 __all__ = [
     "BAND_COLUMNS",
@@ -283,8 +284,7 @@ def smoothed(curve: pd.DataFrame, window: int = 3, value: str = "return") -> pd.
         ``smoothed`` = p̄ at each evaluation step. p̄(τ) for any τ is the ``smoothed`` value at the last
         evaluation step ≤ τ.
     """
-    if int(window) != window or window < 1:
-        raise ValueError(f"window must be a positive integer; got {window!r}")
+    window = check_int("window", window, 1)
     _require_columns(curve, (*CURVE_KEYS, "step", value), "curve")
     order = _first_seen(curve["buffer"])
     out = curve.sort_values([*CURVE_KEYS[1:], "step"], kind="stable")
@@ -414,8 +414,7 @@ def composition_shares(comp_df: pd.DataFrame, *, view: str = "non_fifo",
 
 def _seen_shares(shares: Any, k_seen: int) -> np.ndarray:
     p = np.asarray(shares, dtype=np.float64).ravel()
-    if int(k_seen) != k_seen or k_seen < 1:
-        raise ValueError(f"k_seen must be a positive integer; got {k_seen!r}")
+    k_seen = check_int("k_seen", k_seen, 1)
     if p.size != k_seen:
         raise ValueError(f"shares must hold exactly the k_seen={k_seen} seen tasks' shares; got {p.size} values")
     if not np.all(np.isfinite(p)) or np.any(p < 0):
@@ -542,8 +541,7 @@ def detection_scores(detections: Sequence[int] | np.ndarray, change_points: Sequ
         mean of d − g_j over true positives (NaN if none), latencies (list of d − g_j, in order of g_j),
         tp, fp, n_detections, n_truth.
     """
-    if int(window) != window or window < 1:
-        raise ValueError(f"window must be a positive integer; got {window!r}")
+    window = check_int("window", window, 1)
     truth = [int(c) for c in change_points if int(c) != 0]
     if any(b <= a for a, b in zip(truth, truth[1:])) or any(c < 0 for c in truth):
         raise ValueError(f"change points must be >= 0 and strictly increasing; got {list(change_points)}")

@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from curiosity_replay import validation
 from curiosity_replay.algos.buffers import BUFFER_NAMES, ReplayBuffer, make_buffer
 from curiosity_replay.algos.curiosity import CuriosityEnsemble
 from curiosity_replay.algos.nn import use_deterministic_algorithms
@@ -71,8 +72,7 @@ class RunSpec:
     def __post_init__(self) -> None:
         if self.buffer not in BUFFER_NAMES:
             raise ValueError(f"unknown buffer {self.buffer!r}; allowed: {', '.join(BUFFER_NAMES)}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0; got {self.seed!r}")
+        validation.check_int("seed", self.seed, 0)
 
     def config(self) -> RunConfig:
         return load_config(self.env, self.setting, self.profile, dict(self.overrides) or None)
