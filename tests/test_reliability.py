@@ -14,6 +14,7 @@ import platform
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -185,6 +186,28 @@ def test_new_checkpoint_holds_only_plain_data(tmp_path):
     fresh = Experiment(tiny_spec("hcb"), ResultsStore(tmp_path))
     assert fresh.load_checkpoint()
     same(run_state(exp), run_state(fresh))
+
+
+def test_resuming_under_another_thread_count_warns_and_says_how_to_avoid_it(tmp_path, monkeypatch):
+    """The checkpoint records each stretch's torch thread count; a resume under another count warns (its
+    steps need not be bit-identical), one under the same count does not."""
+    spec, store = tiny_spec("fifo"), ResultsStore(tmp_path)
+    original = Experiment.step
+
+    def step(self):
+        if self.t == 450:
+            raise _Killed
+        return original(self)
+
+    monkeypatch.setattr(Experiment, "step", step)
+    with pytest.raises(_Killed):
+        Experiment(spec, store).run(checkpoint_every=200, progress=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert Experiment(spec, store).load_checkpoint()  # the same single thread: silent
+    torch.set_num_threads(2)  # the autouse fixture restores one thread
+    with pytest.warns(RuntimeWarning, match=r"with 1 torch thread\(s\) and resumes with 2.*set_num_threads\(1\)"):
+        assert Experiment(spec, store).load_checkpoint()
 
 
 # ---------------------------------------------------------------------------------- defect 2

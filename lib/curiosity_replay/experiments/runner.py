@@ -19,6 +19,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from collections import deque
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -325,7 +326,20 @@ class Experiment:
                   f"and restarting run {self.rid} from step 0", file=sys.stderr, flush=True)
             self._build()  # nothing of the rejected state survives
             return False
+        self._warn_if_threads_changed()
         return True
+
+    def _warn_if_threads_changed(self) -> None:
+        """Warn when the last stretch of this run trained with another torch thread count than this process
+        has: a matrix product then sums in another order, so the resumed steps can differ in the last bits
+        from an uninterrupted run (the command line and the campaign always use one thread)."""
+        before = self.segments[-1].get("torch_threads") if self.segments else None
+        now = torch.get_num_threads()
+        if before is not None and before != now:
+            warnings.warn(f"run {self.rid} trained to step {self.t} with {before} torch thread(s) and resumes "
+                          f"with {now}: the resumed steps need not be bit-identical to an uninterrupted run; "
+                          f"call torch.set_num_threads({before}) before resuming to keep them so",
+                          RuntimeWarning, stacklevel=3)
 
     def _restore(self, state: dict[str, Any]) -> None:
         """Apply a checkpoint state; every part is validated before it is assigned (ValueError otherwise)."""
@@ -445,10 +459,12 @@ class Experiment:
 
     def _start_segment(self) -> None:
         """Open this process's entry in :attr:`segments`: the steps it trains, the commit and CPU it trains
-        them with and its wall time. A run resumed in another session, from another checkout or on another
-        machine thus says which stretch came from where (bits can differ between CPUs)."""
+        them with, its torch thread count and its wall time. A run resumed in another session, from another
+        checkout or on another machine thus says which stretch came from where (bits can differ between
+        CPUs and between thread counts)."""
         self.segments.append({"from_step": self.t, "to_step": self.t, "git_commit": git_commit(),
-                              "cpu": cpu_model(), "wall_s": 0.0, "elapsed_at_start": self.elapsed_s})
+                              "cpu": cpu_model(), "torch_threads": torch.get_num_threads(), "wall_s": 0.0,
+                              "elapsed_at_start": self.elapsed_s})
 
     def _close_segment(self) -> None:
         """Bring the open segment up to the current step and wall time (before a checkpoint and the store)."""
@@ -500,7 +516,9 @@ _LOG_ROWS = {"eval": 6, "composition": 7, "sac": 7, "episodes": 4}
 
 
 #: What ``run.json``'s ``provenance.segments`` says per training process (``elapsed_at_start`` is internal).
-SEGMENT_KEYS = ("from_step", "to_step", "git_commit", "cpu", "wall_s")
+SEGMENT_KEYS = ("from_step", "to_step", "git_commit", "cpu", "torch_threads", "wall_s")
+#: Segment keys a checkpoint written before the thread count was recorded lacks.
+_LATER_SEGMENT_KEYS = frozenset({"torch_threads"})
 
 
 def _segments_from_state(saved: Any, t: int, elapsed_s: float) -> list[dict[str, Any]]:
@@ -514,10 +532,13 @@ def _segments_from_state(saved: Any, t: int, elapsed_s: float) -> list[dict[str,
         return [{"from_step": 0, "to_step": t, "git_commit": "unknown", "cpu": "unknown",
                  "wall_s": round(elapsed_s, 3), "elapsed_at_start": 0.0}]
     keys = {*SEGMENT_KEYS, "elapsed_at_start"}
-    if not isinstance(saved, list) or not all(isinstance(seg, dict) and set(seg) == keys for seg in saved):
+    if not isinstance(saved, list) or not all(isinstance(seg, dict) and set(seg) in (keys, keys - _LATER_SEGMENT_KEYS)
+                                              for seg in saved):
         raise ValueError(f"segments must be a list of dicts with the keys {sorted(keys)}")
     for seg in saved:
         check_int("segments.to_step", seg["to_step"], check_int("segments.from_step", seg["from_step"], 0), t)
+        if "torch_threads" in seg:
+            check_int("segments.torch_threads", seg["torch_threads"], 1)
         check_real("segments.wall_s", seg["wall_s"])
         check_real("segments.elapsed_at_start", seg["elapsed_at_start"])
         if not isinstance(seg["git_commit"], str) or not isinstance(seg["cpu"], str):
