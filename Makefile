@@ -25,10 +25,10 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -m pip check
 	touch $(STAMP)
 
-# Tests run in TEST_WORKERS pytest-xdist processes (one per core here); TEST_WORKERS=0 runs them in this one.
-# Tests that share the smoke runs stay in one process (tests/conftest.py).
+# Tests run in TEST_WORKERS pytest-xdist processes (one per core here), a test module in one of them (its
+# module fixtures build once); TEST_WORKERS=0 runs them all in this one.
 TEST_WORKERS ?= 2
-XDIST = -n $(TEST_WORKERS) --dist loadgroup
+XDIST = -n $(TEST_WORKERS) --dist loadfile
 
 # The fast loop: lint, types and the unit tests (no learning runs, papermill kernels or wheel builds).
 check: $(STAMP)

@@ -53,8 +53,7 @@ def test_every_paper_combination_completes_and_logs_what_figures_need(smoke_grid
     root, jobs, summaries = smoke_grid
     assert len(summaries) == len(jobs) == len(PAPER_GRID) * len(PAPER_BUFFERS) == 40
     store = ResultsStore(root)
-    index = store.index()
-    assert len(index) == 40
+    assert {job.spec().run_id() for job in jobs} <= set(store.index()["run_id"])  # the notebooks' runs beside
     for job in jobs:
         run = store.load(job.spec().run_id())
         cfg = run.meta["config"]
