@@ -151,6 +151,22 @@ class _Killed(Exception):
     pass
 
 
+def kill_at(monkeypatch: pytest.MonkeyPatch, spec: RunSpec, store: ResultsStore, t: int, every: int) -> None:
+    """Train ``spec`` with a checkpoint every ``every`` steps and stop it like a kill when it reaches step
+    ``t`` (Experiment.step raises), leaving the checkpoint behind."""
+    original = Experiment.step
+
+    def step(self):
+        if self.t == t:
+            raise _Killed
+        return original(self)
+
+    monkeypatch.setattr(Experiment, "step", step)
+    with pytest.raises(_Killed):
+        Experiment(spec, store).run(checkpoint_every=every, progress=False)
+    monkeypatch.setattr(Experiment, "step", original)
+
+
 def test_hopper_frequent_hcb_evicted_resumes_bit_identically(tmp_path, monkeypatch):
     """Hopper's early terminations in the frequent setting with HCB and the evicted feed (the delay line as
     long as the front is in the checkpoint): killed between two checkpoints and resumed, the run equals an
@@ -159,17 +175,7 @@ def test_hopper_frequent_hcb_evicted_resumes_bit_identically(tmp_path, monkeypat
     products round differently and the tables differ without any fault of the checkpoint."""
     spec = RunSpec("hopper", "frequent", "hcb", 1, "smoke", (("curiosity.feed", "evicted"), ("sac.hidden", (32, 32))))
     straight = Experiment(spec, ResultsStore(tmp_path / "a")).run(checkpoint_every=300, progress=False)
-    original = Experiment.step
-
-    def step(self):
-        if self.t == 777:
-            raise _Killed
-        return original(self)
-
-    monkeypatch.setattr(Experiment, "step", step)
-    with pytest.raises(_Killed):
-        Experiment(spec, ResultsStore(tmp_path / "b")).run(checkpoint_every=300, progress=False)
-    monkeypatch.setattr(Experiment, "step", original)
+    kill_at(monkeypatch, spec, ResultsStore(tmp_path / "b"), 777, every=300)
     probe = Experiment(spec, ResultsStore(tmp_path / "b"))
     assert probe.load_checkpoint() and 600 <= probe.t < 777 and probe.loop.delay  # resumes mid-run, line full
     resumed = Experiment(spec, ResultsStore(tmp_path / "b")).run(checkpoint_every=300, progress=False)
@@ -192,16 +198,7 @@ def test_resuming_under_another_thread_count_warns_and_says_how_to_avoid_it(tmp_
     """The checkpoint records each stretch's torch thread count; a resume under another count warns (its
     steps need not be bit-identical), one under the same count does not."""
     spec, store = tiny_spec("fifo"), ResultsStore(tmp_path)
-    original = Experiment.step
-
-    def step(self):
-        if self.t == 450:
-            raise _Killed
-        return original(self)
-
-    monkeypatch.setattr(Experiment, "step", step)
-    with pytest.raises(_Killed):
-        Experiment(spec, store).run(checkpoint_every=200, progress=False)
+    kill_at(monkeypatch, spec, store, 450, every=200)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert Experiment(spec, store).load_checkpoint()  # the same single thread: silent
