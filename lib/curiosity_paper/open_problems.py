@@ -181,6 +181,12 @@ def _per_seed_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> lis
             *("| " + " | ".join(map(str, r)) + " |" for r in rows)]
 
 
+def count_verdict(failed: bool, n_seeds: int) -> str:
+    """A verdict on counts (detections, sub-reservoirs): one failing seed refutes the claim, and it holds once
+    :data:`MIN_SEEDS` seeds agree (inconclusive on fewer)."""
+    return FAILS if failed else HOLDS if n_seeds >= MIN_SEEDS else UNCLEAR
+
+
 def _lacks(claim: Claim, *arms: Arm) -> bool:
     """True (and the claim says which) when an arm has no run: the claim is not evaluated."""
     absent = [a.label for a in arms if not a.seeds]
@@ -197,7 +203,7 @@ def claim_x1(live: Arm, paper: Arm) -> Claim:
         return c
     ours, theirs = detections(live), detections(paper)
     exact = [s for s, r in ours.items() if r["recall"] == 1 and r["precision"] == 1]
-    c.verdict = FAILS if len(exact) < len(ours) else HOLDS if len(ours) >= MIN_SEEDS else UNCLEAR
+    c.verdict = count_verdict(len(exact) < len(ours), len(ours))
     rows = [(s, theirs.get(s, {}).get("detections", "–"), ours[s]["detections"], f"{ours[s]['true']} / "
              f"{ours[s]['change_points']}", ours[s]["worst_latency"], theirs.get(s, {}).get("worst_latency", "–"))
             for s in sorted(ours)]
@@ -219,10 +225,7 @@ def claim_x2(live: Arm, paper: Arm) -> Claim:
     more = [s for s in both if ours[s]["detections"] > theirs[s]["detections"]]
     total_ours = sum(ours[s]["detections"] for s in both)
     total_theirs = sum(theirs[s]["detections"] for s in both)
-    if more or total_ours >= total_theirs:
-        c.verdict = FAILS if both else NOT_RUN
-    else:
-        c.verdict = HOLDS if len(both) >= MIN_SEEDS else UNCLEAR
+    c.verdict = count_verdict(bool(more) or total_ours >= total_theirs, len(both)) if both else NOT_RUN
     c.evidence += [f"Detections over {len(both)} paired seeds: log-shift {total_ours}, SNR {total_theirs}:", "",
                    *_per_seed_table(("seed", "SNR", "log-shift"),
                                     [(s, theirs[s]["detections"], ours[s]["detections"]) for s in both])]
@@ -291,8 +294,7 @@ def claim_y2(live: Arm) -> Claim:
         return c
     true_tasks = len(set(live.cfg.schedule.segment_tasks))  # type: ignore[attr-defined]
     counts = live.subreservoirs
-    c.verdict = (FAILS if any(n != true_tasks for n in counts.values())
-                 else HOLDS if len(counts) >= MIN_SEEDS else UNCLEAR)
+    c.verdict = count_verdict(any(n != true_tasks for n in counts.values()), len(counts))
     c.evidence += [f"Sub-reservoirs at T per seed against {true_tasks} true tasks:", "",
                    *_per_seed_table(("seed", "sub-reservoirs"), sorted(counts.items()))]
     return c
