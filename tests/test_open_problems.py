@@ -85,6 +85,8 @@ def test_difference_rules() -> None:
     assert v(np.array([-0.2, 0.3, 0.25]), "positive", 0.1)[0] == UNCLEAR
     assert op.seed_noise({0: 1.0, 1: 3.0}) == pytest.approx(2 * np.std([1.0, 3.0], ddof=1))
     assert op.seed_noise({0: 1.0}) is None
+    assert [op.count_verdict(failed, n) for failed, n in ((True, 1), (False, 1), (False, op.MIN_SEEDS))] \
+        == [FAILS, UNCLEAR, HOLDS]  # one failing seed refutes; agreement needs MIN_SEEDS seeds
 
 
 def test_the_offline_table_reads_every_recorded_stream_once(stores) -> None:
