@@ -157,10 +157,10 @@ def difference_verdict(diff: np.ndarray, want: str, margin: float | None) -> tup
     diff = diff[np.isfinite(diff)]
     if len(diff) == 0:
         return NOT_RUN, "no paired seeds"
-    m, lo, hi = ci(diff)
-    text = f"paired difference over {len(diff)} seeds: {fmt_ci(m, lo, hi, digits=3)}"
+    m, lo, hi = ci(diff)  # three significant digits: an evenness near 1 differs in the fourth decimal
+    text = f"paired difference over {len(diff)} seeds: {m:.3g} [{lo:.3g}, {hi:.3g}]"
     if margin is not None:
-        text += f", noise margin ±{margin:.3f}"
+        text += f", noise margin ±{margin:.3g}"
     if len(diff) < MIN_SEEDS or margin is None:
         return UNCLEAR, text
     if want == "zero":
@@ -240,7 +240,7 @@ def claim_x3(live: Arm, paper: Arm) -> Claim:
     if _lacks(c, live, paper):
         return c
     verdicts = []
-    for what, measure, digits in (("evenness at T", evenness_at_t, 3), ("mean return", mean_return, 1)):
+    for what, measure, digits in (("evenness at T", evenness_at_t, 5), ("mean return", mean_return, 1)):
         a, b = measure(live), measure(paper)
         verdict, line = difference_verdict(paired(a, b), "zero", seed_noise(b))
         verdicts.append(verdict)
