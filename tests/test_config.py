@@ -359,7 +359,7 @@ def test_quick_profile_says_what_it_cuts_and_keeps_windows_proportional():
             assert quick.curiosity.members == 1 and quick.curiosity.weights == paper.curiosity.weights
         else:
             assert quick.curiosity == paper.curiosity
-        assert s == {"pendulum": 0.3, "metaworld": 0.9}.get(env, 0.5)  # Meta-World: its sizing run
+        assert s == {"pendulum": 0.3, "metaworld": 0.9, "walker2d": 1.0}.get(env, 0.5)  # the sizing runs
         if env == "pendulum" and setting == "prolonged":
             assert (quick.total_steps, quick.buffer_size, quick.change_points) == (45_000, 6_000, (0, 6_000, 36_000))
 

@@ -125,14 +125,26 @@ def test_control_settings_are_new_configs_of_the_prolonged_setting():
         load_config("pendulum", "prolonged_shifted", overrides={"schedule_variant": "table4"})
 
 
+#: Shipped runs trained before their profile's scale changed: they resolve with that scale given as overrides,
+#: as paper/campaign.toml gives it (Walker2d's halved sizing run; the quick profile now runs Walker2d at 1.0).
+RESCALED = {"8c91a0cc287b4321"}
+
+
 def test_every_shipped_run_still_resolves_to_its_run_id():
     dirs = sorted(p for p in SHIPPED.iterdir() if (p / "run.json").is_file())
     assert dirs, "no shipped runs found"
     for d in dirs:
         meta = json.loads((d / "run.json").read_text())
-        spec = RunSpec(meta["env"], meta["setting"], meta["buffer"], meta["seed"], meta["profile"],
-                       tuple(sorted(meta.get("overrides", {}).items())))
-        assert spec.run_id() == d.name, d.name
+        overrides = dict(meta.get("overrides", {}))
+        def spec(extra):
+            return RunSpec(meta["env"], meta["setting"], meta["buffer"], meta["seed"], meta["profile"],
+                           tuple(sorted({**overrides, **extra}.items())))
+        if d.name in RESCALED:
+            assert spec({}).run_id() != d.name, f"{d.name} resolves as recorded: drop it from RESCALED"
+            scales = {key: meta["config"][key] for key in ("time_scale", "buffer_scale")}
+            assert spec(scales).run_id() == d.name, d.name
+        else:
+            assert spec({}).run_id() == d.name, d.name
         assert len(run_commit(meta)) == 40  # the sidecars' run_commits (was "None": a missing key)
 
 

@@ -36,8 +36,11 @@ def config(env, setting, profile, overrides=None):
 def test_a_sizing_run_answers_every_scale_it_agrees_with_step_for_step():
     hopper = config("hopper", "prolonged_first", "quick", {"time_scale": 1.0, "buffer_scale": 1.0})
     assert sizing.readable_scales("hopper", hopper) == list(sizing.SCALES)  # N = the window: no eviction
-    # Walker2d's quick window (125 000) is longer than its quick N (50 000): FIFO evicts, so only its own scale.
-    assert sizing.readable_scales("walker2d", config("walker2d", "prolonged_first", "quick")) == [0.5]
+    # Walker2d's halved window (125 000) is longer than its halved N (50 000): FIFO evicts, so only its own scale.
+    halved = config("walker2d", "prolonged_first", "quick", {"time_scale": 0.5, "buffer_scale": 0.5})
+    assert sizing.readable_scales("walker2d", halved) == [0.5]
+    # The quick profile runs Walker2d at the paper's length, the smallest scale its sizing run passes.
+    assert sizing.readable_scales("walker2d", config("walker2d", "prolonged_first", "quick")) == [1.0]
     # A grid's run evaluates with its own profile's settings: it answers its own scale only.
     assert sizing.readable_scales("hopper", config("hopper", "prolonged", "quick")) == [0.5]
 
