@@ -42,6 +42,14 @@ def test_the_shipped_campaign_resolves_and_keeps_the_projects_order():
     assert all(e.why for e in entries)
 
 
+def test_a_run_checkpoints_every_tenth_or_every_5000_steps_if_sooner(tmp_path):
+    """A killed campaign loses at most 5 000 steps of a run: minutes, where a tenth of Walker2d is an hour."""
+    entries = {(e.env, e.setting, e.profile): e for e in campaign.load_campaign()}
+    pendulum, walker = entries["pendulum", "prolonged", "quick"], entries["walker2d", "prolonged", "quick"]
+    assert {job.checkpoint_every for job in pendulum.jobs(tmp_path)} == {4_500}  # 45 000 steps
+    assert {job.checkpoint_every for job in walker.jobs(tmp_path)} == {5_000}  # 400 000 steps
+
+
 @pytest.mark.parametrize(("body", "message"), [
     (SMOKE_ENTRY.replace('why =', 'whyy ='), "unknown keys ['whyy']"),
     (SMOKE_ENTRY.replace('seeds = 0\n', ''), "missing keys ['seeds']"),

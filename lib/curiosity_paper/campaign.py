@@ -11,7 +11,8 @@ in which the runs are trained. Three operations read it:
   env, profile and curiosity class recorded, or a timed probe on this machine where none did.
 * :func:`train` trains the first runs of the plan that are neither shipped, finished nor trained by another
   process, ``workers`` at a time in plan order, each with its progress bar (steps, steps/s, time left,
-  latest evaluation returns), checkpointing every tenth of its length, so a killed campaign resumes.
+  latest evaluation returns), checkpointing every tenth of its length or every 5 000 steps if sooner
+  (:func:`~curiosity_paper.training.checkpoint_interval`), so a killed campaign resumes.
 * :func:`ship` moves finished runs into ``paper/results/``: compacted, the run id recomputed from the stored
   configuration, every table checked against its recorded sha256, copied under a temporary name and renamed,
   so a shipped run is never half-written; the source folder goes only after the copy checks out.
@@ -34,7 +35,7 @@ from typing import Any
 
 from curiosity_paper.context import run_commit, training_commits
 from curiosity_paper.planning import cli_prefix, probe_speed
-from curiosity_paper.training import done_line
+from curiosity_paper.training import checkpoint_interval, done_line
 from curiosity_replay import paths
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.livelog import CSV_NAME
@@ -83,9 +84,9 @@ class Entry:
                 f"seeds {','.join(map(str, self.seeds))}{extra}")
 
     def jobs(self, results: Path) -> list[Job]:
-        """One job per (buffer, seed), checkpointing every tenth of the run's length."""
+        """One job per (buffer, seed), checkpointing every :func:`~curiosity_paper.training.checkpoint_interval` steps."""
         cfg = load_config(self.env, self.setting, self.profile, dict(self.overrides) or None)
-        every = max(1, cfg.total_steps // 10)
+        every = checkpoint_interval(cfg.total_steps)
         return [Job(self.env, self.setting, b, s, self.profile, str(results), every, self.overrides)
                 for b in self.buffers for s in self.seeds]
 

@@ -21,13 +21,23 @@ def done_line(summary: Mapping[str, Any], count: str) -> str:
     return f"[{count}] {summary['label']} done in {fmt_s(summary['wall_s'])} ({summary['run_id']})"
 
 
+#: The most env steps between two checkpoints of a run: a killed run loses at most this much work (2-6 minutes
+#: of a MuJoCo run on one core, where a tenth of a 400 000-step Walker2d run is up to an hour).
+CHECKPOINT_STEPS = 5_000
+
+
+def checkpoint_interval(total_steps: int) -> int:
+    """Env steps between checkpoints of a run of ``total_steps``: a tenth of it, at most :data:`CHECKPOINT_STEPS`."""
+    return max(1, min(total_steps // 10, CHECKPOINT_STEPS))
+
+
 def train_missing(grid: MissingGrid, *, results: Path, workers: int, progress: bool = True,
                   checkpoint_every: int | None = None) -> list[dict[str, Any]]:
     """Train the runs of ``grid`` into ``results``, ``workers`` at a time, each with its own progress bar.
 
-    Runs checkpoint every tenth of their length by default, so an interrupted batch resumes.
+    Runs checkpoint every :func:`checkpoint_interval` steps by default, so an interrupted batch resumes.
     """
-    every = checkpoint_every or max(1, load_config(grid.env, grid.setting, grid.profile).total_steps // 10)
+    every = checkpoint_every or checkpoint_interval(load_config(grid.env, grid.setting, grid.profile).total_steps)
     jobs = [Job(grid.env, grid.setting, b, s, grid.profile, str(Path(results).resolve()), every)
             for b, s in grid.runs]
     if not progress:
