@@ -268,6 +268,20 @@ def test_seed_at_construction_makes_first_reset_and_actions_reproducible(name: s
     np.testing.assert_array_equal(a.reset(seed=8)[0], oc)
 
 
+def test_rng_states_restore_the_start_state_stream() -> None:
+    a, b = make_env("hopper", 1.0, seed=3), make_env("hopper", 1.0, seed=4)
+    a.reset()
+    states = a.rng_states()
+    assert list(states) == ["env"]
+    b.reset()  # the first reset seeds from the construction seed; a resume restores the state after it
+    b.set_rng_states(states)
+    np.testing.assert_array_equal(a.reset()[0], b.reset()[0])
+    with pytest.raises(ValueError, match="one random state, 'env'; got 'task0'"):
+        b.set_rng_states({"task0": states["env"]})
+    with pytest.raises(ValueError, match="does not fit"):
+        b.set_rng_states({"env": {"bit_generator": "PCG64"}})
+
+
 # ----------------------------------------------------------------------------------------- Meta-World
 
 CLASS_OF_TASK = {0: "SawyerReachEnvV3", 1: "SawyerButtonPressTopdownEnvV3", 2: "SawyerPushEnvV3"}
@@ -336,6 +350,29 @@ def test_metaworld_task_switch_takes_effect_at_the_next_reset() -> None:
     env.reset()
     assert env.unwrapped is reach
     env.close()
+
+
+def test_metaworld_rng_states_hold_every_task_env_and_restore_its_variations() -> None:
+    """Meta-World draws each episode's goal and object variation from the task env's generator (it ignores
+    reset(seed=...)): restoring the states of every task env built so far continues each stream."""
+    a = make_env("metaworld", 0, seed=5)
+    a.reset()
+    a.set_task(2)
+    a.reset()
+    states = a.rng_states()
+    assert sorted(states) == ["task0", "task2"]
+    b = make_env("metaworld", 2, seed=5)  # the same 50 variations per task, drawn from further on
+    for _ in range(3):
+        b.reset()
+    b.set_rng_states(states)  # builds b's reach env, which a holds
+    for _ in range(3):
+        np.testing.assert_array_equal(a.reset()[0], b.reset()[0])
+    a.set_task(0), b.set_task(0)
+    np.testing.assert_array_equal(a.reset()[0], b.reset()[0])
+    with pytest.raises(ValueError, match="named task0, task1, task2; got 'env'"):
+        b.set_rng_states({"env": states["task0"]})
+    for env in (a, b):
+        env.close()
 
 
 def test_metaworld_is_seeded_through_make() -> None:

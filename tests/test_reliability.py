@@ -79,10 +79,12 @@ def same(a, b, path=""):
         assert a == b, (path, a, b)
 
 
-def run_state(exp: Experiment) -> dict:
+def run_state(exp: Experiment, evals: bool = True) -> dict:
     state = exp.state_dict()
     state.pop("elapsed_s")
     state.pop("segments")  # provenance: commits, CPU and wall times, not numerics
+    if not evals:
+        state.pop("eval_env_rngs")
     return state
 
 
@@ -137,14 +139,17 @@ def test_legacy_checkpoint_resumes_bit_identically(tmp_path):
     assert a.loop.episode_over
     legacy = a.state_dict()
     legacy["delay"], legacy["logs"] = list(a.loop.delay), a.loop.logs  # the first format's layout
+    legacy["env_rng"] = legacy.pop("env_rngs")["env"]  # the training env's generator alone
+    del legacy["eval_env_rngs"]
     b = Experiment(spec, ResultsStore(tmp_path / "b"))
     b.checkpoint_path.parent.mkdir(parents=True)
     torch.save(legacy, b.checkpoint_path)  # pickles numpy arrays and the RunLogs object, like the old code
     assert b.load_checkpoint() is True
-    same(run_state(a), run_state(b))
+    # Pendulum reseeds every evaluation episode: the evaluation envs' generators restored or not, they agree.
+    same(run_state(a, evals=False), run_state(b, evals=False))
     step_to(a, 260)
     step_to(b, 260)
-    same(run_state(a), run_state(b))
+    same(run_state(a, evals=False), run_state(b, evals=False))
 
 
 class _Killed(Exception):
@@ -180,6 +185,22 @@ def test_hopper_frequent_hcb_evicted_resumes_bit_identically(tmp_path, monkeypat
     assert probe.load_checkpoint() and 600 <= probe.t < 777 and probe.loop.delay  # resumes mid-run, line full
     resumed = Experiment(spec, ResultsStore(tmp_path / "b")).run(checkpoint_every=300, progress=False)
     assert sorted(straight.tables) == sorted(resumed.tables)
+    for name in straight.tables:
+        pd.testing.assert_frame_equal(straight.table(name), resumed.table(name), check_exact=True)
+
+
+@pytest.mark.slow
+def test_metaworld_resumes_bit_identically_evaluations_included(tmp_path, monkeypatch):
+    """Meta-World ignores reset(seed=...): every evaluation env draws its episodes' goal and object variations
+    from its own generator, as does each task's training env. The checkpoint holds all of them, so a run
+    killed in its second task and resumed equals an uninterrupted one, evaluation returns included."""
+    pytest.importorskip("metaworld")
+    spec = RunSpec("metaworld", "prolonged", "fifo", 1, "smoke", (("sac.hidden", (32, 32)),))
+    straight = Experiment(spec, ResultsStore(tmp_path / "a")).run(checkpoint_every=500, progress=False)
+    kill_at(monkeypatch, spec, ResultsStore(tmp_path / "b"), 700, every=500)
+    probe = Experiment(spec, ResultsStore(tmp_path / "b"))
+    assert probe.load_checkpoint() and probe.t == 600 and len(probe.state_dict()["eval_env_rngs"]) == 3
+    resumed = Experiment(spec, ResultsStore(tmp_path / "b")).run(checkpoint_every=500, progress=False)
     for name in straight.tables:
         pd.testing.assert_frame_equal(straight.table(name), resumed.table(name), check_exact=True)
 
@@ -272,7 +293,7 @@ def test_corrupt_checkpoint_is_moved_aside_and_the_run_restarts(tmp_path, capsys
     assert not path.exists() and len(list(path.parent.glob("checkpoint.pt.corrupt-*"))) == 1
     state = run_state(fresh)
     # An env never reset draws its np_random from OS entropy when read; the first reset seeds it.
-    state.pop("env_rng"), reference.pop("env_rng")
+    state.pop("env_rngs"), reference.pop("env_rngs")
     same(state, reference)  # a restart from zero is a fresh run
 
 

@@ -215,9 +215,10 @@ def part_sections(profile: str, parts: Sequence[tuple[Part, SettingRuns | None, 
         out += [f"## {part.env.capitalize()} {part.setting} (`{profile}` profile)", ""]
         if part.env == "metaworld":
             out += ["Tasks: reach-v3, button-press-topdown-v3, push-v3 (the paper ran the -v2 tasks; SPEC §4.3). "
-                    "Meta-World ignores `reset(seed=...)`: each evaluation env is built once per run and continues "
-                    "its own stream, and the training env's task sampling lives in its own objects, so a resumed "
-                    "Meta-World run is not guaranteed bit-identical (paper/DEVIATIONS.md).", ""]
+                    "Meta-World ignores `reset(seed=...)`: each task's training env and each evaluation env (built "
+                    "once per run, seeded through `gymnasium.make`) draws its episodes' goal and object variations "
+                    "from its own generator, and the checkpoint holds every one of them, so a resumed run is "
+                    "bit-identical to an uninterrupted one (paper/DEVIATIONS.md).", ""]
         for c in claims:
             out += [f"### ({c.key}) {c.text} **{c.verdict}**", "", *(c.evidence or ["No runs yet."]), ""]
         if runs is not None and part.reported is not None:

@@ -21,6 +21,7 @@ import sys
 import time
 import warnings
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -209,7 +210,8 @@ class Experiment:
 
         Each episode is reset with a seed derived from (run seed, evaluation index, task, episode), so an
         evaluation does not depend on the ones before it and a resumed run evaluates identically.
-        Meta-World ignores ``reset(seed)`` (SPEC §4.3): its evaluation envs continue their own streams.
+        Meta-World ignores ``reset(seed)`` (SPEC §4.3): its evaluation envs continue their own streams, which
+        the checkpoint holds (:meth:`state_dict`).
         """
         envs = self._eval_envs()
         eval_index = step // self.cfg.eval_interval
@@ -285,7 +287,7 @@ class Experiment:
 
     def state_dict(self) -> dict[str, Any]:
         """Everything a resume needs, as tensors, numpy arrays and plain data (no objects of this code)."""
-        env, loop = self.env.unwrapped, self.loop
+        loop = self.loop
         return {
             "run_id": self.rid, "t": loop.t, "n_updates": loop.n_updates, "task_value": loop.task_value,
             "elapsed_s": self.elapsed_s, "segments": [dict(seg) for seg in self.segments],
@@ -293,8 +295,9 @@ class Experiment:
             "ensemble": None if self.ensemble is None else self.ensemble.state_dict(),
             "delay": _pack_delay(loop.delay, self.obs_dim, self.act_dim),
             "logs": {f.name: getattr(loop.logs, f.name) for f in fields(RunLogs)},
-            "action_rng": self.action_rng.bit_generator.state,
-            "env_rng": env.np_random.bit_generator.state, "torch_rng": torch.get_rng_state(),
+            "action_rng": self.action_rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+            "env_rngs": self.env.rng_states(),
+            "eval_env_rngs": None if self.eval_envs is None else [e.rng_states() for *_, e in self.eval_envs],
         }
 
     def save_checkpoint(self) -> None:
@@ -357,8 +360,8 @@ class Experiment:
         if not isinstance(torch_rng, torch.Tensor) or torch_rng.dtype != torch.uint8 \
                 or torch_rng.shape != torch.get_rng_state().shape:
             raise ValueError("torch_rng is not a torch CPU generator state (a uint8 tensor)")
-        for name in ("action_rng", "env_rng"):
-            check_bit_generator_state(name, state.get(name))
+        check_bit_generator_state("action_rng", state.get("action_rng"))
+        env_rngs, eval_rngs = _env_rngs_from_state(state, self.cfg.eval_episodes * len(self.schedule.test_values))
         if (state.get("ensemble") is None) != (self.ensemble is None):
             raise ValueError("the checkpoint's curiosity ensemble does not match this run's buffer")
         self.agent.load_state_dict(state["agent"])
@@ -373,9 +376,13 @@ class Experiment:
         if value != loop.task_value:
             self.env.set_task(value, task_id=self.schedule.task_id(max(t - 1, 0)))
             loop.task_value = value
-        # The training env continues its own random stream from where the checkpoint left it.
+        # Every env continues its own random stream from where the checkpoint left it (Meta-World's
+        # evaluation envs draw their episodes' variations from theirs: it ignores reset(seed=...)).
         self.env.reset()
-        self.env.unwrapped.np_random.bit_generator.state = state["env_rng"]
+        self.env.set_rng_states(env_rngs)
+        if eval_rngs is not None:
+            for (*_, env), states in zip(self._eval_envs(), eval_rngs, strict=True):
+                env.set_rng_states(states)
         loop.episode_over = True
 
     def _finish_checkpoints(self) -> None:
@@ -544,6 +551,38 @@ def _segments_from_state(saved: Any, t: int, elapsed_s: float) -> list[dict[str,
         if not isinstance(seg["git_commit"], str) or not isinstance(seg["cpu"], str):
             raise ValueError("segments.git_commit and segments.cpu must be strings")
     return [dict(seg) for seg in saved]
+
+
+def _env_rngs_from_state(state: Mapping[str, Any], n_eval_envs: int
+                         ) -> tuple[dict[str, Any], list[dict[str, Any]] | None]:
+    """The checkpoint's random states of the training env (:meth:`NonStationaryEnv.rng_states`) and of the
+    ``n_eval_envs`` evaluation envs (``None`` before the first evaluation), checked.
+
+    A checkpoint of a version that held only the training env's active generator (``env_rng``) gives that
+    one, as ``"env"``, and no evaluation states: Pendulum and the MuJoCo robots reseed every evaluation
+    episode, so they resume bit-identically from it.
+
+    Raises:
+        ValueError: not dicts of numpy bit-generator states, or another number of evaluation envs.
+    """
+    if "env_rngs" not in state:
+        check_bit_generator_state("env_rng", state.get("env_rng"))
+        return {"env": state["env_rng"]}, None
+    env_rngs, eval_rngs = _named_rng_states("env_rngs", state["env_rngs"]), state.get("eval_env_rngs")
+    if eval_rngs is None:
+        return env_rngs, None
+    if not isinstance(eval_rngs, list) or len(eval_rngs) != n_eval_envs:
+        raise ValueError(f"state entry 'eval_env_rngs' must list the {n_eval_envs} evaluation envs' states")
+    return env_rngs, [_named_rng_states(f"eval_env_rngs[{i}]", one) for i, one in enumerate(eval_rngs)]
+
+
+def _named_rng_states(path: str, saved: Any) -> dict[str, Any]:
+    """One env's :meth:`NonStationaryEnv.rng_states`, checked: a non-empty dict of bit-generator states."""
+    if not isinstance(saved, dict) or not saved:
+        raise ValueError(f"state entry {path!r} must be a non-empty dict of bit-generator states")
+    for name, one in saved.items():
+        check_bit_generator_state(f"{path}.{name}", one)
+    return dict(saved)
 
 
 def _logs_from_state(saved: Any) -> RunLogs:

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -359,6 +359,43 @@ class NonStationaryEnv(gym.Wrapper):
         self._first_reset_seed = None
         return seed
 
+    # ------------------------------------------------------------------ random state
+
+    def rng_states(self) -> dict[str, dict[str, Any]]:
+        """The bit-generator state of each underlying env's ``np_random``, by name, for a checkpoint.
+
+        That generator draws the start states, and on Meta-World also the goal and object variation of
+        each episode, whose ``reset(seed=...)`` it ignores. Pendulum and the MuJoCo robots hold one env
+        (``"env"``); Meta-World one per task built so far (``"task0"``, ...). :meth:`set_rng_states`
+        restores them into an env built with the same seed (Meta-World's 50 variations per task come from
+        it), so a resumed run continues every stream where the checkpoint left it.
+        """
+        return {name: env.unwrapped.np_random.bit_generator.state for name, env in self._rng_envs().items()}
+
+    def set_rng_states(self, states: Mapping[str, Mapping[str, Any]]) -> None:
+        """Restore what :meth:`rng_states` returned (Meta-World builds a task's env it does not hold yet).
+
+        Raises:
+            ValueError: a name this env does not have, or a state of another generator kind.
+        """
+        for name, state in states.items():
+            env = self._rng_env(name)
+            try:
+                env.unwrapped.np_random.bit_generator.state = dict(state)
+            except (TypeError, ValueError, KeyError) as err:
+                raise ValueError(f"{self.name}: random state {name!r} does not fit this env's generator "
+                                 f"({err})") from err
+
+    def _rng_envs(self) -> dict[str, gym.Env]:
+        """The underlying envs whose generators :meth:`rng_states` reports, by name."""
+        return {"env": self.env}
+
+    def _rng_env(self, name: str) -> gym.Env:
+        """The underlying env named ``name`` in :meth:`rng_states`."""
+        if name != "env":
+            raise ValueError(f"{self.name} has one random state, 'env'; got {name!r}")
+        return self.env
+
     # ------------------------------------------------------------------ gymnasium API
 
     def _with_task(self, info: dict[str, Any]) -> dict[str, Any]:
@@ -641,6 +678,15 @@ class NonStationaryMetaWorld(NonStationaryEnv):
     def _reset_seed(self, seed: int | None) -> int | None:
         # Meta-World ignores reset(seed=...); it is seeded through make only (SPEC §3.12).
         return None
+
+    def _rng_envs(self) -> dict[str, gym.Env]:
+        return {f"task{index}": env for index, env in sorted(self._task_envs.items())}
+
+    def _rng_env(self, name: str) -> gym.Env:
+        names = [f"task{i}" for i in range(len(METAWORLD_TASKS))]
+        if name not in names:
+            raise ValueError(f"metaworld's random states are named {', '.join(names)}; got {name!r}")
+        return self._task_env(names.index(name))
 
     def close(self) -> None:
         """Closes every underlying task env that was built."""
