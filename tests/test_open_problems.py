@@ -5,6 +5,7 @@ paper's HRBTS opens a sub-reservoir per burst on Pendulum frequent."""
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from curiosity_paper import open_problems as op
@@ -61,6 +62,21 @@ def test_the_papers_hrbts_opens_a_sub_reservoir_at_every_boundary(paper_arms) ->
         arm = paper_arms[setting]
         assert all(arm.subreservoirs[s] == arm.boundaries[s] + 1 for s in arm.seeds)
     assert op.claim_y3(paper_arms["prolonged"], paper_arms["prolonged"]).verdict == HOLDS
+
+
+def test_each_boundary_is_told_where_its_data_went(paper_arms) -> None:
+    """Pendulum frequent at quick: l = 1.4, then bursts of 1.0 at 9 683 and 24 508 and of 1.8 at 16 981."""
+    arm = op.Arm("hrbts (task similarity)", paper_arms["frequent"].cfg, seeds=[7])
+    arm.bounds = pd.DataFrame({"seed": 7, "step": [5000, 9800, 17100, 24600, 25000, 25500],
+                               "subreservoir": [0, 1, 2, 1, 3, 0], "n_subreservoirs": [1, 2, 3, 3, 4, 4]})
+    table = op.assignments(arm)
+    assert table["task"].tolist() == [1.4, 1.0, 1.8, 1.0, 1.0, 1.0]
+    assert table["decision"].tolist() == ["false alarm", "new task", "new task", "returned", "new, task held",
+                                          "merged"]
+    assert "false alarm 1, returned 1, new task 2, new, task held 1, merged 1" in op.assignment_lines(arm)[0]
+    # The paper's HRBTS logs no target: every boundary opens the next sub-reservoir.
+    plain = op.assignments(paper_arms["frequent"])
+    assert set(plain["decision"]) <= {"new task", "new, task held"} and (plain["decision"] == "new, task held").any()
 
 
 def test_missing_live_runs_are_not_evaluated(stores, paper_arms) -> None:

@@ -130,21 +130,24 @@ def test_control_settings_are_new_configs_of_the_prolonged_setting():
 RESCALED = {"8c91a0cc287b4321"}
 
 
+def recorded_spec(meta: dict, extra: dict) -> RunSpec:
+    """The RunSpec that ``run.json``'s ``meta`` records, with the overrides ``extra`` added."""
+    overrides = {**meta.get("overrides", {}), **extra}
+    return RunSpec(meta["env"], meta["setting"], meta["buffer"], meta["seed"], meta["profile"],
+                   tuple(sorted(overrides.items())))
+
+
 def test_every_shipped_run_still_resolves_to_its_run_id():
     dirs = sorted(p for p in SHIPPED.iterdir() if (p / "run.json").is_file())
     assert dirs, "no shipped runs found"
     for d in dirs:
         meta = json.loads((d / "run.json").read_text())
-        overrides = dict(meta.get("overrides", {}))
-        def spec(extra):
-            return RunSpec(meta["env"], meta["setting"], meta["buffer"], meta["seed"], meta["profile"],
-                           tuple(sorted({**overrides, **extra}.items())))
         if d.name in RESCALED:
-            assert spec({}).run_id() != d.name, f"{d.name} resolves as recorded: drop it from RESCALED"
+            assert recorded_spec(meta, {}).run_id() != d.name, f"{d.name} resolves as recorded: drop it from RESCALED"
             scales = {key: meta["config"][key] for key in ("time_scale", "buffer_scale")}
-            assert spec(scales).run_id() == d.name, d.name
+            assert recorded_spec(meta, scales).run_id() == d.name, d.name
         else:
-            assert spec({}).run_id() == d.name, d.name
+            assert recorded_spec(meta, {}).run_id() == d.name, d.name
         assert len(run_commit(meta)) == 40  # the sidecars' run_commits (was "None": a missing key)
 
 

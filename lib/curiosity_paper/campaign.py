@@ -84,7 +84,8 @@ class Entry:
                 f"seeds {','.join(map(str, self.seeds))}{extra}")
 
     def jobs(self, results: Path) -> list[Job]:
-        """One job per (buffer, seed), checkpointing every :func:`~curiosity_paper.training.checkpoint_interval` steps."""
+        """One job per (buffer, seed), checkpointing every
+        :func:`~curiosity_paper.training.checkpoint_interval` steps."""
         cfg = load_config(self.env, self.setting, self.profile, dict(self.overrides) or None)
         every = checkpoint_interval(cfg.total_steps)
         return [Job(self.env, self.setting, b, s, self.profile, str(results), every, self.overrides)

@@ -63,6 +63,7 @@ class Arm:
     detector: pd.DataFrame = field(default_factory=pd.DataFrame)
     subreservoirs: dict[int, int] = field(default_factory=dict)
     boundaries: dict[int, int] = field(default_factory=dict)
+    bounds: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
 def _find(stores: Sequence[Path], rid: str) -> StoredRun | None:
@@ -83,7 +84,7 @@ def load_arm(setting: str, profile: str, seeds: Sequence[int], stores: Sequence[
     cfg = load_config(env, setting, profile, dict(overrides) if overrides else None)
     as_dict = cfg.to_dict()
     arm = Arm(label, cfg)
-    parts: dict[str, list[pd.DataFrame]] = {"eval": [], "composition": [], "detector": []}
+    parts: dict[str, list[pd.DataFrame]] = {"eval": [], "composition": [], "detector": [], "boundaries": []}
     for seed in seeds:
         run = _find(stores, run_id(as_dict, "hrbts", int(seed)))
         if run is None:
@@ -96,7 +97,7 @@ def load_arm(setting: str, profile: str, seeds: Sequence[int], stores: Sequence[
         decided = bounds["subreservoir"] != -1 if "subreservoir" in bounds else np.ones(len(bounds), bool)
         arm.boundaries[int(seed)] = int(np.count_nonzero(decided))
     if arm.seeds:
-        arm.evals, arm.comp, arm.detector = (pd.concat(parts[k], ignore_index=True) for k in parts)
+        arm.evals, arm.comp, arm.detector, arm.bounds = (pd.concat(parts[k], ignore_index=True) for k in parts)
     return arm
 
 
@@ -286,6 +287,53 @@ def first_task_phases(live: Arm, paper: Arm) -> list[str]:
     return _per_seed_table(("phase", "steps", live.label, paper.label), rows)
 
 
+def assignments(arm: Arm) -> pd.DataFrame:
+    """Per seed and decided boundary of a task-similarity arm: the true task there, where its data went, and
+    what that was. A sub-reservoir's task is the true task at the boundary that opened it (sub-reservoir 0:
+    the first task); a boundary's, the task at its triggering transition. ``decision`` is ``false alarm``
+    (no change point since the previous boundary, and the data stayed in the sub-reservoir in use),
+    ``returned`` (to a sub-reservoir of its task), ``new task`` (a new one, its task not held), ``new, task
+    held`` (a new one for a task already held: what task similarity is to avoid) or ``merged`` (into
+    another task's).
+
+    Columns: seed, step, task (its value), subreservoir, decision.
+    """
+    sched, rows = arm.cfg.schedule, []
+    changes = np.array([c for c in sched.change_points if c > 0])
+    for seed, g in arm.bounds.groupby("seed"):
+        owner, current, last = {0: sched.value(0)}, 0, 0
+        # The paper's HRBTS logs no target: each boundary opens the next sub-reservoir.
+        logged = "subreservoir" in g and bool(g["subreservoir"].notna().all())
+        targets = g["subreservoir"] if logged else g["n_subreservoirs"] - 1
+        for step, target in zip(g["step"].astype(int), targets.astype(int), strict=True):
+            if target == -1:  # the probe the run ended in: undecided
+                continue
+            task = sched.value(step)
+            if target not in owner:
+                decision = "new, task held" if task in owner.values() else "new task"
+                owner[target] = task
+            elif owner[target] != task:
+                decision = "merged"
+            else:
+                quiet = not np.any((changes > last) & (changes <= step))
+                decision = "false alarm" if quiet and target == current else "returned"
+            rows.append((int(seed), step, task, target, decision))
+            current, last = target, step
+    return pd.DataFrame(rows, columns=["seed", "step", "task", "subreservoir", "decision"])
+
+
+def assignment_lines(arm: Arm) -> list[str]:
+    """The counts of :func:`assignments` per decision, then its rows, as Markdown."""
+    table = assignments(arm)
+    counts = table["decision"].value_counts()
+    order = ("false alarm", "returned", "new task", "new, task held", "merged")
+    summary = ", ".join(f"{name} {int(counts.get(name, 0))}" for name in order)
+    rows = [(r.seed, f"{r.step:,}", f"{r.task:.1f}", r.subreservoir, r.decision) for r in table.itertuples()]
+    return [f"Where each detected boundary's data went (over {len(arm.seeds)} seeds: {summary}; a boundary's "
+            "task is the true task at its triggering transition):", "",
+            *_per_seed_table(("seed", "step", "true task", "sub-reservoir", "decision"), rows)]
+
+
 def claim_y2(live: Arm) -> Claim:
     """(y2) Frequent: as many sub-reservoirs as true tasks at the end, on every seed."""
     c = Claim("y2", "Live on Pendulum frequent, HRBTS with task similarity ends with one sub-reservoir per "
@@ -296,7 +344,8 @@ def claim_y2(live: Arm) -> Claim:
     counts = live.subreservoirs
     c.verdict = count_verdict(any(n != true_tasks for n in counts.values()), len(counts))
     c.evidence += [f"Sub-reservoirs at T per seed against {true_tasks} true tasks:", "",
-                   *_per_seed_table(("seed", "sub-reservoirs"), sorted(counts.items()))]
+                   *_per_seed_table(("seed", "sub-reservoirs"), sorted(counts.items())), "",
+                   *assignment_lines(live)]
     return c
 
 

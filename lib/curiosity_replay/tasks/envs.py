@@ -370,7 +370,7 @@ class NonStationaryEnv(gym.Wrapper):
         restores them into an env built with the same seed (Meta-World's 50 variations per task come from
         it), so a resumed run continues every stream where the checkpoint left it.
         """
-        return {name: env.unwrapped.np_random.bit_generator.state for name, env in self._rng_envs().items()}
+        return {name: dict(env.unwrapped.np_random.bit_generator.state) for name, env in self._rng_envs().items()}
 
     def set_rng_states(self, states: Mapping[str, Mapping[str, Any]]) -> None:
         """Restore what :meth:`rng_states` returned (Meta-World builds a task's env it does not hold yet).
