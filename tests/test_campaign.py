@@ -115,6 +115,7 @@ def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
     assert (run.run_id, run.state) == (rid, "finished")
     text = campaign.format_plan(entries, [run], {}, results, 2)
     assert f"fifo/seed0     {rid}  finished" in text and "--ship" in text
+    assert run.wall_s == summary["run_wall_s"] and f"{run.wall_s:,.0f} s wall" in text  # its run.json's wall time
     assert campaign.train(entries, results, workers=1, shipped=shipped) == []  # nothing left to train
 
     # A table that does not match its recorded hash is refused, and nothing is shipped.

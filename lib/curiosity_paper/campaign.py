@@ -158,6 +158,7 @@ class PlannedRun:
     step: int | None = None
     total_steps: int | None = None
     steps_per_s: float | None = None
+    wall_s: float | None = None  # a shipped or finished run's wall time (its run.json)
 
     @property
     def name(self) -> str:
@@ -187,16 +188,23 @@ def plan(entries: Sequence[Entry], results: str | os.PathLike[str],
 
 
 def _planned(number: int, job: Job, rid: str, store: ResultsStore, shipped: ResultsStore) -> PlannedRun:
-    if shipped.is_complete(rid):
-        return PlannedRun(number, job, rid, "shipped")
-    if store.is_complete(rid):
-        return PlannedRun(number, job, rid, "finished")
+    for done, state in ((shipped, "shipped"), (store, "finished")):
+        if done.is_complete(rid):
+            return PlannedRun(number, job, rid, state, wall_s=_wall_s(done, rid))
     if not (store.run_dir(rid).is_dir() or store.checkpoint_file(rid).is_file()):
         return PlannedRun(number, job, rid, "missing")
     status = run_status(store, rid)
     state = {"training": "training", "interrupted": "interrupted"}.get(status.state, "missing")
     step = status.checkpoint_step if state == "interrupted" and status.checkpoint_step is not None else status.step
     return PlannedRun(number, job, rid, state, step, status.total_steps, status.steps_per_s)
+
+
+def _wall_s(store: ResultsStore, rid: str) -> float | None:
+    """A finished run's ``wall_time_s`` from its ``run.json`` (None where unreadable)."""
+    try:
+        return float(json.loads((store.run_dir(rid) / "run.json").read_text())["wall_time_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 # ------------------------------------------------------------------------------------------- cost
@@ -280,6 +288,8 @@ def format_plan(entries: Sequence[Entry], runs: Sequence[PlannedRun], left: Mapp
                 where += f" at step {run.step:,}" + (f"/{run.total_steps:,}" if run.total_steps else "")
                 returns = _latest_returns(store, run.run_id)
                 where += f" ({returns})" if returns else ""
+            if run.wall_s is not None:
+                where += f" ({run.wall_s:,.0f} s wall, {run.wall_s / 3600:.1f} h)"
             cost = left.get(run.run_id)
             est = f", ~{cost[0] / 3600:.1f} CPU h left ({cost[1]})" if cost else ""
             lines.append(f"   {run.name:<14} {run.run_id}  {where}{est}")

@@ -419,7 +419,8 @@ def part_sections(scales: Sequence[tuple[str, list[Claim]]], stores: Sequence[Pa
            "The paper leaves two problems of HRBTS open: its separator needs (n, k, m) tuned per environment, and "
            "a task that recurs opens a sub-reservoir per visit. The log-shift separator "
            "(`detector.kind = \"logshift\"`, one setting for every stream) and task similarity "
-           "(`detector.task_similarity = true`) answer them; first offline, on every recorded curiosity stream "
+           "(`detector.task_similarity = true`) are this project's attempts at them, measured first offline, on every "
+           "recorded curiosity stream "
            "(`python -m benchmarks detectors` prints the same table), then in live runs beside HRBTS.", "",
            "### Offline: every recorded stream through both separators", "", *offline_table(stores), ""]
     for i, first in enumerate(scales[0][1] if scales else []):
