@@ -334,8 +334,9 @@ def assignment_lines(arm: Arm) -> list[str]:
             *_per_seed_table(("seed", "step", "true task", "sub-reservoir", "decision"), rows)]
 
 
-def claim_y2(live: Arm) -> Claim:
-    """(y2) Frequent: as many sub-reservoirs as true tasks at the end, on every seed."""
+def claim_y2(live: Arm, paper: Arm | None = None) -> Claim:
+    """(y2) Frequent: as many sub-reservoirs as true tasks at the end, on every seed (``paper``'s counts, the
+    paper's HRBTS of the same seeds, beside them; they do not enter the verdict)."""
     c = Claim("y2", "Live on Pendulum frequent, HRBTS with task similarity ends with one sub-reservoir per "
                     "true task (3) on every seed.")
     if _lacks(c, live):
@@ -343,8 +344,10 @@ def claim_y2(live: Arm) -> Claim:
     true_tasks = len(set(live.cfg.schedule.segment_tasks))  # type: ignore[attr-defined]
     counts = live.subreservoirs
     c.verdict = count_verdict(any(n != true_tasks for n in counts.values()), len(counts))
+    theirs = paper.subreservoirs if paper is not None else {}
     c.evidence += [f"Sub-reservoirs at T per seed against {true_tasks} true tasks:", "",
-                   *_per_seed_table(("seed", "sub-reservoirs"), sorted(counts.items())), "",
+                   *_per_seed_table(("seed", "sub-reservoirs", "HRBTS (SNR, no similarity) sub-reservoirs"),
+                                    [(s, n, theirs.get(s, "–")) for s, n in sorted(counts.items())]), "",
                    *assignment_lines(live)]
     return c
 
@@ -410,7 +413,7 @@ def open_problem_claims(profile: str, seeds: Sequence[int], stores: Sequence[Pat
     shift_s = shift["sine"] or Arm("hrbts (log-shift)", paper["sine"].cfg)
     return [claim_x1(shift_p, paper["prolonged"]), claim_x2(shift_s, paper["sine"]),
             claim_x3(shift_p, paper["prolonged"]), claim_y1(sim["frequent"], paper["frequent"]),
-            claim_y2(sim["frequent"]), claim_y3(sim["prolonged"], paper["prolonged"])]
+            claim_y2(sim["frequent"], paper["frequent"]), claim_y3(sim["prolonged"], paper["prolonged"])]
 
 
 def part_sections(scales: Sequence[tuple[str, list[Claim]]], stores: Sequence[Path]) -> list[str]:
