@@ -77,6 +77,10 @@ def test_each_boundary_is_told_where_its_data_went(paper_arms) -> None:
     # The paper's HRBTS logs no target: every boundary opens the next sub-reservoir.
     plain = op.assignments(paper_arms["frequent"])
     assert set(plain["decision"]) <= {"new task", "new, task held"} and (plain["decision"] == "new, task held").any()
+    # The returns to l = 1.4 go undetected, so a burst's sub-reservoir fills with l = 1.4 after the burst.
+    shares = op.owner_shares(paper_arms["frequent"])
+    assert sorted(shares) == SEEDS
+    assert all(by_sub[0] > 0.95 and min(by_sub.values()) < 0.5 for by_sub in shares.values())
 
 
 def test_missing_live_runs_are_not_evaluated(stores, paper_arms) -> None:

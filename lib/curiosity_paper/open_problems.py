@@ -322,6 +322,30 @@ def assignments(arm: Arm) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["seed", "step", "task", "subreservoir", "decision"])
 
 
+def owner_shares(arm: Arm) -> dict[int, dict[int, float]]:
+    """Per seed, per sub-reservoir at T: the share of its items that belong to the task it was opened for (the
+    true task at the boundary that opened it, :func:`assignments`; sub-reservoir 0: the first task). A
+    boundary that is not detected (on frequent, the returns to the dominant task) lowers it: the data after
+    it go on filling the sub-reservoir in use."""
+    if arm.comp.empty:
+        return {}
+    sched, table = arm.cfg.schedule, assignments(arm)
+    values = list(sched.test_values)
+    at_t = arm.comp[arm.comp["step"] == arm.cfg.total_steps]
+    out: dict[int, dict[int, float]] = {}
+    for seed, comp in at_t.groupby("seed"):
+        opened = table[(table["seed"] == seed) & table["decision"].str.startswith("new")]
+        owner = {0: sched.value(0), **dict(zip(opened["subreservoir"], opened["task"], strict=True))}
+        shares = {}
+        for j, task in sorted(owner.items()):
+            part = comp[comp["part"] == f"sub{j}"]
+            if part["count"].sum():
+                own = part.loc[part["task"] == values.index(task), "count"].sum()
+                shares[int(j)] = float(own / part["count"].sum())
+        out[int(seed)] = shares
+    return out
+
+
 def assignment_lines(arm: Arm) -> list[str]:
     """The counts of :func:`assignments` per decision, then its rows, as Markdown."""
     table = assignments(arm)
@@ -329,9 +353,14 @@ def assignment_lines(arm: Arm) -> list[str]:
     order = ("false alarm", "returned", "new task", "new, task held", "merged")
     summary = ", ".join(f"{name} {int(counts.get(name, 0))}" for name in order)
     rows = [(r.seed, f"{r.step:,}", f"{r.task:.1f}", r.subreservoir, r.decision) for r in table.itertuples()]
+    shares = [(seed, ", ".join(f"sub{j} {s:.2f}" for j, s in by_sub.items()))
+              for seed, by_sub in sorted(owner_shares(arm).items())]
     return [f"Where each detected boundary's data went (over {len(arm.seeds)} seeds: {summary}; a boundary's "
             "task is the true task at its triggering transition):", "",
-            *_per_seed_table(("seed", "step", "true task", "sub-reservoir", "decision"), rows)]
+            *_per_seed_table(("seed", "step", "true task", "sub-reservoir", "decision"), rows), "",
+            "Share of each sub-reservoir's items at T that belong to the task it was opened for (an undetected "
+            "boundary leaves the data after it in the sub-reservoir in use):", "",
+            *_per_seed_table(("seed", "owner's share per sub-reservoir"), shares)]
 
 
 def claim_y2(live: Arm, paper: Arm | None = None) -> Claim:
