@@ -453,7 +453,11 @@ def part_sections(scales: Sequence[tuple[str, list[Claim]]], stores: Sequence[Pa
            "(`detector.kind = \"logshift\"`, one setting for every stream) and task similarity "
            "(`detector.task_similarity = true`) are this project's attempts at them, measured first offline, on every "
            "recorded curiosity stream "
-           "(`python -m benchmarks detectors` prints the same table), then in live runs beside HRBTS.", "",
+           "(`python -m benchmarks detectors` prints the same table), then in live runs beside HRBTS. A live run "
+           "is paired with the HRBTS run of its seed; the two share a trajectory until the first detection only "
+           "where both were trained on the same CPU (bits differ between CPUs; each `run.json` records its commit "
+           "and, for newer runs, its CPU), so the difference rules weigh a pair against the seeds' noise, not "
+           "against zero.", "",
            "### Offline: every recorded stream through both separators", "", *offline_table(stores), ""]
     for i, first in enumerate(scales[0][1] if scales else []):
         out += [f"### ({first.key}) {first.text}", ""]
