@@ -322,14 +322,15 @@ def assignments(arm: Arm) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["seed", "step", "task", "subreservoir", "decision"])
 
 
-def owner_shares(arm: Arm) -> dict[int, dict[int, float]]:
+def owner_shares(arm: Arm, table: pd.DataFrame | None = None) -> dict[int, dict[int, float]]:
     """Per seed, per sub-reservoir at T: the share of its items that belong to the task it was opened for (the
     true task at the boundary that opened it, :func:`assignments`; sub-reservoir 0: the first task). A
     boundary that is not detected (on frequent, the returns to the dominant task) lowers it: the data after
-    it go on filling the sub-reservoir in use."""
+    it go on filling the sub-reservoir in use. ``table``: :func:`assignments` of ``arm``, where already made."""
     if arm.comp.empty:
         return {}
-    sched, table = arm.cfg.schedule, assignments(arm)
+    sched = arm.cfg.schedule
+    table = assignments(arm) if table is None else table
     values = list(sched.test_values)
     at_t = arm.comp[arm.comp["step"] == arm.cfg.total_steps]
     out: dict[int, dict[int, float]] = {}
@@ -354,7 +355,7 @@ def assignment_lines(arm: Arm) -> list[str]:
     summary = ", ".join(f"{name} {int(counts.get(name, 0))}" for name in order)
     rows = [(r.seed, f"{r.step:,}", f"{r.task:.1f}", r.subreservoir, r.decision) for r in table.itertuples()]
     shares = [(seed, ", ".join(f"sub{j} {s:.2f}" for j, s in by_sub.items()))
-              for seed, by_sub in sorted(owner_shares(arm).items())]
+              for seed, by_sub in sorted(owner_shares(arm, table).items())]
     return [f"Where each detected boundary's data went (over {len(arm.seeds)} seeds: {summary}; a boundary's "
             "task is the true task at its triggering transition):", "",
             *_per_seed_table(("seed", "step", "true task", "sub-reservoir", "decision"), rows), "",
