@@ -31,13 +31,17 @@ def write(tmp_path: Path, text: str) -> Path:
 def test_the_shipped_campaign_resolves_and_keeps_the_projects_order():
     entries = campaign.load_campaign()
     keys = [(e.env, e.setting, e.profile) for e in entries]
-    # Sizing comes before any grid of its environment, and the paper-profile Pendulum frequent runs
-    # that were in progress come before the other environments' grids.
+    # Sizing comes before any grid of its environment, and seed 0 of the prolonged grids of the other
+    # environments (Hopper and Meta-World, which end within a session, before Walker2d) comes before the
+    # paper-profile Pendulum frequent runs.
     first_grid = {env: min(i for i, k in enumerate(keys) if k[0] == env and k[1] != "prolonged_first")
                   for env in ("hopper", "walker2d", "metaworld")}
     for env, at in first_grid.items():
         assert keys.index((env, "prolonged_first", "quick")) < at
-    assert keys.index(("pendulum", "frequent", "paper")) < min(first_grid.values())
+    order = ("hopper", "metaworld", "walker2d")
+    prolonged = [keys.index((env, "prolonged", "quick")) for env in order]
+    assert prolonged == sorted(prolonged) == [first_grid[env] for env in order]
+    assert max(prolonged) < keys.index(("pendulum", "frequent", "paper"))
     assert entries[keys.index(("pendulum", "frequent", "paper"))].buffers == ("hcb", "hrbts")
     assert all(e.why for e in entries)
 
