@@ -2,20 +2,24 @@
 
 ``paper/campaign.toml`` is the project's queue of work. Each ``[[entry]]`` names a grid slice (env, setting,
 profile, buffers, seeds and optional ``set`` overrides) and why it is there; the file's order is the order
-in which the runs are trained. Three operations read it:
+in which the runs are trained. Four operations read it:
 
 * :func:`plan` looks every run up by its id (no training, no table loading) and gives its state:
   ``shipped`` (in ``paper/results/``), ``finished`` (in the campaign's results folder, waiting to be
-  shipped), ``training`` (a live process holds its lock), ``interrupted`` (a checkpoint resumes it) or
-  ``missing``; :func:`format_plan` adds the CPU hours left, from the speeds that finished runs of the same
-  env, profile and curiosity class recorded, or a timed probe on this machine where none did.
+  shipped), ``training`` (a live process holds its lock), ``interrupted`` (a checkpoint resumes it),
+  ``parked`` (its checkpoint is in ``paper/parked/``, :mod:`curiosity_paper.parking`) or ``missing``;
+  :func:`format_plan` adds the CPU hours left, from the speeds that finished runs of the same env, profile
+  and curiosity class recorded, or a timed probe on this machine where none did.
 * :func:`train` trains the first runs of the plan that are neither shipped, finished nor trained by another
   process, ``workers`` at a time in plan order, each with its progress bar (steps, steps/s, time left,
   latest evaluation returns), checkpointing every tenth of its length or every 5 000 steps if sooner
-  (:func:`~curiosity_paper.training.checkpoint_interval`), so a killed campaign resumes.
+  (:func:`~curiosity_paper.training.checkpoint_interval`), so a killed campaign resumes; a parked run's
+  checkpoint is copied into the results folder first, so a run outlives the machine that started it.
+* :func:`park` copies the checkpoints of the unfinished runs into ``paper/parked/``, to be committed.
 * :func:`ship` moves finished runs into ``paper/results/``: compacted, the run id recomputed from the stored
   configuration, every table checked against its recorded sha256, copied under a temporary name and renamed,
-  so a shipped run is never half-written; the source folder goes only after the copy checks out.
+  so a shipped run is never half-written; the source folder goes only after the copy checks out, and its
+  parked checkpoint, if any, last.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from curiosity_paper import parking
 from curiosity_paper.context import run_commit, training_commits
 from curiosity_paper.planning import cli_prefix, probe_speed
 from curiosity_paper.training import checkpoint_interval, done_line
@@ -56,9 +61,11 @@ from curiosity_replay.experiments.sweep import (
 #: The keys an ``[[entry]]`` of the campaign file may hold (``set`` and ``why`` are optional).
 ENTRY_KEYS = ("env", "setting", "profile", "buffers", "seeds", "set", "why")
 #: The states of a planned run, in the order of the work (see the module docstring).
-STATES = ("shipped", "finished", "training", "interrupted", "missing")
-#: States whose runs the campaign trains (an ``interrupted`` run resumes from its checkpoint).
-TO_TRAIN = ("interrupted", "missing")
+STATES = ("shipped", "finished", "training", "interrupted", "parked", "missing")
+#: States whose runs the campaign trains (an ``interrupted`` or ``parked`` run resumes from its checkpoint).
+TO_TRAIN = ("interrupted", "parked", "missing")
+#: States of the runs whose ``step`` says how far they got.
+UNDER_WAY = ("training", "interrupted", "parked")
 
 
 def campaign_file() -> Path:
@@ -170,10 +177,13 @@ class PlannedRun:
 
 
 def plan(entries: Sequence[Entry], results: str | os.PathLike[str],
-         shipped: str | os.PathLike[str] | None = None) -> list[PlannedRun]:
-    """Every run of ``entries`` once (the first entry that lists it), with its state, in campaign order."""
+         shipped: str | os.PathLike[str] | None = None,
+         parked: str | os.PathLike[str] | None = None) -> list[PlannedRun]:
+    """Every run of ``entries`` once (the first entry that lists it), with its state, in campaign order
+    (``shipped`` and ``parked`` default to ``paper/results/`` and ``paper/parked/``)."""
     root = Path(results).resolve()
     shipped_store = ResultsStore(shipped if shipped is not None else paths.shipped_results_dir())
+    parked_root = Path(parked) if parked is not None else parking.parked_dir()
     store = ResultsStore(root)
     out: list[PlannedRun] = []
     seen: set[str] = set()
@@ -183,16 +193,18 @@ def plan(entries: Sequence[Entry], results: str | os.PathLike[str],
             if rid in seen:
                 continue
             seen.add(rid)
-            out.append(_planned(number, job, rid, store, shipped_store))
+            out.append(_planned(number, job, rid, store, shipped_store, parked_root))
     return out
 
 
-def _planned(number: int, job: Job, rid: str, store: ResultsStore, shipped: ResultsStore) -> PlannedRun:
+def _planned(number: int, job: Job, rid: str, store: ResultsStore, shipped: ResultsStore,
+             parked: Path) -> PlannedRun:
     for done, state in ((shipped, "shipped"), (store, "finished")):
         if done.is_complete(rid):
             return PlannedRun(number, job, rid, state, wall_s=_wall_s(done, rid))
     if not (store.run_dir(rid).is_dir() or store.checkpoint_file(rid).is_file()):
-        return PlannedRun(number, job, rid, "missing")
+        at = parking.find(rid, parked)
+        return PlannedRun(number, job, rid, "parked", at.step) if at else PlannedRun(number, job, rid, "missing")
     status = run_status(store, rid)
     state = {"training": "training", "interrupted": "interrupted"}.get(status.state, "missing")
     step = status.checkpoint_step if state == "interrupted" and status.checkpoint_step is not None else status.step
@@ -284,7 +296,7 @@ def format_plan(entries: Sequence[Entry], runs: Sequence[PlannedRun], left: Mapp
         lines.append(f"{number}. {entry.title()}" + (f": {entry.why}" if entry.why else ""))
         for run in (r for r in runs if r.entry == number):
             where = run.state
-            if run.state in ("training", "interrupted") and run.step is not None:
+            if run.state in UNDER_WAY and run.step is not None:
                 where += f" at step {run.step:,}" + (f"/{run.total_steps:,}" if run.total_steps else "")
                 returns = _latest_returns(store, run.run_id)
                 where += f" ({returns})" if returns else ""
@@ -307,15 +319,17 @@ def format_plan(entries: Sequence[Entry], runs: Sequence[PlannedRun], left: Mapp
 
 # ------------------------------------------------------------------------------------------ train
 def next_run(entries: Sequence[Entry], results: Path, shipped: str | os.PathLike[str] | None = None,
-             busy: frozenset[str] = frozenset()) -> PlannedRun | None:
+             busy: frozenset[str] = frozenset(), parked: str | os.PathLike[str] | None = None) -> PlannedRun | None:
     """The first run of the plan that is :data:`TO_TRAIN` and not in ``busy`` (``None``: nothing is left)."""
-    return next((r for r in plan(entries, results, shipped) if r.state in TO_TRAIN and r.run_id not in busy), None)
+    runs = plan(entries, results, shipped, parked)
+    return next((r for r in runs if r.state in TO_TRAIN and r.run_id not in busy), None)
 
 
 def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor: str = "local",
           address: str | None = None, limit: int | None = None,
           shipped: str | os.PathLike[str] | None = None,
-          reload: Callable[[], Sequence[Entry]] | None = None) -> list[dict[str, Any]]:
+          reload: Callable[[], Sequence[Entry]] | None = None,
+          parked: str | os.PathLike[str] | None = None) -> list[dict[str, Any]]:
     """Train the runs of the plan that are :data:`TO_TRAIN`, in plan order, ``workers`` at a time.
 
     The plan is read again before each run starts, so a run that another process (a second campaign, a
@@ -323,11 +337,15 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
     ``reload`` (the command line passes the campaign file's loader) the entries are read again too, so an
     entry added to the file while a long campaign runs takes its place in the order (a file that no longer
     parses is reported and the last good entries are kept). ``limit``
-    caps how many runs this call starts. With ``executor="ray"`` the runs to train go to the cluster as one
-    sweep (:func:`curiosity_replay.experiments.sweep.run_sweep`).
+    caps how many runs this call starts. A ``parked`` run's checkpoint is copied into ``results`` before it
+    starts (:func:`curiosity_paper.parking.unpark`). With ``executor="ray"`` the runs to train go to the
+    cluster as one sweep (:func:`curiosity_replay.experiments.sweep.run_sweep`).
     """
     if executor == "ray":
-        jobs = [r.job for r in plan(entries, results, shipped) if r.state in TO_TRAIN][:limit]
+        runs = [r for r in plan(entries, results, shipped, parked) if r.state in TO_TRAIN][:limit]
+        for parked_run in (r for r in runs if r.state == "parked"):
+            parking.unpark(parked_run.run_id, ResultsStore(results), parked)
+        jobs = [r.job for r in runs]
         return run_sweep(jobs, workers=workers, executor="ray", address=address) if jobs else []
     done: list[dict[str, Any]] = []
     in_flight: dict[Future[dict[str, Any]], str] = {}
@@ -335,9 +353,11 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
         while True:
             while len(in_flight) < workers and (limit is None or len(done) + len(in_flight) < limit):
                 entries = _reread(reload, entries)
-                run = next_run(entries, results, shipped, frozenset(in_flight.values()))
+                run = next_run(entries, results, shipped, frozenset(in_flight.values()), parked)
                 if run is None:
                     break
+                if run.state == "parked":
+                    parking.unpark(run.run_id, ResultsStore(results), parked)
                 print(f"campaign entry {run.entry}: {run.job.spec().label()} ({run.run_id}, {run.state})", flush=True)
                 in_flight[pool.submit(run_job, run.job, "skip", True)] = run.run_id
             if not in_flight:
@@ -364,8 +384,9 @@ def _reread(reload: Callable[[], Sequence[Entry]] | None, entries: Sequence[Entr
 
 # ------------------------------------------------------------------------------------------- ship
 def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
-         shipped: str | os.PathLike[str] | None = None) -> list[str]:
-    """Move the finished runs ``run_ids`` of ``results`` into ``shipped`` (default ``paper/results/``).
+         shipped: str | os.PathLike[str] | None = None, parked: str | os.PathLike[str] | None = None) -> list[str]:
+    """Move the finished runs ``run_ids`` of ``results`` into ``shipped`` (default ``paper/results/``) and
+    remove their parked checkpoints from ``parked`` (default ``paper/parked/``).
 
     Each run is compacted (:func:`~curiosity_replay.experiments.results.compact_run`), its id recomputed
     from the configuration, buffer and seed its ``run.json`` stores, and every table read and checked
@@ -409,8 +430,24 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
         ResultsStore(dst_root).load(rid)  # the shipped copy reads back as a finished run
         shutil.rmtree(run.path)
         size = sum(p.stat().st_size for p in target.iterdir())
+        unparked = " and its parked checkpoint removed" if parking.discard(rid, parked) else ""
         lines.append(f"{rid}: {meta['env']}/{meta['setting']}/{meta['buffer']}/seed{meta['seed']}/{meta['profile']}"
-                     f" shipped to {target} ({size / 1e6:.2f} MB, {meta['wall_time_s']:.0f} s wall)")
+                     f" shipped to {target} ({size / 1e6:.2f} MB, {meta['wall_time_s']:.0f} s wall){unparked}")
+    return lines
+
+
+def park(runs: Sequence[PlannedRun], results: str | os.PathLike[str],
+         parked: str | os.PathLike[str] | None = None) -> list[str]:
+    """Park the checkpoint of every run of ``runs`` that is ``training`` or ``interrupted`` in ``results``
+    (:func:`curiosity_paper.parking.park`); returns the lines that say what was parked."""
+    store = ResultsStore(results)
+    lines = []
+    for run in runs:
+        if run.state in ("training", "interrupted") and store.checkpoint_file(run.run_id).is_file():
+            at = parking.park(run.run_id, store, parked)
+            total = f"/{run.total_steps:,}" if run.total_steps else ""
+            lines.append(f"{run.run_id}: {run.job.spec().label()} parked at step {at.step:,}{total} "
+                         f"({at.bytes / 1e6:.1f} MB)")
     return lines
 
 
@@ -438,6 +475,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="with --dry-run: no timed probe for classes of runs without a recorded speed")
     parser.add_argument("--ship", nargs="*", metavar="RUN_ID", default=None,
                         help="move finished runs (default: every finished run of the campaign) into paper/results/")
+    parser.add_argument("--park", action="store_true",
+                        help="copy the checkpoints of the unfinished runs into paper/parked/ (commit them), so "
+                             "that the next campaign, on any machine, resumes them")
     args = parser.parse_args(argv)
     for name in ("workers", "limit"):
         value = getattr(args, name)
@@ -450,6 +490,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.ship is not None:
             rids = args.ship or [r.run_id for r in runs if r.state == "finished"]
             print("\n".join(ship(rids, results)) or "no finished run to ship")
+            return 0
+        if args.park:
+            lines = park(runs, results)
+            print("\n".join(lines) + f"\ncommit them: git add {parking.parked_dir()}" if lines
+                  else "no unfinished run with a checkpoint to park")
             return 0
         if args.dry_run:
             speeds = recorded_speeds([ResultsStore(paths.shipped_results_dir()), ResultsStore(results)])

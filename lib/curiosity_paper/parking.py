@@ -1,0 +1,152 @@
+"""Parked checkpoints: an unfinished campaign run kept in the repository, so that it outlives its machine.
+
+A campaign's results folder lives outside the clone, and a machine that is handed back takes it along; a
+run longer than one working session (Walker2d: about 7 CPU hours) would then start over every time.
+``python -m curiosity_paper campaign --park`` copies the checkpoint of every unfinished run into
+``paper/parked/<run id>.pt`` with a sidecar ``<run id>.json`` (step, size, sha256, CPU, time), to be
+committed; the next campaign, on any machine, finds a run that its results folder does not hold but that
+is parked, copies the checkpoint back (checked against its sha256) and resumes it. Shipping the run
+removes its parked files.
+
+A checkpoint holds tensors and plain data only (:mod:`curiosity_replay.experiments.checkpoint`) and is
+read without executing anything. The resumed steps are bit-identical to an uninterrupted run on the same
+CPU; on another CPU model a matrix product may round differently, and the run's ``provenance.segments``
+record which CPU trained which steps.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from curiosity_replay import paths
+from curiosity_replay.experiments import checkpoint as ckpt
+from curiosity_replay.experiments.results import ResultsStore, atomic_write_bytes, cpu_model
+from curiosity_replay.experiments.runner import RunLogs
+
+#: The keys of a parked run's sidecar ``<run id>.json``.
+SIDECAR_KEYS = ("run_id", "step", "bytes", "sha256", "cpu", "parked_at")
+
+
+def parked_dir() -> Path:
+    """``paper/parked/`` of the paper directory in use (:func:`curiosity_replay.paths.paper_dir`)."""
+    return paths.paper_dir() / "parked"
+
+
+@dataclass(frozen=True)
+class ParkedRun:
+    """A parked checkpoint: run ``run_id`` at env step ``step``, ``bytes`` long with digest ``sha256``."""
+
+    run_id: str
+    step: int
+    bytes: int
+    sha256: str
+    cpu: str
+    parked_at: str
+
+    def checkpoint(self, parked: Path) -> Path:
+        return parked / f"{self.run_id}.pt"
+
+
+def _sidecar(parked: Path, rid: str) -> Path:
+    return parked / f"{rid}.json"
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def find(rid: str, parked: str | os.PathLike[str] | None = None) -> ParkedRun | None:
+    """Run ``rid``'s parked checkpoint, or ``None`` when none is parked.
+
+    Raises:
+        ValueError: a sidecar that is not JSON with :data:`SIDECAR_KEYS`, or whose checkpoint is missing.
+    """
+    folder = Path(parked) if parked is not None else parked_dir()
+    path = _sidecar(folder, rid)
+    if not path.is_file():
+        return None
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"))
+        run = ParkedRun(**{k: raw[k] for k in SIDECAR_KEYS})
+    except (ValueError, KeyError, TypeError) as err:
+        raise ValueError(f"{path} is not a parked run's sidecar ({err}); it holds {', '.join(SIDECAR_KEYS)}. "
+                         f"Delete it and {rid}.pt to start that run over") from None
+    if run.run_id != rid or not isinstance(run.step, int) or not run.checkpoint(folder).is_file():
+        raise ValueError(f"{path} names run {run.run_id!r} at step {run.step!r}, or {run.checkpoint(folder).name} "
+                         f"is missing beside it; delete both files to start run {rid} over")
+    return run
+
+
+def park(rid: str, store: ResultsStore, parked: str | os.PathLike[str] | None = None) -> ParkedRun:
+    """Copy run ``rid``'s checkpoint from ``store`` into ``parked`` (default :func:`parked_dir`).
+
+    The copy is read back (safely, nothing executed) to check that it is a checkpoint of ``rid`` and to
+    learn its step; only then do the checkpoint and its sidecar replace an earlier parked copy.
+
+    Raises:
+        FileNotFoundError: ``store`` holds no checkpoint of ``rid``.
+        ckpt.CheckpointError: the checkpoint is unreadable or of another run (nothing is parked).
+    """
+    folder = Path(parked) if parked is not None else parked_dir()
+    source = store.checkpoint_file(rid)
+    if not source.is_file():
+        raise FileNotFoundError(f"{store.root} holds no checkpoint of run {rid}; only an unfinished run that has "
+                                f"checkpointed can be parked")
+    folder.mkdir(parents=True, exist_ok=True)
+    staging = folder / f".{rid}.pt.parking"
+    try:
+        shutil.copyfile(source, staging)  # the runner replaces its checkpoint atomically: one whole file
+        state = ckpt.read(staging, legacy_classes=(RunLogs,))
+        if state.get("run_id") != rid:
+            raise ckpt.CheckpointError(f"{source} belongs to run {state.get('run_id')!r}, not {rid}")
+        run = ParkedRun(rid, int(state["t"]), staging.stat().st_size, _sha256(staging), cpu_model(),
+                        time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+        os.replace(staging, run.checkpoint(folder))
+    finally:
+        staging.unlink(missing_ok=True)
+    text = json.dumps({k: getattr(run, k) for k in SIDECAR_KEYS}, indent=1) + "\n"
+    atomic_write_bytes(_sidecar(folder, rid), text.encode())
+    return run
+
+
+def unpark(rid: str, store: ResultsStore, parked: str | os.PathLike[str] | None = None) -> ParkedRun | None:
+    """Copy run ``rid``'s parked checkpoint into ``store``, where the run resumes from it; ``None`` (nothing
+    copied) when none is parked or ``store`` already holds a checkpoint or folder of ``rid`` (its own is newer).
+
+    Raises:
+        ValueError: the parked checkpoint does not match its sidecar's size and sha256 (nothing is copied).
+    """
+    folder = Path(parked) if parked is not None else parked_dir()
+    run = find(rid, folder)
+    if run is None or store.checkpoint_file(rid).is_file() or store.run_dir(rid).is_dir():
+        return None
+    source = run.checkpoint(folder)
+    if source.stat().st_size != run.bytes or _sha256(source) != run.sha256:
+        raise ValueError(f"{source} does not match the size and sha256 of {_sidecar(folder, rid).name}; park the "
+                         f"run again or delete both files to start it over")
+    target = store.checkpoint_file(rid)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = target.with_name(f".{target.name}.unparking")
+    shutil.copyfile(source, staging)
+    os.replace(staging, target)
+    return run
+
+
+def discard(rid: str, parked: str | os.PathLike[str] | None = None) -> bool:
+    """Remove run ``rid``'s parked files (once it is shipped); whether there were any."""
+    folder = Path(parked) if parked is not None else parked_dir()
+    files = [folder / f"{rid}.pt", _sidecar(folder, rid)]
+    present = [f for f in files if f.is_file()]
+    for f in present:
+        f.unlink()
+    return bool(present)
