@@ -80,6 +80,7 @@ def test_a_parked_run_resumes_on_a_bare_folder_and_equals_an_uninterrupted_run(t
     assert json.loads((parked / f"{run.run_id}.json").read_text())["sha256"] == at.sha256
 
     shutil.rmtree(results)  # the machine is gone; only the repository's parked copy is left
+    assert parking.parked_ids(parked) == [run.run_id]
     [planned] = campaign.plan(entries, results, shipped, parked)
     assert (planned.state, planned.step) == ("parked", at.step) and planned.state in campaign.TO_TRAIN
     assert f"parked at step {at.step:,}" in campaign.format_plan(entries, [planned], {}, results, 1)
@@ -97,7 +98,7 @@ def test_a_parked_run_resumes_on_a_bare_folder_and_equals_an_uninterrupted_run(t
     _commit_every_segment(results / run.run_id)
     [shipped_line] = campaign.ship([summary["run_id"]], results, shipped, parked)
     assert "parked checkpoint removed" in shipped_line and parking.find(run.run_id, parked) is None
-    assert not any(parked.iterdir())
+    assert not any(parked.iterdir()) and parking.parked_ids(parked) == []
 
 
 def _commit_every_segment(run_dir):
@@ -163,3 +164,15 @@ def test_park_cli_with_nothing_unfinished(tmp_path, capsys):
     path.write_text(SMOKE_ENTRY)
     assert campaign.main(["--file", str(path), "--results", str(tmp_path / "results"), "--park"]) == 0
     assert "no unfinished run with a checkpoint to park" in capsys.readouterr().out
+
+
+def test_dry_run_names_a_parked_run_that_no_entry_lists(tmp_path, capsys, monkeypatch):
+    """A parked run whose id no entry gives (the code's RESULTS_VERSION moved on, or its entry went) is named."""
+    path = tmp_path / "campaign.toml"
+    path.write_text(SMOKE_ENTRY)
+    parked = tmp_path / "parked"
+    parked.mkdir()
+    (parked / "feedfacefeedface.json").write_text("{}")
+    monkeypatch.setattr(parking, "parked_dir", lambda: parked)
+    assert campaign.main(["--file", str(path), "--results", str(tmp_path / "results"), "--dry-run", "--no-probe"]) == 0
+    assert "parked but in no entry: feedfacefeedface" in capsys.readouterr().out

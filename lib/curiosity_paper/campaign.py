@@ -500,6 +500,10 @@ def main(argv: list[str] | None = None) -> int:
             speeds = recorded_speeds([ResultsStore(paths.shipped_results_dir()), ResultsStore(results)])
             print(format_plan(entries, runs, seconds_left(runs, speeds, probe=not args.no_probe), results,
                               args.workers))
+            planned = {r.run_id for r in runs}
+            for rid in (rid for rid in parking.parked_ids() if rid not in planned):
+                print(f"parked but in no entry: {rid} (a run id of other code or another file; delete "
+                      f"{parking.parked_dir() / rid}.pt and .json if no campaign needs it)")
             return 0
         ResultsStore(results).check_writable()
         done = train(entries, results, workers=args.workers, executor=args.executor, address=args.address,

@@ -87,6 +87,12 @@ def find(rid: str, parked: str | os.PathLike[str] | None = None) -> ParkedRun | 
     return run
 
 
+def parked_ids(parked: str | os.PathLike[str] | None = None) -> list[str]:
+    """The run ids with a parked sidecar in ``parked`` (default :func:`parked_dir`), sorted."""
+    folder = Path(parked) if parked is not None else parked_dir()
+    return sorted(p.stem for p in folder.glob("*.json")) if folder.is_dir() else []
+
+
 def park(rid: str, store: ResultsStore, parked: str | os.PathLike[str] | None = None) -> ParkedRun:
     """Copy run ``rid``'s checkpoint from ``store`` into ``parked`` (default :func:`parked_dir`).
 
