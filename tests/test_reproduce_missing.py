@@ -134,5 +134,6 @@ def test_describe_missing_heads_the_list_by_the_runs_state(tmp_path):
     assert text["missing"].startswith("Missing: 1 runs") and "MISSING=train" in text["missing"]
     assert text["trained"].startswith("Trained: 1 runs") and "MISSING=train" not in text["trained"]
     assert text["not_trained"].startswith("Not trained (the default MISSING=skip")
+    assert "1 grids, no cost estimate" in text["missing"] and "about 0 min" not in text["missing"]  # no cost given
     with pytest.raises(ValueError, match="state must be one of"):
         planning.describe_missing({grid.key: grid}, {}, results=tmp_path, workers=1, state="later")

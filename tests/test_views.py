@@ -68,6 +68,8 @@ def test_beside_paper_and_markdown_put_the_paper_number_on_the_same_row():
     assert table.loc[0, "paper_mean"] == -368.8 and table.loc[0, "paper_std"] == 205.0
     md = views.phase_table_markdown(table, ["l = 1.0", "l = 1.4", "l = 1.8"], "t")
     assert "-400.0 ± 10.0<br>paper -368.8 ± 205.0" in md
+    one_seed = views.phase_table_markdown(table.assign(n_seeds=1, std=0.0), ["l = 1.0", "l = 1.4", "l = 1.8"], "t")
+    assert "| -400.0<br>paper -368.8 ± 205.0 |" in one_seed  # one seed has no spread to print
     with pytest.raises(ValueError, match="allowed: table5"):
         views.read_reported("table1.csv")
 

@@ -259,7 +259,12 @@ def describe_missing(grids: Mapping[str, MissingGrid], costs: Mapping[str, CostE
     total = sum(batch_seconds(len(g.runs), costs[k].run_s, workers) for k, g in grids.items() if k in costs)
     n = sum(len(g.runs) for g in grids.values())
     head = MISSING_HEADS[state]
-    lines = [f"{head}: {n} runs in {len(grids)} grids, about {fmt_s(total)} on {workers} workers on this machine"]
+    unknown = sum(k not in costs for k in grids)
+    cost_text = (f"about {fmt_s(total)} on {workers} workers on this machine" if not unknown else
+                 "no cost estimate" if unknown == len(grids) else
+                 f"about {fmt_s(total)} on {workers} workers on this machine for the {len(grids) - unknown} grids "
+                 f"with an estimate")
+    lines = [f"{head}: {n} runs in {len(grids)} grids, {cost_text}"]
     for key, grid in grids.items():
         cost = costs.get(key)
         est = (f"~{fmt_s(cost.run_s)} per run, ~{fmt_s(batch_seconds(len(grid.runs), cost.run_s, workers))} "

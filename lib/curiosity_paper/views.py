@@ -296,13 +296,19 @@ def beside_paper(ours: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
     return merged.drop(columns=["buffer_label"])
 
 
+def _mean_std(mean: float, std: float, one_seed: bool) -> str:
+    """``mean ± std``; one seed has no spread, so its value stands alone."""
+    return f"{mean:.1f}" if one_seed else f"{mean:.1f} ± {std:.1f}"
+
+
 def phase_table_markdown(table: pd.DataFrame, labels: Sequence[str], title: str) -> str:
     """Tables 5-9 as Markdown: one block per phase, a row per test task, a column per buffer; each cell
     is ``ours ± std`` over seeds (the whole-window mean; with an ``end_mean`` column, the late-phase
     statistic below it) with the paper's ``mean ± std`` below that."""
     buffers = list(dict.fromkeys(table["buffer"]))
     late = "end_mean" in table.columns
-    lines = [f"### {title}", "", "Each cell: ours, mean ± std over seeds of the whole-window mean (SPEC §2 v)"
+    lines = [f"### {title}", "", "Each cell: ours, mean ± std over seeds (one seed: its value) of the whole-window "
+             "mean (SPEC §2 v)"
              + ("; below it `end`, the late-phase statistic (the last evaluation at or before the window's end)"
                 if late else "") + "; below that, the paper's.", ""]
     for phase, block in table.groupby("phase", sort=True):
@@ -319,8 +325,9 @@ def phase_table_markdown(table: pd.DataFrame, labels: Sequence[str], title: str)
                     continue
                 r = row.iloc[0]
                 paper = ("–" if pd.isna(r.get("paper_mean")) else f"{r['paper_mean']:.1f} ± {r['paper_std']:.1f}")
-                end = f"<br>end {r['end_mean']:.1f} ± {r['end_std']:.1f}" if late else ""
-                cells.append(f"{r['mean']:.1f} ± {r['std']:.1f}{end}<br>paper {paper}")
+                one = r.get("n_seeds") == 1
+                end = f"<br>end {_mean_std(r['end_mean'], r['end_std'], one)}" if late else ""
+                cells.append(f"{_mean_std(r['mean'], r['std'], one)}{end}<br>paper {paper}")
             lines.append(f"| {labels[int(eval_task) - 1]} | " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
