@@ -164,6 +164,9 @@ def test_park_cli_with_nothing_unfinished(tmp_path, capsys):
     path.write_text(SMOKE_ENTRY)
     assert campaign.main(["--file", str(path), "--results", str(tmp_path / "results"), "--park"]) == 0
     assert "no unfinished run with a checkpoint to park" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        campaign.main(["--file", str(path), "--results", str(tmp_path / "results"), "--park", "0123456789abcdef"])
+    assert "0123456789abcdef is no run of the campaign" in capsys.readouterr().err
 
 
 def test_dry_run_names_a_parked_run_that_no_entry_lists(tmp_path, capsys, monkeypatch):

@@ -475,9 +475,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="with --dry-run: no timed probe for classes of runs without a recorded speed")
     parser.add_argument("--ship", nargs="*", metavar="RUN_ID", default=None,
                         help="move finished runs (default: every finished run of the campaign) into paper/results/")
-    parser.add_argument("--park", action="store_true",
-                        help="copy the checkpoints of the unfinished runs into paper/parked/ (commit them), so "
-                             "that the next campaign, on any machine, resumes them")
+    parser.add_argument("--park", nargs="*", metavar="RUN_ID", default=None,
+                        help="copy the checkpoints of unfinished runs (default: every one of the campaign) into "
+                             "paper/parked/ (commit them), so that the next campaign, on any machine, resumes them")
     args = parser.parse_args(argv)
     for name in ("workers", "limit"):
         value = getattr(args, name)
@@ -491,8 +491,11 @@ def main(argv: list[str] | None = None) -> int:
             rids = args.ship or [r.run_id for r in runs if r.state == "finished"]
             print("\n".join(ship(rids, results)) or "no finished run to ship")
             return 0
-        if args.park:
-            lines = park(runs, results)
+        if args.park is not None:
+            unknown = sorted(set(args.park) - {r.run_id for r in runs})
+            if unknown:
+                raise ValueError(f"--park: {', '.join(unknown)} is no run of the campaign (--dry-run lists them)")
+            lines = park([r for r in runs if not args.park or r.run_id in args.park], results)
             print("\n".join(lines) + f"\ncommit them: git add {parking.parked_dir()}" if lines
                   else "no unfinished run with a checkpoint to park")
             return 0
