@@ -15,7 +15,7 @@ in which the runs are trained. Four operations read it:
   latest evaluation returns), checkpointing every tenth of its length or every 5 000 steps if sooner
   (:func:`~curiosity_paper.training.checkpoint_interval`), so a killed campaign resumes; a parked run's
   checkpoint is copied into the results folder first, so a run outlives the machine that started it.
-* :func:`park` copies the checkpoints of the unfinished runs into ``paper/parked/``, to be committed.
+* :func:`park` copies the checkpoints of the unfinished runs into the parked folder (``--parked DIR``, outside the clone).
 * :func:`ship` moves finished runs into ``paper/results/``: compacted, the run id recomputed from the stored
   configuration, every table checked against its recorded sha256, copied under a temporary name and renamed,
   so a shipped run is never half-written; the source folder goes only after the copy checks out, and its
@@ -475,9 +475,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="with --dry-run: no timed probe for classes of runs without a recorded speed")
     parser.add_argument("--ship", nargs="*", metavar="RUN_ID", default=None,
                         help="move finished runs (default: every finished run of the campaign) into paper/results/")
+    parser.add_argument("--parked", default=None, metavar="DIR",
+                        help="where parked checkpoints live (default paper/parked/; a folder that outlives the "
+                             "machine, outside the clone, keeps large checkpoints out of git)")
     parser.add_argument("--park", nargs="*", metavar="RUN_ID", default=None,
                         help="copy the checkpoints of unfinished runs (default: every one of the campaign) into "
-                             "paper/parked/ (commit them), so that the next campaign, on any machine, resumes them")
+                             "the --parked folder, so that the next campaign given that folder resumes them")
     args = parser.parse_args(argv)
     for name in ("workers", "limit"):
         value = getattr(args, name)
@@ -486,17 +489,18 @@ def main(argv: list[str] | None = None) -> int:
     results = Path(args.results or paths.results_dir()).resolve()
     try:
         entries = load_campaign(args.file)
-        runs = plan(entries, results)
+        parked = Path(args.parked).resolve() if args.parked else parking.parked_dir()
+        runs = plan(entries, results, parked=parked)
         if args.ship is not None:
             rids = args.ship or [r.run_id for r in runs if r.state == "finished"]
-            print("\n".join(ship(rids, results)) or "no finished run to ship")
+            print("\n".join(ship(rids, results, parked=parked)) or "no finished run to ship")
             return 0
         if args.park is not None:
             unknown = sorted(set(args.park) - {r.run_id for r in runs})
             if unknown:
                 raise ValueError(f"--park: {', '.join(unknown)} is no run of the campaign (--dry-run lists them)")
-            lines = park([r for r in runs if not args.park or r.run_id in args.park], results)
-            print("\n".join(lines) + f"\ncommit them: git add {parking.parked_dir()}" if lines
+            lines = park([r for r in runs if not args.park or r.run_id in args.park], results, parked)
+            print("\n".join(lines) + f"\nparked in {parked}" if lines
                   else "no unfinished run with a checkpoint to park")
             return 0
         if args.dry_run:
@@ -504,13 +508,13 @@ def main(argv: list[str] | None = None) -> int:
             print(format_plan(entries, runs, seconds_left(runs, speeds, probe=not args.no_probe), results,
                               args.workers))
             planned = {r.run_id for r in runs}
-            for rid in (rid for rid in parking.parked_ids() if rid not in planned):
+            for rid in (rid for rid in parking.parked_ids(parked) if rid not in planned):
                 print(f"parked but in no entry: {rid} (a run id of other code or another file; delete "
-                      f"{parking.parked_dir() / rid}.pt and .json if no campaign needs it)")
+                      f"{parked / rid}.pt and .json if no campaign needs it)")
             return 0
         ResultsStore(results).check_writable()
         done = train(entries, results, workers=args.workers, executor=args.executor, address=args.address,
-                     limit=args.limit, reload=lambda: load_campaign(args.file))
+                     limit=args.limit, parked=parked, reload=lambda: load_campaign(args.file))
         print(f"{len(done)} runs trained into {results}; ship them with --ship")
         return 0
     except (ValueError, FileNotFoundError, FileExistsError) as err:

@@ -1,12 +1,12 @@
-"""Parked checkpoints: an unfinished campaign run kept in the repository, so that it outlives its machine.
+"""Parked checkpoints: an unfinished campaign run kept where it outlives its machine.
 
-A campaign's results folder lives outside the clone, and a machine that is handed back takes it along; a
-run longer than one working session (Walker2d: about 7 CPU hours) would then start over every time.
-``python -m curiosity_paper campaign --park`` copies the checkpoint of every unfinished run into
-``paper/parked/<run id>.pt`` with a sidecar ``<run id>.json`` (step, size, sha256, CPU, time), to be
-committed; the next campaign, on any machine, finds a run that its results folder does not hold but that
-is parked, copies the checkpoint back (checked against its sha256) and resumes it. Shipping the run
-removes its parked files.
+A campaign's results folder goes with the machine that is handed back, and a run longer than one working
+session (Walker2d: about 7 CPU hours) would then start over every time. ``python -m curiosity_paper
+campaign --park`` copies the checkpoint of every unfinished run into the parked folder (``--parked DIR``,
+default ``paper/parked/``; keep it on storage outside the clone, since checkpoints of 7-28 MB do not belong
+in git) as ``<run id>.pt`` with a sidecar ``<run id>.json`` (step, size, sha256, CPU, time). The next
+campaign given that folder finds a run that its results folder does not hold but that is parked, copies
+the checkpoint back (checked against its sha256) and resumes it. Shipping the run removes its parked files.
 
 A checkpoint holds tensors and plain data only (:mod:`curiosity_replay.experiments.checkpoint`) and is
 read without executing anything. The resumed steps are bit-identical to an uninterrupted run on the same
