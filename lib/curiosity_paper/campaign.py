@@ -15,7 +15,8 @@ in which the runs are trained. Four operations read it:
   latest evaluation returns), checkpointing every tenth of its length or every 5 000 steps if sooner
   (:func:`~curiosity_paper.training.checkpoint_interval`), so a killed campaign resumes; a parked run's
   checkpoint is copied into the results folder first, so a run outlives the machine that started it.
-* :func:`park` copies the checkpoints of the unfinished runs into the parked folder (``--parked DIR``, outside the clone).
+* :func:`park` copies the checkpoints of the unfinished runs into the parked folder (``--parked DIR``,
+  outside the clone).
 * :func:`ship` moves finished runs into ``paper/results/``: compacted, the run id recomputed from the stored
   configuration, every table checked against its recorded sha256, copied under a temporary name and renamed,
   so a shipped run is never half-written; the source folder goes only after the copy checks out, and its
