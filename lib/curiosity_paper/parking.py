@@ -38,6 +38,10 @@ def parked_dir() -> Path:
     return paths.paper_dir() / "parked"
 
 
+def _folder(parked: str | os.PathLike[str] | None) -> Path:
+    return Path(parked) if parked is not None else parked_dir()
+
+
 @dataclass(frozen=True)
 class ParkedRun:
     """A parked checkpoint: run ``run_id`` at env step ``step``, ``bytes`` long with digest ``sha256``."""
@@ -71,7 +75,7 @@ def find(rid: str, parked: str | os.PathLike[str] | None = None) -> ParkedRun | 
     Raises:
         ValueError: a sidecar that is not JSON with :data:`SIDECAR_KEYS`, or whose checkpoint is missing.
     """
-    folder = Path(parked) if parked is not None else parked_dir()
+    folder = _folder(parked)
     path = _sidecar(folder, rid)
     if not path.is_file():
         return None
@@ -89,7 +93,7 @@ def find(rid: str, parked: str | os.PathLike[str] | None = None) -> ParkedRun | 
 
 def parked_ids(parked: str | os.PathLike[str] | None = None) -> list[str]:
     """The run ids with a parked sidecar in ``parked`` (default :func:`parked_dir`), sorted."""
-    folder = Path(parked) if parked is not None else parked_dir()
+    folder = _folder(parked)
     return sorted(p.stem for p in folder.glob("*.json")) if folder.is_dir() else []
 
 
@@ -103,7 +107,7 @@ def park(rid: str, store: ResultsStore, parked: str | os.PathLike[str] | None = 
         FileNotFoundError: ``store`` holds no checkpoint of ``rid``.
         ckpt.CheckpointError: the checkpoint is unreadable or of another run (nothing is parked).
     """
-    folder = Path(parked) if parked is not None else parked_dir()
+    folder = _folder(parked)
     source = store.checkpoint_file(rid)
     if not source.is_file():
         raise FileNotFoundError(f"{store.root} holds no checkpoint of run {rid}; only an unfinished run that has "
@@ -132,7 +136,7 @@ def unpark(rid: str, store: ResultsStore, parked: str | os.PathLike[str] | None 
     Raises:
         ValueError: the parked checkpoint does not match its sidecar's size and sha256 (nothing is copied).
     """
-    folder = Path(parked) if parked is not None else parked_dir()
+    folder = _folder(parked)
     run = find(rid, folder)
     if run is None or store.checkpoint_file(rid).is_file() or store.run_dir(rid).is_dir():
         return None
@@ -150,7 +154,7 @@ def unpark(rid: str, store: ResultsStore, parked: str | os.PathLike[str] | None 
 
 def discard(rid: str, parked: str | os.PathLike[str] | None = None) -> bool:
     """Remove run ``rid``'s parked files (once it is shipped); whether there were any."""
-    folder = Path(parked) if parked is not None else parked_dir()
+    folder = _folder(parked)
     files = [folder / f"{rid}.pt", _sidecar(folder, rid)]
     present = [f for f in files if f.is_file()]
     for f in present:
