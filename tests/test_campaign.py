@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from curiosity_paper import campaign
+from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore
 
 SMOKE_ENTRY = """
@@ -90,6 +91,22 @@ def test_an_interrupted_run_is_planned_for_training(tmp_path):
     checkpoint.write_bytes(b"")
     [again] = campaign.plan(entries, tmp_path / "results", tmp_path / "shipped")
     assert again.state == "interrupted" and again.state in campaign.TO_TRAIN
+
+
+def test_a_class_without_records_is_estimated_from_its_envs_other_class_and_the_curiosity_cost(tmp_path):
+    entries = campaign.load_campaign(write(tmp_path, SMOKE_ENTRY.replace('["fifo"]', '"fifo,hrbts"')))
+    fifo, hrbts = campaign.plan(entries, tmp_path / "results", tmp_path / "shipped")
+    total = load_config("pendulum", "prolonged", "smoke").total_steps
+    # Hopper's curiosity runs ran at half the speed of its others; Pendulum has only runs without curiosity.
+    speeds = {("hopper", "quick", False): 40.0, ("hopper", "quick", True): 20.0, ("pendulum", "smoke", False): 10.0}
+    assert campaign.curiosity_cost(speeds) == 0.5
+    left = campaign.seconds_left([fifo, hrbts], speeds, probe=False)
+    assert left[fifo.run_id] == (total / 10.0, "recorded runs")
+    assert left[hrbts.run_id][0] == pytest.approx(total / 5.0)
+    assert "x 0.50" in left[hrbts.run_id][1]
+    # Without a pair of classes on record there is no cost to scale by, and without a probe no estimate.
+    assert campaign.curiosity_cost({("pendulum", "smoke", False): 10.0}) is None
+    assert hrbts.run_id not in campaign.seconds_left([hrbts], {("pendulum", "smoke", False): 10.0}, probe=False)
 
 
 def test_a_long_campaign_reads_its_file_again_before_each_run(tmp_path, capsys):

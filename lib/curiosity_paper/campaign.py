@@ -9,7 +9,8 @@ in which the runs are trained. Four operations read it:
   shipped), ``training`` (a live process holds its lock), ``interrupted`` (a checkpoint resumes it),
   ``parked`` (its checkpoint is in ``paper/parked/``, :mod:`curiosity_paper.parking`) or ``missing``;
   :func:`format_plan` adds the CPU hours left, from the speeds that finished runs of the same env, profile
-  and curiosity class recorded, or a timed probe on this machine where none did.
+  and curiosity class recorded, else those of the other class scaled by the curiosity ensemble's recorded
+  cost, or a timed probe on this machine where none did.
 * :func:`train` trains the first runs of the plan that are neither shipped, finished nor trained by another
   process, ``workers`` at a time in plan order, each with its progress bar (steps, steps/s, time left,
   latest evaluation returns), checkpointing every tenth of its length or every 5 000 steps if sooner
@@ -237,27 +238,44 @@ def recorded_speeds(stores: Sequence[ResultsStore]) -> dict[tuple[str, str, bool
     return {key: statistics.median(values) for key, values in rates.items()}
 
 
+def curiosity_cost(speeds: Mapping[tuple[str, str, bool], float]) -> float | None:
+    """The median, over the (env, profile) pairs whose runs of both classes are on record, of the speed with
+    the curiosity ensemble divided by the speed without it (None when no pair has both). Pairs with different
+    numbers of ensemble members share the one median, so the estimate it scales is coarse."""
+    ratios = [speed / speeds[(env, profile, False)] for (env, profile, curious), speed in speeds.items()
+              if curious and (env, profile, False) in speeds]
+    return statistics.median(ratios) if ratios else None
+
+
 def seconds_left(runs: Sequence[PlannedRun], speeds: Mapping[tuple[str, str, bool], float],
                  probe: bool = True) -> dict[str, tuple[float, str]]:
     """Run id -> (wall seconds left on one core, where the speed came from) for every run still to train.
 
     The speed is the run's own heartbeat while it trains, else the recorded median of its class
-    (:func:`recorded_speeds`), else (with ``probe``) a timed probe of a real run of its class on this machine
+    (:func:`recorded_speeds`), else the recorded median of the other class of its env and profile scaled by
+    :func:`curiosity_cost` (speeds recorded under the same loads, where a probe on a machine busy with other
+    runs is not), else (with ``probe``) a timed probe of a real run of its class on this machine
     (:func:`curiosity_paper.planning.probe_speed`: SAC updates, and curiosity updates for the buffers that
     train the ensemble). A run with no speed from any of these is left out.
     """
     probed: dict[tuple[str, str, bool], float] = {}
     out: dict[str, tuple[float, str]] = {}
+    cost = curiosity_cost(speeds)
     for run in runs:
         if run.state in ("shipped", "finished"):
             continue
         cfg = load_config(run.job.env, run.job.setting, run.job.profile, dict(run.job.overrides) or None)
         left = cfg.total_steps - (run.step or 0)
         key = (run.job.env, run.job.profile, run.curiosity)
+        other = (run.job.env, run.job.profile, not run.curiosity)
         if run.state == "training" and run.steps_per_s:
             out[run.run_id] = (left / run.steps_per_s, "its heartbeat")
         elif key in speeds:
             out[run.run_id] = (left / speeds[key], "recorded runs")
+        elif other in speeds and cost:
+            speed = speeds[other] * cost if run.curiosity else speeds[other] / cost
+            out[run.run_id] = (left / speed, f"recorded runs without curiosity x {cost:.2f}, its measured cost"
+                               if run.curiosity else f"recorded runs with curiosity / {cost:.2f}, its measured cost")
         elif probe:
             if key not in probed:
                 p = probe_speed(run.job.env, run.job.profile, buffer="hrbts" if run.curiosity else "fifo")
