@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
+from curiosity_replay.algos.trace_columns import TraceColumns
 from curiosity_replay.validation import check_int, check_real
 
 __all__ = [
@@ -109,7 +110,6 @@ _STATE_KEYS: tuple[str, ...] = (
     "last_candidate",
 )
 
-_INITIAL_TRACE_CAPACITY = 1024
 _NAN = math.nan
 
 
@@ -121,15 +121,6 @@ def _check_params(n: Any, k: Any, m: Any) -> tuple[int, int, float]:
     """
     return (check_int("n (window length)", n, 1), check_int("k (quiet-count threshold)", k, 0),
             check_real("m (SNR factor)", m, 0.0, low_open=True))
-
-
-def grow_columns(columns: dict[str, np.ndarray], used: int, capacity: int) -> dict[str, np.ndarray]:
-    """A detector trace's columns reallocated to ``capacity`` rows, the first ``used`` rows copied: the
-    amortised doubling that keeps recording a trace O(1) per value."""
-    grown = {key: np.empty(capacity, dtype=arr.dtype) for key, arr in columns.items()}
-    for key, arr in columns.items():
-        grown[key][:used] = arr[:used]
-    return grown
 
 
 class SNRDetector:
@@ -174,17 +165,14 @@ class SNRDetector:
         "_nneg",
         "_nzero",
         "_pos",
-        "_record",
         "_since",
         "_t",
         "_tr",
-        "_tr_len",
         "_window",
     )
 
     def __init__(self, n: int, k: int, m: float, *, record_trace: bool = False) -> None:
         self._n, self._k, self._m = _check_params(n, k, m)
-        self._record = bool(record_trace)
         self._window: list[float] = [0.0] * self._n
         self._pos = 0  # ring slot of the oldest value once the window is full
         self._t = 0  # number of values received
@@ -199,10 +187,7 @@ class SNRDetector:
         self._last_std = _NAN
         self._last_snr = _NAN
         self._last_cand = False
-        self._tr: dict[str, np.ndarray] | None = None
-        self._tr_len = 0
-        if self._record:
-            self._tr = {key: np.empty(_INITIAL_TRACE_CAPACITY, dtype=dt) for key, dt in _TRACE_DTYPES.items()}
+        self._tr = TraceColumns(_TRACE_DTYPES) if record_trace else None
 
     # ------------------------------------------------------------------ parameters and latest stats
 
@@ -224,7 +209,7 @@ class SNRDetector:
     @property
     def record_trace(self) -> bool:
         """Whether a per-value trace is recorded."""
-        return self._record
+        return self._tr is not None
 
     @property
     def mean(self) -> float:
@@ -300,8 +285,8 @@ class SNRDetector:
             self._mu = mu
             if idx + 1 == n:
                 self._recompute()
-            if self._record:
-                self._append_row(idx, x, _NAN, _NAN, _NAN, False, 0, False)
+            if self._tr is not None:
+                self._tr.append(idx, x, _NAN, _NAN, _NAN, False, 0, False)
             return False
 
         pos = self._pos
@@ -345,13 +330,13 @@ class SNRDetector:
             self._last_cand = True
             if fire:
                 self._boundaries.append(idx)
-            if self._record:
-                self._append_row(idx, x, mu, sigma, snr, True, 0, fire)
+            if self._tr is not None:
+                self._tr.append(idx, x, mu, sigma, snr, True, 0, fire)
             return fire
         self._K += 1
         self._last_cand = False
-        if self._record:
-            self._append_row(idx, x, mu, sigma, snr, False, self._K, False)
+        if self._tr is not None:
+            self._tr.append(idx, x, mu, sigma, snr, False, self._K, False)
         return False
 
     def _recompute(self) -> None:
@@ -375,30 +360,6 @@ class SNRDetector:
 
     # ------------------------------------------------------------------ trace
 
-    def _append_row(
-        self, idx: int, x: float, mu: float, sigma: float, snr: float, cand: bool, K: int, fire: bool
-    ) -> None:
-        tr = self._tr
-        assert tr is not None
-        i = self._tr_len
-        if i == tr["index"].shape[0]:
-            self._grow_trace(2 * i)
-            tr = self._tr
-            assert tr is not None
-        tr["index"][i] = idx
-        tr["value"][i] = x
-        tr["mean"][i] = mu
-        tr["std"][i] = sigma
-        tr["snr"][i] = snr
-        tr["candidate"][i] = cand
-        tr["quiet_count"][i] = K
-        tr["boundary"][i] = fire
-        self._tr_len = i + 1
-
-    def _grow_trace(self, capacity: int) -> None:
-        assert self._tr is not None
-        self._tr = grow_columns(self._tr, self._tr_len, max(capacity, _INITIAL_TRACE_CAPACITY))
-
     def trace(self) -> dict[str, np.ndarray]:
         """The recorded per-value trace (the series of paper Fig. 2; SPEC §5.1 item 4).
 
@@ -415,7 +376,7 @@ class SNRDetector:
         """
         if self._tr is None:
             raise RuntimeError("trace() needs SNRDetector(..., record_trace=True)")
-        return {key: arr[: self._tr_len].copy() for key, arr in self._tr.items()}
+        return self._tr.columns()
 
     # ------------------------------------------------------------------ checkpointing
 
@@ -434,7 +395,7 @@ class SNRDetector:
             "n": self._n,
             "k": self._k,
             "m": self._m,
-            "record_trace": self._record,
+            "record_trace": self.record_trace,
             "window": np.array(self._window, dtype=np.float64),
             "pos": self._pos,
             "t": self._t,
@@ -475,10 +436,10 @@ class SNRDetector:
                 f"state parameters (n, k, m) = ({state['n']}, {state['k']}, {state['m']}) differ from "
                 f"this detector's ({self._n}, {self._k}, {self._m})"
             )
-        if not isinstance(state["record_trace"], (bool, np.bool_)) or bool(state["record_trace"]) != self._record:
+        if not isinstance(state["record_trace"], (bool, np.bool_)) or bool(state["record_trace"]) != self.record_trace:
             raise ValueError(
                 f"state record_trace={state['record_trace']!r} differs from this detector's "
-                f"record_trace={self._record!r}"
+                f"record_trace={self.record_trace!r}"
             )
         window = state["window"]
         window = np.asarray(window, np.float64) if isinstance(window, list) else window
@@ -503,20 +464,7 @@ class SNRDetector:
             bounds = np.asarray(bounds, dtype=np.int64)
         out["boundaries"] = sc.check_array("boundaries", bounds, "iu", (None,), lo=0, hi=max(t - 1, 0)) \
             .astype(np.int64)
-        trace: dict[str, np.ndarray] | None = None
-        if self._record:
-            src = state.get("trace")
-            if not isinstance(src, dict) or set(src) != set(TRACE_KEYS):
-                raise ValueError(f"state trace must be a dict with keys {TRACE_KEYS}")
-            trace = {}
-            for key, dt in _TRACE_DTYPES.items():
-                col = np.asarray(src[key])
-                if col.shape != (t,):
-                    raise ValueError(f"state trace column {key!r} has shape {col.shape}, expected ({t},)")
-                if col.dtype.kind not in ("b" if dt is np.bool_ else "iuf" if dt is np.float64 else "iu"):
-                    raise ValueError(f"state trace column {key!r} has dtype {col.dtype}; expected {np.dtype(dt)}")
-                trace[key] = col.astype(dt, copy=True)
-        out["trace"] = trace
+        out["trace"] = self._tr.check(state.get("trace"), t) if self._tr is not None else None
         return out
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -550,17 +498,12 @@ class SNRDetector:
         self._last_std = parsed["last_std"]
         self._last_snr = parsed["last_snr"]
         self._last_cand = parsed["last_candidate"]
-        if trace is not None:
-            self._tr_len = 0
-            self._tr = {key: np.empty(0, dtype=dt) for key, dt in _TRACE_DTYPES.items()}
-            self._grow_trace(max(_INITIAL_TRACE_CAPACITY, 2 * t))
-            for key, col in trace.items():
-                self._tr[key][:t] = col
-            self._tr_len = t
+        if self._tr is not None:
+            self._tr.load(trace)
 
     def __repr__(self) -> str:
         return (
-            f"SNRDetector(n={self._n}, k={self._k}, m={self._m}, record_trace={self._record}; "
+            f"SNRDetector(n={self._n}, k={self._k}, m={self._m}, record_trace={self.record_trace}; "
             f"n_seen={self._t}, K={self._K}, boundaries={len(self._boundaries)})"
         )
 

@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.detector import grow_columns
+from curiosity_replay.algos.trace_columns import TraceColumns
 from curiosity_replay.validation import check_real
 
 __all__ = [
@@ -117,7 +117,6 @@ _MAD_TO_SD = 1.0 / NormalDist().inv_cdf(0.75)  # σ = 1.4826·MAD for a normal s
 _FLOOR = 2.2250738585072014e-308  # smallest positive normal double: ln(0) is taken as ln of this
 _SD_FLOOR = 1e-6  # σ̂ >= 1e-6 in log units: relative changes below 1e-6 are never significant
 _NAN = math.nan
-_INITIAL_TRACE_CAPACITY = 1024
 
 
 def _check_arl(arl: Any) -> float:
@@ -162,13 +161,12 @@ class LogShiftDetector:
         >>> fired = det.update(0.003)  # False until WARMUP + RUN blocks have been seen
     """
 
-    __slots__ = ("_arl", "_block", "_boundaries", "_c", "_last_z", "_mu", "_record", "_run", "_sd", "_t",
-                 "_tr", "_tr_len", "_warm")
+    __slots__ = ("_arl", "_block", "_boundaries", "_c", "_last_z", "_mu", "_run", "_sd", "_t",
+                 "_tr", "_warm")
 
     def __init__(self, arl: float = DEFAULT_ARL, *, record_trace: bool = False) -> None:
         self._arl = _check_arl(arl)
         self._c = threshold(self._arl)
-        self._record = bool(record_trace)
         self._t = 0  # values received
         self._block: list[float] = []  # log-values of the unfinished block
         self._mu = _NAN  # baseline location (log units)
@@ -177,10 +175,7 @@ class LogShiftDetector:
         self._run = 0  # consecutive exceeding blocks so far, 0 … RUN - 1
         self._last_z = _NAN
         self._boundaries: list[int] = []
-        self._tr: dict[str, np.ndarray] | None = None
-        self._tr_len = 0
-        if self._record:
-            self._tr = {key: np.empty(_INITIAL_TRACE_CAPACITY, dtype=dt) for key, dt in _TRACE_DTYPES.items()}
+        self._tr = TraceColumns(_TRACE_DTYPES) if record_trace else None
 
     # ------------------------------------------------------------------ parameters and latest stats
 
@@ -197,7 +192,7 @@ class LogShiftDetector:
     @property
     def record_trace(self) -> bool:
         """Whether a per-value trace is recorded."""
-        return self._record
+        return self._tr is not None
 
     @property
     def baseline(self) -> float:
@@ -240,8 +235,8 @@ class LogShiftDetector:
         block = self._block
         block.append(math.log(x if x > _FLOOR else _FLOOR))
         if len(block) < BLOCK:
-            if self._record:
-                self._append_row(idx, x, _NAN, _NAN, _NAN, _NAN, self._run, False)
+            if self._tr is not None:
+                self._tr.append(idx, x, _NAN, _NAN, _NAN, _NAN, self._run, False)
             return False
         ordered = sorted(block)
         med = ordered[BLOCK // 2]
@@ -270,34 +265,11 @@ class LogShiftDetector:
                 r = min(max(z, -CLIP), CLIP) * sd0
                 self._mu = mu0 + _ALPHA * r
                 self._sd = max((1.0 - _ALPHA) * sd0 + _ALPHA * _MEAN_ABS_TO_SD * abs(r), _SD_FLOOR)
-        if self._record:
-            self._append_row(idx, x, med, mu0, sd0, z, self._run, fire)
+        if self._tr is not None:
+            self._tr.append(idx, x, med, mu0, sd0, z, self._run, fire)
         return fire
 
     # ------------------------------------------------------------------ trace
-
-    def _append_row(self, idx: int, x: float, med: float, mu: float, sd: float, z: float, run: int,
-                    fire: bool) -> None:
-        tr = self._tr
-        assert tr is not None
-        i = self._tr_len
-        if i == tr["index"].shape[0]:
-            self._grow_trace(2 * i)
-            tr = self._tr
-            assert tr is not None
-        tr["index"][i] = idx
-        tr["value"][i] = x
-        tr["block_median"][i] = med
-        tr["baseline"][i] = mu
-        tr["scale"][i] = sd
-        tr["z"][i] = z
-        tr["run"][i] = run
-        tr["boundary"][i] = fire
-        self._tr_len = i + 1
-
-    def _grow_trace(self, capacity: int) -> None:
-        assert self._tr is not None
-        self._tr = grow_columns(self._tr, self._tr_len, max(capacity, _INITIAL_TRACE_CAPACITY))
 
     def trace(self) -> dict[str, np.ndarray]:
         """The recorded per-value trace.
@@ -317,7 +289,7 @@ class LogShiftDetector:
         """
         if self._tr is None:
             raise RuntimeError("trace() needs LogShiftDetector(..., record_trace=True)")
-        return {key: arr[: self._tr_len].copy() for key, arr in self._tr.items()}
+        return self._tr.columns()
 
     # ------------------------------------------------------------------ checkpointing
 
@@ -333,7 +305,7 @@ class LogShiftDetector:
         """
         state: dict[str, Any] = {
             "arl": self._arl,
-            "record_trace": self._record,
+            "record_trace": self.record_trace,
             "t": self._t,
             "block": np.array(self._block, dtype=np.float64),
             "mu": self._mu,
@@ -362,9 +334,9 @@ class LogShiftDetector:
         arl = sc.check_real("arl", state["arl"])
         if arl != self._arl:
             raise ValueError(f"state arl = {arl} differs from this detector's {self._arl}")
-        if bool(state["record_trace"]) != self._record:
+        if bool(state["record_trace"]) != self.record_trace:
             raise ValueError(f"state record_trace = {state['record_trace']!r} differs from this detector's "
-                             f"{self._record}")
+                             f"{self.record_trace}")
         out: dict[str, Any] = {"t": sc.check_int("t", state["t"], 0)}
         t = out["t"]
         out["block"] = sc.check_array("block", state["block"], "f", (t % BLOCK,), finite=True).astype(np.float64)
@@ -387,20 +359,7 @@ class LogShiftDetector:
             bounds = np.asarray(bounds, dtype=np.int64)
         out["boundaries"] = sc.check_array("boundaries", bounds, "iu", (None,), lo=0, hi=max(t - 1, 0)) \
             .astype(np.int64)
-        trace: dict[str, np.ndarray] | None = None
-        if self._record:
-            src = state.get("trace")
-            if not isinstance(src, dict) or set(src) != set(TRACE_KEYS):
-                raise ValueError(f"state trace must be a dict with keys {TRACE_KEYS}")
-            trace = {}
-            for key, dt in _TRACE_DTYPES.items():
-                col = np.asarray(src[key])
-                if col.shape != (t,):
-                    raise ValueError(f"state trace column {key!r} has shape {col.shape}, expected ({t},)")
-                if col.dtype.kind not in ("b" if dt is np.bool_ else "iuf" if dt is np.float64 else "iu"):
-                    raise ValueError(f"state trace column {key!r} has dtype {col.dtype}; expected {np.dtype(dt)}")
-                trace[key] = col.astype(dt, copy=True)
-        out["trace"] = trace
+        out["trace"] = self._tr.check(state.get("trace"), t) if self._tr is not None else None
         return out
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -418,18 +377,11 @@ class LogShiftDetector:
         self._run = parsed["run"]
         self._last_z = parsed["last_z"]
         self._boundaries = [int(b) for b in parsed["boundaries"]]
-        trace = parsed["trace"]
-        if trace is not None:
-            t = parsed["t"]
-            self._tr_len = 0
-            self._tr = {key: np.empty(0, dtype=dt) for key, dt in _TRACE_DTYPES.items()}
-            self._grow_trace(max(_INITIAL_TRACE_CAPACITY, 2 * t))
-            for key, col in trace.items():
-                self._tr[key][:t] = col
-            self._tr_len = t
+        if self._tr is not None:
+            self._tr.load(parsed["trace"])
 
     def __repr__(self) -> str:
-        return (f"LogShiftDetector(arl={self._arl:g}, record_trace={self._record}; n_seen={self._t}, "
+        return (f"LogShiftDetector(arl={self._arl:g}, record_trace={self.record_trace}; n_seen={self._t}, "
                 f"threshold={self._c:.3f}, boundaries={len(self._boundaries)})")
 
 
