@@ -476,10 +476,22 @@ def _same_files(a: Path, b: Path) -> bool:
 
 
 # ------------------------------------------------------------------------------------ command line
+CLI_DESCRIPTION = """\
+Train the runs that paper/campaign.toml lists and no store holds, in the file's order, WORKERS at a time,
+each resuming its checkpoint, in a results folder that may lie outside the clone.
+
+  --dry-run        every run with its state (shipped, finished, training, interrupted or parked at
+                   step s, missing) and the CPU hours left
+  --ship           move the finished runs into paper/results/, each checked against its hashes
+  --park           copy the unfinished runs' checkpoints into --parked DIR: keep it on storage that
+                   outlives this machine, and give the next campaign the same --parked to resume them
+"""
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m curiosity_paper campaign``: train, list (``--dry-run``) or ship (``--ship``); 0 on success,
     2 (with the message) on a bad argument or campaign file."""
-    parser = argparse.ArgumentParser(prog="python -m curiosity_paper campaign", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m curiosity_paper campaign", description=CLI_DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--file", default=None, help=f"the campaign file (default {campaign_file()})")
     parser.add_argument("--results", default=None,
