@@ -30,4 +30,4 @@ def test_every_part_without_runs_is_not_evaluated(tmp_path):
     assert keys == ["h1", "h2", "h3", "w1", "w2", "m1", "m2", "hf1", "hf2", "hs1"]
     assert {verdict for _, verdict in rows} == {NOT_RUN}
     text = "\n".join(env_claims.part_sections("quick", parts))
-    assert "## Metaworld prolonged" in text and "reach-v3" in text and "reset(seed=...)" in text
+    assert "## Meta-World prolonged" in text and "reach-v3" in text and "reset(seed=...)" in text

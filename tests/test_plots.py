@@ -17,9 +17,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from curiosity_paper import plots, verdicts, views
-from curiosity_paper.labels import BUFFER_LABELS, buffer_label
+from curiosity_paper.labels import BUFFER_LABELS, ENV_LABELS, buffer_label, env_label
 from curiosity_replay.algos.buffers import BUFFER_NAMES
 from curiosity_replay.analysis import metrics, stats
+from curiosity_replay.tasks.schedules import ENVS
 
 KEY = {"run_id": "r", "env": "pendulum", "setting": "prolonged", "profile": "smoke"}
 LABELS = ["l = 1.0", "l = 1.4", "l = 1.8"]
@@ -52,6 +53,11 @@ def legend_texts(fig: Figure) -> list[str]:
 
 
 # ------------------------------------------------------------------------------------------- basics
+def test_every_env_has_the_papers_display_name():
+    assert set(ENV_LABELS) == set(ENVS)
+    assert env_label("metaworld") == "Meta-World" and env_label("walker2d") == "Walker2d"
+
+
 def test_buffer_names_order_and_fixed_distinct_colours():
     assert [buffer_label(b) for b in plots.order_buffers(BUFFER_NAMES[::-1])] == [
         "FIFO", "HRB", "MTR", "HRBTS", "HCB", "HCB-TS", "Oracle"]

@@ -28,6 +28,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from curiosity_paper.labels import env_label
 from curiosity_paper.verdicts import (
     FAILS,
     HOLDS,
@@ -212,7 +213,7 @@ def part_sections(profile: str, parts: Sequence[tuple[Part, SettingRuns | None, 
     table beside the paper's where it prints one. Meta-World parts state the task versions."""
     out = []
     for part, runs, claims in parts:
-        out += [f"## {part.env.capitalize()} {part.setting} (`{profile}` profile)", ""]
+        out += [f"## {env_label(part.env)} {part.setting} (`{profile}` profile)", ""]
         if part.env == "metaworld":
             out += ["Tasks: reach-v3, button-press-topdown-v3, push-v3 (the paper ran the -v2 tasks; SPEC §4.3). "
                     "Meta-World ignores `reset(seed=...)`: each task's training env and each evaluation env (built "

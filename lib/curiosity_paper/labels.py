@@ -1,4 +1,4 @@
-"""Display names of the buffers: the one table every figure, table and report line of the artifact uses.
+"""Display names of the buffers and environments: the one table every figure, table and report line uses.
 
 It sits below :mod:`curiosity_paper.views`, :mod:`curiosity_paper.plots` and :mod:`curiosity_paper.report`
 so that a view (a table, a title) names the buffers without importing the drawing code. The names are
@@ -17,3 +17,14 @@ BUFFER_LABELS: dict[str, str] = {"fifo": "FIFO", "hrb": "HRB", "mtr": "MTR", "hr
 def buffer_label(name: str) -> str:
     """Display name of a buffer id (``"hcb_ts"`` -> ``"HCB-TS"``); an id the table lacks is upper-cased."""
     return BUFFER_LABELS.get(name, name.upper())
+
+
+#: Display name of every environment id of :data:`curiosity_replay.tasks.schedules.ENVS`, as the paper writes it.
+ENV_LABELS: dict[str, str] = {"pendulum": "Pendulum", "hopper": "Hopper", "walker2d": "Walker2d",
+                              "metaworld": "Meta-World"}
+
+
+def env_label(env: str) -> str:
+    """Display name of an environment id (``"metaworld"`` -> ``"Meta-World"``); an id the table lacks is
+    capitalised."""
+    return ENV_LABELS.get(env, env.capitalize())

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from curiosity_paper.labels import buffer_label
+from curiosity_paper.labels import buffer_label, env_label
 from curiosity_replay.algos.buffers import make_buffer
 from curiosity_replay.analysis import metrics
 from curiosity_replay.experiments.config import RunConfig, load_config, paper_dir
@@ -362,7 +362,7 @@ def _schedule_panel(env: str, setting: str, title: str, *, fraction: bool = Fals
     value = sched.values_array(t)
     x = t / sched.total_steps * 100 if fraction else t
     return {"t": x, "value": value, "title": title, "vlines": list(vlines),
-            "ylabel": f"{sched.env.capitalize()} {'length' if env == 'pendulum' else 'power'}",
+            "ylabel": f"{env_label(sched.env)} {'length' if env == 'pendulum' else 'power'}",
             "xlabel": "% of the lifetime" if fraction else "Environment steps"}
 
 
