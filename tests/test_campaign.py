@@ -109,6 +109,24 @@ def test_a_class_without_records_is_estimated_from_its_envs_other_class_and_the_
     assert hrbts.run_id not in campaign.seconds_left([hrbts], {("pendulum", "smoke", False): 10.0}, probe=False)
 
 
+def _record(root: Path, name: str, buffer: str, total: int, wall: float, overrides: dict) -> None:
+    (root / name).mkdir(parents=True)
+    meta = {"env": "walker2d", "profile": "quick", "buffer": buffer, "config": {"total_steps": total},
+            "wall_time_s": wall, "overrides": overrides}
+    (root / name / "run.json").write_text(json.dumps(meta))
+
+
+def test_runs_with_overrides_set_a_speed_only_where_no_plain_run_of_their_class_is_on_record(tmp_path):
+    sizing = {"buffer_scale": 1.0, "time_scale": 1.0}
+    _record(tmp_path, "sizing1", "fifo", 250_000, 25_000.0, sizing)  # 10 steps/s
+    _record(tmp_path, "sizing2", "fifo", 125_000, 12_500.0, sizing)
+    _record(tmp_path, "hcb_sizing", "hcb", 100_000, 20_000.0, sizing)  # 5 steps/s
+    store = ResultsStore(tmp_path)
+    assert campaign.recorded_speeds([store]) == {("walker2d", "quick", False): 10.0, ("walker2d", "quick", True): 5.0}
+    _record(tmp_path, "grid", "fifo", 500_000, 12_500.0, {})  # 40 steps/s: the sizing runs no longer count
+    assert campaign.recorded_speeds([store]) == {("walker2d", "quick", False): 40.0, ("walker2d", "quick", True): 5.0}
+
+
 def test_a_long_campaign_reads_its_file_again_before_each_run(tmp_path, capsys):
     """Entries are re-read before each run: an entry removed meanwhile is not trained (nothing here is),
     and a file that stops parsing keeps the entries read before, with a warning."""

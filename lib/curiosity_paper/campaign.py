@@ -224,18 +224,25 @@ def _wall_s(store: ResultsStore, rid: str) -> float | None:
 # ------------------------------------------------------------------------------------------- cost
 def recorded_speeds(stores: Sequence[ResultsStore]) -> dict[tuple[str, str, bool], float]:
     """Median env steps per wall second (evaluations included) of the finished runs in ``stores``, keyed by
-    (env, profile, whether the buffer trains the curiosity ensemble), from each ``run.json``."""
-    rates: dict[tuple[str, str, bool], list[float]] = {}
+    (env, profile, whether the buffer trains the curiosity ensemble), from each ``run.json``.
+
+    Runs trained with ``--set`` overrides (the sizing runs, the variants beyond the paper) count only for a
+    class that no run without overrides represents: a sizing run is one task at another length, and the
+    ones on record ran at about 0.6 times the speed of their env's grid runs.
+    """
+    plain: dict[tuple[str, str, bool], list[float]] = {}
+    varied: dict[tuple[str, str, bool], list[float]] = {}
     for store in stores:
         root = Path(store.root)
         for meta_path in sorted(root.glob("*/run.json")) if root.is_dir() else ():
             try:
                 meta = json.loads(meta_path.read_text())
                 key = (meta["env"], meta["profile"], meta["buffer"] in CURIOSITY_BUFFERS)
-                rates.setdefault(key, []).append(meta["config"]["total_steps"] / meta["wall_time_s"])
+                rate = meta["config"]["total_steps"] / meta["wall_time_s"]
+                (varied if meta.get("overrides") else plain).setdefault(key, []).append(rate)
             except (OSError, ValueError, KeyError, TypeError, ZeroDivisionError):
                 continue  # a run being written, or not a run: it only informs the estimate
-    return {key: statistics.median(values) for key, values in rates.items()}
+    return {key: statistics.median(plain.get(key) or varied[key]) for key in {*plain, *varied}}
 
 
 def curiosity_cost(speeds: Mapping[tuple[str, str, bool], float]) -> float | None:
