@@ -489,6 +489,7 @@ WRONG = [
     ({"buffer_size": 600, "mtr.n_sub": 400}, r"exceeds MTR's capacity"),
     ({"eval_interval": 7}, r"eval_interval=7 does not divide total_steps=150000.*e.g. 6 or 8"),
     ({"time_scale": 0.5}, r"eval_interval=2000 does not divide total_steps=75000.*e.g. 1875 or 2500"),
+    ({"eval_interval": 200000}, r"eval_interval=200000 does not divide total_steps=150000;.*e.g. 150000 \("),
     ({"warmup_steps": 150001}, r"warmup_steps=150001 exceeds total_steps=150000"),
 ]
 

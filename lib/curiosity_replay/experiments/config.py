@@ -442,9 +442,10 @@ class RunConfig:
             t, e = self.total_steps, self.eval_interval
             below = next(d for d in range(min(e, t), 0, -1) if t % d == 0)
             above = next((d for d in range(e, t + 1) if t % d == 0), t)
+            divisors = " or ".join(str(d) for d in sorted({below, above}))
             raise ConfigError(
                 f"eval_interval={e} does not divide total_steps={t}; the last evaluation must fall on T "
-                f"(SPEC §2 q): pick a divisor of total_steps, e.g. {below} or {above} (eval_interval is not "
+                f"(SPEC §2 q): pick a divisor of total_steps, e.g. {divisors} (eval_interval is not "
                 "scaled by time_scale)",
                 ("eval_interval",), ("time_scale",),
             )
