@@ -205,6 +205,25 @@ def test_boundary_hands_over_exactly_the_lowest_priority_items_and_loses_none():
         assert held_before - {index_before[pool[0]]} <= set(stored_indices(buf).tolist())
 
 
+def test_a_forced_boundary_opens_one_sub_reservoir_however_many_rows_share_its_step():
+    """Four envs add four rows per step: the boundary at step 50 is one boundary, not four; a listed step
+    no row carries (75) opens one at the first row past it; and a checkpoint keeps which have fired."""
+    buf = make_buffer("oracle", 200, 2, 1, seed=0, oracle_boundaries=[50, 75])
+    k = 4
+    for t in range(100):
+        if t == 75:
+            continue
+        if t == 60:
+            state = buf.state_dict()
+        buf.add(np.full((k, 2), t, np.float32), np.zeros((k, 1), np.float32), np.zeros(k, np.float32),
+                np.zeros((k, 2), np.float32), np.zeros(k, bool), task=0, step=t)
+    assert [step for _, step, _ in buf.boundaries] == [50, 76]
+    assert len(buf.long.subs) == 3
+    again = make_buffer("oracle", 200, 2, 1, seed=0, oracle_boundaries=[50, 75])
+    again.load_state_dict(state)
+    assert again.long.boundaries.n_fired == 1
+
+
 def test_residual_gives_one_item_per_accepted_insert_until_empty():
     buf = make_buffer("oracle", 400, 3, 2, seed=1, oracle_boundaries=[2000])  # C_r 380
     push_stream(buf, 0, 2021)

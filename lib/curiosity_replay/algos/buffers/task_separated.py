@@ -111,14 +111,34 @@ class TaskChangeBoundaries(BoundarySource):
 
 
 class StepBoundaries(BoundarySource):
-    """Forced boundaries at the offered transitions whose ``step`` is listed (SPEC §3.8 hook)."""
+    """Forced boundaries at listed steps (SPEC §3.8 hook): each listed step opens one sub-reservoir, at the
+    first offered transition whose ``step`` reaches it.
+
+    Once per listed step, not once per row: a batched ``add`` of k envs offers k rows of one step, and a
+    boundary per row would open k - 1 sub-reservoirs of one row each. Listed steps that one offered row
+    passes together open one boundary.
+    """
 
     def __init__(self, storage: Storage, steps: list[int]) -> None:
         self.storage = storage
-        self.steps = frozenset(int(s) for s in steps)
+        self.steps = sorted({int(s) for s in steps})
+        #: listed steps consumed so far (a prefix of ``steps``)
+        self.n_fired = 0
 
     def is_boundary(self, slot: int) -> bool:
-        return int(self.storage.step[slot]) in self.steps
+        step, passed = int(self.storage.step[slot]), self.n_fired
+        while self.n_fired < len(self.steps) and self.steps[self.n_fired] <= step:
+            self.n_fired += 1
+        return self.n_fired > passed
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"n_fired": self.n_fired}
+
+    def check_state(self, path: str, state: Any) -> None:
+        sc.check_int(f"{path}.n_fired", sc.check_keys(path, state, ("n_fired",))["n_fired"], 0, len(self.steps))
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.n_fired = int(state["n_fired"])
 
 
 class TaskSeparatedReservoir:
