@@ -207,6 +207,18 @@ def test_state_dict_round_trip_continues_bit_identically() -> None:
 
 
 
+def test_a_state_loads_only_into_an_ensemble_of_the_same_head_weights_and_training() -> None:
+    """The same nets under other head weights score another curiosity: refused, naming the settings. A state
+    saved before these settings were recorded (no "maths" entry) still loads."""
+    saved = CuriosityEnsemble(S, A, weights=(1.0, 0.0, 0.0), lr=1e-2, hidden=(16,), fifo_capacity=10).state_dict()
+    with pytest.raises(ValueError, match=r"with weights=\[1.0, 0.0, 0.0\], lr=0.01; this one has weights=\[0.0, 1.0"):
+        CuriosityEnsemble(S, A, hidden=(16,), fifo_capacity=10).load_state_dict(saved)
+    same = CuriosityEnsemble(S, A, weights=(1.0, 0.0, 0.0), lr=1e-2, hidden=(16,), fifo_capacity=10, seed=3)
+    same.load_state_dict(saved)
+    del saved["maths"]
+    same.load_state_dict(saved)
+
+
 def test_train_cadence_counts_updates_and_equals_direct_updates() -> None:
     data = stream(100, seed=3)
     direct = CuriosityEnsemble(S, A, hidden=(16, 16), batch_size=16, fifo_capacity=100, seed=0)

@@ -488,6 +488,20 @@ def test_load_state_dict_rejects_other_dimensions() -> None:
         SAC(S, A, SACConfig(hidden=(64, 64))).load_state_dict(SAC(S, A).state_dict())
 
 
+def test_load_state_dict_rejects_a_state_of_other_maths_and_accepts_other_threads_or_device() -> None:
+    """The same weights under another action_limit act at another torque: a mismatch is refused, naming it."""
+    saved = SAC(S, A, SACConfig(action_limit=2.0, gamma=0.9), seed=0).state_dict()
+    mismatch = r"with gamma=0.9, action_limit=2.0; this SAC has gamma=0.99, action_limit=1.0"
+    with pytest.raises(ValueError, match=mismatch):
+        SAC(S, A, seed=1).load_state_dict(saved)
+    rebuilt = SAC(S, A, SACConfig(**saved["config"]), seed=1)
+    rebuilt.load_state_dict(saved)
+    other_form = SAC(S, A, SACConfig(action_limit=2.0, gamma=0.9, num_threads=1, update="fast", batch_size=64))
+    other_form.load_state_dict(saved)
+    obs = np.zeros(S, np.float32)
+    assert np.array_equal(rebuilt.act(obs, True), other_form.act(obs, True))
+
+
 def test_bf16_precision_runs_and_stays_close_to_fp32() -> None:
     batches = make_batches(3, 128, seed=0)
     fp32, bf16 = SAC(S, A, seed=0), SAC(S, A, SACConfig(precision="bf16"), seed=0)

@@ -265,7 +265,7 @@ class CuriosityEnsemble:
         """Weights, optimiser states, the curiosity FIFO and the batch RNG (copies)."""
         state = {
             "obs_dim": self.obs_dim, "act_dim": self.act_dim, "members": self.members,
-            "hidden": self.hidden, "fifo_capacity": self.fifo_capacity,
+            "hidden": self.hidden, "fifo_capacity": self.fifo_capacity, "maths": self._maths(),
             "nets": {h: net.state_dict() for h, net in self.nets.items()},
             "optimizers": {h: opt.state_dict() for h, opt in self.optimizers.items()},
             "fifo": {"obs": self._obs, "action": self._action, "reward": self._reward,
@@ -285,8 +285,11 @@ class CuriosityEnsemble:
             saved, mine = state[key], getattr(self, key)
             if (tuple(saved) if key == "hidden" and isinstance(saved, (list, tuple)) else saved) != mine:
                 raise ValueError(f"state_dict has {key}={saved!r}; this CuriosityEnsemble has {key}={mine!r}")
+        self._check_maths(state.get("maths"))
         # Whole state checked before anything is assigned (a rejected state leaves the ensemble untouched).
-        sc.check_like("ensemble", state, {k: v for k, v in self.state_dict().items() if k != "rng"})
+        # States saved before "maths" was recorded hold none; they are checked without it.
+        sc.check_like("ensemble", state, {k: v for k, v in self.state_dict().items()
+                                          if k != "rng" and (k != "maths" or k in state)})
         sc.check_bit_generator_state("ensemble.rng", state["rng"])
         fifo = state["fifo"]
         sc.check_int("ensemble.fifo.size", fifo["size"], 0, self.fifo_capacity)
@@ -304,6 +307,25 @@ class CuriosityEnsemble:
         self._write, self._size = int(fifo["write"]), int(fifo["size"])
         self.rng.bit_generator.state = copy.deepcopy(state["rng"])
 
+
+    def _maths(self) -> dict[str, Any]:
+        """What a score and an update compute beyond the shapes: head weights, learning rate, batch size."""
+        return {"weights": list(self.weights), "lr": self.lr, "batch_size": self.batch_size,
+                "train_zero_weight_heads": self.train_zero_weight_heads}
+
+    def _check_maths(self, saved: Any) -> None:
+        """Raise ValueError naming every setting where a state's ``maths`` differs from this ensemble's
+        (the same weights under other head weights score another curiosity); None: not recorded."""
+        if saved is None:
+            return
+        mine = self._maths()
+        sc.check_keys("ensemble.maths", saved, tuple(mine))
+        differ = [k for k in mine if (list(saved[k]) if k == "weights" else saved[k]) != mine[k]]
+        if differ:
+            raise ValueError("state_dict was saved by a CuriosityEnsemble with "
+                             + ", ".join(f"{k}={saved[k]!r}" for k in differ) + "; this one has "
+                             + ", ".join(f"{k}={mine[k]!r}" for k in differ)
+                             + ": build it with the saved settings to continue")
 
 
 class TrainCadence:

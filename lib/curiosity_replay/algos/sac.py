@@ -543,10 +543,11 @@ class SAC:
         return copy.deepcopy(state)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore a :meth:`state_dict` (same obs_dim, act_dim and network widths).
+        """Restore a :meth:`state_dict` (same obs_dim, act_dim and :data:`MATHS_FIELDS` of the config).
 
         Raises:
-            ValueError: the saved learner has other dimensions, or any entry has the wrong type, shape or
+            ValueError: the saved learner has other dimensions or another :data:`MATHS_FIELDS` setting
+                (hidden, lr, gamma, tau, action_limit, ...), or any entry has the wrong type, shape or
                 dtype, a non-finite weight or moment, or unequal Adam step counts. Checked whole before
                 anything is assigned, so a rejected state leaves the learner untouched.
         """
@@ -558,11 +559,7 @@ class SAC:
                 f"state_dict is for obs_dim={state['obs_dim']}, act_dim={state['act_dim']}; this SAC has "
                 f"obs_dim={self.obs_dim}, act_dim={self.act_dim}"
             )
-        if tuple(state["config"]["hidden"]) != self.config.hidden:
-            raise ValueError(
-                f"state_dict has hidden={tuple(state['config']['hidden'])}; this SAC has {self.config.hidden}"
-            )
-        # config is compared above (hidden); other settings such as num_threads may differ between learners.
+        _check_same_maths(state["config"], self.config)
         # noise_generator is optional: a state saved on the CPU has none (it is restored only when present).
         mine = {k: v for k, v in self.state_dict().items()
                 if k != "config" and (k != "noise_generator" or k in state)}
@@ -584,6 +581,27 @@ class SAC:
         self.generator.set_state(state["generator"])
         if self.noise_generator is not self.generator and "noise_generator" in state:
             self.noise_generator.set_state(state["noise_generator"])
+
+
+#: The SACConfig fields that define what an update computes: a state loads only into a learner with the same.
+#: The others may differ (threads, device, precision, the update's form, the caller's batch size, the initial
+#: log α that the state's log α replaces, the provenance-only timeout flag).
+MATHS_FIELDS = ("hidden", "lr", "gamma", "tau", "action_limit", "log_std_min", "log_std_max", "target_entropy")
+
+
+def _check_same_maths(saved: dict[str, Any], config: SACConfig) -> None:
+    """Raise ValueError naming every :data:`MATHS_FIELDS` entry where ``saved`` (a state's config) and
+    ``config`` differ; fields a saved config lacks are not compared."""
+    def norm(value: Any) -> Any:
+        return tuple(value) if isinstance(value, (list, tuple)) else value
+
+    differ = [(f, norm(saved[f]), norm(getattr(config, f))) for f in MATHS_FIELDS
+              if f in saved and norm(saved[f]) != norm(getattr(config, f))]
+    if differ:
+        theirs = ", ".join(f"{f}={a!r}" for f, a, _ in differ)
+        mine = ", ".join(f"{f}={b!r}" for f, _, b in differ)
+        raise ValueError(f"state_dict was saved by a SAC with {theirs}; this SAC has {mine}: build it with "
+                         "SACConfig(**state['config']) or a config that matches in these fields")
 
 
 def _check_finite_batch(batch: Batch) -> None:
