@@ -8,6 +8,7 @@ what the figures need, and is deterministic.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -20,7 +21,7 @@ import pytest
 
 from curiosity_replay.algos.buffers import PAPER_BUFFERS
 from curiosity_replay.experiments.results import ResultsStore
-from curiosity_replay.experiments.runner import RunSpec
+from curiosity_replay.experiments.runner import RunSpec, run_experiment
 from curiosity_replay.experiments.sweep import make_jobs, run_sweep
 from curiosity_replay.tasks.schedules import SETTINGS_BY_ENV
 
@@ -133,6 +134,19 @@ def test_unknown_names_fail_before_any_work(tmp_path):
         make_jobs("pendulum", "prolonged", ["hrb"], [0], "tiny", tmp_path)
     with pytest.raises(ValueError, match="unknown buffer"):
         RunSpec("pendulum", "prolonged", "lifo", 0)
+    assert not any(Path(tmp_path).iterdir())
+
+
+def test_float_and_bool_seeds_are_refused_not_truncated(tmp_path):
+    for bad in (0.5, 1.9, True, np.float64(2.0)):
+        message = rf"seed must be an integer >= 0; got {re.escape(repr(bad))}"
+        with pytest.raises(ValueError, match=message):
+            make_jobs("pendulum", "prolonged", ["fifo"], [0, bad], "smoke", tmp_path)
+        with pytest.raises(ValueError, match=message):
+            run_experiment("pendulum", "prolonged", "fifo", bad, "smoke", results=tmp_path, progress=False)
+    jobs = make_jobs("pendulum", "prolonged", ["fifo", "hrb"], iter(np.arange(2)), "smoke", tmp_path)
+    assert [(j.buffer, j.seed) for j in jobs] == [("fifo", 0), ("fifo", 1), ("hrb", 0), ("hrb", 1)]
+    assert {type(j.seed) for j in jobs} == {int}
     assert not any(Path(tmp_path).iterdir())
 
 

@@ -13,11 +13,14 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from curiosity_replay.tasks.envs import SCHEDULED_IDS
+from curiosity_replay.experiments.config import load_config
+from curiosity_replay.tasks.envs import EPISODE_STEPS, GYM_IDS, SCHEDULED_IDS
 from curiosity_replay.tasks.scheduled import ScheduledEnv
 from curiosity_replay.tasks.schedules import SETTINGS_BY_ENV, make_schedule
 
 README = Path(__file__).resolve().parents[1] / "README.md"
+PROLONGED = SCHEDULED_IDS[("pendulum", "prolonged")]
+SINE = SCHEDULED_IDS[("pendulum", "sine")]
 
 # Run in a fresh interpreter that never imports curiosity_replay itself: what a user gets after installing.
 FRESH = textwrap.dedent("""
@@ -163,3 +166,62 @@ def test_bad_schedule_arguments_are_clear_errors():
         ScheduledEnv("pendulum", "prolonged", change_points=(10, 5), values=(1.0, 1.4))
     with pytest.raises(ValueError, match="change_points and values go together"):
         ScheduledEnv("pendulum", "prolonged", change_points=(0, 5))
+
+
+def _shape(schedule) -> tuple:
+    """What tells two paper schedules apart: (variant, change points, values, T)."""
+    return schedule.variant, schedule.change_points, schedule.values, schedule.total_steps
+
+
+def test_schedule_variant_and_sine_freq_reach_the_profile_schedule():
+    # With profile=, they override the profile's values: the quick profile's stationary control of claim (g).
+    stationary = gym.make(PROLONGED, profile="quick", schedule_variant="stationary").get_wrapper_attr("schedule")
+    want = load_config("pendulum", "prolonged", "quick", {"schedule_variant": "stationary"}).schedule
+    assert _shape(stationary) == _shape(want) and stationary.values == (1.0,)
+    sine = gym.make(SINE, profile="quick", sine_freq=123.0).get_wrapper_attr("schedule")
+    assert sine.sine_freq == 123.0 and sine.total_steps == load_config("pendulum", "sine", "quick").schedule.total_steps
+    # Not given: the same schedules as before, the paper's and the profile's.
+    assert _shape(gym.make(PROLONGED).get_wrapper_attr("schedule")) == _shape(make_schedule("pendulum", "prolonged"))
+    quick = gym.make(PROLONGED, profile="quick").get_wrapper_attr("schedule")
+    assert _shape(quick) == _shape(load_config("pendulum", "prolonged", "quick").schedule)
+    assert gym.make(SINE, profile="quick").get_wrapper_attr("schedule").sine_freq == 1e-4
+    shifted = gym.make(PROLONGED, schedule_variant="shifted", time_scale=0.5).get_wrapper_attr("schedule")
+    assert _shape(shifted) == _shape(make_schedule("pendulum", "prolonged", schedule_variant="shifted",
+                                                   time_scale=0.5))
+
+
+def test_schedule_variant_and_sine_freq_fail_where_they_cannot_apply():
+    with pytest.raises(ValueError, match=r"schedule_variant / sine_freq shape the paper's schedule; an explicit "
+                                         r"schedule \(change_points, values\) has neither: drop them "
+                                         r"\(got schedule_variant='bogus', sine_freq=0\.001\)"):
+        gym.make(SINE, change_points=(0, 400), values=(1.0, 1.8), sine_freq=1e-3, schedule_variant="bogus")
+    with pytest.raises(ValueError, match=r"drop them \(got schedule_variant='stationary'\)"):
+        gym.make(PROLONGED, change_points=(0, 400), values=(1.0, 1.8), schedule_variant="stationary")
+    with pytest.raises(ValueError, match="schedule_variant must be one of 'table4'.*got 'bogus'"):
+        gym.make(PROLONGED, profile="quick", schedule_variant="bogus")
+    with pytest.raises(ValueError, match="sine_freq applies to the sine setting only"):
+        gym.make(PROLONGED, profile="quick", sine_freq=1e-3)
+    with pytest.raises(ValueError, match=r"sine_freq must be a finite real number > 0.*got -1\.0"):
+        gym.make(SINE, profile="quick", sine_freq=-1.0)
+
+
+def _episode_length(env) -> int:
+    env.reset(seed=0)
+    for n in range(1, 10_000):
+        *_, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            return n
+    raise AssertionError("the episode never ended")
+
+
+def test_max_episode_steps_can_only_shorten_episodes_as_the_readme_says():
+    fixed = EPISODE_STEPS["pendulum"]
+    for gym_id in (GYM_IDS["pendulum"], PROLONGED):
+        assert _episode_length(gym.make(gym_id, max_episode_steps=50)) == 50
+        longer = gym.make(gym_id, max_episode_steps=fixed + 300)
+        # Gymnasium's TimeLimit sits outside the env's own: the spec says 500, the episode still ends at 200.
+        assert _episode_length(longer) == fixed == 200 and longer.spec.max_episode_steps == fixed + 300
+    text = " ".join(README.read_text().split())
+    assert "Episodes have the paper's fixed lengths: Pendulum 200 steps, Hopper and Walker2d 1000, Meta-World 500. " \
+           "`gym.make(..., max_episode_steps=N)` can only shorten them." in text
+    assert EPISODE_STEPS == {"pendulum": 200, "hopper": 1000, "walker2d": 1000, "metaworld": 500}

@@ -93,3 +93,18 @@ def test_resume_at_moves_the_clock_and_the_task():
     _, _, _, _, info = env.step(env.action_space.sample())
     assert (info["schedule_step"], info["task_id"]) == (121, 2)
     assert env.reset(seed=3)[1]["schedule_step"] == 120  # SB3's learn after a load makes a seeded reset
+
+
+def test_float_change_points_and_total_steps_are_refused_not_truncated():
+    with pytest.raises(ValueError, match=r"change_points\[1\] must be an integer >= 0; got 400\.9; env steps"):
+        gym.make(PENDULUM, change_points=(0, 400.9), values=(1.0, 1.8))
+    with pytest.raises(ValueError, match=r"total_steps must be an integer >= 1; got 800\.7"):
+        gym.make(PENDULUM, change_points=(0, 400), values=(1.0, 1.8), total_steps=800.7)
+    with pytest.raises(ValueError, match=r"change_points\[0\] must be an integer >= 0; got False"):
+        ExplicitSchedule("pendulum", (False, 5), (1.0, 1.8), 10)
+    with pytest.raises(ValueError, match=r"change_points must be a list; got 400"):
+        ExplicitSchedule("pendulum", 400, (1.0,), 10)
+    # numpy ints pass, as plain ints.
+    from_numpy = ExplicitSchedule("pendulum", np.array([0, 400]), (1.0, 1.8), np.int64(800))
+    assert from_numpy.change_points == (0, 400) and from_numpy.total_steps == 800
+    assert {type(c) for c in (*from_numpy.change_points, from_numpy.total_steps)} == {int}

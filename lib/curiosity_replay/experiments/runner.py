@@ -662,8 +662,9 @@ def run_experiment(env: str, setting: str, buffer: str, seed: int, profile: str 
     (raise :class:`~curiosity_replay.experiments.results.RunLockedError`).
     ``tensorboard``: also stream the scalars to TensorBoard there (output only: not part of the run id).
     """
+    seed = validation.check_int("seed", seed, 0)  # before the threads are set: refused, not truncated (0.5 -> 0)
     torch.set_num_threads(threads)
-    spec = RunSpec(env, setting, buffer, int(seed), profile, tuple(sorted((overrides or {}).items())))
+    spec = RunSpec(env, setting, buffer, seed, profile, tuple(sorted((overrides or {}).items())))
     return Experiment(spec, ResultsStore(results), device=device).run(checkpoint_every=checkpoint_every,
                                                                      progress=progress, on_locked=on_locked,
                                                                      tensorboard=tensorboard)

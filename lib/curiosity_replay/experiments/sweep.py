@@ -200,10 +200,12 @@ def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[in
               overrides: dict[str, Any] | None = None, device: str = "cpu",
               tensorboard: str | os.PathLike[str] | None = None) -> list[Job]:
     """The grid, validated up front (unknown env/setting/profile/device fail here, before any work starts);
-    a (buffer, seed) listed twice becomes one job."""
+    a (buffer, seed) listed twice becomes one job. Seeds are ints >= 0 (numpy ints too); a float or a bool
+    is refused, not truncated (``int(1.9)`` would make it seed 1, a duplicate that then disappears)."""
     resolve_device(device)  # e.g. cuda without a GPU: one clear error now, not one per worker
     root = str(Path(results).resolve())  # absolute: Ray workers do not share the driver's cwd
-    pairs = dict.fromkeys((b, int(s)) for b in buffers for s in seeds)
+    seeds = [check_int("seed", s, 0, hint="seeds are ints, e.g. [0, 1, 2]") for s in seeds]  # once: may be an iterator
+    pairs = dict.fromkeys((b, s) for b in buffers for s in seeds)
     jobs = [Job(env, setting, b, s, profile, root, checkpoint_every, tuple(sorted((overrides or {}).items())),
                 device, None if tensorboard is None else str(Path(tensorboard).resolve())) for b, s in pairs]
     if jobs:

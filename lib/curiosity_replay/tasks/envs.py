@@ -742,6 +742,12 @@ def register_envs() -> None:
     :class:`NonStationaryEnv` itself, and ``gymnasium.make(SCHEDULED_IDS[(env, setting)], ...)`` a
     :class:`~curiosity_replay.tasks.scheduled.ScheduledEnv`: the time limit, order enforcing and (by default)
     env checking are already inside them, so Gymnasium adds no wrappers of its own.
+
+    Episodes have the paper's fixed lengths (:data:`EPISODE_STEPS`: Pendulum 200, Hopper and Walker2d 1000,
+    Meta-World 500), set by the inner env. ``gymnasium.make(..., max_episode_steps=N)`` can only shorten them:
+    Gymnasium wraps its ``TimeLimit(N)`` outside, so an N above the inner limit still ends episodes there,
+    while ``env.spec.max_episode_steps`` reports N. ``gymnasium.make`` keeps N to itself (the entry point
+    never sees it), so the ids cannot refuse it; the experiment runner never passes one.
     """
     for name, cls in _FAMILIES.items():
         if GYM_IDS[name] in gym.registry:

@@ -85,6 +85,16 @@ def explicit_task_ids(env: str, values: tuple[Any, ...], task_ids: Any = None) -
     return tuple(check_int(f"task_ids[{i}]", t, 0, hint=hint) for i, t in enumerate(ids))
 
 
+def _change_points(change_points: Any) -> tuple[int, ...]:
+    """``change_points`` as a tuple of ints >= 0 (order is checked by the caller); numpy ints pass.
+
+    Refused, not truncated: ``int(400.9)`` would move a change point without a word.
+    """
+    hint = "env steps, e.g. change_points=(0, 3000)"
+    points = check_sequence("change_points", change_points, hint=hint)
+    return tuple(check_int(f"change_points[{i}]", c, 0, hint=hint) for i, c in enumerate(points))
+
+
 class ExplicitSchedule:
     """A piecewise-constant schedule from explicit change points (for tests and custom streams).
 
@@ -98,14 +108,15 @@ class ExplicitSchedule:
             distinct value has an id of its own, the paper's ids where every value is a test value.
 
     Raises:
-        ValueError: change points that are not strictly increasing from 0, a value count that differs from
-            theirs, a value the env refuses, a ``total_steps`` <= the last change point, or bad ``task_ids``.
+        ValueError: change points that are not ints (a float such as 400.9 is refused, not truncated) or not
+            strictly increasing from 0, a value count that differs from theirs, a value the env refuses, a
+            ``total_steps`` that is not an int or is <= the last change point, or bad ``task_ids``.
     """
 
     def __init__(self, env: str, change_points: Any, values: Any, total_steps: int | None = None,
                  task_ids: Any = None) -> None:
         self.env = check_env_name(env)
-        cps = tuple(int(c) for c in change_points)
+        cps = _change_points(change_points)
         vals = tuple(values)
         if not cps or cps[0] != 0 or any(b <= a for a, b in zip(cps, cps[1:])) or len(vals) != len(cps):
             raise ValueError(
@@ -118,7 +129,8 @@ class ExplicitSchedule:
             except ValueError as err:
                 raise ValueError(f"values[{i}] (in force from env step {cps[i]}): {err}; pass one valid task value "
                                  "per change point") from None
-        self.total_steps = int(TOTAL_STEPS[env] if total_steps is None else total_steps)
+        self.total_steps = int(TOTAL_STEPS[env]) if total_steps is None else check_int(
+            "total_steps", total_steps, 1, hint="the stream's length T in env steps")
         if self.total_steps <= cps[-1]:
             raise ValueError(f"total_steps={self.total_steps} must exceed the last change point {cps[-1]}")
         self.change_points, self.values = cps, vals
@@ -150,6 +162,9 @@ class ScheduledEnv(gym.Wrapper):
     ``Experiment._apply_schedule`` does the same). Past the schedule's T the last task stays. ``info``
     of every ``reset`` and ``step`` carries the hidden ``task_id`` and ``task_value`` (SPEC §2 t) and the
     ``schedule_step`` t. Meta-World switches task at the next reset (SPEC §2 h), as in the runner.
+    Episodes have the family's fixed length (:data:`~curiosity_replay.tasks.envs.EPISODE_STEPS`), which
+    ``gymnasium.make(..., max_episode_steps=N)`` can shorten but not lengthen (see
+    :func:`~curiosity_replay.tasks.envs.register_envs`).
 
     Args:
         env: ``pendulum``, ``hopper``, ``walker2d`` or ``metaworld``.
@@ -164,7 +179,12 @@ class ScheduledEnv(gym.Wrapper):
             where every value is one of the paper's test values; :func:`explicit_task_ids`).
         start_step: the schedule step the stream starts at (and a seeded ``reset`` starts it again at), to
             continue a run where it stopped; default 0. :meth:`resume_at` moves it later.
-        schedule_variant, sine_freq: passed to :func:`~curiosity_replay.tasks.schedules.make_schedule`.
+        schedule_variant, sine_freq: shape the paper's schedule
+            (:func:`~curiosity_replay.tasks.schedules.make_schedule`), e.g. ``schedule_variant="stationary"``
+            for a detector control of claim (g). With ``profile`` they override the profile's values
+            (``load_config`` overrides). Default ``None``: the paper's (``table4``, Table 3's ``sine_freq``)
+            or the profile's. An explicit schedule (``change_points``) has neither: giving them with it is an
+            error.
         seed, render_mode: passed to :func:`make_env`.
 
     Raises:
@@ -173,7 +193,7 @@ class ScheduledEnv(gym.Wrapper):
 
     def __init__(self, env: str = "pendulum", setting: str = "prolonged", *, profile: str | None = None,
                  time_scale: float | None = None, change_points: Any = None, values: Any = None,
-                 total_steps: int | None = None, schedule_variant: str = "table4", sine_freq: float | None = None,
+                 total_steps: int | None = None, schedule_variant: str | None = None, sine_freq: float | None = None,
                  seed: int | None = None, render_mode: str | None = None, task_ids: Any = None,
                  start_step: int = 0) -> None:
         self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
@@ -261,7 +281,7 @@ class ScheduledEnv(gym.Wrapper):
 
 
 def _scheduled_schedule(env: str, setting: str, profile: str | None, time_scale: float | None, change_points: Any,
-                        values: Any, total_steps: int | None, variant: str, sine_freq: float | None,
+                        values: Any, total_steps: int | None, variant: str | None, sine_freq: float | None,
                         task_ids: Any = None) -> Any:
     """The schedule a :class:`ScheduledEnv` follows (see its Args)."""
     if (env, setting) not in SCHEDULED_IDS:
@@ -275,13 +295,19 @@ def _scheduled_schedule(env: str, setting: str, profile: str | None, time_scale:
         raise ValueError("change_points and values go together: pass both (one value per change point) or neither")
     if total_steps is not None and change_points is None:
         raise ValueError("total_steps applies to an explicit schedule (change_points, values) only")
+    # None = not given: the paper's (or the profile's) value; a given one must reach the schedule or fail.
+    shaping = {k: v for k, v in (("schedule_variant", variant), ("sine_freq", sine_freq)) if v is not None}
     if change_points is not None:
+        if shaping:
+            given = ", ".join(f"{k}={v!r}" for k, v in shaping.items())
+            raise ValueError("schedule_variant / sine_freq shape the paper's schedule; an explicit schedule "
+                             f"(change_points, values) has neither: drop them (got {given})")
         return ExplicitSchedule(env, change_points, values, total_steps, task_ids)
     if profile is not None:
         from curiosity_replay.experiments.config import load_config  # config imports this package's schedules only
 
-        return load_config(env, setting, profile).schedule
-    return make_schedule(env, setting, schedule_variant=variant, sine_freq=sine_freq,
+        return load_config(env, setting, profile, shaping or None).schedule
+    return make_schedule(env, setting, schedule_variant="table4" if variant is None else variant, sine_freq=sine_freq,
                          time_scale=1.0 if time_scale is None else time_scale)
 
 
