@@ -20,6 +20,8 @@ from curiosity_replay.algos.buffers import BUFFER_NAMES
 from curiosity_replay.integrations.sb3 import CuriosityReplayBuffer
 
 PENDULUM = "curiosity_replay/Pendulum-prolonged-v0"
+#: The plain drifting Pendulum: a set_task value off the test values (1.0, 1.4, 1.8) reports task_id -1.
+NONSTATIONARY = "curiosity_replay/NonStationaryPendulum-v0"
 DETECTOR = dict(n=50, k=200, m=3.0)  # SB3 stores actions scaled to [-1, 1]: a quarter of Pendulum's squared error
 SMALL = dict(curiosity=dict(batch_size=32, hidden=(32, 32)), **DETECTOR)
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -97,6 +99,105 @@ def test_task_and_step_come_from_info_and_the_adapter():
     assert sorted(buf.buffer.composition()) == [0, 2]
     with pytest.raises(ValueError, match="info\\['task_id'\\]"):
         buf.add(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 1)), np.zeros(1), np.array([False]), [{}])
+
+
+def _small_sac(env, kind: str = "hrb", buffer_size: int = 400, learning_starts: int = 50) -> SAC:
+    return SAC("MlpPolicy", env, buffer_size=buffer_size, batch_size=32, learning_starts=learning_starts, seed=0,
+               policy_kwargs=dict(net_arch=[16]), replay_buffer_class=CuriosityReplayBuffer,
+               replay_buffer_kwargs=dict(kind=kind))
+
+
+def _learn_tasks(model: SAC, values, steps: int = 40) -> None:
+    """``steps`` SB3 training steps at each task value in turn, set on the model's (vectorised) env."""
+    for value in values:
+        model.get_env().env_method("set_task", value)
+        model.learn(steps, reset_num_timesteps=False)
+
+
+def _stored_task_by_value(buf: CuriosityReplayBuffer) -> dict[float, set[int]]:
+    """``{task value: task ids stored with it}`` over every stored row."""
+    slots = np.concatenate(list(buf.buffer.part_slots().values()))
+    store = buf.buffer.storage
+    out: dict[float, set[int]] = {}
+    for value, task in zip(store.param[slots].tolist(), store.task[slots].tolist()):
+        out.setdefault(round(value, 4), set()).add(task)
+    return out
+
+
+@pytest.mark.parametrize("kind", ["hrb", "oracle"])
+def test_unknown_tasks_get_ids_of_their_own_through_sb3_training_and_reload(kind, tmp_path):
+    # l = 1.2 and 1.6 are off the test values, so the env reports task_id -1 for both; stored as task 0 they
+    # merged with l = 1.0 in composition(), the logs and sample info (and oracle refused them).
+    model = _small_sac(gym.make(NONSTATIONARY, task_value=1.0), kind=kind)
+    _learn_tasks(model, (1.0, 1.2, 1.4, 1.6, 1.2))
+    rb = model.replay_buffer
+    assert _stored_task_by_value(rb) == {1.0: {0}, 1.2: {3}, 1.4: {1}, 1.6: {4}}
+    assert rb.composition() == pytest.approx({0: 0.2, 3: 0.4, 1: 0.2, 4: 0.2})
+    _, info = rb.sample(200, with_info=True)
+    assert set(info.task.tolist()) == {0, 1, 3, 4}
+    assert rb.unknown_task_ids == {1.2: 3, 1.6: 4}
+    # SB3's save / load keeps the numbering: a loaded buffer gives 1.6 its id again and 1.5 the next one.
+    model.save_replay_buffer(tmp_path / "rb.pkl")
+    again = _small_sac(gym.make(NONSTATIONARY, task_value=1.6), kind=kind)
+    again.load_replay_buffer(tmp_path / "rb.pkl")
+    _learn_tasks(again, (1.6, 1.5, 1.8), steps=20)
+    assert _stored_task_by_value(again.replay_buffer) == {1.0: {0}, 1.2: {3}, 1.4: {1}, 1.6: {4}, 1.5: {5},
+                                                          1.8: {2}}
+    assert again.replay_buffer.unknown_task_ids == {1.2: 3, 1.6: 4, 1.5: 5}
+
+
+def test_unknown_task_ids_avoid_the_reported_ones_and_refuse_a_clash():
+    model = _small_sac(gym.make(NONSTATIONARY, task_value=1.1, task_id=3))
+    model.learn(20)  # 1.1 is reported as task 3 ...
+    _learn_tasks(model, (1.2,), steps=20)  # ... so the unknown 1.2 takes 4
+    assert _stored_task_by_value(model.replay_buffer) == {1.1: {3}, 1.2: {4}}
+    assert model.replay_buffer.unknown_task_ids == {1.2: 4}
+    model.get_env().env_method("set_task", 1.3, task_id=4)  # 4 is 1.2's: the rows of the two would merge
+    with pytest.raises(ValueError, match=r"info\['task_id'\] is 4, the id this buffer gave the unknown task "
+                                         r"task_value=1.2 .*pass task_id= to set_task"):
+        model.learn(20, reset_num_timesteps=False)
+    assert model.replay_buffer.size() == 40
+
+
+class _UnknownTaskEnv(gym.Wrapper):
+    """Pendulum-v1 whose info says "unknown task" (task_id -1) and carries no task value to tell tasks apart."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated, dict(info, task_id=-1)
+
+
+def test_an_unknown_task_without_a_task_value_is_a_clear_error_and_a_missing_id_is_task_0():
+    model = _small_sac(_UnknownTaskEnv(gym.make("Pendulum-v1")))
+    with pytest.raises(ValueError, match=r"info\['task_id'\] is -1 \(the env does not know this task\) and info "
+                                         r"has no 'task_value'.*pass task_id= to set_task / make_env, or use the "
+                                         r"curiosity_replay/<Env>-<setting>-v0 ids"):
+        model.learn(10)
+    assert model.replay_buffer.size() == 0
+    plain = _small_sac(gym.make("Pendulum-v1"))  # an env that reports no task id: task 0, as documented
+    plain.learn(10)
+    assert plain.replay_buffer.composition() == {0: 1.0} and plain.replay_buffer.unknown_task_ids == {}
+
+
+def test_full_is_the_stored_budget_and_pos_is_no_ring_index(tmp_path):
+    venv = DummyVecEnv([lambda: gym.make(PENDULUM)] * 2)
+    model = _small_sac(venv, buffer_size=100, learning_starts=40)
+    model.learn(40)  # 20 vectorised steps of 2 envs: 40 rows of the 100
+    rb = model.replay_buffer
+    assert rb.size() == 40 and not rb.full
+    model.learn(80, reset_num_timesteps=False)  # 120 transitions for a budget of 100 rows (all envs together)
+    assert rb.size() == 100 and rb.n_seen == 120 and rb.full
+    with pytest.raises(AttributeError, match=r"no ring position 'pos'.*use size\(\)"):
+        _ = rb.pos
+    with pytest.raises(AttributeError, match="full is read-only"):
+        rb.full = True
+    model.save_replay_buffer(tmp_path / "rb.pkl")
+    model.load_replay_buffer(tmp_path / "rb.pkl")
+    assert model.replay_buffer.full
+    model.learn(20)  # a fresh learn() (reset_num_timesteps=True) reads no ring attribute of the buffer
+    assert model.replay_buffer.full and model.replay_buffer.n_seen == 140
+    model.replay_buffer.reset()
+    assert not model.replay_buffer.full and model.replay_buffer.size() == 0
 
 
 def test_vectorised_envs_store_every_env_in_order():

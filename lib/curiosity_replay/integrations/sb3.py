@@ -16,8 +16,16 @@ takes SB3's constructor arguments) but stores nothing in SB3's arrays: every tra
 
 1. scored by a :class:`~curiosity_replay.algos.curiosity.CuriosityEnsemble` with its current models (curiosity
    buffers only: ``hrbts``, ``hcb``, ``hcb_ts``),
-2. stored with the hidden task id ``info["task_id"]`` (0 when the env reports none; only ``oracle`` reads
-   it, and then requires it) and the global step (the adapter's count of transitions seen),
+2. stored with the hidden task id ``info["task_id"]`` and the global step (the adapter's count of
+   transitions seen). An env that reports no ``task_id`` (not one of ours) stores task 0; only ``oracle``
+   acts on the id, and then requires it. A negative ``task_id`` is the envs' "unknown task" (a value off
+   the test values, e.g. ``set_task(1.2)`` on ``NonStationaryPendulum``): each distinct ``info["task_value"]``
+   of such a step gets an id of its own, the smallest from :data:`FIRST_UNKNOWN_TASK_ID` (3, after the test
+   values' 0, 1, 2) that no reported id and no other unknown value holds, in order of first appearance
+   (:attr:`CuriosityReplayBuffer.unknown_task_ids`; pickled, so a loaded buffer continues the numbering).
+   An unknown task without a ``task_value``, or a reported id an unknown value already holds, raises a
+   ``ValueError`` at ``add`` (pass ``task_id=`` to ``set_task`` / ``make_env``, or use the
+   ``curiosity_replay/<Env>-<setting>-v0`` ids, which give every value an id),
 3. pushed into the ensemble's FIFO by the ``curiosity_feed`` (:func:`~curiosity_replay.algos.curiosity.push_feed`),
 4. once the buffer holds ``curiosity_start`` rows: one Adam step of every curiosity net (one per env step, as
    the runner pairs it with each SAC update).
@@ -43,6 +51,9 @@ ensemble's ``state_dict`` (storage, RNG, detector, networks, optimisers, curiosi
 last ``info["schedule_step"]``, which :meth:`CuriosityReplayBuffer.resume_schedule` hands back to the
 drifting envs of a resumed run.
 
+SB3's ring attributes: ``full`` is True once the buffer holds ``buffer_size`` rows (``size()``, all envs
+together); ``pos`` raises ``AttributeError``, as the buffers keep rows by their policy, not at a ring index.
+
 Logging: :class:`CuriosityLogCallback` writes the composition, boundaries, detector state and curiosity
 statistics to SB3's logger every N steps.
 """
@@ -50,6 +61,7 @@ statistics to SB3's logger every N steps.
 from __future__ import annotations
 
 import inspect
+import itertools
 import math
 from collections import deque
 from typing import Any, Literal, overload
@@ -73,6 +85,7 @@ from curiosity_replay.algos.buffers import BUFFER_NAMES, SampleInfo, make_buffer
 from curiosity_replay.algos.buffers.storage import Batch
 from curiosity_replay.algos.curiosity import CURIOSITY_FEEDS, CuriosityEnsemble, TrainCadence, push_feed
 from curiosity_replay.experiments.config import load_config
+from curiosity_replay.tasks.schedules import TEST_VALUES
 from curiosity_replay.validation import check_bool, check_choice, check_int, check_real
 
 __all__ = ["CuriosityLogCallback", "CuriosityReplayBuffer"]
@@ -92,6 +105,13 @@ ADAPTER_PARAMS = ("kind", "seed", "paper", "curiosity", "curiosity_feed", "curio
 #: Frames above ``__init__`` searched for the SB3 model that builds the buffer (SB3 calls the class from
 #: ``OffPolicyAlgorithm._setup_model``; subclasses of the adapter add a frame each).
 _MODEL_SEARCH_DEPTH = 8
+#: The first id the adapter gives a task the env reports as unknown (``info["task_id"] < 0``): the envs give
+#: their test values the ids 0, 1, 2, so unknown values start after them.
+FIRST_UNKNOWN_TASK_ID = max(len(values) for values in TEST_VALUES.values())
+_UNKNOWN_TASK_FIX = ("pass task_id= to set_task / make_env, or use the curiosity_replay/<Env>-<setting>-v0 ids, "
+                     "which give every value an id")
+_NO_RING = ("CuriosityReplayBuffer has no ring position 'pos': its buffers keep rows by policy, not at a ring "
+            "index; use size() for the rows stored and full for 'holds buffer_size rows'")
 
 
 def _model_seed() -> tuple[bool, int | None]:
@@ -184,6 +204,11 @@ class CuriosityReplayBuffer(ReplayBuffer):
         **buffer_params: :func:`~curiosity_replay.algos.buffers.make_buffer` parameters (:data:`BUFFER_PARAMS`),
             e.g. ``n=600, k=8000, m=1.5``; they win over ``paper``.
 
+    Attributes:
+        full: True once the buffer holds ``buffer_size`` rows (``size() >= buffer_size``; read-only).
+        pos: not kept: reading it raises ``AttributeError`` (the buffers have no ring index; use ``size()``).
+        unknown_task_ids: ``{task_value: id}`` of the tasks the env reported as unknown (module docstring).
+
     Raises:
         ValueError: an unknown kind or parameter, non-Box spaces, ``optimize_memory_usage=True``, or a
             buffer parameter the buffer rejects; the message names the allowed values.
@@ -269,6 +294,9 @@ class CuriosityReplayBuffer(ReplayBuffer):
         self.last_curiosity_losses: dict[str, torch.Tensor] = {}
         #: Per env: the last ``info["schedule_step"]`` seen (the drifting env's next step), or None.
         self.schedule_steps: list[int | None] = [None] * self.n_envs
+        #: The ids given to unknown tasks by task value, and the ids the env reported (which they must avoid).
+        self.unknown_task_ids: dict[float, int] = {}
+        self._reported_task_ids: set[int] = set()
 
     def reset(self) -> None:
         """Empty the buffer and start the curiosity models afresh."""
@@ -281,15 +309,66 @@ class CuriosityReplayBuffer(ReplayBuffer):
         hcb_ts with ``task_similarity`` holds a probe in its spare slots."""
         return len(self.buffer)
 
+    @property
+    def full(self) -> bool:
+        """True once the buffer holds ``buffer_size`` rows (all envs together), as SB3's ring is full."""
+        return len(self.buffer) >= self.buffer_size
+
+    @full.setter
+    def full(self, value: bool) -> None:
+        # BaseBuffer.__init__ and reset() assign False; the stored rows decide, so that write is moot.
+        if value is not False:
+            raise AttributeError("CuriosityReplayBuffer.full is read-only: it is size() >= buffer_size, the rows "
+                                 f"stored; got full = {value!r}")
+
+    @property
+    def pos(self) -> int:
+        """Not kept: raises ``AttributeError`` (SB3's next ring index has no meaning here; use ``size()``)."""
+        raise AttributeError(_NO_RING)
+
+    @pos.setter
+    def pos(self, value: int) -> None:
+        # BaseBuffer.__init__ and reset() assign 0; any other write would be a ring index the buffer does not have.
+        if value != 0 or isinstance(value, bool):
+            raise AttributeError(_NO_RING)
+
     def _task(self, info: dict[str, Any]) -> int:
         task = info.get("task_id")
-        if task is None or int(task) < 0:
+        if task is None:
             if self.kind == "oracle":
                 raise ValueError("kind='oracle' splits its reservoir at the true task changes, so the env must report "
                                  "info['task_id'] (an int >= 0; the curiosity_replay/... Gymnasium ids do); "
                                  f"got info keys {sorted(info)}")
             return 0
-        return int(task)
+        tid = int(task)
+        if tid < 0:
+            return self._unknown_task(info)
+        if tid not in self._reported_task_ids:
+            self._claim_reported(tid)
+        return tid
+
+    def _claim_reported(self, tid: int) -> None:
+        """Record a reported id, refusing one an unknown task already holds (its rows would merge)."""
+        owner = next((v for v, i in self.unknown_task_ids.items() if i == tid), None)
+        if owner is not None:
+            raise ValueError(f"info['task_id'] is {tid}, the id this buffer gave the unknown task task_value={owner} "
+                             "(reported with a negative task_id), so the two would be stored as one; "
+                             f"{_UNKNOWN_TASK_FIX}")
+        self._reported_task_ids.add(tid)
+
+    def _unknown_task(self, info: dict[str, Any]) -> int:
+        """The id of an unknown task (``task_id`` < 0): one per distinct ``task_value``, first come first served."""
+        if info.get("task_value") is None:
+            raise ValueError(f"info['task_id'] is {info['task_id']} (the env does not know this task) and info has no "
+                             f"'task_value' to tell unknown tasks apart, so they would be stored as one; "
+                             f"{_UNKNOWN_TASK_FIX}")
+        value = check_real("info['task_value']", info["task_value"], hint=_UNKNOWN_TASK_FIX)
+        tid = self.unknown_task_ids.get(value)
+        if tid is None:
+            taken = self._reported_task_ids | set(self.unknown_task_ids.values())
+            tid = next(i for i in itertools.count(FIRST_UNKNOWN_TASK_ID) if i not in taken)
+            self.unknown_task_ids[value] = tid
+        return tid
 
     def add(self, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray, reward: np.ndarray, done: np.ndarray,
             infos: list[dict[str, Any]]) -> None:
@@ -297,6 +376,10 @@ class CuriosityReplayBuffer(ReplayBuffer):
 
         Shape:
             obs, next_obs: (n_envs, *obs_shape); action: (n_envs, *act_shape); reward, done: (n_envs,)
+
+        Raises:
+            ValueError: not one info per env, an unknown task (``task_id`` < 0) without a ``task_value``, or a
+                reported ``task_id`` that an unknown task already holds; no row of the step is stored then.
         """
         n = self.n_envs
         if len(infos) != n:
@@ -308,17 +391,18 @@ class CuriosityReplayBuffer(ReplayBuffer):
         terminated = np.asarray(done, bool).reshape(n)
         if self.handle_timeout_termination:
             terminated = terminated & ~np.array([bool(i.get("TimeLimit.truncated", False)) for i in infos])
+        tasks = [self._task(info) for info in infos]  # before anything is stored: a bad task id stores no row
         # One batch of n rows through the nets instead of n single rows (curiosity_batch_score).
         scores = self.ensemble.score(o, act, rew, o2) if self.ensemble is not None and self.curiosity_batch_score \
             and n > 1 else None
         for i, info in enumerate(infos):
-            self._add_one((o[i], act[i], float(rew[i]), o2[i]), bool(terminated[i]), info,
+            self._add_one((o[i], act[i], float(rew[i]), o2[i]), bool(terminated[i]), info, tasks[i],
                           None if scores is None else float(scores[i]))
             if "schedule_step" in info:
                 self.schedule_steps[i] = int(info["schedule_step"])
 
     def _add_one(self, transition: tuple[np.ndarray, np.ndarray, float, np.ndarray], terminated: bool,
-                 info: dict[str, Any], cur: float | None = None) -> None:
+                 info: dict[str, Any], task: int, cur: float | None = None) -> None:
         """Score (unless ``cur`` is the row's batch score), store, feed and train for one transition."""
         obs, action, reward, next_obs = transition
         if self.ensemble is not None:
@@ -326,7 +410,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
                 cur = float(self.ensemble.score(obs, action, np.float32(reward), next_obs)[0])
             self.last_curiosity = cur
         value = info.get("task_value")
-        self.buffer.add(obs, action, reward, next_obs, terminated, task=self._task(info), step=self.n_seen,
+        self.buffer.add(obs, action, reward, next_obs, terminated, task=task, step=self.n_seen,
                         curiosity=cur, param=None if value is None else float(value))
         self.n_seen += 1
         if self.ensemble is not None:
@@ -408,6 +492,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
             "ensemble": None if self.ensemble is None else self.ensemble.state_dict(),
             "delay": list(self.delay), "n_seen": self.n_seen, "schedule_steps": list(self.schedule_steps),
             "cadence": self.cadence.state_dict(),
+            "unknown_task_ids": dict(self.unknown_task_ids), "reported_task_ids": sorted(self._reported_task_ids),
         }
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -426,6 +511,9 @@ class CuriosityReplayBuffer(ReplayBuffer):
         self.schedule_steps = list(state.get("schedule_steps", [None] * self.n_envs))
         if "cadence" in state:  # buffers saved before the cadence existed trained at every transition
             self.cadence.load_state_dict(state["cadence"])
+        # Buffers saved before unknown tasks had ids of their own stored them as task 0, and give none.
+        self.unknown_task_ids = {float(v): int(i) for v, i in state.get("unknown_task_ids", {}).items()}
+        self._reported_task_ids = {int(i) for i in state.get("reported_task_ids", ())}
 
     # ----------------------------------------------------------------------------------------- resume
     def resume_schedule(self, env: Any) -> list[int | None]:
