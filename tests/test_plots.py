@@ -283,6 +283,9 @@ def test_plot_composition_whole_view_buffer_selection_and_missing_snapshot():
         assert [t.get_text() for t in ax.get_xticklabels()] == ["HRB"]
         np.testing.assert_allclose(bar_heights(ax)[:, 0], WHOLE_HRB[step])
     np.testing.assert_allclose(bar_heights(fig.axes[2]), 0.0)  # no snapshot at 2500
+    assert all(not ax.texts for ax in fig.axes)  # an empty panel is not a missing run
+    unrun = drawn(comp_frame(), [1000], buffers=["fifo", "hrb", "hcb"])
+    assert [(t.get_text(), t.get_position()[0]) for t in unrun.axes[0].texts] == [("no run", 2)]
     near = drawn(comp_frame(), [1999], tolerance=1)
     np.testing.assert_allclose(bar_heights(near.axes[0])[:, 1], NON_FIFO[2000]["hrb"])
     rows = views.composition_snapshots(shares_of(comp_frame()), [1999], tolerance=1)

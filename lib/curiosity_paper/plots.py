@@ -329,7 +329,7 @@ def plot_composition(snapshots: pd.DataFrame, *, snapshot_times: Sequence[float]
     One bar per buffer whose segments are the mean share over seeds of each task at that snapshot; seeds
     whose view is empty there are left out of the mean (SPEC §5.2). Each panel's ``ax.containers[k]`` is
     the bar container of task ``k`` (label = its task label), its ``j``-th patch the segment of the
-    ``j``-th buffer.
+    ``j``-th buffer. A listed buffer without any snapshot row (no run of it yet) is marked "no run".
     """
     if not snapshot_times:
         raise ValueError("plot_composition: no snapshot time")
@@ -341,6 +341,7 @@ def plot_composition(snapshots: pd.DataFrame, *, snapshot_times: Sequence[float]
     tasks += extra
     labels = [*task_labels, *(f"task {t}" for t in extra)]
     names = list(buffers) if buffers is not None else order_buffers(snapshots["buffer"].unique())
+    absent = [j for j, b in enumerate(names) if b not in set(snapshots["buffer"])]
     palette = sns.color_palette("Set2", max(len(tasks), 3))
     with _style():
         fig, axes = _figure(len(snapshot_times), width=max(2.8, 0.8 * len(names) + 0.8), height=3.2, sharey=True)
@@ -352,6 +353,8 @@ def plot_composition(snapshots: pd.DataFrame, *, snapshot_times: Sequence[float]
                 ax.bar(x, heights[k], 0.7, bottom=bottom, color=palette[k % len(palette)], label=label,
                        edgecolor="white", linewidth=0.5)
                 bottom = bottom + heights[k]
+            for j in absent:  # an empty slot would read as "holds nothing"; say there is no run to read
+                ax.text(j, 0.5, "no run", rotation=90, ha="center", va="center", color="0.45")
             ax.set_xticks(x, [buffer_label(b) for b in names])
             ax.set_ylim(0.0, 1.0)
             ax.set_title(f"s = {format_thousands(time)}")
