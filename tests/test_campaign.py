@@ -63,6 +63,10 @@ def test_a_run_checkpoints_every_tenth_or_every_5000_steps_if_sooner(tmp_path):
     (SMOKE_ENTRY.replace('seeds = 0', 'seeds = "2-1"'), "runs backwards"),
     (SMOKE_ENTRY + 'set = { eval_episodes = 0 }\n', "eval_episodes"),
     (SMOKE_ENTRY.replace('seeds = 0', 'seeds = true'), "seeds is"),
+    (SMOKE_ENTRY.replace('["fifo"]', '[1, 2]'), "a non-empty list of distinct names"),
+    (SMOKE_ENTRY.replace('["fifo"]', '[]'), "got []"),
+    (SMOKE_ENTRY.replace('["fifo"]', '["fifo", "fifo"]'), "distinct names"),
+    (SMOKE_ENTRY.replace('why = "a run of seconds"', 'why = 5'), "why must be a string"),
     ("title = 'x'\n" + SMOKE_ENTRY, "nothing else"),
     ("[[entry]\n", "not valid TOML"),
 ])
@@ -152,8 +156,8 @@ def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
     assert "done in" in capsys.readouterr().out
     [run] = campaign.plan(entries, results, shipped)
     assert (run.run_id, run.state) == (rid, "finished")
-    text = campaign.format_plan(entries, [run], {}, results, 2)
-    assert f"fifo/seed0     {rid}  finished" in text and "--ship" in text
+    text = campaign.format_plan(entries, [run], {}, results, 2, " --file c.toml")
+    assert f"fifo/seed0     {rid}  finished" in text and "--file c.toml --ship" in text
     assert run.wall_s == summary["run_wall_s"] and f"{run.wall_s:,.0f} s wall" in text  # its run.json's wall time
     assert campaign.train(entries, results, workers=1, shipped=shipped) == []  # nothing left to train
 
@@ -180,8 +184,9 @@ def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
     for segment in meta["provenance"].get("segments") or []:
         segment["git_commit"] = "0" * 40
     sidecar.write_text(json.dumps(meta))
-    [line] = campaign.ship([rid], results, shipped)
-    assert "shipped to" in line and not (results / rid).exists()
+    said: list[str] = []
+    [line] = campaign.ship([rid, rid], results, shipped, say=said.append)  # listed twice, shipped once
+    assert said == [line] and "shipped to" in line and not (results / rid).exists()
     stored = ResultsStore(shipped).load(rid)
     assert stored.meta["run_id"] == rid and not (shipped / rid / "live.csv").exists()
     assert all(stored.table(name) is not None for name in stored.tables)
@@ -200,6 +205,26 @@ def test_ship_refuses_a_run_whose_configuration_hashes_elsewhere(tmp_path):
     with pytest.raises(CorruptResultsError, match="hashes to another run id"):
         campaign.ship([src.name], results, tmp_path / "shipped")
     assert not (tmp_path / "shipped" / src.name).exists()
+
+
+@pytest.mark.parametrize("modes", [["--dry-run", "--ship"], ["--dry-run", "--park"], ["--ship", "--park"]])
+def test_the_cli_takes_one_mode_at_a_time(tmp_path, capsys, modes):
+    """A --dry-run beside --ship shipped; --park beside --ship was dropped."""
+    with pytest.raises(SystemExit) as exit_:
+        campaign.main(["--file", str(write(tmp_path, SMOKE_ENTRY)), "--results", str(tmp_path / "r"), *modes])
+    assert exit_.value.code == 2 and "not allowed with argument" in capsys.readouterr().err
+
+
+def test_the_cli_refuses_a_parked_file_and_ship_ids_of_no_entry(tmp_path, capsys):
+    path, results, afile = write(tmp_path, SMOKE_ENTRY), str(tmp_path / "r"), tmp_path / "afile"
+    afile.write_text("")
+    with pytest.raises(SystemExit):
+        campaign.main(["--file", str(path), "--results", results, "--parked", str(afile), "--dry-run"])
+    assert f"--parked {afile} is a file; pass a folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        campaign.main(["--file", str(path), "--results", results, "--ship", "0123456789abcdef"])
+    assert "--ship: 0123456789abcdef is no run of the campaign" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
 
 
 def test_dry_run_cli_lists_states_and_hours(tmp_path, capsys):

@@ -121,6 +121,12 @@ def _entry(raw: Any, where: str) -> Entry:
     if buffers is None or not isinstance(seeds, (str, int)) or isinstance(seeds, bool):
         raise ValueError(f"{where}: buffers is 'all', 'fifo,hrb' or a list of names, seeds is '0-2', '0,3' or "
                          f"an integer; got buffers={raw['buffers']!r}, seeds={seeds!r}")
+    if isinstance(buffers, list) and (not buffers or not all(isinstance(b, str) for b in buffers)
+                                      or len(set(buffers)) != len(buffers)):
+        raise ValueError(f"{where}: buffers must be 'all' or a non-empty list of distinct names such as "
+                         f"['fifo', 'hrb']; got {buffers!r}")
+    if not isinstance(raw.get("why", ""), str):
+        raise ValueError(f"{where}: why must be a string (what the entry is for); got {raw['why']!r}")
     try:
         frozen = tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in overrides.items()))
         entry = Entry(raw["env"], raw["setting"], raw["profile"], tuple(parse_buffers(buffers)),
@@ -314,8 +320,11 @@ def _latest_returns(store: ResultsStore, rid: str) -> str:
 
 
 def format_plan(entries: Sequence[Entry], runs: Sequence[PlannedRun], left: Mapping[str, tuple[float, str]],
-                results: Path, workers: int) -> str:
-    """The ``--dry-run`` text: each entry with its runs' states, then the CPU hours left in all."""
+                results: Path, workers: int, locations: str = "") -> str:
+    """The ``--dry-run`` text: each entry with its runs' states, then the CPU hours left in all.
+
+    ``locations``: the ``--file`` / ``--parked`` arguments the listing was made with, repeated in the ship
+    command it suggests (without them that command would plan another campaign and ship nothing)."""
     store = ResultsStore(results)
     lines = [f"campaign: {len(runs)} runs in {len(entries)} entries; results folder {results}"]
     for number, entry in enumerate(entries, 1):
@@ -339,7 +348,7 @@ def format_plan(entries: Sequence[Entry], runs: Sequence[PlannedRun], left: Mapp
                  (f" ({unknown} runs without an estimate)" if unknown else ""))
     if counts["finished"]:
         lines.append(f"ship the finished runs: {cli_prefix().replace('curiosity_replay', 'curiosity_paper')}"
-                     f" campaign --results {results} --ship")
+                     f" campaign --results {results}{locations} --ship")
     return "\n".join(lines)
 
 
@@ -410,14 +419,17 @@ def _reread(reload: Callable[[], Sequence[Entry]] | None, entries: Sequence[Entr
 
 # ------------------------------------------------------------------------------------------- ship
 def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
-         shipped: str | os.PathLike[str] | None = None, parked: str | os.PathLike[str] | None = None) -> list[str]:
+         shipped: str | os.PathLike[str] | None = None, parked: str | os.PathLike[str] | None = None,
+         say: Callable[[str], None] | None = None) -> list[str]:
     """Move the finished runs ``run_ids`` of ``results`` into ``shipped`` (default ``paper/results/``) and
     remove their parked checkpoints from ``parked`` (default ``paper/parked/``).
 
     Each run is compacted (:func:`~curiosity_replay.experiments.results.compact_run`), its id recomputed
     from the configuration, buffer and seed its ``run.json`` stores, and every table read and checked
     against its recorded sha256, before it is copied to a temporary folder beside its target and renamed;
-    the source is removed last. Returns the lines that say what was shipped.
+    the source is removed last. Returns the lines that say what was shipped, each also handed to ``say``
+    as soon as its run is shipped (so that a later run's error does not hide what moved before it). A run
+    id listed twice is shipped once.
 
     Raises:
         FileNotFoundError: a run that ``results`` does not hold finished.
@@ -428,8 +440,14 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
     """
     src_store = ResultsStore(results)
     dst_root = Path(shipped if shipped is not None else paths.shipped_results_dir())
-    lines = []
-    for rid in run_ids:
+    lines: list[str] = []
+
+    def note(line: str) -> None:
+        lines.append(line)
+        if say is not None:
+            say(line)
+
+    for rid in dict.fromkeys(run_ids):
         compact_run(src_store.run_dir(rid))
         run = src_store.load(rid)
         meta = run.meta
@@ -446,7 +464,7 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
         if target.exists():
             if ResultsStore(dst_root).is_complete(rid) and _same_files(run.path, target):
                 shutil.rmtree(run.path)
-                lines.append(f"{rid}: already shipped with the same files; removed from {src_store.root}")
+                note(f"{rid}: already shipped with the same files; removed from {src_store.root}")
                 continue
             raise FileExistsError(f"{target} exists with other contents; compare it with {run.path} by hand")
         staging = dst_root / f".{rid}.shipping"
@@ -457,8 +475,8 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
         shutil.rmtree(run.path)
         size = sum(p.stat().st_size for p in target.iterdir())
         unparked = " and its parked checkpoint removed" if parking.discard(rid, parked) else ""
-        lines.append(f"{rid}: {meta['env']}/{meta['setting']}/{meta['buffer']}/seed{meta['seed']}/{meta['profile']}"
-                     f" shipped to {target} ({size / 1e6:.2f} MB, {meta['wall_time_s']:.0f} s wall){unparked}")
+        note(f"{rid}: {meta['env']}/{meta['setting']}/{meta['buffer']}/seed{meta['seed']}/{meta['profile']}"
+             f" shipped to {target} ({size / 1e6:.2f} MB, {meta['wall_time_s']:.0f} s wall){unparked}")
     return lines
 
 
@@ -508,15 +526,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--executor", default="local", choices=EXECUTORS)
     parser.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
     parser.add_argument("--limit", type=int, default=None, help="start at most this many runs (the first ones)")
-    parser.add_argument("--dry-run", action="store_true", help="list every run with its state and the CPU hours left")
+    # One mode at a time: a --dry-run beside --ship would otherwise ship (and --park beside --ship be dropped).
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--dry-run", action="store_true", help="list every run with its state and the CPU hours left")
     parser.add_argument("--no-probe", action="store_true",
                         help="with --dry-run: no timed probe for classes of runs without a recorded speed")
-    parser.add_argument("--ship", nargs="*", metavar="RUN_ID", default=None,
+    mode.add_argument("--ship", nargs="*", metavar="RUN_ID", default=None,
                         help="move finished runs (default: every finished run of the campaign) into paper/results/")
     parser.add_argument("--parked", default=None, metavar="DIR",
                         help="where parked checkpoints live (default paper/parked/; a folder that outlives the "
                              "machine, outside the clone, keeps large checkpoints out of git)")
-    parser.add_argument("--park", nargs="*", metavar="RUN_ID", default=None,
+    mode.add_argument("--park", nargs="*", metavar="RUN_ID", default=None,
                         help="copy the checkpoints of unfinished runs (default: every one of the campaign) into "
                              "the --parked folder, so that the next campaign given that folder resumes them")
     args = parser.parse_args(argv)
@@ -528,23 +548,30 @@ def main(argv: list[str] | None = None) -> int:
     try:
         entries = load_campaign(args.file)
         parked = Path(args.parked).resolve() if args.parked else parking.parked_dir()
+        if parked.exists() and not parked.is_dir():
+            raise ValueError(f"--parked {parked} is a file; pass a folder (it is created when a run is parked)")
         runs = plan(entries, results, parked=parked)
+        for flag, ids in (("--ship", args.ship), ("--park", args.park)):
+            unknown = sorted(set(ids or ()) - {r.run_id for r in runs})
+            if unknown:
+                raise ValueError(f"{flag}: {', '.join(unknown)} is no run of the campaign (--dry-run lists them; "
+                                 "--file names another campaign file)")
         if args.ship is not None:
             rids = args.ship or [r.run_id for r in runs if r.state == "finished"]
-            print("\n".join(ship(rids, results, parked=parked)) or "no finished run to ship")
+            if not ship(rids, results, parked=parked, say=lambda line: print(line, flush=True)):
+                print("no finished run to ship")
             return 0
         if args.park is not None:
-            unknown = sorted(set(args.park) - {r.run_id for r in runs})
-            if unknown:
-                raise ValueError(f"--park: {', '.join(unknown)} is no run of the campaign (--dry-run lists them)")
             lines = park([r for r in runs if not args.park or r.run_id in args.park], results, parked)
             print("\n".join(lines) + f"\nparked in {parked}" if lines
                   else "no unfinished run with a checkpoint to park")
             return 0
         if args.dry_run:
             speeds = recorded_speeds([ResultsStore(paths.shipped_results_dir()), ResultsStore(results)])
+            locations = "".join(f" --{name} {value}" for name, value in (("file", args.file), ("parked", args.parked))
+                                if value)
             print(format_plan(entries, runs, seconds_left(runs, speeds, probe=not args.no_probe), results,
-                              args.workers))
+                              args.workers, locations))
             planned = {r.run_id for r in runs}
             for rid in (rid for rid in parking.parked_ids(parked) if rid not in planned):
                 print(f"parked but in no entry: {rid} (a run id of other code or another file; delete "
