@@ -11,7 +11,7 @@ from types import SimpleNamespace
 import pytest
 
 from curiosity_replay.experiments import cli
-from curiosity_replay.experiments.runner import RunSpec
+from curiosity_replay.experiments.runner import RunSpec, run_experiment
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "paper" / "results"
@@ -127,3 +127,47 @@ def test_paper_dir_option_relocates_the_tables(monkeypatch, tmp_path):
     with pytest.raises(SystemExit) as exc:
         cli.main([*RUN, "--results", str(tmp_path / "r"), "--paper-dir", str(tmp_path / "nowhere")])
     assert exc.value.code == 2
+
+
+def _refused(argv, capsys):
+    """The error line of a command line refused with status 2 (no traceback)."""
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
+    return err
+
+
+def _never(*args, **kw):
+    raise AssertionError("a refused command line must not start any work")
+
+
+def test_run_refuses_a_seed_no_sweep_could_name(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr("curiosity_replay.experiments.cli.run_experiment", _never)
+    argv = [*RUN[:-4], "--seed", "99999999999999", "--profile", "smoke", "--results", str(tmp_path)]
+    err = _refused(argv, capsys)
+    assert "--seed must be an integer in [0, 4294967295]; got 99999999999999; seeds are 32-bit" in err
+    assert not any(tmp_path.iterdir())
+    # The library's own entry points share the one bound (validation.MAX_SEED).
+    with pytest.raises(ValueError, match="seed must be an integer in"):
+        RunSpec("pendulum", "prolonged", "fifo", 2**32)
+    with pytest.raises(ValueError, match="seed must be an integer in"):
+        run_experiment("pendulum", "prolonged", "fifo", 2**32, "smoke", results=tmp_path, progress=False)
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("command", ["run", "sweep"])
+@pytest.mark.parametrize("under", [False, True])
+def test_tensorboard_naming_a_file_is_refused_before_any_run(command, under, monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr("curiosity_replay.experiments.cli.run_experiment", _never)
+    monkeypatch.setattr("curiosity_replay.experiments.cli.make_jobs", _never)
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    results = tmp_path / "results"
+    grid = ["--buffer", "fifo", "--seed", "0"] if command == "run" else ["--buffers", "fifo", "--seeds", "0"]
+    tb = afile / "sub" if under else afile
+    err = _refused([command, "--env", "pendulum", "--setting", "prolonged", "--profile", "smoke", *grid,
+                    "--results", str(results), "--tensorboard", str(tb)], capsys)
+    assert f"--tensorboard {tb}: not a folder" in err and "pass a folder" in err
+    assert not results.exists() and afile.read_text() == "x"

@@ -139,7 +139,7 @@ def test_unknown_names_fail_before_any_work(tmp_path):
 
 def test_float_and_bool_seeds_are_refused_not_truncated(tmp_path):
     for bad in (0.5, 1.9, True, np.float64(2.0)):
-        message = rf"seed must be an integer >= 0; got {re.escape(repr(bad))}"
+        message = rf"seed must be an integer in \[0, 4294967295\]; got {re.escape(repr(bad))}"
         with pytest.raises(ValueError, match=message):
             make_jobs("pendulum", "prolonged", ["fifo"], [0, bad], "smoke", tmp_path)
         with pytest.raises(ValueError, match=message):

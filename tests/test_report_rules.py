@@ -219,3 +219,30 @@ def test_report_covers_every_scale_unless_profiles_are_given():
     assert report.report_profiles("paper", None) == ["quick", "paper"]
     assert report.report_profiles("smoke", None) == ["smoke"]
     assert report.report_profiles("quick", "quick,smoke") == ["quick", "smoke"]
+
+
+def _never(*args, **kw):
+    raise AssertionError("a refused command line must not load any run")
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--profiles", ","], "--profiles ',': give at least one profile (paper, quick, smoke)"),
+    (["--profiles", "quick,quick"], "--profiles 'quick,quick': 'quick' given twice; give each profile once"),
+    (["--profiles", "quick,nope"], "--profiles 'quick,nope': unknown profile 'nope'; allowed: paper, quick, smoke"),
+    (["--profile", "nope"], "--profile: unknown profile 'nope'; allowed: paper, quick, smoke"),
+    (["--out", "{dir}"], "--out {dir}: is a directory; pass a file name, e.g. {dir}/REPRODUCTION.md"),
+    (["--out", "{file}/x.md"], "--out {file}/x.md: its folder cannot be made (a file is in the way); pass a path "
+                               "under a folder"),
+])
+def test_report_refuses_bad_profiles_and_outputs_before_loading_a_run(argv, says, monkeypatch, tmp_path, capsys):
+    # Before: a traceback, a pandas error or an error only after every quick run was evaluated.
+    monkeypatch.setattr(report, "build_report", _never)
+    (tmp_path / "afile").write_text("x")
+    fill = {"dir": str(tmp_path), "file": str(tmp_path / "afile")}
+    out = ["--out", str(tmp_path / "rep.md")] if "--out" not in argv else []
+    with pytest.raises(SystemExit) as exc:
+        report.main([a.format(**fill) for a in argv] + out)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err == f"error: {says.format(**fill)}\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]

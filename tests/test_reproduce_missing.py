@@ -137,3 +137,23 @@ def test_describe_missing_heads_the_list_by_the_runs_state(tmp_path):
     assert "1 grids, no cost estimate" in text["missing"] and "about 0 min" not in text["missing"]  # no cost given
     with pytest.raises(ValueError, match="state must be one of"):
         planning.describe_missing({grid.key: grid}, {}, results=tmp_path, workers=1, state="later")
+
+
+@pytest.mark.parametrize("flag", ["--figures", "--results"])
+@pytest.mark.parametrize("under", [False, True])
+def test_a_file_given_for_a_folder_is_refused_before_any_notebook(flag, under, monkeypatch, tmp_path, capsys):
+    def never(*args, **kw):
+        raise AssertionError("nothing is planned or run when a folder option names a file")
+
+    monkeypatch.setattr(reproduce, "plan_missing", never)
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    bad = afile / "sub" if under else afile
+    folders = {"--figures": str(tmp_path / "figs"), "--results": str(tmp_path / "res"), flag: str(bad)}
+    with pytest.raises(SystemExit) as exc:
+        reproduce_cli.main(["--only", "fig5", "--profile", "smoke", "--no-estimate",
+                            *[x for kv in folders.items() for x in kv]])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {flag} {bad}: not a folder") and err.endswith("; pass a folder\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"] and afile.read_text() == "x"

@@ -54,3 +54,18 @@ def test_the_shipped_pendulum_fifo_runs_give_the_issue_numbers():
     [quick] = sizing.scale_rows(store.load(QUICK_FIFO0)).itertuples()
     assert (quick.scale, quick.window, quick.passes) == (0.3, 6000, False)
     assert {r.run_id for r in sizing.sizing_runs(store)} >= {QUICK_FIFO0, PAPER_FIFO0}
+
+
+def test_a_corrupt_run_or_a_missing_folder_is_one_error_line(tmp_path, capsys):
+    rid = "67b4466e48c58567"
+    (tmp_path / rid).mkdir()
+    (tmp_path / rid / "run.json").write_text("{bad")
+    for folder, says in ((tmp_path, f"{tmp_path / rid / 'run.json'} is not valid JSON"),
+                         (tmp_path / "nowhere", "does not exist")):
+        with pytest.raises(SystemExit) as exc:
+            sizing.main(["--results", str(folder)])
+        assert exc.value.code == 2
+        captured = capsys.readouterr()
+        assert captured.err.startswith("error: ") and says in captured.err and captured.err.count("\n") == 1
+        assert captured.out == "", "nothing is printed before the error"
+    assert (tmp_path / rid / "run.json").read_text() == "{bad"

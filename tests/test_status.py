@@ -242,3 +242,17 @@ def test_a_resumed_run_records_which_process_trained_which_steps(tmp_path, monke
     for bad in ({"from_step": 0}, [{"from_step": 0}], [{**old[0], "to_step": 5_000}], [{**old[0], "cpu": 3}]):
         with pytest.raises(ValueError, match="segments"):
             _segments_from_state(bad, 4_000, 12.5)
+
+
+@pytest.mark.parametrize("command", ["status", "compact"])
+def test_a_results_folder_that_is_missing_or_a_file_is_refused(command, capsys, tmp_path):
+    # compact used to report "0 runs ... 0.00 MB" and succeed on a wrong --results.
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    for root, says in ((tmp_path / "nowhere", "does not exist"), (afile, "exists but is not a directory")):
+        with pytest.raises(SystemExit) as exit_info:
+            main([command, "--results", str(root)])
+        assert exit_info.value.code == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: results folder {root} {says}; pass the --results folder")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"] and afile.read_text() == "x"

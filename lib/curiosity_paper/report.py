@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from curiosity_paper import env_claims, open_problems
-from curiosity_paper.context import DEFAULT_SEEDS, parse_seed_list
+from curiosity_paper.context import DEFAULT_SEEDS, check_profile, parse_seed_list
 from curiosity_paper.labels import buffer_label
 from curiosity_paper.manifest import FIGURES_DIR
 from curiosity_paper.pendulum_claims import (
@@ -43,8 +43,9 @@ from curiosity_paper.verdicts import (
     load_setting,
     phase_table_with_ci,
 )
+from curiosity_replay import paths
 from curiosity_replay.analysis.stats import N_RESAMPLES
-from curiosity_replay.experiments.config import paper_dir
+from curiosity_replay.experiments.config import available_profiles, paper_dir
 from curiosity_replay.experiments.results import atomic_write_bytes, git_commit
 
 PROFILE_NOTES = {
@@ -201,10 +202,41 @@ def build_report(profiles: Sequence[str] | str, seeds: Mapping[str, list[int]] |
 def report_profiles(profile: str, profiles: str | None) -> list[str]:
     """The profiles a report covers: ``profiles`` (comma-separated) when given; else, for a scale of
     :data:`SCALES`, every scale (those without runs are left out when the report is built), so that the
-    report sets the verdicts at each scale side by side; else ``profile`` alone (smoke)."""
-    if profiles:
-        return [p.strip() for p in profiles.split(",") if p.strip()]
-    return list(SCALES) if profile in SCALES else [profile]
+    report sets the verdicts at each scale side by side; else ``profile`` alone (smoke).
+
+    Raises:
+        ValueError: an unknown profile, an empty ``profiles`` list or one naming a profile twice: refused
+            here, before any run is loaded (not after every run of the profiles before it was evaluated).
+    """
+    try:
+        check_profile(profile)
+    except ValueError as err:
+        raise ValueError(f"--profile: {err}") from None
+    if profiles is None:
+        return list(SCALES) if profile in SCALES else [profile]
+    names = [p.strip() for p in profiles.split(",") if p.strip()]
+    if not names:
+        raise ValueError(f"--profiles {profiles!r}: give at least one profile ({', '.join(available_profiles())})")
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise ValueError(f"--profiles {profiles!r}: {name!r} given twice; give each profile once")
+        try:
+            check_profile(name)
+        except ValueError as err:
+            raise ValueError(f"--profiles {profiles!r}: {err}") from None
+    return names
+
+
+def check_out(out: Path) -> None:
+    """Refuse an output path that is a directory or lies under a file, before the report is computed (the
+    write comes last, after every run was loaded)."""
+    if out.is_dir():
+        raise ValueError(f"--out {out}: is a directory; pass a file name, e.g. {out / 'REPRODUCTION.md'}")
+    try:
+        paths.check_folder("--out", out.parent)
+    except ValueError:
+        raise ValueError(f"--out {out}: its folder cannot be made (a file is in the way); pass a path under a "
+                         "folder") from None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -227,12 +259,13 @@ def main(argv: list[str] | None = None) -> int:
         profiles = report_profiles(args.profile, args.profiles)
         seeds = {p: parse_seed_list(args.seeds if args.seeds is not None and (args.profiles or p == args.profile)
                                     else DEFAULT_SEEDS.get(p, "0")) for p in profiles}
+        default = (paper_dir() / "REPRODUCTION.md" if any(p in SCALES for p in profiles)
+                   else FIGURES_DIR / f"REPRODUCTION-{'-'.join(profiles)}.md")
+        out = Path(args.out).expanduser() if args.out else default
+        check_out(out)
         text = build_report(profiles, seeds, args.results, args.shipped)
     except ValueError as err:
         parser.exit(2, f"error: {err}\n")
-    default = (paper_dir() / "REPRODUCTION.md" if any(p in SCALES for p in profiles)
-               else FIGURES_DIR / f"REPRODUCTION-{'-'.join(profiles)}.md")
-    out = Path(args.out) if args.out else default
     atomic_write_bytes(out, text.encode())
     print(f"wrote {out}")
     return 0

@@ -111,6 +111,11 @@ def reproduce(ids: Iterable[str] | None = None, *, profile: str = "quick", seeds
                              else profile_figures_dir(FIGURES_DIR / "executed", profile) if figures is None
                              else None))
     assert batch.executed is not None  # set by _Batch.__post_init__
+    # Output and results paths that are files are refused here, not by a traceback at the first mkdir or by
+    # the first notebook that trains (after the notebooks before it wrote their outputs).
+    paths.check_folder("--figures", batch.figures)
+    paths.check_folder("--figures" if executed is None else "executed", batch.executed)
+    paths.check_folder("--results", batch.results)
     batch.executed.mkdir(parents=True, exist_ok=True)
     out = BatchResult()
     out.trained = missing == "train"

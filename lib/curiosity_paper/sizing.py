@@ -31,6 +31,7 @@ from curiosity_replay import paths
 from curiosity_replay.analysis import metrics
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, StoredRun
+from curiosity_replay.experiments.status import check_results_folder
 from curiosity_replay.tasks.schedules import PROLONGED_SEGMENTS, scale_time
 
 #: The share of the paper's phase-1 FIFO mean that the last fifth of the window must reach.
@@ -181,11 +182,17 @@ def main(argv: list[str] | None = None) -> int:
                              f"and {paths.results_dir()})")
     args = parser.parse_args(argv)
     folders = args.results or [str(paths.shipped_results_dir()), str(paths.results_dir())]
-    runs = [r for folder in folders for r in sizing_runs(ResultsStore(folder))]
-    if not runs:
-        parser.exit(2, f"error: no finished sizing run (setting {SETTING}) in {', '.join(folders)}; train them "
-                       "with `python -m curiosity_paper campaign` (the campaign's first entries)\n")
-    for run in sorted(runs, key=lambda r: (r.meta["env"], r.run_id)):
-        print("\n".join(describe(run)) + "\n")
+    try:
+        for folder in args.results or []:  # a given folder must exist (the defaults may not: nothing trained yet)
+            check_results_folder(folder)
+        runs = [r for folder in folders for r in sizing_runs(ResultsStore(folder))]
+        if not runs:
+            parser.exit(2, f"error: no finished sizing run (setting {SETTING}) in {', '.join(folders)}; train them "
+                           "with `python -m curiosity_paper campaign` (the campaign's first entries)\n")
+        # Described before anything is printed: a corrupt run is one error line, not a traceback after a part.
+        text = ["\n".join(describe(run)) + "\n" for run in sorted(runs, key=lambda r: (r.meta["env"], r.run_id))]
+    except (ValueError, FileNotFoundError) as err:  # CorruptResultsError is a ValueError
+        parser.exit(2, f"error: {err}\n")
+    print("\n".join(text))
     return 0
 

@@ -112,3 +112,17 @@ def resolve(p: str | os.PathLike[str]) -> Path:
     """``p`` itself when absolute, else taken from :func:`base_dir`."""
     path = Path(p).expanduser()
     return path if path.is_absolute() else base_dir() / path
+
+
+def check_folder(flag: str, path: str | os.PathLike[str]) -> Path:
+    """``path`` if it is, or can be made as, a folder: raise ``ValueError`` naming ``flag`` when it, or the
+    nearest of its parents that exists, is not a directory. Commands call it before any work, so that a file
+    given for an output folder is refused up front rather than by a traceback after the first result."""
+    path = Path(path).expanduser()
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                where = "" if p == path else f" ({p} is a file)"
+                raise ValueError(f"{flag} {path}: not a folder{where}; pass a folder")
+            break
+    return path

@@ -27,8 +27,11 @@ from typing import Any, NoReturn
 #: Builds the exception raised for a message (a ``ValueError`` or a subclass of it).
 ErrorFactory = Callable[[str], Exception]
 
-__all__ = ["ErrorFactory", "check_bool", "check_choice", "check_int", "check_real", "check_sequence", "fail",
-           "is_int", "is_real"]
+__all__ = ["MAX_SEED", "ErrorFactory", "check_bool", "check_choice", "check_int", "check_real", "check_seed",
+           "check_sequence", "fail", "is_int", "is_real"]
+
+#: The largest run seed: seeds are 32-bit, the one bound ``run``, ``sweep``, a RunSpec and the campaign share.
+MAX_SEED = 2**32 - 1
 
 
 def fail(name: str, what: str, value: Any, *, hint: str = "", error: ErrorFactory = ValueError) -> NoReturn:
@@ -55,6 +58,11 @@ def check_int(name: str, value: Any, low: int | None = None, high: int | None = 
     if not is_int(value) or (low is not None and int(value) < low) or (high is not None and int(value) > high):
         fail(name, "an integer" + _int_range(low, high), value, hint=hint, error=error)
     return int(value)
+
+
+def check_seed(name: str, value: Any, *, error: ErrorFactory = ValueError) -> int:
+    """``value`` as a run seed: an ``int`` in [0, :data:`MAX_SEED`]."""
+    return check_int(name, value, 0, MAX_SEED, hint="seeds are 32-bit", error=error)
 
 
 def check_real(name: str, value: Any, low: float = -math.inf, high: float = math.inf, *, low_open: bool = False,

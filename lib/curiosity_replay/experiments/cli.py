@@ -23,8 +23,9 @@ from curiosity_replay import paths
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, compact_run
 from curiosity_replay.experiments.runner import run_experiment
-from curiosity_replay.experiments.status import folder_status, format_status
+from curiosity_replay.experiments.status import check_results_folder, folder_status, format_status
 from curiosity_replay.experiments.sweep import make_jobs, parse_buffers, parse_seeds, run_sweep
+from curiosity_replay.validation import check_seed
 
 #: Commands of the layers above the library, named so that a mistyped call says where they went.
 ARTIFACT_COMMANDS = {
@@ -149,8 +150,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.results is None:
             args.results = str(paths.results_dir())
         overrides = _check_overrides(args)
+        if args.tensorboard is not None:  # here, not at the first evaluation (a minute in, a run stub left behind)
+            paths.check_folder("--tensorboard", args.tensorboard)
         if args.command == "run":
             _positive(args.threads, "--threads", parser)
+            check_seed("--seed", args.seed)  # the bound sweep's seed specs have: a run no sweep could name
             stored = run_experiment(args.env, args.setting, args.buffer, args.seed, args.profile,
                                     results=args.results, checkpoint_every=args.checkpoint_every,
                                     overrides=overrides, threads=args.threads, device=args.device,
@@ -185,6 +189,7 @@ def _compact(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``compact``: one line per run (bytes before and after), then the total."""
     store = ResultsStore(args.results or paths.results_dir())
     try:
+        check_results_folder(store.root)  # as status: a missing folder is a wrong --results, not 0 runs
         rids = args.run_ids or [r.run_id for r in store.runs()]
         before = after = 0
         for rid in rids:

@@ -74,7 +74,7 @@ class RunSpec:
     def __post_init__(self) -> None:
         if self.buffer not in BUFFER_NAMES:
             raise ValueError(f"unknown buffer {self.buffer!r}; allowed: {', '.join(BUFFER_NAMES)}")
-        validation.check_int("seed", self.seed, 0)
+        validation.check_seed("seed", self.seed)
 
     def config(self) -> RunConfig:
         return load_config(self.env, self.setting, self.profile, dict(self.overrides) or None)
@@ -662,7 +662,7 @@ def run_experiment(env: str, setting: str, buffer: str, seed: int, profile: str 
     (raise :class:`~curiosity_replay.experiments.results.RunLockedError`).
     ``tensorboard``: also stream the scalars to TensorBoard there (output only: not part of the run id).
     """
-    seed = validation.check_int("seed", seed, 0)  # before the threads are set: refused, not truncated (0.5 -> 0)
+    seed = validation.check_seed("seed", seed)  # before the threads are set: refused, not truncated (0.5 -> 0)
     torch.set_num_threads(threads)
     spec = RunSpec(env, setting, buffer, seed, profile, tuple(sorted((overrides or {}).items())))
     return Experiment(spec, ResultsStore(results), device=device).run(checkpoint_every=checkpoint_every,

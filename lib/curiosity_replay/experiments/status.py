@@ -187,6 +187,19 @@ def run_status(store: ResultsStore, rid: str, clock: Callable[[], float] = time.
                      **fields)
 
 
+def check_results_folder(root: str | os.PathLike[str]) -> None:
+    """Raise ``FileNotFoundError`` unless ``root`` is an existing results folder; the message tells a path
+    that does not exist from one that is a file (a command that reads a folder must not report success on
+    either)."""
+    root = Path(root)
+    if not root.exists():
+        raise FileNotFoundError(f"results folder {root} does not exist; pass the --results folder the runs were "
+                                "started with")
+    if not root.is_dir():
+        raise FileNotFoundError(f"results folder {root} exists but is not a directory; pass the --results folder "
+                                "the runs were started with")
+
+
 def folder_status(root: str | os.PathLike[str],
                   clock: Callable[[], float] = time.time) -> tuple[list[StoredRun], list[RunStatus]]:
     """The finished runs of the results folder ``root`` and the state of each unfinished one.
@@ -199,9 +212,7 @@ def folder_status(root: str | os.PathLike[str],
         CorruptResultsError: a ``run.json`` is unreadable or describes another run.
     """
     store = ResultsStore(root)
-    if not store.root.is_dir():
-        raise FileNotFoundError(f"results folder {store.root} does not exist; pass the --results folder "
-                                "the runs were started with")
+    check_results_folder(store.root)
     finished = store.runs()
     done = {r.run_id for r in finished}
     names = {p.name for p in store.root.iterdir() if p.is_dir()}

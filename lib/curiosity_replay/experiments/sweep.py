@@ -27,12 +27,12 @@ from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, RunLockedError, run_id
 from curiosity_replay.experiments.runner import RunSpec, run_experiment
 from curiosity_replay.experiments.status import HEARTBEAT_S, training_note
-from curiosity_replay.validation import check_choice, check_int
+from curiosity_replay.validation import MAX_SEED, check_choice, check_int, check_seed
 
 EXECUTORS = ("local", "ray")
-#: Bounds of a seed spec: a sweep of more runs than this is a typo (0-100000), and seeds are 32-bit.
+#: Bound of a seed spec: a sweep of more runs than this is a typo (0-100000). The largest seed, MAX_SEED, is
+#: validation's (one bound for run, sweep and RunSpec); it stays importable from here.
 MAX_SEEDS = 10_000
-MAX_SEED = 2**32 - 1
 #: Seconds between two refreshes of the sweep bar's note on the runs in training.
 WATCH_S = HEARTBEAT_S / 2
 
@@ -204,7 +204,7 @@ def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[in
     is refused, not truncated (``int(1.9)`` would make it seed 1, a duplicate that then disappears)."""
     resolve_device(device)  # e.g. cuda without a GPU: one clear error now, not one per worker
     root = str(Path(results).resolve())  # absolute: Ray workers do not share the driver's cwd
-    seeds = [check_int("seed", s, 0, hint="seeds are ints, e.g. [0, 1, 2]") for s in seeds]  # once: may be an iterator
+    seeds = [check_seed("seed", s) for s in seeds]  # once: may be an iterator
     pairs = dict.fromkeys((b, s) for b in buffers for s in seeds)
     jobs = [Job(env, setting, b, s, profile, root, checkpoint_every, tuple(sorted((overrides or {}).items())),
                 device, None if tensorboard is None else str(Path(tensorboard).resolve())) for b, s in pairs]
