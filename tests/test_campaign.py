@@ -227,6 +227,14 @@ def test_the_cli_refuses_a_parked_file_and_ship_ids_of_no_entry(tmp_path, capsys
     assert not (tmp_path / "r").exists()
 
 
+def test_the_cli_refuses_an_address_without_the_ray_executor(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        campaign.main(["--file", str(write(tmp_path, SMOKE_ENTRY)), "--results", str(tmp_path / "r"),
+                       "--address", "auto"])
+    assert "names a Ray cluster, but the executor is 'local'" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
 def test_dry_run_cli_lists_states_and_hours(tmp_path, capsys):
     path = write(tmp_path, SMOKE_ENTRY)
     assert campaign.main(["--file", str(path), "--results", str(tmp_path / "r"), "--dry-run", "--no-probe"]) == 0

@@ -159,6 +159,18 @@ def test_unknown_task_ids_avoid_the_reported_ones_and_refuse_a_clash():
     assert model.replay_buffer.size() == 40
 
 
+def test_a_refused_step_keeps_no_task_id_of_its_other_envs():
+    obs_space, act_space = _space_pair()
+    buf = CuriosityReplayBuffer(100, obs_space, act_space, device="cpu", kind="hrb", n_envs=2)
+    o, a = np.zeros((2, 3), np.float32), np.zeros((2, 1), np.float32)
+    step = [{"task_id": -1, "task_value": 1.2}, {"task_id": -1}]  # env 1's unknown task has no value
+    with pytest.raises(ValueError, match="no 'task_value'"):
+        buf.add(o, o, a, np.zeros(2), np.zeros(2, bool), step)
+    assert buf.size() == 0 and buf.unknown_task_ids == {}  # 1.2 took no id: the step was not stored
+    buf.add(o, o, a, np.zeros(2), np.zeros(2, bool), [{"task_id": 3}, {"task_id": -1, "task_value": 1.6}])
+    assert buf.unknown_task_ids == {1.6: 4}
+
+
 class _UnknownTaskEnv(gym.Wrapper):
     """Pendulum-v1 whose info says "unknown task" (task_id -1) and carries no task value to tell tasks apart."""
 

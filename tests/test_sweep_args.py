@@ -8,6 +8,7 @@ import sys
 import pytest
 
 from curiosity_replay.experiments.sweep import parse_buffers, parse_seeds, run_sweep
+from curiosity_replay.extras import MissingExtraError
 
 
 def test_parse_seeds():
@@ -41,6 +42,26 @@ def test_bad_executor_and_workers():
         run_sweep([], executor="slurm")
     with pytest.raises(ValueError, match="workers must be an integer >= 1; got 0"):
         run_sweep([], workers=0)
+
+
+def test_an_address_without_the_ray_executor_is_refused_not_ignored(monkeypatch):
+    with pytest.raises(ValueError, match="address 'auto' names a Ray cluster, but the executor is 'local'; add "
+                                         "--executor ray"):
+        run_sweep([], address="auto")
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ray" else real(name, *a))
+    with pytest.raises(MissingExtraError, match=r"the ray executor needs ray.*curiosity_replay\[ray\]"):
+        run_sweep([], executor="ray")
+
+
+def test_the_sweep_cli_refuses_an_address_without_ray_before_training(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "curiosity_replay", "sweep", "--env", "pendulum", "--setting",
+                          "prolonged", "--profile", "smoke", "--results", str(tmp_path / "r"), "--address", "auto"],
+                         capture_output=True, text=True)
+    assert out.returncode != 0 and "add --executor ray" in out.stderr and "Traceback" not in out.stderr
+    assert not (tmp_path / "r").exists()
 
 
 def test_cli_reports_a_backwards_seed_range_without_a_traceback():

@@ -52,6 +52,7 @@ from curiosity_replay.experiments.status import run_status
 from curiosity_replay.experiments.sweep import (
     EXECUTORS,
     Job,
+    check_executor,
     job_run_id,
     parse_buffers,
     parse_seeds,
@@ -59,6 +60,7 @@ from curiosity_replay.experiments.sweep import (
     run_sweep,
     worker_pool,
 )
+from curiosity_replay.extras import MissingExtraError
 
 #: The keys an ``[[entry]]`` of the campaign file may hold (``set`` and ``why`` are optional).
 ENTRY_KEYS = ("env", "setting", "profile", "buffers", "seeds", "set", "why")
@@ -376,6 +378,7 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
     starts (:func:`curiosity_paper.parking.unpark`). With ``executor="ray"`` the runs to train go to the
     cluster as one sweep (:func:`curiosity_replay.experiments.sweep.run_sweep`).
     """
+    check_executor(executor, address)
     if executor == "ray":
         runs = [r for r in plan(entries, results, shipped, parked) if r.state in TO_TRAIN][:limit]
         for parked_run in (r for r in runs if r.state == "parked"):
@@ -546,6 +549,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--{name} must be >= 1; got {value}")
     results = Path(args.results or paths.results_dir()).resolve()
     try:
+        check_executor(args.executor, args.address)
         entries = load_campaign(args.file)
         parked = Path(args.parked).resolve() if args.parked else parking.parked_dir()
         if parked.exists() and not parked.is_dir():
@@ -582,7 +586,7 @@ def main(argv: list[str] | None = None) -> int:
                      limit=args.limit, parked=parked, reload=lambda: load_campaign(args.file))
         print(f"{len(done)} runs trained into {results}; ship them with --ship")
         return 0
-    except (ValueError, FileNotFoundError, FileExistsError) as err:
+    except (ValueError, FileNotFoundError, FileExistsError, MissingExtraError) as err:
         parser.exit(2, f"error: {err}\n")
     return 2
 

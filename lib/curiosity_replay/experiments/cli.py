@@ -25,6 +25,7 @@ from curiosity_replay.experiments.results import ResultsStore, compact_run
 from curiosity_replay.experiments.runner import run_experiment
 from curiosity_replay.experiments.status import check_results_folder, folder_status, format_status
 from curiosity_replay.experiments.sweep import make_jobs, parse_buffers, parse_seeds, run_sweep
+from curiosity_replay.extras import MissingExtraError
 from curiosity_replay.validation import check_seed
 
 #: Commands of the layers above the library, named so that a mistyped call says where they went.
@@ -169,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         skipped = sum(1 for s in summaries if s.get("skipped"))
         print(f"{len(summaries)} runs in {args.results}: {len(summaries) - skipped} run now, {skipped} already done")
         return 0
-    except (ValueError, FileNotFoundError) as err:
+    except (ValueError, FileNotFoundError, MissingExtraError) as err:
         parser.exit(2, f"error: {err}\n")
     return 2
 

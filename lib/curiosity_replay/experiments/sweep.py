@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import importlib.util
 import os
 import re
 import sys
@@ -27,6 +28,7 @@ from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, RunLockedError, run_id
 from curiosity_replay.experiments.runner import RunSpec, run_experiment
 from curiosity_replay.experiments.status import HEARTBEAT_S, training_note
+from curiosity_replay.extras import missing_extra
 from curiosity_replay.validation import MAX_SEED, check_choice, check_int, check_seed
 
 EXECUTORS = ("local", "ray")
@@ -228,10 +230,21 @@ def _config_dict(env: str, setting: str, profile: str, overrides: tuple[tuple[st
     return load_config(env, setting, profile, dict(overrides) or None).to_dict()
 
 
+def check_executor(executor: str, address: str | None) -> None:
+    """Refuse, before any work, an unknown executor, an ``address`` without ``executor="ray"`` (it names a Ray
+    cluster, which the local executor would ignore) and the ``ray`` executor without Ray installed."""
+    check_choice("executor", executor, EXECUTORS)
+    if address is not None and executor != "ray":
+        raise ValueError(f"address {address!r} names a Ray cluster, but the executor is {executor!r}; add "
+                         "--executor ray (executor='ray') to send the runs there, or drop --address")
+    if executor == "ray" and importlib.util.find_spec("ray") is None:
+        raise missing_extra("ray", "the ray executor")
+
+
 def run_sweep(jobs: Sequence[Job], workers: int = 2, executor: str = "local", address: str | None = None,
               progress: bool = True) -> list[dict[str, Any]]:
     """Run every job that is not finished yet; return one summary per job (skipped ones included)."""
-    check_choice("executor", executor, EXECUTORS)
+    check_executor(executor, address)
     check_int("workers", workers, 1)
     todo, done = [], []
     for root in dict.fromkeys(job.results for job in jobs):

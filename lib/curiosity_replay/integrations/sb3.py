@@ -370,6 +370,16 @@ class CuriosityReplayBuffer(ReplayBuffer):
             self.unknown_task_ids[value] = tid
         return tid
 
+    def _step_tasks(self, infos: list[dict[str, Any]]) -> list[int]:
+        """The task id of each env's row, before anything is stored: a bad task id stores no row and leaves
+        the ids (:attr:`unknown_task_ids`, the reported ones) as they were before the step."""
+        unknown, reported = dict(self.unknown_task_ids), set(self._reported_task_ids)
+        try:
+            return [self._task(info) for info in infos]
+        except ValueError:
+            self.unknown_task_ids, self._reported_task_ids = unknown, reported
+            raise
+
     def add(self, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray, reward: np.ndarray, done: np.ndarray,
             infos: list[dict[str, Any]]) -> None:
         """Store one vectorised env step: ``n_envs`` transitions, in env order (SB3's argument order).
@@ -379,7 +389,8 @@ class CuriosityReplayBuffer(ReplayBuffer):
 
         Raises:
             ValueError: not one info per env, an unknown task (``task_id`` < 0) without a ``task_value``, or a
-                reported ``task_id`` that an unknown task already holds; no row of the step is stored then.
+                reported ``task_id`` that an unknown task already holds; no row of the step is stored then, and
+                no task id of it is kept.
         """
         n = self.n_envs
         if len(infos) != n:
@@ -391,7 +402,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
         terminated = np.asarray(done, bool).reshape(n)
         if self.handle_timeout_termination:
             terminated = terminated & ~np.array([bool(i.get("TimeLimit.truncated", False)) for i in infos])
-        tasks = [self._task(info) for info in infos]  # before anything is stored: a bad task id stores no row
+        tasks = self._step_tasks(infos)
         # One batch of n rows through the nets instead of n single rows (curiosity_batch_score).
         scores = self.ensemble.score(o, act, rew, o2) if self.ensemble is not None and self.curiosity_batch_score \
             and n > 1 else None
