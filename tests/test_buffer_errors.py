@@ -155,3 +155,47 @@ def assert_same_state(a, b):
         np.testing.assert_array_equal(a, b)
     else:
         assert a == b
+
+
+@pytest.mark.parametrize("name", ["hcb", "hcb_ts"])
+def test_negative_curiosity_is_refused_where_it_is_the_key(name):
+    # Accepted, it became a key that load_state_dict refuses: the buffer's checkpoints could not be loaded.
+    buf = build(name)
+    push_stream(buf, 0, 150, curiosity=random_curiosity)
+    before = copy.deepcopy(buf.state_dict())
+    with pytest.raises(ValueError, match=rf"curiosity must be >= 0 for buffer '{name}'.*got -0\.5"):
+        buf.add(**GOOD, task=0, step=150, curiosity=-0.5)
+    with pytest.raises(ValueError, match=rf"curiosity must be >= 0 for buffer '{name}'.*got -2\.0"):
+        buf.add(np.zeros((3, 3)), np.zeros((3, 2)), np.zeros(3), np.zeros((3, 3)), np.zeros(3, bool), task=0,
+                step=np.arange(150, 153), curiosity=np.array([1.0, -2.0, 0.0]))
+    assert_same_state(before, buf.state_dict())
+    buf.add(**GOOD, task=0, step=150, curiosity=0.0)  # zero is a curiosity
+    fresh = build(name)
+    fresh.load_state_dict(buf.state_dict())
+    assert len(fresh) == len(buf)
+
+
+def test_negative_curiosity_still_feeds_the_detector_of_hrbts():
+    # hrbts keys by uniform draws; its detector counts negative values (algos/detector.py), and its state loads.
+    buf = build("hrbts")
+    push_stream(buf, 0, 150, curiosity=lambda idx: -random_curiosity(idx))
+    build("hrbts").load_state_dict(buf.state_dict())
+
+
+@pytest.mark.parametrize(
+    "slots, match",
+    [
+        (np.array([1.7]), r"slots must be a 1-d array of integer storage slots .*got dtype float64"),
+        (np.array([[1]]), r"got dtype int64, shape \(1, 1\)"),
+        (np.array([-1]), r"slots must lie in \[0, 100\), the storage slots; got \[-1\]"),
+        ([3, 100], r"got \[100\]"),
+    ],
+)
+def test_sample_info_refuses_slots_it_would_cast_or_wrap(slots, match):
+    buf = build("fifo")
+    push_stream(buf, 0, 100)  # full: before, slot -1 was read as the last slot and 1.7 as slot 1
+    with pytest.raises(ValueError, match=match):
+        buf.sample_info(slots)
+    assert buf.sample_info([]).slot.shape == (0,)
+    batch, info = buf.sample(8, with_info=True)
+    np.testing.assert_array_equal(buf.sample_info(info.slot).step, info.step)

@@ -479,3 +479,31 @@ def test_bad_set_task_arguments_raise_and_leave_the_task_unchanged() -> None:
     assert env.task_value == 1.4 and env.unwrapped.l == 1.4 and env.task_id == 1
     with pytest.raises(ValueError, match="seed"):
         make_env("pendulum", 1.0, seed=-1)
+
+
+@pytest.mark.parametrize("seed", [True, 1.5, -1, "1"])
+def test_bad_reset_seed_is_refused_and_changes_nothing(seed: object) -> None:
+    # Gymnasium took True as seed 1; a drifting Meta-World id reseeded its streams with int(1.5) = 1.
+    env, ref = make_env("pendulum", 1.4, seed=0), make_env("pendulum", 1.4, seed=0)
+    with pytest.raises(ValueError, match=r"reset seed must be an integer >= 0; got .*or None to continue"):
+        env.reset(seed=seed)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(env.reset()[0], ref.reset()[0])  # the construction seed still applies
+
+
+def test_numpy_int_reset_seed_is_the_same_seed() -> None:
+    env = make_env("pendulum", 1.4)
+    np.testing.assert_array_equal(env.reset(seed=np.int64(7))[0], env.reset(seed=7)[0])
+
+
+@pytest.mark.parametrize("action", [np.zeros(3), np.zeros((1, 1)), np.float32(0.5), [0.5, 0.1]])
+def test_pendulum_refuses_an_action_of_another_shape(action: object) -> None:
+    # Pendulum-v1 used the first entry of a longer action, and broadcast a (1, 1) one into a (3, 1) state.
+    env, ref = make_env("pendulum", 1.4, seed=0), make_env("pendulum", 1.4, seed=0)
+    env.reset(), ref.reset()
+    with pytest.raises(ValueError, match=r"pendulum: action must have the action space's shape \(1,\); got shape"):
+        env.step(action)
+    assert env.elapsed_steps == 0
+    same = np.array([0.3], np.float32)
+    for got, want in zip(env.step(same), ref.step(same)):
+        np.testing.assert_array_equal(got, want)
+    env.step([0.3])  # a list of the right shape is an action as before

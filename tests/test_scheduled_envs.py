@@ -108,3 +108,24 @@ def test_float_change_points_and_total_steps_are_refused_not_truncated():
     from_numpy = ExplicitSchedule("pendulum", np.array([0, 400]), (1.0, 1.8), np.int64(800))
     assert from_numpy.change_points == (0, 400) and from_numpy.total_steps == 800
     assert {type(c) for c in (*from_numpy.change_points, from_numpy.total_steps)} == {int}
+
+
+@pytest.mark.parametrize("step", [-1, 10, 2.5, True])
+def test_explicit_schedule_refuses_steps_outside_it(step):
+    # Before, step -1 gave the last segment's value, 10 (= T) and 2.5 an answer as if in range.
+    schedule = ExplicitSchedule("pendulum", (0, 5), (1.0, 1.8), 10)
+    for query in (schedule.value, schedule.task_id):
+        with pytest.raises(ValueError, match=r"step must be an integer in \[0, 9\]; got .*total_steps = 10"):
+            query(step)
+    assert (schedule.value(np.int64(4)), schedule.value(5), schedule.task_id(9)) == (1.0, 1.8, 2)
+
+
+@pytest.mark.parametrize("seed", [True, 1.5])
+def test_scheduled_reset_refuses_a_bad_seed_before_restarting_the_stream(seed):
+    env = ScheduledEnv("pendulum", "prolonged", change_points=(0, 5), values=(1.0, 1.8), total_steps=20)
+    env.reset(seed=0)
+    for _ in range(7):
+        env.step(env.action_space.sample())
+    with pytest.raises(ValueError, match=r"reset seed must be an integer >= 0"):
+        env.reset(seed=seed)
+    assert env.schedule_step == 7 and env.unwrapped.l == 1.8

@@ -273,6 +273,30 @@ def test_a_bad_state_is_refused_and_leaves_the_detector_unchanged() -> None:
     assert "LogShiftDetector(arl=1e+10" in repr(target)
 
 
+def test_a_non_bool_record_trace_is_refused_and_leaves_the_detector_unchanged() -> None:
+    # "no" is truthy: a check by bool() alone would take it for record_trace=True.
+    rng = np.random.default_rng(0)
+    src = LogShiftDetector(record_trace=True)
+    for v in curiosity(rng, [(60, 0.1)]).tolist():
+        src.update(v)
+    target = LogShiftDetector(record_trace=True)
+    target.update(0.5)
+    before = target.state_dict()
+    for flag in ("no", 1, None):
+        with pytest.raises(ValueError, match="record_trace"):
+            target.load_state_dict({**src.state_dict(), "record_trace": flag})
+        after = target.state_dict()
+        assert target.n_seen == 1 and after.keys() == before.keys(), flag
+        for key, value in before.items():
+            if key == "trace":
+                for col in TRACE_KEYS:
+                    np.testing.assert_array_equal(after[key][col], value[col])
+            else:
+                np.testing.assert_array_equal(after[key], value, err_msg=key)
+    target.load_state_dict({**src.state_dict(), "record_trace": np.bool_(True)})  # a numpy bool is a bool
+    assert target.n_seen == 60
+
+
 # ---------------------------------------------------------------------------------------------------
 # the option of HRBTS and of the config
 

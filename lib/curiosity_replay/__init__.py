@@ -5,7 +5,8 @@ The library, room by room (each imports only the rooms above it in this list):
 * ``curiosity_replay.paths``, ``curiosity_replay.statecheck``: where the project's files are; the checks
   every module shares;
 * ``curiosity_replay.algos``: the replay buffers (FIFO, HRB, MTR, HRBTS, HCB and variants), the SNR
-  task-boundary detector, the curiosity ensemble and SAC;
+  task-boundary detector and the scale-free log-shift one (their base ``StreamDetector``), the curiosity
+  ensemble and SAC;
 * ``curiosity_replay.tasks``: the paper's schedules and the drifting environments (Gymnasium ids);
 * ``curiosity_replay.experiments``: configuration from the Appendix B tables, resumable runs, sweeps, the
   results store, where a folder's runs stand and the command line (``python -m curiosity_replay
@@ -25,6 +26,8 @@ from curiosity_replay.algos.buffers import BUFFER_NAMES, PAPER_BUFFERS, Batch, R
 from curiosity_replay.algos.curiosity import CuriosityEnsemble
 from curiosity_replay.algos.detector import SNRDetector, detect
 from curiosity_replay.algos.sac import SAC, SACConfig
+from curiosity_replay.algos.shift_detector import LogShiftDetector, detect_log_shift
+from curiosity_replay.algos.stream_detector import StreamDetector
 from curiosity_replay.experiments.config import RunConfig, load_config
 from curiosity_replay.extras import explain
 from curiosity_replay.tasks.envs import SCHEDULED_IDS, make_env
@@ -57,7 +60,8 @@ def __getattr__(name: str) -> Any:
 
 __all__ = [
     "BUFFER_NAMES", "PAPER_BUFFERS", "Batch", "ReplayBuffer", "make_buffer",
-    "CuriosityEnsemble", "SNRDetector", "detect", "SAC", "SACConfig",
+    "CuriosityEnsemble", "SNRDetector", "detect", "LogShiftDetector", "detect_log_shift", "StreamDetector",
+    "SAC", "SACConfig",
     "RunConfig", "load_config", "ResultsStore", "run_experiment", "make_jobs", "run_sweep",
     "folder_status",
     "SCHEDULED_IDS", "ScheduledEnv", "make_env", "Schedule", "make_schedule",

@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.trace_columns import TraceColumns
+from curiosity_replay.algos.stream_detector import StreamDetector
 from curiosity_replay.validation import check_int, check_real
 
 __all__ = [
@@ -65,7 +65,9 @@ __all__ = [
 #: δ in snr = μ / (σ + δ) (SPEC §3.7).
 DELTA: float = 1e-10
 
-#: Columns of a detector trace (SPEC §5.1 item 4; the series of paper Fig. 2).
+#: Columns of a detector trace (SPEC §5.1 item 4; the series of paper Fig. 2), one row per value:
+#: ``index`` (int64), ``value``, ``mean``, ``std``, ``snr`` (float64; NaN while the window fills),
+#: ``candidate`` (bool), ``quiet_count`` (int64, K after the update) and ``boundary`` (bool).
 TRACE_KEYS: tuple[str, ...] = (
     "index",
     "value",
@@ -123,7 +125,7 @@ def _check_params(n: Any, k: Any, m: Any) -> tuple[int, int, float]:
             check_real("m (SNR factor)", m, 0.0, low_open=True))
 
 
-class SNRDetector:
+class SNRDetector(StreamDetector):
     """Streaming SNR task-change detector (paper Eq. 1-4 as run by the authors' code; SPEC §3.7).
 
     ``update`` costs O(1) amortised and works on plain Python floats: the ring is a Python list, the
@@ -136,7 +138,7 @@ class SNRDetector:
         n: window length, integer >= 1.
         k: quiet-count threshold, integer >= 0; a candidate fires when the quiet count K > k.
         m: SNR factor, finite and > 0; for μ > 0 a value is a candidate iff σ + δ > 1/m.
-        record_trace: record one trace row per value (see :meth:`trace`).
+        record_trace: record one trace row per value (see :meth:`~StreamDetector.trace`).
 
     Raises:
         ValueError: if a parameter is out of range (the message names it).
@@ -152,7 +154,6 @@ class SNRDetector:
 
     __slots__ = (
         "_K",
-        "_boundaries",
         "_k",
         "_last_cand",
         "_last_mean",
@@ -166,28 +167,24 @@ class SNRDetector:
         "_nzero",
         "_pos",
         "_since",
-        "_t",
-        "_tr",
         "_window",
     )
 
     def __init__(self, n: int, k: int, m: float, *, record_trace: bool = False) -> None:
         self._n, self._k, self._m = _check_params(n, k, m)
+        super().__init__(_TRACE_DTYPES, record_trace)  # _t (values received), _boundaries, _tr
         self._window: list[float] = [0.0] * self._n
         self._pos = 0  # ring slot of the oldest value once the window is full
-        self._t = 0  # number of values received
         self._mu = 0.0
         self._m2 = 0.0
         self._since = 0  # sliding updates since the last exact recompute
         self._nzero = 0  # zeros currently in the window
         self._nneg = 0  # negative values currently in the window
         self._K = 0
-        self._boundaries: list[int] = []
         self._last_mean = _NAN
         self._last_std = _NAN
         self._last_snr = _NAN
         self._last_cand = False
-        self._tr = TraceColumns(_TRACE_DTYPES) if record_trace else None
 
     # ------------------------------------------------------------------ parameters and latest stats
 
@@ -205,11 +202,6 @@ class SNRDetector:
     def m(self) -> float:
         """SNR factor; the equivalent std threshold is 1/m."""
         return self._m
-
-    @property
-    def record_trace(self) -> bool:
-        """Whether a per-value trace is recorded."""
-        return self._tr is not None
 
     @property
     def mean(self) -> float:
@@ -235,16 +227,6 @@ class SNRDetector:
     def quiet_count(self) -> int:
         """K after the latest update: tested non-candidate values since the last candidate (Eq. 3)."""
         return self._K
-
-    @property
-    def n_seen(self) -> int:
-        """Number of values received so far."""
-        return self._t
-
-    @property
-    def boundaries(self) -> list[int]:
-        """0-based indices of the values at which a boundary fired (a copy)."""
-        return list(self._boundaries)
 
     # ------------------------------------------------------------------ hot path
 
@@ -358,26 +340,6 @@ class SNRDetector:
                 return 0.0, m2
         return mu, m2
 
-    # ------------------------------------------------------------------ trace
-
-    def trace(self) -> dict[str, np.ndarray]:
-        """The recorded per-value trace (the series of paper Fig. 2; SPEC §5.1 item 4).
-
-        Returns:
-            Copies of the columns of :data:`TRACE_KEYS`: ``index`` (int64), ``value``, ``mean``,
-            ``std``, ``snr`` (float64; NaN while the window fills), ``candidate`` (bool),
-            ``quiet_count`` (int64, K after the update) and ``boundary`` (bool).
-
-        Raises:
-            RuntimeError: if the detector was built with ``record_trace=False``.
-
-        Shape:
-            every column: (n_seen,)
-        """
-        if self._tr is None:
-            raise RuntimeError("trace() needs SNRDetector(..., record_trace=True)")
-        return self._tr.columns()
-
     # ------------------------------------------------------------------ checkpointing
 
     def state_dict(self) -> dict[str, Any]:
@@ -425,22 +387,14 @@ class SNRDetector:
         Raises:
             ValueError: naming the entry and what was expected.
         """
-        if not isinstance(state, dict):
-            raise ValueError(f"state must be a dict produced by SNRDetector.state_dict(); got {type(state).__name__}")
-        missing = [name for name in _STATE_KEYS if name not in state]
-        if missing:
-            raise ValueError(f"state is missing the entries {missing}")
+        self._check_state_keys(state, _STATE_KEYS)
         params = (sc.check_int("n", state["n"], 1), sc.check_int("k", state["k"], 0), sc.check_real("m", state["m"]))
         if params != (self._n, self._k, self._m):
             raise ValueError(
                 f"state parameters (n, k, m) = ({state['n']}, {state['k']}, {state['m']}) differ from "
                 f"this detector's ({self._n}, {self._k}, {self._m})"
             )
-        if not isinstance(state["record_trace"], (bool, np.bool_)) or bool(state["record_trace"]) != self.record_trace:
-            raise ValueError(
-                f"state record_trace={state['record_trace']!r} differs from this detector's "
-                f"record_trace={self.record_trace!r}"
-            )
+        self._check_record_trace(state)
         window = state["window"]
         window = np.asarray(window, np.float64) if isinstance(window, list) else window
         window = sc.check_array("window", window, "f", None, finite=True).astype(np.float64)
@@ -459,12 +413,7 @@ class SNRDetector:
         if not isinstance(state["last_candidate"], (bool, np.bool_)):
             raise ValueError(f"state entry 'last_candidate' must be a bool; got {state['last_candidate']!r}")
         out["last_candidate"] = bool(state["last_candidate"])
-        bounds = state["boundaries"]
-        if isinstance(bounds, list):
-            bounds = np.asarray(bounds, dtype=np.int64)
-        out["boundaries"] = sc.check_array("boundaries", bounds, "iu", (None,), lo=0, hi=max(t - 1, 0)) \
-            .astype(np.int64)
-        out["trace"] = self._tr.check(state.get("trace"), t) if self._tr is not None else None
+        out.update(self._check_history(state, t))  # boundaries and trace
         return out
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -482,24 +431,19 @@ class SNRDetector:
             state["window"]: (n,); state["trace"][key]: (state["t"],)
         """
         parsed = self.check_state(state)
-        window, boundaries, trace = parsed["window"], parsed["boundaries"], parsed["trace"]
-        t, pos = parsed["t"], parsed["pos"]
-        self._window = [float(v) for v in window]
-        self._pos = pos
-        self._t = t
+        self._window = [float(v) for v in parsed["window"]]
+        self._pos = parsed["pos"]
         self._mu = parsed["mu"]
         self._m2 = parsed["m2"]
         self._since = parsed["since"]
         self._nzero = parsed["nzero"]
         self._nneg = parsed["nneg"]
         self._K = parsed["K"]
-        self._boundaries = [int(b) for b in boundaries]
         self._last_mean = parsed["last_mean"]
         self._last_std = parsed["last_std"]
         self._last_snr = parsed["last_snr"]
         self._last_cand = parsed["last_candidate"]
-        if self._tr is not None:
-            self._tr.load(trace)
+        self._load_history(parsed)  # t, boundaries and trace
 
     def __repr__(self) -> str:
         return (

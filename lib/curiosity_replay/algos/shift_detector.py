@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.trace_columns import TraceColumns
+from curiosity_replay.algos.stream_detector import StreamDetector
 from curiosity_replay.validation import check_real
 
 __all__ = [
@@ -96,7 +96,10 @@ WARMUP: int = 2
 #: The default (and recommended) nominal in-control average run length, in values.
 DEFAULT_ARL: float = 1e10
 
-#: Columns of a trace (one row per value; the block columns are NaN except on a block's last value).
+#: Columns of a trace, one row per value: ``index`` (int64), ``value`` (float64), the block columns
+#: ``block_median`` (the block's median log-value), ``baseline`` (μ̂ before the block), ``scale`` (σ̂ before
+#: the block) and ``z`` (NaN while the baseline (re)starts), all four float64 and NaN except on a block's last
+#: value, ``run`` (int64, consecutive exceeding blocks after the value) and ``boundary`` (bool).
 TRACE_KEYS: tuple[str, ...] = ("index", "value", "block_median", "baseline", "scale", "z", "run", "boundary")
 
 _TRACE_DTYPES: dict[str, type[np.generic]] = {
@@ -139,16 +142,18 @@ def threshold(arl: float) -> float:
     return -NormalDist().inv_cdf(p)
 
 
-class LogShiftDetector:
+class LogShiftDetector(StreamDetector):
     """Streaming scale-free task-change detector (module docstring: reasoning and literature).
 
     ``update`` costs O(1) per value plus one sort of BLOCK values at the end of each block, in plain Python
     floats. The interface is :class:`~curiosity_replay.algos.detector.SNRDetector`'s: ``update``,
-    ``boundaries``, ``n_seen``, ``trace``, ``state_dict`` / ``check_state`` / ``load_state_dict``.
+    ``boundaries``, ``n_seen``, ``trace`` (those three from their common base
+    :class:`~curiosity_replay.algos.stream_detector.StreamDetector`), ``state_dict`` / ``check_state`` /
+    ``load_state_dict``.
 
     Args:
         arl: the nominal in-control average run length in values (the one setting; > 6·BLOCK).
-        record_trace: record one trace row per value (see :meth:`trace`).
+        record_trace: record one trace row per value (see :meth:`~StreamDetector.trace`).
 
     Raises:
         ValueError: if ``arl`` is out of range.
@@ -161,21 +166,18 @@ class LogShiftDetector:
         >>> fired = det.update(0.003)  # False until WARMUP + RUN blocks have been seen
     """
 
-    __slots__ = ("_arl", "_block", "_boundaries", "_c", "_last_z", "_mu", "_run", "_sd", "_t",
-                 "_tr", "_warm")
+    __slots__ = ("_arl", "_block", "_c", "_last_z", "_mu", "_run", "_sd", "_warm")
 
     def __init__(self, arl: float = DEFAULT_ARL, *, record_trace: bool = False) -> None:
         self._arl = _check_arl(arl)
         self._c = threshold(self._arl)
-        self._t = 0  # values received
+        super().__init__(_TRACE_DTYPES, record_trace)  # _t (values received), _boundaries, _tr
         self._block: list[float] = []  # log-values of the unfinished block
         self._mu = _NAN  # baseline location (log units)
         self._sd = _NAN  # baseline scale of a block median (log units); NaN until the first block ends
         self._warm = 0  # blocks absorbed by the current (re)start of the baseline, 0 … WARMUP
         self._run = 0  # consecutive exceeding blocks so far, 0 … RUN - 1
         self._last_z = _NAN
-        self._boundaries: list[int] = []
-        self._tr = TraceColumns(_TRACE_DTYPES) if record_trace else None
 
     # ------------------------------------------------------------------ parameters and latest stats
 
@@ -188,11 +190,6 @@ class LogShiftDetector:
     def threshold(self) -> float:
         """c, the z threshold of an exceeding block (:func:`threshold` of :attr:`arl`)."""
         return self._c
-
-    @property
-    def record_trace(self) -> bool:
-        """Whether a per-value trace is recorded."""
-        return self._tr is not None
 
     @property
     def baseline(self) -> float:
@@ -208,16 +205,6 @@ class LogShiftDetector:
     def z(self) -> float:
         """z of the latest tested block; NaN before the first test."""
         return self._last_z
-
-    @property
-    def n_seen(self) -> int:
-        """Number of values received so far."""
-        return self._t
-
-    @property
-    def boundaries(self) -> list[int]:
-        """0-based indices of the values at which a boundary fired (a copy)."""
-        return list(self._boundaries)
 
     # ------------------------------------------------------------------ hot path
 
@@ -269,28 +256,6 @@ class LogShiftDetector:
             self._tr.append(idx, x, med, mu0, sd0, z, self._run, fire)
         return fire
 
-    # ------------------------------------------------------------------ trace
-
-    def trace(self) -> dict[str, np.ndarray]:
-        """The recorded per-value trace.
-
-        Returns:
-            Copies of the columns of :data:`TRACE_KEYS`: ``index`` (int64), ``value`` (float64),
-            ``block_median`` (the block's median log-value), ``baseline`` (μ̂ before the block),
-            ``scale`` (σ̂ before the block), ``z`` (NaN while the baseline (re)starts) on a block's last
-            value and NaN elsewhere, ``run`` (int64, consecutive exceeding blocks after the value) and
-            ``boundary`` (bool).
-
-        Raises:
-            RuntimeError: if the detector was built with ``record_trace=False``.
-
-        Shape:
-            every column: (n_seen,)
-        """
-        if self._tr is None:
-            raise RuntimeError("trace() needs LogShiftDetector(..., record_trace=True)")
-        return self._tr.columns()
-
     # ------------------------------------------------------------------ checkpointing
 
     def state_dict(self) -> dict[str, Any]:
@@ -325,18 +290,11 @@ class LogShiftDetector:
         Raises:
             ValueError: naming the entry and what was expected.
         """
-        if not isinstance(state, dict):
-            raise ValueError("state must be a dict produced by LogShiftDetector.state_dict(); "
-                             f"got {type(state).__name__}")
-        missing = [name for name in _STATE_KEYS if name not in state]
-        if missing:
-            raise ValueError(f"state is missing the entries {missing}")
+        self._check_state_keys(state, _STATE_KEYS)
         arl = sc.check_real("arl", state["arl"])
         if arl != self._arl:
             raise ValueError(f"state arl = {arl} differs from this detector's {self._arl}")
-        if bool(state["record_trace"]) != self.record_trace:
-            raise ValueError(f"state record_trace = {state['record_trace']!r} differs from this detector's "
-                             f"{self.record_trace}")
+        self._check_record_trace(state)  # a bool equal to this detector's
         out: dict[str, Any] = {"t": sc.check_int("t", state["t"], 0)}
         t = out["t"]
         out["block"] = sc.check_array("block", state["block"], "f", (t % BLOCK,), finite=True).astype(np.float64)
@@ -354,12 +312,7 @@ class LogShiftDetector:
         if out["run"] and out["warm"] < WARMUP:
             raise ValueError("state entry 'run' must be 0 while the baseline (re)starts (warm < WARMUP)")
         out["last_z"] = sc.check_real("last_z", state["last_z"], finite=False)
-        bounds = state["boundaries"]
-        if isinstance(bounds, list):
-            bounds = np.asarray(bounds, dtype=np.int64)
-        out["boundaries"] = sc.check_array("boundaries", bounds, "iu", (None,), lo=0, hi=max(t - 1, 0)) \
-            .astype(np.int64)
-        out["trace"] = self._tr.check(state.get("trace"), t) if self._tr is not None else None
+        out.update(self._check_history(state, t))  # boundaries and trace
         return out
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -369,16 +322,13 @@ class LogShiftDetector:
             ValueError: if the state does not pass :meth:`check_state`; the detector is then unchanged.
         """
         parsed = self.check_state(state)
-        self._t = parsed["t"]
         self._block = [float(v) for v in parsed["block"]]
         self._mu = parsed["mu"]
         self._sd = parsed["sd"]
         self._warm = parsed["warm"]
         self._run = parsed["run"]
         self._last_z = parsed["last_z"]
-        self._boundaries = [int(b) for b in parsed["boundaries"]]
-        if self._tr is not None:
-            self._tr.load(parsed["trace"])
+        self._load_history(parsed)  # t, boundaries and trace
 
     def __repr__(self) -> str:
         return (f"LogShiftDetector(arl={self._arl:g}, record_trace={self.record_trace}; n_seen={self._t}, "

@@ -72,6 +72,7 @@ __all__ = [
     "SCHEDULED_IDS",
     "TEST_VALUE_RTOL",
     "check_env_name",
+    "check_reset_seed",
     "check_task_value",
     "gear_coefficients",
     "make_env",
@@ -128,6 +129,15 @@ def check_env_name(name: str) -> str:
 
 def _check_seed(seed: int | None) -> int | None:
     return None if seed is None else check_int("seed", seed, 0, hint="or None for an unseeded first reset")
+
+
+def check_reset_seed(seed: Any) -> int | None:
+    """The ``seed`` of a ``reset()`` as an ``int`` >= 0 (numpy ints pass) or None.
+
+    Refused, not passed on: Gymnasium would take ``True`` as seed 1, and Meta-World (which ignores
+    ``reset(seed=...)``) would have its streams reseeded with ``int(1.5)`` = 1 by a drifting id.
+    """
+    return None if seed is None else check_int("reset seed", seed, 0, hint="or None to continue the random stream")
 
 
 def _check_positive(name: str, what: str, value: Any) -> float:
@@ -258,6 +268,9 @@ class NonStationaryEnv(gym.Wrapper):
         self._needs_reset = True
         self._ended_by = "no reset() yet"
         self._elapsed_steps = 0
+        #: what ``step`` accepts (Pendulum would silently use the first entry of a longer action, or
+        #: broadcast a (1, 1) one into its state)
+        self._action_shape = self.action_space.shape
         if self._seed is not None:
             self.action_space.seed(self._seed)
 
@@ -414,7 +427,11 @@ class NonStationaryEnv(gym.Wrapper):
 
         Returns:
             ``(obs, info)`` with ``info["task_id"]`` and ``info["task_value"]`` added.
+
+        Raises:
+            ValueError: a ``seed`` that is not an int >= 0 (a bool or a float is refused); nothing changes.
         """
+        seed = check_reset_seed(seed)
         self._before_reset()
         obs, info = self.env.reset(seed=self._reset_seed(seed), options=options)
         self._needs_reset = False
@@ -431,12 +448,16 @@ class NonStationaryEnv(gym.Wrapper):
         Raises:
             RuntimeError: if no episode is running: ``reset()`` was never called, or the last step
                 returned ``terminated`` or ``truncated`` (SPEC §4.3: always reset after truncation).
+            ValueError: an action whose shape is not the action space's; nothing is stepped.
         """
         if self._needs_reset:
             raise RuntimeError(
                 f"{self.name}: step() called with no running episode ({self._ended_by}); "
                 "call reset() first (SPEC §4.3: always reset after truncation or termination)"
             )
+        if getattr(action, "shape", None) != self._action_shape and np.shape(action) != self._action_shape:
+            raise ValueError(f"{self.name}: action must have the action space's shape {self._action_shape}; got "
+                             f"shape {np.shape(action)} (one action per step, no batch dimension)")
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._elapsed_steps += 1
         if terminated or truncated:

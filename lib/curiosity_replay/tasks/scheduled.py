@@ -11,6 +11,7 @@ a stream.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Mapping
 from typing import Any, SupportsFloat
@@ -24,6 +25,7 @@ from curiosity_replay.tasks.envs import (
     TEST_VALUE_RTOL,
     NonStationaryMetaWorld,
     check_env_name,
+    check_reset_seed,
     check_task_value,
     make_env,
     metaworld_task_seed,
@@ -142,13 +144,27 @@ class ExplicitSchedule:
         """Task id of every segment, aligned with :attr:`change_points`."""
         return self._tasks
 
-    def _segment(self, step: int) -> int:
-        return int(np.searchsorted(self.change_points, step, side="right")) - 1
+    def _segment(self, step: Any) -> int:
+        # Checked as the paper schedules check it: a negative step would otherwise index the last segment, and
+        # one at or past T (or a float) would be answered as if it were in range.
+        s = check_int("step", step, 0, self.total_steps - 1,
+                      hint=f"an env step of the explicit schedule, 0 <= step < total_steps = {self.total_steps}")
+        return bisect.bisect_right(self.change_points, s) - 1
 
     def value(self, step: int) -> Any:
+        """The task value in force at env step ``step``.
+
+        Raises:
+            ValueError: step is not an int in [0, total_steps).
+        """
         return self.values[self._segment(step)]
 
     def task_id(self, step: int) -> int:
+        """The hidden task id at env step ``step``.
+
+        Raises:
+            ValueError: step is not an int in [0, total_steps).
+        """
         return self._tasks[self._segment(step)]
 
 
@@ -249,11 +265,16 @@ class ScheduledEnv(gym.Wrapper):
         """Start an episode; a ``seed`` also restarts the stream at :attr:`start_step` (Gymnasium: a seeded reset
         fixes everything that follows), a reset without one continues it (what SB3 and the runner do between
         episodes).
+
+        Raises:
+            ValueError: a ``seed`` that is not an int >= 0 (a bool or a float is refused, not truncated);
+                neither the stream nor the env changes.
         """
+        seed = check_reset_seed(seed)
         if seed is not None:
             self._t = self._start
             if self.env_name == "metaworld":
-                self._reseed_metaworld(int(seed))
+                self._reseed_metaworld(seed)
         self._apply()
         obs, info = self.env.reset(seed=seed, options=options)
         info["schedule_step"] = self._t

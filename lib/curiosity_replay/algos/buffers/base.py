@@ -82,6 +82,9 @@ class ReplayBuffer:
     needs_curiosity: ClassVar[bool] = False
     #: whether the buffer places task boundaries (the task-separated buffers); the others report none.
     places_boundaries: ClassVar[bool] = False
+    #: whether curiosity is the reservoir key (hcb, hcb_ts): ``add`` then refuses a negative one, as a checkpoint
+    #: of such a buffer does (a curiosity is a mean of squared errors, SPEC §3.5).
+    keys_by_curiosity: ClassVar[bool] = False
 
     def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, n_slots: int | None = None) -> None:
         self._capacity = check_int("capacity", capacity, 1)
@@ -129,8 +132,8 @@ class ReplayBuffer:
         per-transition curiosity (SPEC §3.5), required by the curiosity-driven buffers.
 
         Raises:
-            ValueError: a field with the wrong shape, dtype or a non-finite value, or missing curiosity.
-                Nothing is stored when it raises.
+            ValueError: a field with the wrong shape, dtype or a non-finite value, missing curiosity, or a
+                negative one where curiosity is the key (hcb, hcb_ts). Nothing is stored when it raises.
         """
         if self.needs_curiosity and curiosity is None:
             raise ValueError(
@@ -138,11 +141,25 @@ class ReplayBuffer:
                 "value> to add() (buffers that need none: 'fifo', 'hrb', 'mtr', 'oracle')"
             )
         if np.ndim(obs) == 1:  # one transition: the per-env-step hot path
-            self._add_row(make_row(self.obs_dim, self.act_dim, obs, action, reward, next_obs, terminated,
-                                   task, step, curiosity, param))
+            row = make_row(self.obs_dim, self.act_dim, obs, action, reward, next_obs, terminated, task, step,
+                           curiosity, param)
+            if self.keys_by_curiosity and row[1] < 0.0:
+                self._refuse_negative_curiosity(row[1])
+            self._add_row(row)
             return
-        self._add(make_transitions(self.obs_dim, self.act_dim, obs, action, reward, next_obs, terminated,
-                                   task=task, step=step, curiosity=curiosity, param=param))
+        tr = make_transitions(self.obs_dim, self.act_dim, obs, action, reward, next_obs, terminated,
+                              task=task, step=step, curiosity=curiosity, param=param)
+        if self.keys_by_curiosity and (tr.curiosity < 0.0).any():
+            self._refuse_negative_curiosity(float(tr.curiosity.min()))
+        self._add(tr)
+
+    def _refuse_negative_curiosity(self, value: float) -> None:
+        # Accepted, it would be a key that load_state_dict refuses: the buffer's checkpoints could not be loaded.
+        raise ValueError(
+            f"curiosity must be >= 0 for buffer {self.kind!r}, which keeps transitions by it as their key; got "
+            f"{value!r} (a curiosity is a mean of squared prediction errors, SPEC §3.5; shift or square a signed "
+            "score first)"
+        )
 
     def _add(self, tr: Transitions) -> None:
         for i in range(len(tr)):
@@ -190,9 +207,20 @@ class ReplayBuffer:
         """The :class:`SampleInfo` of the rows at ``slots`` (shape (B,), stored slots, repeats allowed).
 
         Raises:
-            ValueError: a slot that holds no stored transition.
+            ValueError: slots that are not a 1-d array of integers in [0, storage capacity), or a slot that
+                holds no stored transition.
         """
-        slots = np.asarray(slots, np.int64)
+        arr = np.asarray(slots)
+        n = self.storage.capacity
+        # Refused, not cast: int64 would truncate 1.7 to slot 1, and a negative slot would index from the end.
+        if arr.ndim != 1 or (arr.size and arr.dtype.kind not in "iu"):
+            raise ValueError(f"slots must be a 1-d array of integer storage slots (e.g. SampleInfo.slot); got dtype "
+                             f"{arr.dtype}, shape {arr.shape}")
+        slots = arr.astype(np.int64)
+        outside = (slots < 0) | (slots >= n)
+        if outside.any():
+            raise ValueError(f"slots must lie in [0, {n}), the storage slots; "
+                             f"got {sorted(set(slots[outside].tolist()))}")
         part = np.full(self.storage.capacity, "", dtype=object)
         for name, held in self.part_slots().items():
             part[held] = name

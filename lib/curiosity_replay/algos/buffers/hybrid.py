@@ -135,6 +135,7 @@ class HybridCuriousBuffer(HybridReservoirBuffer):
     kind = "hcb"
     key_kind = "curiosity"
     needs_curiosity = True
+    keys_by_curiosity = True
 
 
 class TaskSeparatedBuffer(HybridBuffer):
@@ -263,6 +264,7 @@ class CuriousTaskSeparatedBuffer(TaskSeparatedBuffer):
 
     kind = "hcb_ts"
     key_kind = "curiosity"
+    keys_by_curiosity = True
 
 
 class OracleTaskSeparatedBuffer(TaskSeparatedBuffer):
