@@ -47,6 +47,13 @@ def test_bad_construction_parameters(kwargs, match):
         make_buffer(**args)
 
 
+def test_the_parameters_after_the_seed_are_keyword_only():
+    # Positional, the 20 meant as MTR's n_sub would land in the fifo_frac that MTR ignores.
+    with pytest.raises(TypeError, match="positional"):
+        make_buffer("mtr", 100, 3, 2, 0, 20)  # type: ignore[misc]
+    assert make_buffer("mtr", 100, 3, 2, 0, n_sub=20).config()["n_sub"] == 20
+
+
 GOOD = dict(obs=np.zeros(3), action=np.zeros(2), reward=0.0, next_obs=np.zeros(3), terminated=False)
 
 BAD_ADDS = [

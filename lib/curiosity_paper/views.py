@@ -422,7 +422,7 @@ def handover_states(cfg: RunConfig | None = None, seed: int = 0) -> tuple[list[d
     cfg = cfg if cfg is not None else load_config("pendulum", "prolonged", "quick")
     n = cfg.buffer_size
     starts = [0, n, 2 * n, 3 * n]
-    buf = make_buffer("oracle", n, 1, 1, seed, cfg.fifo_frac, oracle_boundaries=starts[1:])
+    buf = make_buffer("oracle", n, 1, 1, seed, fifo_frac=cfg.fifo_frac, oracle_boundaries=starts[1:])
     front = cfg.front_size
     # After push p (of step p - 1) the front holds steps p - C_f ... p - 1; the push of step 3N + C_f
     # evicts step 3N, the boundary's transition, into the long-term part.

@@ -41,13 +41,13 @@ def make_buffer(
     obs_dim: int,
     act_dim: int,
     seed: int,
+    *,
     fifo_frac: float = 0.05,
     n_sub: int | None = None,
     beta: float | None = None,
     n: int | None = None,
     k: int | None = None,
     m: float | None = None,
-    *,
     no_waste: bool = True,
     mtr_variant: str = "default",
     oracle_boundaries: list[int] | None = None,
@@ -79,7 +79,9 @@ def make_buffer(
         task_similarity: hrbts / hcb_ts, beyond the paper: a task that comes back returns to its old
             sub-reservoir (paper §5.1's second open problem; :mod:`curiosity_replay.algos.task_similarity`).
 
-    Parameters a buffer does not use are ignored, so one parameter set can build every buffer.
+    Parameters a buffer does not use are ignored, so one parameter set can build every buffer; that is why
+    every one after ``seed`` is keyword-only (``make_buffer("mtr", N, S, A, 0, 20)`` would have set the
+    ``fifo_frac`` that MTR ignores, not ``n_sub``).
 
     Raises:
         ValueError: unknown name or an invalid parameter, with the allowed values.
