@@ -121,6 +121,13 @@ def test_phase_table_selects_buffers_and_rejects_empty_windows():
         phase_table(eval_frame(), PHASES, stat="median")
 
 
+
+@pytest.mark.parametrize("ddof", [-1, True, 1.0])
+def test_phase_table_refuses_a_std_ddof_that_is_not_an_int_from_zero(ddof):
+    # -1 divided by n + 1 (a std below the population std); True gave the sample std.
+    with pytest.raises(ValueError, match="std_ddof must be an integer >= 0"):
+        phase_table(eval_frame(), PHASES, std_ddof=ddof)
+
 def test_frames_mixing_runs_under_one_key_are_rejected():
     frame = eval_frame()
     frame.loc[frame.index[:3], "run_id"] = "other"
@@ -212,6 +219,20 @@ def test_composition_shares_fills_missing_tasks_and_rejects_unlisted_ones():
         composition_shares(comp_frame(), view="front")
 
 
+
+@pytest.mark.parametrize("count, what", [(-5, "negative"), (0.6, "fraction"), (np.nan, "NaN")])
+def test_composition_shares_refuse_counts_that_are_not_whole_numbers(count, what):
+    # A negative count gave shares -1.0 and 2.0; fractional counts were truncated to 0 (shares NaN).
+    comp = comp_frame()
+    comp["count"] = comp["count"].astype(np.float64)
+    comp.loc[0, "count"] = count
+    with pytest.raises(ValueError, match="whole numbers >= 0"):
+        composition_shares(comp)
+    with pytest.raises(ValueError, match="whole numbers"):
+        composition_shares(comp_frame().assign(count=True))
+    whole = comp_frame().assign(count=lambda f: f["count"].astype(np.float64))  # 3.0 is a count
+    pd.testing.assert_frame_equal(composition_shares(whole), composition_shares(comp_frame()))
+
 def test_evenness_and_min_share_ratio():
     assert evenness([1 / 3, 1 / 3, 1 / 3], 3) == pytest.approx(1.0)
     assert evenness([1.0, 0.0], 2) == 0.0
@@ -224,6 +245,16 @@ def test_evenness_and_min_share_ratio():
     with pytest.raises(ValueError, match="k_seen"):
         evenness([0.5, 0.5], 3)
 
+
+
+@pytest.mark.parametrize("fn", [evenness, min_share_ratio])
+@pytest.mark.parametrize("shares", [[30, 10], [50.0, 50.0], [0.5, 0.25]], ids=["counts", "percent", "part"])
+def test_evenness_and_min_share_ratio_refuse_shares_that_do_not_sum_to_one(fn, shares):
+    # Counts [30, 10] gave evenness -180.4 and a min-share ratio of 20; percentages -564.4 and 100.
+    with pytest.raises(ValueError, match="sum to 1.*counts / counts.sum"):
+        fn(shares, 2)
+    assert fn(np.asarray(shares, dtype=np.float64) / np.sum(shares), 2) == fn(
+        [s / sum(shares) for s in shares], 2)  # the fix the message names works
 
 def evenness_comp() -> pd.DataFrame:
     rows = [
@@ -287,6 +318,19 @@ def test_detection_scores_edges():
     assert detection_scores([20_000 + 9_999], [0, 20_000])["tp"] == 1  # default W = 10 000
     assert detection_scores([20_000 + 10_000], [0, 20_000])["tp"] == 0
 
+
+
+def test_detection_scores_refuse_fractional_flat_or_boolean_steps():
+    # 15 000.7 was truncated to 15 000 (a latency of 0), a (1, k) array was flattened, NaN a cast error.
+    with pytest.raises(ValueError, match="whole env steps"):
+        detection_scores([15_000.7], [0, 15_000])
+    with pytest.raises(ValueError, match="whole env steps"):
+        detection_scores([np.nan], [0, 15_000])
+    with pytest.raises(ValueError, match="1-D"):
+        detection_scores([[15_001, 15_002]], [0, 15_000])
+    with pytest.raises(ValueError, match="integers"):
+        detection_scores([True], [0, 1])
+    assert detection_scores(np.array([15_001.0]), [0, 15_000]) == detection_scores([15_001], [0, 15_000])
 
 def test_detection_table_lists_runs_without_detections():
     bounds = pd.DataFrame({"buffer": "hrbts", "seed": [0, 0], "offer_index": [1150, 5550], "step": [1200, 5600],

@@ -32,6 +32,14 @@ def test_iqm_of_a_known_array():
     assert iqm(np.arange(8)) == 3.5
 
 
+
+@pytest.mark.parametrize("x", [[], np.empty((0, 3)), [1.0, 2.0, math.nan, 4.0], [1.0, math.inf]],
+                         ids=["empty", "empty-2d", "nan", "inf"])
+def test_iqm_refuses_an_empty_or_non_finite_sample(x):
+    # It returned NaN (with a warning) for all four, which then went on into a table or a verdict.
+    with pytest.raises(ValueError, match="at least one score|NaN or inf"):
+        iqm(x)
+
 def test_stratified_bootstrap_ci_point_determinism_and_speed():
     rng = np.random.default_rng(1)
     x = rng.normal(size=(8, 3))

@@ -215,11 +215,13 @@ def phase_table(eval_df: pd.DataFrame, phases: Sequence[Sequence[int]], *, stat:
         row per phase × test task × buffer, ordered by phase, eval_task, buffer.
 
     Raises:
-        ValueError: on a malformed phase, an unknown ``stat`` or buffer, or when a phase window holds no
-            evaluation for some (buffer, seed, test task) (``stat="end"``: no evaluation at or before end).
+        ValueError: on a malformed phase, an unknown ``stat`` or buffer, a ``std_ddof`` that is not an int
+            >= 0, or when a phase window holds no evaluation for some (buffer, seed, test task)
+            (``stat="end"``: no evaluation at or before end).
     """
     if stat not in ("mean", "end"):
         raise ValueError(f"stat must be 'mean' or 'end'; got {stat!r}")
+    std_ddof = check_int("std_ddof", std_ddof, 0, hint="0 for the population std (SPEC §2 v), 1 for the sample std")
     curve = eval_curve(eval_df, value)
     order = _first_seen(curve["buffer"])
     if buffers is not None:
@@ -353,6 +355,18 @@ def forgetting(eval_df: pd.DataFrame, exposures: Mapping[int, Sequence[tuple[int
 # --------------------------------------------------------------------------------------------------
 
 
+def _check_counts(count: pd.Series) -> None:
+    """Reject composition counts that are not whole numbers >= 0 (``astype(int64)`` would truncate them)."""
+    if pd.api.types.is_bool_dtype(count) or not pd.api.types.is_numeric_dtype(count):
+        raise ValueError(f"composition count must hold whole numbers of transitions; got dtype {count.dtype}")
+    c = count.to_numpy(dtype=np.float64)
+    bad = ~np.isfinite(c) | (c < 0) | (c != np.floor(c))
+    if bad.any():
+        raise ValueError(f"composition count must hold whole numbers >= 0 (transitions per task and part); got "
+                         f"{count[bad].iloc[0]!r} in {int(bad.sum())} row(s); pass the composition table's raw "
+                         "counts, not shares")
+
+
 def composition_shares(comp_df: pd.DataFrame, *, view: str = "non_fifo",
                        tasks: Sequence[int] | None = None) -> pd.DataFrame:
     """Share of each task in the buffer at every snapshot (SPEC §2 t, §5.2; Figs. 10, 11, 15, 16, 18, 19).
@@ -378,7 +392,8 @@ def composition_shares(comp_df: pd.DataFrame, *, view: str = "non_fifo",
         NaN where the view is empty (e.g. a hybrid before any transition has left its front).
 
     Raises:
-        ValueError: on an unknown view, or when ``comp_df`` holds a task not in ``tasks``.
+        ValueError: on an unknown view, when ``comp_df`` holds a task not in ``tasks``, or when a count is
+            not a whole number >= 0.
     """
     if view not in ("non_fifo", "whole"):
         raise ValueError(f"view must be 'non_fifo' or 'whole'; got {view!r}")
@@ -392,6 +407,7 @@ def composition_shares(comp_df: pd.DataFrame, *, view: str = "non_fifo",
         extra = sorted(set(all_tasks) - set(universe))
         if extra:
             raise ValueError(f"composition holds task(s) {extra} not in tasks={list(tasks)}")
+    _check_counts(comp_df["count"])
     order = _first_seen(comp_df["buffer"])
     is_fifo = comp_df["is_fifo"].astype(bool)
     if view == "whole":
@@ -412,6 +428,10 @@ def composition_shares(comp_df: pd.DataFrame, *, view: str = "non_fifo",
     return out[["buffer", "seed", "step", "task", "count", "share"]].reset_index(drop=True)
 
 
+#: How far the shares given to :func:`evenness` / :func:`min_share_ratio` may sum from 1 (float rounding only).
+_SHARE_SUM_TOL = 1e-6
+
+
 def _seen_shares(shares: Any, k_seen: int) -> np.ndarray:
     p = np.asarray(shares, dtype=np.float64).ravel()
     k_seen = check_int("k_seen", k_seen, 1)
@@ -419,6 +439,10 @@ def _seen_shares(shares: Any, k_seen: int) -> np.ndarray:
         raise ValueError(f"shares must hold exactly the k_seen={k_seen} seen tasks' shares; got {p.size} values")
     if not np.all(np.isfinite(p)) or np.any(p < 0):
         raise ValueError(f"shares must be finite and >= 0; got {p}")
+    total = float(p.sum())
+    if abs(total - 1.0) > _SHARE_SUM_TOL:
+        raise ValueError(f"shares must sum to 1 over the k_seen={k_seen} seen tasks; got {p} (sum {total:g}); "
+                         "pass fractions, not counts or percentages: divide by their total (counts / counts.sum())")
     return p
 
 
@@ -428,10 +452,14 @@ def evenness(shares: Any, k_seen: int) -> float:
     Args:
         shares: shape (k_seen,): the buffer shares of the tasks that have had any exposure so far (in any
             order; a task with zero share contributes 0). Tasks not yet seen hold no data and are left out.
+            Fractions that sum to 1 (within 1e-6), not counts or percentages.
         k_seen: K_seen ≥ 1.
 
     Returns:
         E in [0, 1]: 1 for equal shares, 0 when one task holds everything; 1 when K_seen = 1.
+
+    Raises:
+        ValueError: ``shares`` does not hold k_seen finite values >= 0 that sum to 1.
     """
     p = _seen_shares(shares, k_seen)
     if k_seen == 1:
@@ -444,7 +472,10 @@ def min_share_ratio(shares: Any, k_seen: int) -> float:
     """Min-share ratio K_seen · min_i p_i over the K_seen seen tasks (SPEC §7 item 6): 1 when even.
 
     Args:
-        shares: shape (k_seen,), as for :func:`evenness`. k_seen: K_seen ≥ 1.
+        shares: shape (k_seen,), summing to 1, as for :func:`evenness`. k_seen: K_seen ≥ 1.
+
+    Raises:
+        ValueError: as :func:`evenness`.
     """
     p = _seen_shares(shares, k_seen)
     return float(k_seen * p.min())
@@ -522,6 +553,23 @@ def evenness_table(comp_df: pd.DataFrame, change_points: Sequence[int] | Sequenc
 # --------------------------------------------------------------------------------------------------
 
 
+def _detection_steps(detections: Any) -> np.ndarray:
+    """Detection steps as a 1-D int64 array; whole numbers only (a cast to int64 would truncate 1.5 to 1)."""
+    arr = np.asarray(detections)
+    if arr.ndim != 1:
+        raise ValueError(f"detections must be a 1-D list of env steps; got shape {arr.shape}")
+    if arr.size == 0:
+        return np.empty(0, np.int64)
+    if arr.dtype.kind == "b" or arr.dtype.kind not in "iuf":
+        raise ValueError(f"detections must be env steps (integers); got dtype {arr.dtype}")
+    if arr.dtype.kind == "f":
+        whole = np.isfinite(arr) & (arr == np.floor(arr))
+        if not whole.all():
+            raise ValueError(f"detections must be whole env steps; got {arr[~whole][:3]} (first non-integral "
+                             "values); pass the boundaries table's step column unchanged")
+    return arr.astype(np.int64)
+
+
 def detection_scores(detections: Sequence[int] | np.ndarray, change_points: Sequence[int], *,
                      window: int = 10_000) -> dict[str, Any]:
     """Precision, recall and latency of detected task boundaries (SPEC §7 item 5).
@@ -532,7 +580,7 @@ def detection_scores(detections: Sequence[int] | np.ndarray, change_points: Sequ
     detection matches at most one g_j.
 
     Args:
-        detections: detection steps, shape (|D|,), any order.
+        detections: detection steps (whole numbers), shape (|D|,), any order.
         change_points: the schedule's change points (0 may be included and is dropped), strictly increasing.
         window: W in env steps (10 000).
 
@@ -540,12 +588,15 @@ def detection_scores(detections: Sequence[int] | np.ndarray, change_points: Sequ
         dict with precision = TP/|D| (NaN if |D| = 0), recall = TP/|G| (NaN if |G| = 0), mean_latency =
         mean of d − g_j over true positives (NaN if none), latencies (list of d − g_j, in order of g_j),
         tp, fp, n_detections, n_truth.
+
+    Raises:
+        ValueError: ``detections`` is not a 1-D list of whole steps, or the change points are malformed.
     """
     window = check_int("window", window, 1)
     truth = [int(c) for c in change_points if int(c) != 0]
     if any(b <= a for a, b in zip(truth, truth[1:])) or any(c < 0 for c in truth):
         raise ValueError(f"change points must be >= 0 and strictly increasing; got {list(change_points)}")
-    d = np.sort(np.asarray(detections, dtype=np.int64).ravel())
+    d = np.sort(_detection_steps(detections))
     latencies: list[int] = []
     for j, g in enumerate(truth):
         hi = g + (min(int(window), truth[j + 1] - g) if j + 1 < len(truth) else int(window))

@@ -211,9 +211,17 @@ def iqm(x: Any) -> float:
     """Interquartile mean: ``scipy.stats.trim_mean(x.ravel(), 0.25)`` (SPEC §7 item 4).
 
     Args:
-        x: scores of any shape, typically (seeds, tasks).
+        x: scores of any shape, typically (seeds, tasks); non-empty and NaN-free.
+
+    Raises:
+        ValueError: ``x`` is empty or contains NaN or inf.
     """
-    return float(trim_mean(np.asarray(x, dtype=np.float64).ravel(), 0.25))
+    arr = np.asarray(x, dtype=np.float64).ravel()
+    if arr.size == 0:
+        raise ValueError("x must hold at least one score; got an empty array")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("x contains NaN or inf; drop or impute those scores first")
+    return float(trim_mean(arr, 0.25))
 
 
 def _iqm_batched(xb: np.ndarray) -> np.ndarray:
