@@ -516,9 +516,7 @@ each resuming its checkpoint, in a results folder that may lie outside the clone
 """
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m curiosity_paper campaign``: train, list (``--dry-run``) or ship (``--ship``); 0 on success,
-    2 (with the message) on a bad argument or campaign file."""
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m curiosity_paper campaign", description=CLI_DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--file", default=None, help=f"the campaign file (default {campaign_file()})")
@@ -542,6 +540,44 @@ def main(argv: list[str] | None = None) -> int:
     mode.add_argument("--park", nargs="*", metavar="RUN_ID", default=None,
                         help="copy the checkpoints of unfinished runs (default: every one of the campaign) into "
                              "the --parked folder, so that the next campaign given that folder resumes them")
+    return parser
+
+
+def _parked_folder(flag: str | None) -> Path:
+    """The ``--parked`` folder (default ``paper/parked/``); refused when it is a file."""
+    parked = Path(flag).resolve() if flag else parking.parked_dir()
+    if parked.exists() and not parked.is_dir():
+        raise ValueError(f"--parked {parked} is a file; pass a folder (it is created when a run is parked)")
+    return parked
+
+
+def _check_named_runs(args: argparse.Namespace, runs: Sequence[PlannedRun]) -> None:
+    """Refuse run ids given to ``--ship`` or ``--park`` that no entry of the campaign plans."""
+    for flag, ids in (("--ship", args.ship), ("--park", args.park)):
+        unknown = sorted(set(ids or ()) - {r.run_id for r in runs})
+        if unknown:
+            raise ValueError(f"{flag}: {', '.join(unknown)} is no run of the campaign (--dry-run lists them; "
+                             "--file names another campaign file)")
+
+
+def _print_dry_run(args: argparse.Namespace, entries: list[Entry], runs: list[PlannedRun],
+                   results: Path, parked: Path) -> None:
+    """``--dry-run``: every run with its state and the CPU hours left, then parked runs of no entry."""
+    speeds = recorded_speeds([ResultsStore(paths.shipped_results_dir()), ResultsStore(results)])
+    locations = "".join(f" --{name} {value}" for name, value in (("file", args.file), ("parked", args.parked))
+                        if value)
+    print(format_plan(entries, runs, seconds_left(runs, speeds, probe=not args.no_probe), results,
+                      args.workers, locations))
+    planned = {r.run_id for r in runs}
+    for rid in (rid for rid in parking.parked_ids(parked) if rid not in planned):
+        print(f"parked but in no entry: {rid} (a run id of other code or another file; delete "
+              f"{parked / rid}.pt and .json if no campaign needs it)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m curiosity_paper campaign``: train, list (``--dry-run``), ship (``--ship``) or park
+    (``--park``); 0 on success, 2 (with the message) on a bad argument or campaign file."""
+    parser = _parser()
     args = parser.parse_args(argv)
     for name in ("workers", "limit"):
         value = getattr(args, name)
@@ -551,40 +587,24 @@ def main(argv: list[str] | None = None) -> int:
     try:
         check_executor(args.executor, args.address)
         entries = load_campaign(args.file)
-        parked = Path(args.parked).resolve() if args.parked else parking.parked_dir()
-        if parked.exists() and not parked.is_dir():
-            raise ValueError(f"--parked {parked} is a file; pass a folder (it is created when a run is parked)")
+        parked = _parked_folder(args.parked)
         runs = plan(entries, results, parked=parked)
-        for flag, ids in (("--ship", args.ship), ("--park", args.park)):
-            unknown = sorted(set(ids or ()) - {r.run_id for r in runs})
-            if unknown:
-                raise ValueError(f"{flag}: {', '.join(unknown)} is no run of the campaign (--dry-run lists them; "
-                                 "--file names another campaign file)")
+        _check_named_runs(args, runs)
         if args.ship is not None:
             rids = args.ship or [r.run_id for r in runs if r.state == "finished"]
             if not ship(rids, results, parked=parked, say=lambda line: print(line, flush=True)):
                 print("no finished run to ship")
-            return 0
-        if args.park is not None:
+        elif args.park is not None:
             lines = park([r for r in runs if not args.park or r.run_id in args.park], results, parked)
             print("\n".join(lines) + f"\nparked in {parked}" if lines
                   else "no unfinished run with a checkpoint to park")
-            return 0
-        if args.dry_run:
-            speeds = recorded_speeds([ResultsStore(paths.shipped_results_dir()), ResultsStore(results)])
-            locations = "".join(f" --{name} {value}" for name, value in (("file", args.file), ("parked", args.parked))
-                                if value)
-            print(format_plan(entries, runs, seconds_left(runs, speeds, probe=not args.no_probe), results,
-                              args.workers, locations))
-            planned = {r.run_id for r in runs}
-            for rid in (rid for rid in parking.parked_ids(parked) if rid not in planned):
-                print(f"parked but in no entry: {rid} (a run id of other code or another file; delete "
-                      f"{parked / rid}.pt and .json if no campaign needs it)")
-            return 0
-        ResultsStore(results).check_writable()
-        done = train(entries, results, workers=args.workers, executor=args.executor, address=args.address,
-                     limit=args.limit, parked=parked, reload=lambda: load_campaign(args.file))
-        print(f"{len(done)} runs trained into {results}; ship them with --ship")
+        elif args.dry_run:
+            _print_dry_run(args, entries, runs, results, parked)
+        else:
+            ResultsStore(results).check_writable()
+            done = train(entries, results, workers=args.workers, executor=args.executor, address=args.address,
+                         limit=args.limit, parked=parked, reload=lambda: load_campaign(args.file))
+            print(f"{len(done)} runs trained into {results}; ship them with --ship")
         return 0
     except (ValueError, FileNotFoundError, FileExistsError, MissingExtraError) as err:
         parser.exit(2, f"error: {err}\n")
