@@ -560,7 +560,7 @@ def _detection_steps(detections: Any) -> np.ndarray:
         raise ValueError(f"detections must be a 1-D list of env steps; got shape {arr.shape}")
     if arr.size == 0:
         return np.empty(0, np.int64)
-    if arr.dtype.kind == "b" or arr.dtype.kind not in "iuf":
+    if arr.dtype.kind not in "iuf":  # bool ("b") is not a step either
         raise ValueError(f"detections must be env steps (integers); got dtype {arr.dtype}")
     if arr.dtype.kind == "f":
         whole = np.isfinite(arr) & (arr == np.floor(arr))

@@ -127,8 +127,9 @@ def check_env_name(name: str) -> str:
     return check_choice("environment name", name, ENV_NAMES)
 
 
-def _check_seed(seed: int | None) -> int | None:
-    return None if seed is None else check_int("seed", seed, 0, hint="or None for an unseeded first reset")
+def _check_seed(seed: Any, name: str = "seed", hint: str = "or None for an unseeded first reset") -> int | None:
+    """``seed`` as an ``int`` >= 0 (numpy ints pass) or None; a bool or a float is refused, not truncated."""
+    return None if seed is None else check_int(name, seed, 0, hint=hint)
 
 
 def check_reset_seed(seed: Any) -> int | None:
@@ -137,7 +138,7 @@ def check_reset_seed(seed: Any) -> int | None:
     Refused, not passed on: Gymnasium would take ``True`` as seed 1, and Meta-World (which ignores
     ``reset(seed=...)``) would have its streams reseeded with ``int(1.5)`` = 1 by a drifting id.
     """
-    return None if seed is None else check_int("reset seed", seed, 0, hint="or None to continue the random stream")
+    return _check_seed(seed, "reset seed", "or None to continue the random stream")
 
 
 def _check_positive(name: str, what: str, value: Any) -> float:
@@ -455,7 +456,7 @@ class NonStationaryEnv(gym.Wrapper):
                 f"{self.name}: step() called with no running episode ({self._ended_by}); "
                 "call reset() first (SPEC §4.3: always reset after truncation or termination)"
             )
-        if getattr(action, "shape", None) != self._action_shape and np.shape(action) != self._action_shape:
+        if np.shape(action) != self._action_shape:
             raise ValueError(f"{self.name}: action must have the action space's shape {self._action_shape}; got "
                              f"shape {np.shape(action)} (one action per step, no batch dimension)")
         obs, reward, terminated, truncated, info = self.env.step(action)
