@@ -128,6 +128,18 @@ def test_phase_table_refuses_a_std_ddof_that_is_not_an_int_from_zero(ddof):
     with pytest.raises(ValueError, match="std_ddof must be an integer >= 0"):
         phase_table(eval_frame(), PHASES, std_ddof=ddof)
 
+@pytest.mark.parametrize("phase", [(0, 19.5, 0), (0, 20, 0.5), (True, 20, 0), (0, 20), (0, 20, 0, 1), ("0", 20, 0)])
+def test_phase_table_refuses_phases_that_are_not_three_whole_numbers(phase):
+    # int() truncated an end of 19.5 to 19 and a task of 0.5 to 0; a pair raised an unpacking error.
+    with pytest.raises(ValueError, match="phase 1"):
+        phase_table(eval_frame(), [phase])
+
+
+def test_phase_table_takes_whole_float_bounds_as_their_integers():
+    as_floats = [tuple(float(v) for v in phase) for phase in PHASES]
+    pd.testing.assert_frame_equal(phase_table(eval_frame(), as_floats), phase_table(eval_frame(), PHASES))
+
+
 def test_frames_mixing_runs_under_one_key_are_rejected():
     frame = eval_frame()
     frame.loc[frame.index[:3], "run_id"] = "other"
@@ -165,6 +177,19 @@ def test_forgetting_on_a_tiny_curve():
     raw = forgetting(forgetting_frame(), exposures, total_steps=50, window=1)
     assert raw["forgetting"].item() == 28.0
     assert forgetting(forgetting_frame(), {1: [(0, 50)]}, total_steps=50).empty
+
+
+@pytest.mark.parametrize(("exposures", "total_steps", "match"), [
+    ({0: [(0, 10.5)]}, 50, "task 0's exposure window must be whole numbers"),
+    ({0: [(0, 10, 20)]}, 50, "task 0's exposure window must be a pair"),
+    ({0.5: [(0, 10)]}, 50, "task ids must be whole numbers"),
+    ({0: [(0, 10)]}, 50.5, "total_steps must be an integer"),
+    ({0: [(0, 10)]}, 0, "total_steps must be an integer >= 1"),
+])
+def test_forgetting_refuses_fractional_windows_tasks_and_lengths(exposures, total_steps, match):
+    # int() truncated each of these: an end of 10.5 read as 10, T = 50.5 as 50.
+    with pytest.raises(ValueError, match=match):
+        forgetting(forgetting_frame(), exposures, total_steps=total_steps)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -289,6 +314,17 @@ def test_evenness_table_with_revisits_and_a_mismatched_schedule():
         evenness_table(evenness_comp(), [0, 150, 200])  # snapshot 150 holds task 1, which starts at 150
 
 
+@pytest.mark.parametrize(("change_points", "match"), [
+    ([0, 100.5, 200], "segment 1's start must be whole numbers"),
+    ([(0, 0), (100, 0.5)], "segment 1 must be whole numbers"),
+    ([(0, 0), (100,)], "segment 1 must be a pair"),
+])
+def test_evenness_table_refuses_fractional_segment_starts_and_tasks(change_points, match):
+    # int() truncated a start of 100.5 to 100 and a task of 0.5 to 0.
+    with pytest.raises(ValueError, match=match):
+        evenness_table(evenness_comp(), change_points)
+
+
 # --------------------------------------------------------------------------------------------------
 # Task-boundary detection
 # --------------------------------------------------------------------------------------------------
@@ -322,15 +358,29 @@ def test_detection_scores_edges():
 
 def test_detection_scores_refuse_fractional_flat_or_boolean_steps():
     # 15 000.7 was truncated to 15 000 (a latency of 0), a (1, k) array was flattened, NaN a cast error.
-    with pytest.raises(ValueError, match="whole env steps"):
+    with pytest.raises(ValueError, match="detections must be whole numbers"):
         detection_scores([15_000.7], [0, 15_000])
-    with pytest.raises(ValueError, match="whole env steps"):
+    with pytest.raises(ValueError, match="detections must be whole numbers"):
         detection_scores([np.nan], [0, 15_000])
     with pytest.raises(ValueError, match="1-D"):
         detection_scores([[15_001, 15_002]], [0, 15_000])
-    with pytest.raises(ValueError, match="integers"):
+    with pytest.raises(ValueError, match="not bools"):
         detection_scores([True], [0, 1])
+    with pytest.raises(ValueError, match="integers"):
+        detection_scores(np.array([True]), [0, 1])
     assert detection_scores(np.array([15_001.0]), [0, 15_000]) == detection_scores([15_001], [0, 15_000])
+
+def test_detection_scores_and_table_refuse_fractional_change_points_and_front_capacity():
+    # int() truncated a change point of 15 000.5 to 15 000 and a C_f of 50.9 to 50.
+    with pytest.raises(ValueError, match="change_points must be whole numbers"):
+        detection_scores([15_001], [0, 15_000.5])
+    with pytest.raises(ValueError, match="change_points must be whole numbers"):
+        detection_scores([15_001], [0, True])
+    bounds = pd.DataFrame({"buffer": "hrbts", "seed": [0], "step": [1200]})
+    with pytest.raises(ValueError, match="front_capacity must be an integer >= 0"):
+        detection_table(bounds, [0, 1000], front_capacity=50.9)
+    assert detection_scores([15_001], [0.0, 15_000.0]) == detection_scores([15_001], [0, 15_000])
+
 
 def test_detection_table_lists_runs_without_detections():
     bounds = pd.DataFrame({"buffer": "hrbts", "seed": [0, 0], "offer_index": [1150, 5550], "step": [1200, 5600],

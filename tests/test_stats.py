@@ -164,3 +164,16 @@ def test_bands_check_their_input():
     assert mean.shape == (4,) and np.isnan(mean).all() and np.isnan(low).all() and np.isnan(high).all()
     mean, low, high = bootstrap_mean_bands(np.full((4, 2), 2.5))
     np.testing.assert_array_equal(np.stack([mean, low, high]), 2.5)
+
+
+@pytest.mark.parametrize("seed", [True, 1.5, -1, "0", None])
+@pytest.mark.parametrize("call", [
+    lambda seed: bootstrap_mean_bands(np.ones((3, 2)), seed=seed),
+    lambda seed: bootstrap_mean_ci(np.ones(3), seed=seed),
+    lambda seed: stratified_bootstrap_ci(np.ones((3, 2)), seed=seed),
+    lambda seed: probability_of_improvement_ci(np.ones((3, 2)), np.ones((2, 2)), seed=seed),
+], ids=["bands", "mean_ci", "stratified", "poi_ci"])
+def test_every_bootstrap_refuses_a_seed_that_is_not_a_whole_number(call, seed):
+    # default_rng took True as seed 1, and None as fresh entropy (an interval that changes from run to run).
+    with pytest.raises(ValueError, match="seed must be an integer"):
+        call(seed)

@@ -82,6 +82,39 @@ def _check_one_run_per_key(frame: pd.DataFrame, what: str) -> None:
                          "filter it to one env, setting and profile first")
 
 
+def _whole_steps(name: str, values: Any, *, hint: str = "") -> np.ndarray:
+    """``values`` as a 1-D int64 array of env steps or task ids: integers, or floats that are whole numbers.
+
+    A cast to int64 would truncate 1.5 to 1 (and read True as 1), so fractional, non-finite, bool and
+    non-numeric values are refused, naming ``name``. A bool inside a list or tuple is looked for one by one,
+    as numpy would turn ``(True, 20)`` into integers.
+    """
+    if isinstance(values, (list, tuple)) and any(isinstance(v, (bool, np.bool_)) for v in values):
+        raise ValueError(f"{name} must be whole numbers, not bools; got {values!r}")
+    arr = np.asarray(values)
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D list of whole numbers; got shape {arr.shape}")
+    if arr.size == 0:
+        return np.empty(0, np.int64)
+    tail = f"; {hint}" if hint else ""
+    if arr.dtype.kind not in "iuf":  # bool ("b") is not a step either
+        raise ValueError(f"{name} must be whole numbers (integers); got dtype {arr.dtype}{tail}")
+    if arr.dtype.kind == "f":
+        whole = np.isfinite(arr) & (arr == np.floor(arr))
+        if not whole.all():
+            raise ValueError(f"{name} must be whole numbers; got {arr[~whole][:3]} (first non-integral "
+                             f"values){tail}")
+    return arr.astype(np.int64)
+
+
+def _pair(name: str, item: Any) -> tuple[int, int]:
+    """A (start, end) window or a (start, task) pair of whole numbers."""
+    values = _whole_steps(name, item, hint="pass a (start, end) or (start, task) pair")
+    if values.size != 2:
+        raise ValueError(f"{name} must be a pair of whole numbers; got {item!r}")
+    return int(values[0]), int(values[1])
+
+
 def _first_seen(values: pd.Series) -> list[Any]:
     return list(pd.unique(values))
 
@@ -233,7 +266,10 @@ def phase_table(eval_df: pd.DataFrame, phases: Sequence[Sequence[int]], *, stat:
     groups = curve[list(CURVE_KEYS)].drop_duplicates()
     out = []
     for number, phase in enumerate(phases, start=1):
-        start, end, task = (int(v) for v in phase)
+        triple = _whole_steps(f"phase {number}", phase, hint="phases are (start, end, task) triples")
+        if triple.size != 3:
+            raise ValueError(f"phase {number} must be (start, end, task); got {tuple(phase)}")
+        start, end, task = (int(v) for v in triple)
         if not 0 <= start < end or task < 0:
             raise ValueError(f"phase {number} must be (start, end, task) with 0 <= start < end, task >= 0; "
                              f"got {tuple(phase)}")
@@ -330,12 +366,14 @@ def forgetting(eval_df: pd.DataFrame, exposures: Mapping[int, Sequence[tuple[int
     Raises:
         ValueError: when a series has no evaluation at or before end_i.
     """
+    total_steps = check_int("total_steps", total_steps, 1, hint="T, the run's length in env steps")
     last_end: dict[int, int] = {}
     for task, windows in exposures.items():
-        ends = [int(b) for a, b in windows if int(b) > int(a)]
+        task_id = int(_whole_steps("exposures' task ids", [task])[0])
+        ends = [end for start, end in (_pair(f"task {task_id}'s exposure window", w) for w in windows) if end > start]
         if ends:
-            last_end[int(task)] = max(ends)
-    eligible = {t: e for t, e in last_end.items() if e < int(total_steps)}
+            last_end[task_id] = max(ends)
+    eligible = {t: e for t, e in last_end.items() if e < total_steps}
     curve = smoothed(eval_curve(eval_df, value), window, value)
     rows = []
     for (buffer, seed, task), series in curve.groupby(list(CURVE_KEYS), sort=False):
@@ -346,7 +384,7 @@ def forgetting(eval_df: pd.DataFrame, exposures: Mapping[int, Sequence[tuple[int
         if math.isnan(at_end):
             raise ValueError(f"no evaluation at or before end={end} for buffer={buffer!r}, seed={seed}, "
                              f"eval_task={task}")
-        rows.append((buffer, seed, task, end, at_end - _value_at(series, int(total_steps))))
+        rows.append((buffer, seed, task, end, at_end - _value_at(series, total_steps)))
     return pd.DataFrame(rows, columns=["buffer", "seed", "eval_task", "end", "forgetting"])
 
 
@@ -485,10 +523,9 @@ def _segment_starts(change_points: Sequence[Any]) -> list[tuple[int, int]]:
     pairs: list[tuple[int, int]] = []
     for j, item in enumerate(change_points):
         if isinstance(item, (tuple, list)):
-            start, task = item
-            pairs.append((int(start), int(task)))
+            pairs.append(_pair(f"segment {j}", item))
         else:
-            pairs.append((int(item), j))
+            pairs.append((int(_whole_steps(f"segment {j}'s start", [item])[0]), j))
     starts = [s for s, _ in pairs]
     if any(b <= a for a, b in zip(starts, starts[1:])) or any(s < 0 for s in starts):
         raise ValueError(f"segment starts must be >= 0 and strictly increasing; got {starts}")
@@ -553,23 +590,6 @@ def evenness_table(comp_df: pd.DataFrame, change_points: Sequence[int] | Sequenc
 # --------------------------------------------------------------------------------------------------
 
 
-def _detection_steps(detections: Any) -> np.ndarray:
-    """Detection steps as a 1-D int64 array; whole numbers only (a cast to int64 would truncate 1.5 to 1)."""
-    arr = np.asarray(detections)
-    if arr.ndim != 1:
-        raise ValueError(f"detections must be a 1-D list of env steps; got shape {arr.shape}")
-    if arr.size == 0:
-        return np.empty(0, np.int64)
-    if arr.dtype.kind not in "iuf":  # bool ("b") is not a step either
-        raise ValueError(f"detections must be env steps (integers); got dtype {arr.dtype}")
-    if arr.dtype.kind == "f":
-        whole = np.isfinite(arr) & (arr == np.floor(arr))
-        if not whole.all():
-            raise ValueError(f"detections must be whole env steps; got {arr[~whole][:3]} (first non-integral "
-                             "values); pass the boundaries table's step column unchanged")
-    return arr.astype(np.int64)
-
-
 def detection_scores(detections: Sequence[int] | np.ndarray, change_points: Sequence[int], *,
                      window: int = 10_000) -> dict[str, Any]:
     """Precision, recall and latency of detected task boundaries (SPEC §7 item 5).
@@ -593,10 +613,10 @@ def detection_scores(detections: Sequence[int] | np.ndarray, change_points: Sequ
         ValueError: ``detections`` is not a 1-D list of whole steps, or the change points are malformed.
     """
     window = check_int("window", window, 1)
-    truth = [int(c) for c in change_points if int(c) != 0]
+    truth = [int(c) for c in _whole_steps("change_points", list(change_points)) if c != 0]
     if any(b <= a for a, b in zip(truth, truth[1:])) or any(c < 0 for c in truth):
         raise ValueError(f"change points must be >= 0 and strictly increasing; got {list(change_points)}")
-    d = np.sort(_detection_steps(detections))
+    d = np.sort(_whole_steps("detections", detections, hint="pass the boundaries table's step column unchanged"))
     latencies: list[int] = []
     for j, g in enumerate(truth):
         hi = g + (min(int(window), truth[j + 1] - g) if j + 1 < len(truth) else int(window))
@@ -638,6 +658,7 @@ def detection_table(boundaries_df: pd.DataFrame, change_points: Sequence[int], *
         last logged boundary, 1 for a run without detections) when ``boundaries_df`` has that column or is
         empty. Sorted by buffer (first appearance), seed.
     """
+    capacity = None if front_capacity is None else check_int("front_capacity", front_capacity, 0, hint="C_f")
     has_rows = not boundaries_df.empty
     if has_rows:
         _require_columns(boundaries_df, (*RUN_KEYS, "step"), "boundaries")
@@ -660,7 +681,7 @@ def detection_table(boundaries_df: pd.DataFrame, change_points: Sequence[int], *
                                "fp": sc["fp"], "precision": sc["precision"], "recall": sc["recall"],
                                "mean_latency": sc["mean_latency"]}
         if front_capacity is not None:
-            row["mean_decision_latency"] = sc["mean_latency"] + int(front_capacity)
+            row["mean_decision_latency"] = sc["mean_latency"] + capacity
         if with_n_sub:
             if g is None or g.empty:
                 row["n_subreservoirs"] = 1

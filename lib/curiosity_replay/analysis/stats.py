@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import trim_mean
 
-from curiosity_replay.validation import check_int, check_real
+from curiosity_replay.validation import check_int, check_real, check_seed
 
 __all__ = [
     "LEVEL",
@@ -72,6 +72,11 @@ def _check_level(level: float) -> float:
 
 def _check_reps(reps: int) -> int:
     return check_int("reps", reps, 1, hint=f"e.g. {N_RESAMPLES}")
+
+
+def _check_seed(seed: int) -> int:
+    """The generator seed: a whole number (``True`` or 1.5 would seed ``default_rng`` as 1 or fail late)."""
+    return check_seed("seed", seed)
 
 
 def _percentiles(level: float) -> list[float]:
@@ -155,7 +160,7 @@ def bootstrap_mean_bands(values: Any, reps: int = N_RESAMPLES, seed: int = 0, le
     Raises:
         ValueError: ``values`` is not 2-D, or ``reps`` / ``level`` is out of range.
     """
-    reps, level = _check_reps(reps), _check_level(level)
+    reps, seed, level = _check_reps(reps), _check_seed(seed), _check_level(level)
     arr = np.asarray(values, dtype=np.float64)
     if arr.ndim != 2:
         raise ValueError(f"values must have shape (seeds, points); got shape {arr.shape}")
@@ -197,7 +202,7 @@ def bootstrap_mean_ci(values: Any, reps: int = N_RESAMPLES, seed: int = 0,
         raise ValueError(f"values must be a non-empty 1-D sample; got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError("values contain NaN or inf; drop the missing seeds first")
-    reps, level = _check_reps(reps), _check_level(level)
+    reps, seed, level = _check_reps(reps), _check_seed(seed), _check_level(level)
     mean, low, high = _mean_intervals(arr[None, :], reps, seed, level)
     return float(mean[0]), float(low[0]), float(high[0])
 
@@ -256,7 +261,7 @@ def stratified_bootstrap_ci(X: Any, statistic: Callable[[np.ndarray], float] = i
         (point, low, high) with point = statistic(X).
     """
     x = _score_matrix(X, "X")
-    reps, level = _check_reps(reps), _check_level(level)
+    reps, seed, level = _check_reps(reps), _check_seed(seed), _check_level(level)
     rng = np.random.default_rng(seed)
     xb = _stratified_resample(x, reps, rng)
     batched = _BATCHED.get(statistic)
@@ -313,7 +318,7 @@ def probability_of_improvement_ci(X: Any, Y: Any, reps: int = N_RESAMPLES, seed:
         (point, low, high).
     """
     x, y = _check_pair(X, Y)
-    reps, level = _check_reps(reps), _check_level(level)
+    reps, seed, level = _check_reps(reps), _check_seed(seed), _check_level(level)
     rng = np.random.default_rng(seed)
     chunk = max(1, _PI_CHUNK_ELEMENTS // (x.shape[0] * y.shape[0] * x.shape[1]))
     parts = []

@@ -82,9 +82,10 @@ class ReplayBuffer:
     needs_curiosity: ClassVar[bool] = False
     #: whether the buffer places task boundaries (the task-separated buffers); the others report none.
     places_boundaries: ClassVar[bool] = False
-    #: whether curiosity is the reservoir key (hcb, hcb_ts): ``add`` then refuses a negative one, as a checkpoint
-    #: of such a buffer does (a curiosity is a mean of squared errors, SPEC §3.5).
-    keys_by_curiosity: ClassVar[bool] = False
+    #: the reservoir key of the hybrid buffers ("uniform" or "curiosity"); None for a buffer without a reservoir.
+    #: With "curiosity" (hcb, hcb_ts) ``add`` refuses a negative curiosity, as a checkpoint of such a buffer
+    #: does (a curiosity is a mean of squared errors, SPEC §3.5).
+    key_kind: ClassVar[str | None] = None
 
     def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, n_slots: int | None = None) -> None:
         self._capacity = check_int("capacity", capacity, 1)
@@ -143,13 +144,13 @@ class ReplayBuffer:
         if np.ndim(obs) == 1:  # one transition: the per-env-step hot path
             row = make_row(self.obs_dim, self.act_dim, obs, action, reward, next_obs, terminated, task, step,
                            curiosity, param)
-            if self.keys_by_curiosity and row[1] < 0.0:
+            if self.key_kind == "curiosity" and row[1] < 0.0:
                 self._refuse_negative_curiosity(row[1])
             self._add_row(row)
             return
         tr = make_transitions(self.obs_dim, self.act_dim, obs, action, reward, next_obs, terminated,
                               task=task, step=step, curiosity=curiosity, param=param)
-        if self.keys_by_curiosity and (tr.curiosity < 0.0).any():
+        if self.key_kind == "curiosity" and (tr.curiosity < 0.0).any():
             self._refuse_negative_curiosity(float(tr.curiosity.min()))
         self._add(tr)
 

@@ -135,7 +135,6 @@ class HybridCuriousBuffer(HybridReservoirBuffer):
     kind = "hcb"
     key_kind = "curiosity"
     needs_curiosity = True
-    keys_by_curiosity = True
 
 
 class TaskSeparatedBuffer(HybridBuffer):
@@ -264,7 +263,6 @@ class CuriousTaskSeparatedBuffer(TaskSeparatedBuffer):
 
     kind = "hcb_ts"
     key_kind = "curiosity"
-    keys_by_curiosity = True
 
 
 class OracleTaskSeparatedBuffer(TaskSeparatedBuffer):
