@@ -107,6 +107,11 @@ def _whole_steps(name: str, values: Any, *, hint: str = "") -> np.ndarray:
     return arr.astype(np.int64)
 
 
+def _whole_step(name: str, value: Any) -> int:
+    """One env step or task id, checked as :func:`_whole_steps` checks each of many."""
+    return int(_whole_steps(name, [value])[0])
+
+
 def _pair(name: str, item: Any) -> tuple[int, int]:
     """A (start, end) window or a (start, task) pair of whole numbers."""
     values = _whole_steps(name, item, hint="pass a (start, end) or (start, task) pair")
@@ -369,7 +374,7 @@ def forgetting(eval_df: pd.DataFrame, exposures: Mapping[int, Sequence[tuple[int
     total_steps = check_int("total_steps", total_steps, 1, hint="T, the run's length in env steps")
     last_end: dict[int, int] = {}
     for task, windows in exposures.items():
-        task_id = int(_whole_steps("exposures' task ids", [task])[0])
+        task_id = _whole_step("exposures' task ids", task)
         ends = [end for start, end in (_pair(f"task {task_id}'s exposure window", w) for w in windows) if end > start]
         if ends:
             last_end[task_id] = max(ends)
@@ -525,7 +530,7 @@ def _segment_starts(change_points: Sequence[Any]) -> list[tuple[int, int]]:
         if isinstance(item, (tuple, list)):
             pairs.append(_pair(f"segment {j}", item))
         else:
-            pairs.append((int(_whole_steps(f"segment {j}'s start", [item])[0]), j))
+            pairs.append((_whole_step(f"segment {j}'s start", item), j))
     starts = [s for s, _ in pairs]
     if any(b <= a for a, b in zip(starts, starts[1:])) or any(s < 0 for s in starts):
         raise ValueError(f"segment starts must be >= 0 and strictly increasing; got {starts}")
@@ -680,7 +685,7 @@ def detection_table(boundaries_df: pd.DataFrame, change_points: Sequence[int], *
         row: dict[str, Any] = {"buffer": buffer, "seed": seed, "n_detections": sc["n_detections"], "tp": sc["tp"],
                                "fp": sc["fp"], "precision": sc["precision"], "recall": sc["recall"],
                                "mean_latency": sc["mean_latency"]}
-        if front_capacity is not None:
+        if capacity is not None:
             row["mean_decision_latency"] = sc["mean_latency"] + capacity
         if with_n_sub:
             if g is None or g.empty:
@@ -690,7 +695,7 @@ def detection_table(boundaries_df: pd.DataFrame, change_points: Sequence[int], *
                 row["n_subreservoirs"] = int(g.sort_values(sort_col)["n_subreservoirs"].iloc[-1])
         rows.append(row)
     columns = ["buffer", "seed", "n_detections", "tp", "fp", "precision", "recall", "mean_latency"]
-    if front_capacity is not None:
+    if capacity is not None:
         columns.append("mean_decision_latency")
     if with_n_sub:
         columns.append("n_subreservoirs")
