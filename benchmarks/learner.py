@@ -161,7 +161,8 @@ class OursEngine:
     """
 
     def __init__(self, seed: int, precision: str, curiosity_members: int = 0, action_limit: float = 1.0,
-                 device: str = "cpu", update: str = "default", warmup: int = WARMUP) -> None:
+                 device: str = "cpu", update: str = "default", warmup: int = WARMUP,
+                 curiosity_thread: bool = False) -> None:
         streams = seed_streams(seed)
         env = make_env("pendulum", 1.0, seed=env_seed(streams["train_env"]))
         s, a = _dims(env)
@@ -177,7 +178,7 @@ class OursEngine:
         )
         settings = LoopSettings(warmup_steps=warmup, batch_size=BATCH, episode_steps=env.max_episode_steps)
         self.loop = TrainLoop(env, self.sac, self.buffer, np.random.default_rng(streams["actions"]), settings,
-                              RunLogs(), ensemble=self.ensemble)
+                              RunLogs(), ensemble=self.ensemble, curiosity_thread=curiosity_thread)
         #: Times each part of the timed steps (:data:`PARTS`); the loop uses it after the warm-up.
         self.timer = PartTimer(PARTS)
 
@@ -340,6 +341,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-sb3", action="store_true", help="skip Stable-Baselines3")
     p.add_argument("--no-curiosity", action="store_true", help="skip the SAC + curiosity engines")
+    p.add_argument("--curiosity-thread", action="store_true",
+                   help="also time SAC + curiosity with the ensemble stepped on a second thread (TrainLoop's "
+                        "curiosity_thread: the same numbers; it needs a second idle core)")
     p.add_argument("--no-candidate", action="store_true",
                    help='skip the engines of our SAC with SACConfig(update="fast") (alone and with curiosity)')
     p.add_argument("--sbx-python", metavar="PYTHON",
@@ -371,13 +375,15 @@ def main(argv: list[str]) -> int:
     malloc_tuned = keep_freed_memory() if args.keep_freed_memory else False
     torch.set_num_threads(args.threads)
 
-    def ours(members: int = 0, update: str = "default") -> OursEngine:
+    def ours(members: int = 0, update: str = "default", curiosity_thread: bool = False) -> OursEngine:
         return OursEngine(args.seed, args.precision, curiosity_members=members, device=device, update=update,
-                          warmup=args.warmup)
+                          warmup=args.warmup, curiosity_thread=curiosity_thread)
 
     engines: dict[str, Any] = {"ours": ours()}
     if not args.no_curiosity:
         engines["ours+curiosity"] = ours(args.members)
+        if args.curiosity_thread:
+            engines["ours+curiosity-thread"] = ours(args.members, curiosity_thread=True)
     if not args.no_candidate:
         engines["ours-fast"] = ours(update="fast")
         if not args.no_curiosity:
@@ -487,12 +493,15 @@ def _result(args: argparse.Namespace, timings: dict[str, Timing], peak: float, u
     ours = timings["ours"].steps_per_s
     sb3 = timings["sb3"].steps_per_s if "sb3" in timings else math.nan
     cur = timings["ours+curiosity"].steps_per_s if "ours+curiosity" in timings else math.nan
+    threaded = timings["ours+curiosity-thread"].steps_per_s if "ours+curiosity-thread" in timings else math.nan
     return {
         "ours_steps_per_s": ours,
         "sb3_steps_per_s": sb3,
         "ratio": ours / sb3,
         "ours_curiosity_steps_per_s": cur,
         "curiosity_ratio": cur / sb3,
+        "ours_curiosity_thread_steps_per_s": threaded,
+        "curiosity_thread_speedup": threaded / cur,
         "update_only_per_s": ups,
         "update_gflop": flops / 1e9,
         "achieved_gflops": flops * ups / 1e9,
@@ -554,6 +563,8 @@ def table(r: dict[str, Any]) -> str:
         ("ours SAC", r["ours_steps_per_s"], load.get("ours", math.nan)),
         (f"ours SAC + curiosity ({r['members']} inverse)", r["ours_curiosity_steps_per_s"],
          load.get("ours+curiosity", math.nan)),
+        ("ours SAC + curiosity, second thread", r.get("ours_curiosity_thread_steps_per_s", math.nan),
+         load.get("ours+curiosity-thread", math.nan)),
         ("ours SAC, update=fast", r.get("ours_fast_steps_per_s", math.nan), load.get("ours-fast", math.nan)),
         ("ours SAC, update=fast + curiosity", r.get("ours_fast_curiosity_steps_per_s", math.nan),
          load.get("ours-fast+curiosity", math.nan)),
@@ -568,6 +579,8 @@ def table(r: dict[str, Any]) -> str:
     ]
     for name, rate, other in rows:
         lines.append(f"{name:<36} {rate:>12.1f} {1e3 / rate:>9.2f} {other:>19.2f}")
+    if math.isfinite(r.get("curiosity_thread_speedup", math.nan)):
+        lines.append(f"curiosity on a second thread / serial: {r['curiosity_thread_speedup']:.2f}x (the same numbers)")
     lines += [
         f"ratio ours / SB3: {r['ratio']:.2f}x   (ours + curiosity / SB3: {r['curiosity_ratio']:.2f}x)",
         *_candidate_lines(r),

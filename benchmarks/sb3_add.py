@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks import record
+from curiosity_replay.algos.buffers import CURIOSITY_BUFFERS
 from curiosity_replay.integrations.sb3 import CuriosityReplayBuffer
 
 #: Observation and action sizes of the paper's envs.
@@ -76,8 +77,9 @@ def bench(paper: tuple[str, str], buffer_size: int, adds: int, rounds: int, warm
     start: dict[str, Any] = {} if curiosity_start is None else {"curiosity_start": curiosity_start}
     bufs: dict[str, Any] = {"sb3": ReplayBuffer(buffer_size, obs_space, act_space, device="cpu", n_envs=1)}
     for name, kwargs in chosen.items():
+        trains = kwargs["kind"] in CURIOSITY_BUFFERS  # the adapter refuses curiosity settings for the other kinds
         bufs[name] = CuriosityReplayBuffer(buffer_size, obs_space, act_space, device="cpu", seed=0, paper=paper,
-                                           **start, **kwargs)
+                                           **(start if trains else {}), **kwargs)
     adders = {name: _adder(buf, data) for name, buf in bufs.items()}
     for add in adders.values():
         for j in range(warm):

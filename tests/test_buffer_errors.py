@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 
 import numpy as np
 import pytest
@@ -161,13 +162,18 @@ def assert_same_state(a, b):
     elif isinstance(a, np.ndarray):
         np.testing.assert_array_equal(a, b)
     else:
-        assert a == b
+        assert a == b or (a != a and b != b)  # a NaN scalar (e.g. a fresh detector's statistic) equals a NaN
 
 
-@pytest.mark.parametrize("name", ["hcb", "hcb_ts"])
-def test_negative_curiosity_is_refused_where_it_is_the_key(name):
-    # Accepted, it became a key that load_state_dict refuses: the buffer's checkpoints could not be loaded.
-    buf = build(name)
+NEEDS_CURIOSITY = [("hrbts", {}), ("hrbts", dict(detector_kind="logshift")), ("hcb", {}), ("hcb_ts", {}),
+                   ("hcb_ts", dict(detector_kind="logshift"))]
+
+
+@pytest.mark.parametrize("name, kw", NEEDS_CURIOSITY)
+def test_negative_curiosity_is_refused_by_every_buffer_that_needs_curiosity(name, kw):
+    # Accepted, it became a key that load_state_dict refuses (hcb, hcb_ts), or the log-shift detector raised on
+    # it C_f adds later, from an unrelated add, with a storage slot lost (hrbts): a curiosity is >= 0, SPEC §3.5.
+    buf = build(name, **kw)
     push_stream(buf, 0, 150, curiosity=random_curiosity)
     before = copy.deepcopy(buf.state_dict())
     with pytest.raises(ValueError, match=rf"curiosity must be >= 0 for buffer '{name}'.*got -0\.5"):
@@ -177,16 +183,10 @@ def test_negative_curiosity_is_refused_where_it_is_the_key(name):
                 step=np.arange(150, 153), curiosity=np.array([1.0, -2.0, 0.0]))
     assert_same_state(before, buf.state_dict())
     buf.add(**GOOD, task=0, step=150, curiosity=0.0)  # zero is a curiosity
-    fresh = build(name)
+    push_stream(buf, 151, 200, curiosity=random_curiosity)  # past the front: every row reaches the detector
+    fresh = build(name, **kw)
     fresh.load_state_dict(buf.state_dict())
     assert len(fresh) == len(buf)
-
-
-def test_negative_curiosity_still_feeds_the_detector_of_hrbts():
-    # hrbts keys by uniform draws; its detector counts negative values (algos/detector.py), and its state loads.
-    buf = build("hrbts")
-    push_stream(buf, 0, 150, curiosity=lambda idx: -random_curiosity(idx))
-    build("hrbts").load_state_dict(buf.state_dict())
 
 
 @pytest.mark.parametrize(
@@ -206,3 +206,191 @@ def test_sample_info_refuses_slots_it_would_cast_or_wrap(slots, match):
     assert buf.sample_info([]).slot.shape == (0,)
     batch, info = buf.sample(8, with_info=True)
     np.testing.assert_array_equal(buf.sample_info(info.slot).step, info.step)
+
+
+def alternating(name="oracle", **kw):
+    """95 sub-reservoirs (C_r = 95, cap 1 each, all still used): the task alternates over the first 95 offers;
+    of the rows still in the front (95..99, tasks 0, 0, 1, 1, 1) the third is the next boundary."""
+    buf = build(name, **kw)
+    for t, task in enumerate([t % 2 for t in range(95)] + [0, 0, 1, 1, 1]):
+        buf.add(**GOOD, task=task, step=t)
+    assert buf.boundaries[-1][2] == 95 and len(buf) == 100
+    return buf
+
+
+def add_three(buf, start):
+    buf.add(np.zeros((3, 3)), np.zeros((3, 2)), np.zeros(3), np.zeros((3, 3)), np.zeros(3, bool), task=0,
+            step=np.arange(start, start + 3))
+
+
+@pytest.mark.parametrize("batch", [False, True])
+def test_a_boundary_beyond_the_reservoirs_capacity_raises_and_stores_nothing(batch):
+    # Before, the 96th sub-reservoir left cap = 95 // 96 = 0: every later row was dropped, silently, forever.
+    buf = alternating()
+    if not batch:
+        push_stream(buf, 100, 102)  # offers rows 95 and 96: no boundary
+    before = copy.deepcopy(buf.state_dict())
+    for _ in range(2):  # the same offer again raises again
+        with pytest.raises(ValueError, match=r"long-term reservoir of 95 rows cannot hold 96 sub-reservoirs .*"
+                                             r"larger buffer.*larger detector k.*fewer boundaries"):
+            if batch:  # its third row offers row 97: the first two are not kept either
+                add_three(buf, 100)
+            else:
+                push_stream(buf, 102, 103)
+        assert_same_state(before, buf.state_dict())
+    assert len(buf.sample(8)) == 8
+    build("oracle").load_state_dict(buf.state_dict())
+
+
+def test_forced_boundaries_beyond_the_reservoirs_capacity_raise():
+    # A list longer than C_r is fine until its boundaries fire: only the 96th sub-reservoir is refused.
+    buf = build("oracle", oracle_boundaries=list(range(1, 400)))
+    push_stream(buf, 0, 100)
+    with pytest.raises(ValueError, match=r"reservoir of 95 rows cannot hold 96 sub-reservoirs"):
+        push_stream(buf, 100, 101)
+    assert len(buf.boundaries) == 94 and buf.n_added == 100
+
+
+def test_boundaries_ignored_at_max_subreservoirs_do_not_raise():
+    buf = alternating(max_subreservoirs=95)
+    add_three(buf, 100)
+    assert len(buf.boundaries) == 94 and len(buf) == 100
+
+
+@pytest.mark.parametrize("kw", [dict(record_trace=True), dict(task_similarity=True)])
+def test_a_detected_boundary_beyond_the_reservoirs_capacity_leaves_the_detector_as_it_was(kw):
+    # C_r = 38; the SNR rule fires at every spike of 100 (every 6th offer), until the 39th sub-reservoir.
+    buf = make_buffer("hrbts", 40, 3, 2, seed=0, n=3, k=1, m=1.0, **kw)
+    spikes = lambda idx: np.where(idx % 6 == 5, 100.0, 1.0 + 0.01 * (idx % 3))  # noqa: E731
+    with pytest.raises(ValueError, match=r"reservoir of 38 rows cannot hold 39 sub-reservoirs"):
+        push_stream(buf, 0, 1000, curiosity=spikes)
+    stopped = buf.n_added
+    before = copy.deepcopy(buf.state_dict())
+    with pytest.raises(ValueError, match=r"the boundary found at step 227 would open sub-reservoir 39"):
+        push_stream(buf, stopped, stopped + 1, curiosity=spikes)
+    assert_same_state(before, buf.state_dict())
+    make_buffer("hrbts", 40, 3, 2, seed=0, n=3, k=1, m=1.0, **kw).load_state_dict(buf.state_dict())
+
+
+@pytest.mark.parametrize(
+    "field, dtype, value",
+    [
+        ("rows", np.float64, 1e39),  # cast to float32 on loading: inf
+        ("param", np.float64, 1e39),  # inf
+        ("step", np.uint64, 2**63 + 5),  # wraps to a negative int64
+        ("task", np.int64, 1),
+        ("curiosity", np.float32, 0.5),  # narrower: refused too, a state holds exactly what the storage writes
+        ("free", np.int32, None),
+    ],
+)
+def test_a_storage_state_of_other_dtypes_is_refused(field, dtype, value):
+    buf = build("fifo")
+    push_stream(buf, 0, 50)
+    state = copy.deepcopy(buf.state_dict())
+    expected = state["storage"][field].dtype
+    state["storage"][field] = state["storage"][field].astype(dtype)
+    if value is not None:
+        state["storage"][field].flat[1] = value
+    fresh = build("fifo")
+    before = copy.deepcopy(fresh.state_dict())
+    with pytest.raises(ValueError, match=rf"state entry 'storage.{field}' has dtype {np.dtype(dtype)}; "
+                                         rf"expected {expected}, the dtype the storage writes"):
+        fresh.load_state_dict(state)
+    assert_same_state(before, fresh.state_dict())
+
+
+def filled(name, **kw):
+    buf = build(name, **kw)
+    push_stream(buf, 0, 150, task_of=lambda idx: idx // 60, curiosity=random_curiosity)
+    return buf
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda b: b.sample(4, with_info="no"), "with_info"),  # before: a (batch, info) tuple
+        (lambda b: b.sample(4, with_info=1), "with_info"),
+        (lambda b: b.sample(4, with_info=None), "with_info"),
+        (lambda b: b.composition(exclude_fifo="no"), "exclude_fifo"),  # before: the front left out
+        (lambda b: b.composition_counts(exclude_fifo=0), "exclude_fifo"),
+    ],
+)
+def test_non_bool_flags_of_sample_and_composition_are_refused(call, name):
+    buf = filled("hrb")
+    before = copy.deepcopy(buf.state_dict())
+    with pytest.raises(ValueError, match=rf"^{name} must be true or false; got "):
+        call(buf)
+    assert_same_state(before, buf.state_dict())  # nothing drawn
+
+
+@pytest.mark.parametrize("name", BUFFER_NAMES)
+@pytest.mark.parametrize("flag", ["record_trace", "no_waste", "task_similarity"])
+@pytest.mark.parametrize("value", [1, "no", None])
+def test_non_bool_flags_of_make_buffer_are_refused_by_every_buffer(name, flag, value):
+    # Before, record_trace=1 built a buffer (and "no" turned the trace on); the buffers that ignore a flag
+    # refuse a bad one too: one parameter set builds every buffer.
+    with pytest.raises(ValueError, match=rf"^{flag} must be true or false; got {value!r}"):
+        build(name, **{flag: value})
+
+
+def test_numpy_bools_still_work_as_flags():
+    buf = filled("hrb")
+    batch, info = buf.sample(4, with_info=np.True_)
+    assert len(info) == 4 and not isinstance(buf.sample(4, with_info=np.False_), tuple)
+    assert buf.composition(exclude_fifo=np.True_) == buf.composition(exclude_fifo=True)
+    assert buf.composition_counts(np.False_) == buf.composition_counts(False)
+    assert build("hrbts", record_trace=np.True_).detector.record_trace is True
+
+
+def _heap(state):
+    return state["policy"]["long"]["heap"]
+
+
+def _sub(state):
+    return state["policy"]["long"]["subs"][0]
+
+
+@pytest.mark.parametrize(
+    "name, kw, where, path, field, dtype, value",
+    [
+        # float128 keys overflow float64 to an inf key on loading (curiosity keys have no upper bound)
+        ("hcb", {}, _heap, "policy.long.heap", "keys", np.longdouble, np.longdouble(10) ** 400),
+        ("hcb", {}, _heap, "policy.long.heap", "keys", np.float32, None),
+        # uint64 arrivals beyond int64 wrap when the heap is saved again
+        ("hrb", {}, _heap, "policy.long.heap", "arrivals", np.uint64, 2**63 + 5),
+        ("hrb", {}, _heap, "policy.long.heap", "slots", np.int32, None),
+        ("hrb", {}, _heap, "policy.long.heap", "members", np.uint64, None),
+        ("hrbts", {}, _sub, "policy.long.subs[0]", "keys", np.longdouble, None),
+        ("hcb_ts", {}, _sub, "policy.long.subs[0]", "arrivals", np.uint64, None),
+        ("hrb", {}, lambda s: s["policy"]["front"], "policy.front", "slots", np.int32, None),
+        ("mtr", {}, lambda s: s["policy"]["parts"][1], "policy.parts[1]", "slots", np.uint64, None),
+        ("hrb", {}, lambda s: s, "", "arrival", np.uint64, None),
+        ("oracle", {}, lambda s: s["policy"]["long"], "policy.long", "residual", np.int32, None),
+        ("oracle", {}, lambda s: s["policy"]["long"], "policy.long", "boundary_log", np.uint64, None),
+        ("hrbts", dict(record_trace=True), lambda s: s["policy"]["long"], "policy.long", "offered_steps",
+         np.uint64, None),
+    ],
+)
+def test_a_policy_state_of_other_dtypes_is_refused(name, kw, where, path, field, dtype, value):
+    state = copy.deepcopy(filled(name, **kw).state_dict())
+    part = where(state)
+    expected = part[field].dtype
+    assert part[field].size, "the test needs a non-empty array"
+    part[field] = part[field].astype(dtype)
+    if value is not None:
+        part[field].flat[-1] = value  # the last heap entry: a leaf, so the heap order still holds
+    fresh = build(name, **kw)
+    before = copy.deepcopy(fresh.state_dict())
+    entry = f"{path}.{field}" if path else field
+    with pytest.raises(ValueError, match=rf"state entry '{re.escape(entry)}' has dtype {np.dtype(dtype)}; "
+                                         rf"expected {expected}, the dtype the buffer writes"):
+        fresh.load_state_dict(state)
+    assert_same_state(before, fresh.state_dict())
+
+
+def test_n_added_beyond_int64_is_refused():
+    # the arrival counter stamps n_added into an int64 array: a larger one would fail at the next add
+    state = copy.deepcopy(filled("hrb").state_dict())
+    state["n_added"] = 2**63
+    with pytest.raises(ValueError, match=r"state entry 'n_added' must be an integer in \[0, 9223372036854775807\]"):
+        build("hrb").load_state_dict(state)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from curiosity_replay.algos.buffers import BUFFER_NAMES, largest_remainder_split, make_buffer
+from curiosity_replay.algos.buffers import BUFFER_NAMES, CURIOSITY_BUFFERS, largest_remainder_split, make_buffer
 from helpers import push_stream, random_curiosity, stored_indices
 
 DETECTOR = dict(n=20, k=50, m=1.5)
@@ -341,3 +341,8 @@ def test_max_subreservoirs_caps_the_number_of_boundaries():
     assert len(buf.long.subs) == 2 and [step for _, step, _ in buf.boundaries] == [500]
     with pytest.raises(ValueError, match="max_subreservoirs must be an integer >= 1"):
         make_buffer("hrbts", 400, 3, 2, seed=0, n=5, k=5, m=1.0, max_subreservoirs=0)
+
+
+def test_the_curiosity_buffers_are_the_ones_that_need_curiosity():
+    needs = tuple(n for n in BUFFER_NAMES if make_buffer(n, 100, 2, 1, seed=0, n=10, k=20, m=1.5).needs_curiosity)
+    assert needs == CURIOSITY_BUFFERS

@@ -247,3 +247,75 @@ def test_cli_refuses_bad_numbers(tmp_path):
     with pytest.raises(SystemExit) as err:
         campaign.main(["--workers", "0", "--dry-run"])
     assert err.value.code == 2
+
+
+# ------------------------------------------------------------------------------------------ budget
+def test_a_budget_starts_a_run_only_where_its_estimate_fits_and_says_once_why_not(tmp_path, capsys):
+    entries = campaign.load_campaign(write(tmp_path, SMOKE_ENTRY))
+    [run] = campaign.plan(entries, tmp_path / "results", tmp_path / "shipped")
+    now = [0.0]
+    budget = campaign.Budget(1 / 36, lambda r: (100.0, "a test"), clock=lambda: now[0])  # 100 s
+    assert budget.fits(run) and capsys.readouterr().out == ""
+    now[0] = 1.0  # 99 s remain
+    assert not budget.fits(run) and not budget.fits(run)
+    [line] = capsys.readouterr().out.splitlines()
+    assert "pendulum/prolonged/fifo/seed0/smoke" in line and "not started: ~0.0 h left (a test)" in line
+    # A run without an estimate never fits.
+    assert not campaign.Budget(100, lambda r: None).fits(run)
+    assert "no estimate" in capsys.readouterr().out
+    # Nothing is trained when no run fits.
+    assert campaign.train(entries, tmp_path / "results", workers=1, shipped=tmp_path / "shipped",
+                          budget=budget) == []
+    assert not any((tmp_path / "results").glob("*/run.json"))
+
+
+def test_an_interrupted_run_is_estimated_by_its_own_last_speed(tmp_path):
+    [run] = campaign.plan(campaign.load_campaign(write(tmp_path, SMOKE_ENTRY)), tmp_path / "results",
+                          tmp_path / "shipped")
+    total = load_config("pendulum", "prolonged", "smoke").total_steps
+    halfway = campaign.PlannedRun(run.entry, run.job, run.run_id, "interrupted", total // 2, total, 5.0)
+    left = campaign.seconds_left([halfway], {("pendulum", "smoke", False): 1000.0}, probe=False)
+    assert left == {run.run_id: ((total - total // 2) / 5.0, "its heartbeat")}
+
+
+@pytest.mark.parametrize("value", [True, 0, -1.0, float("nan"), float("inf"), "2"])
+def test_a_budget_that_is_not_a_positive_number_of_hours_is_refused(value):
+    with pytest.raises(ValueError, match="--hours must be a positive number"):
+        campaign.Budget(value)
+
+
+def test_budget_starts_gives_each_run_in_order_to_the_first_free_worker_where_it_fits(tmp_path):
+    entries = campaign.load_campaign(write(tmp_path, SMOKE_ENTRY.replace('["fifo"]', '"fifo,hrb,mtr,hcb"')))
+    a, b, c, d = campaign.plan(entries, tmp_path / "results", tmp_path / "shipped")
+    hours = {a.run_id: 1.0, b.run_id: 3.0, c.run_id: 1.0, d.run_id: 0.5}
+    left = {rid: (3600.0 * h, "test") for rid, h in hours.items()}
+    # b (3 h) never fits 2 h; c goes to the idle second worker, d after a on the first.
+    assert campaign.budget_starts([a, b, c, d], left, 2, 2.0) == [a, c, d]
+    assert campaign.budget_starts([a, b, c, d], left, 1, 2.0) == [a, c]
+    shipped = campaign.PlannedRun(a.entry, a.job, a.run_id, "shipped")
+    assert campaign.budget_starts([shipped, d], left, 1, 2.0) == [d]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--hours", "0"], "--hours must be a positive number"),
+    (["--hours", "nan"], "--hours must be a positive number"),
+    (["--hours", "2", "--ship"], "--ship and --park take none"),
+    (["--hours", "2", "--executor", "ray"], "a Ray cluster's scheduler"),
+    (["--hours", "2", "--dry-run", "--no-probe"], "drop --no-probe"),
+])
+def test_the_cli_refuses_a_bad_budget(tmp_path, capsys, args, message):
+    with pytest.raises(SystemExit) as err:
+        campaign.main(["--file", str(write(tmp_path, SMOKE_ENTRY)), "--results", str(tmp_path / "r"), *args])
+    assert err.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.slow
+def test_dry_run_with_a_budget_probes_this_machine_and_lists_the_runs_that_would_start(tmp_path, capsys):
+    """The smoke run's class is probed here (a real run for a few seconds); it fits a day and not a second."""
+    path = write(tmp_path, SMOKE_ENTRY)
+    argv = ["--file", str(path), "--results", str(tmp_path / "r"), "--dry-run", "--hours"]
+    assert campaign.main([*argv, "24"]) == 0
+    assert "these runs would start: pendulum/prolonged/fifo/seed0/smoke" in capsys.readouterr().out
+    assert campaign.main([*argv, "0.0001"]) == 0
+    assert "these runs would start: none" in capsys.readouterr().out

@@ -330,7 +330,7 @@ def test_metaworld_task_switch_takes_effect_at_the_next_reset() -> None:
     reach = env.unwrapped
     env.step(env.action_space.sample())
     env.set_task(1, task_id=7)
-    assert env.task_value == 0 and env.task_id == 0 and env.pending_task_value == 1
+    assert env.task_value == 0 and env.task_id == 0 and env.pending_task == (1, 7)
     _, _, _, _, info = env.step(env.action_space.sample())  # the running episode stays on reach
     assert info["task_id"] == 0 and info["task_value"] == 0 and env.unwrapped is reach
     _, info = env.reset()

@@ -90,7 +90,7 @@ def test_sweep_skips_finished_runs(smoke_grid):
 
 
 @pytest.mark.slow
-def test_killed_run_resumes_bit_identical(tmp_path):
+def test_killed_run_resumes_bit_identical_also_with_the_curiosity_thread(tmp_path):
     args = [sys.executable, "-m", "curiosity_replay", "run", "--env", "pendulum", "--setting", "prolonged",
             "--buffer", "hrbts", "--seed", "3", "--profile", "smoke"]
     straight, resumed = tmp_path / "straight", tmp_path / "resumed"
@@ -107,8 +107,9 @@ def test_killed_run_resumes_bit_identical(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not ResultsStore(resumed).is_complete(rid)
-    out = subprocess.run([*args, "--results", str(resumed), "--checkpoint-every", "400"], env=ENV, check=True,
-                         capture_output=True, text=True)
+    # The resumed half steps the ensemble on a second thread: the same numbers as the serial loop.
+    out = subprocess.run([*args, "--results", str(resumed), "--checkpoint-every", "400", "--curiosity-thread"],
+                         env=ENV, check=True, capture_output=True, text=True)
     assert rid in out.stdout
     assert not checkpoint.exists()  # removed once the run completed
     assert_same_results(ResultsStore(straight), ResultsStore(resumed), rid)

@@ -78,3 +78,39 @@ def test_the_run_and_the_learning_check_step_the_same_loop(tmp_path, monkeypatch
     monkeypatch.setattr(TrainLoop, "step", counted)
     learning.learn_pendulum(0, total_steps=30, eval_every=30, eval_episodes=1, threads=1)
     assert steps == list(range(30))
+
+
+def test_the_curiosity_thread_trains_bit_identically_to_the_serial_loop() -> None:
+    serial, threaded = tiny_loop(), tiny_loop()
+    threaded = TrainLoop(threaded.env, threaded.agent, threaded.buffer, threaded.action_rng, threaded.settings,
+                         RunLogs(), ensemble=threaded.ensemble, curiosity_thread=True)
+    for _ in range(WARMUP + 60):
+        serial.step()
+        threaded.step()
+    threaded.close()
+    threaded.step()  # after close the ensemble steps serially
+    serial.step()
+    for part in ("policy", "critic"):
+        a, b = serial.agent.state_dict()[part], threaded.agent.state_dict()[part]
+        assert all(torch.equal(a[k], b[k]) for k in a)
+    for head, net in serial.ensemble.nets.items():  # type: ignore[union-attr]
+        other = threaded.ensemble.nets[head]  # type: ignore[union-attr]
+        assert all(torch.equal(p, q) for p, q in zip(net.parameters(), other.parameters(), strict=True))
+    assert np.array_equal(np.stack(serial.logs.curiosity), np.stack(threaded.logs.curiosity))
+
+
+def test_the_curiosity_thread_passes_the_ensembles_error_on_and_refuses_a_non_bool() -> None:
+    loop = tiny_loop()
+    loop = TrainLoop(loop.env, loop.agent, loop.buffer, loop.action_rng, loop.settings, RunLogs(),
+                     ensemble=loop.ensemble, curiosity_thread=True)
+
+    def broken() -> None:
+        raise RuntimeError("ensemble failed")
+
+    loop.ensemble.update = broken  # type: ignore[method-assign, union-attr]
+    with pytest.raises(RuntimeError, match="ensemble failed"):
+        for _ in range(WARMUP + 1):
+            loop.step()
+    loop.close()
+    with pytest.raises(ValueError, match="curiosity_thread"):
+        TrainLoop(loop.env, loop.agent, loop.buffer, loop.action_rng, loop.settings, RunLogs(), curiosity_thread=1)

@@ -16,7 +16,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import curiosity_replay.tasks.envs  # noqa: F401  (registers the ids in this interpreter)
-from curiosity_replay.algos.buffers import BUFFER_NAMES
+from curiosity_replay.algos.buffers import BUFFER_NAMES, CURIOSITY_BUFFERS
 from curiosity_replay.integrations.sb3 import CuriosityReplayBuffer
 
 PENDULUM = "curiosity_replay/Pendulum-prolonged-v0"
@@ -57,7 +57,8 @@ def test_every_buffer_is_an_sb3_replay_buffer(kind):
     assert issubclass(CuriosityReplayBuffer, ReplayBuffer)
     obs_space, act_space = _space_pair()
     buf = CuriosityReplayBuffer(300, obs_space, act_space, device="cpu", n_envs=1, optimize_memory_usage=False,
-                                handle_timeout_termination=True, kind=kind, **SMALL)
+                                handle_timeout_termination=True, kind=kind,
+                                **(SMALL if kind in CURIOSITY_BUFFERS else DETECTOR))  # no curiosity: refused there
     _rollout(buf, 400)
     assert buf.size() == len(buf.buffer) <= 300 and buf.size() >= 280  # MTR rounds its budget down
     batch = buf.sample(64)

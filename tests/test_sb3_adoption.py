@@ -12,10 +12,16 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 
 import curiosity_replay.tasks.envs  # noqa: F401  (registers the ids in this interpreter)
+from curiosity_replay.algos.buffers import CURIOSITY_BUFFERS
 from curiosity_replay.integrations.sb3 import CuriosityLogCallback, CuriosityReplayBuffer
 
 PENDULUM = "curiosity_replay/Pendulum-prolonged-v0"
 SMALL = dict(curiosity=dict(batch_size=32, hidden=(16, 16)), n=50, k=200, m=3.0)
+
+
+def _small(kind: str) -> dict:
+    """SMALL, less the curiosity settings for a kind without an ensemble (the adapter refuses them there)."""
+    return SMALL if kind in CURIOSITY_BUFFERS else {k: v for k, v in SMALL.items() if k != "curiosity"}
 
 
 def _transitions(steps: int, seed: int = 0):
@@ -36,7 +42,7 @@ def _transitions(steps: int, seed: int = 0):
 def _model(model_seed: int | None, kind: str = "hcb", **kwargs) -> SAC:
     return SAC("MlpPolicy", gym.make(PENDULUM), buffer_size=300, batch_size=32, learning_starts=50, seed=model_seed,
                policy_kwargs=dict(net_arch=[16]), replay_buffer_class=CuriosityReplayBuffer,
-               replay_buffer_kwargs=dict(kind=kind, **SMALL, **kwargs))
+               replay_buffer_kwargs=dict(kind=kind, **_small(kind), **kwargs))
 
 
 def _weights(buf: CuriosityReplayBuffer) -> torch.Tensor:
@@ -121,7 +127,7 @@ def test_resume_schedule_needs_a_drifting_env():
 @pytest.mark.parametrize("kind", ["fifo", "mtr", "hrb", "hcb", "oracle"])
 def test_every_buffer_reports_boundaries_and_samples_with_info(kind):
     env = gym.make(PENDULUM)
-    bufs = [CuriosityReplayBuffer(200, env.observation_space, env.action_space, kind=kind, **SMALL)
+    bufs = [CuriosityReplayBuffer(200, env.observation_space, env.action_space, kind=kind, **_small(kind))
             for _ in range(2)]
     data = _transitions(120)
     for buf in bufs:

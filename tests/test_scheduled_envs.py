@@ -129,3 +129,21 @@ def test_scheduled_reset_refuses_a_bad_seed_before_restarting_the_stream(seed):
     with pytest.raises(ValueError, match=r"reset seed must be an integer >= 0"):
         env.reset(seed=seed)
     assert env.schedule_step == 7 and env.unwrapped.l == 1.8
+
+
+@pytest.mark.parametrize("env_name", ["pendulum", "metaworld"])
+def test_a_new_task_id_with_the_same_value_is_reported_from_its_change_point(env_name):
+    """Two tasks of one value (a task the schedule names anew) are two tasks: info["task_id"] follows the
+    schedule's id (Meta-World from the episode that starts after the change)."""
+    value = 1.0 if env_name == "pendulum" else 0
+    env = ScheduledEnv(env_name, "prolonged", change_points=(0, 3), values=(value, value), task_ids=(0, 1),
+                       total_steps=10)
+    env.reset(seed=0)
+    ids = [env.step(env.action_space.sample())[4]["task_id"] for _ in range(6)]
+    if env_name == "metaworld":
+        env.reset()
+        ids.append(env.step(env.action_space.sample())[4]["task_id"])
+        assert ids[:3] == [0, 0, 0] and ids[-1] == 1
+    else:
+        assert ids == [0, 0, 0, 1, 1, 1]
+    env.close()

@@ -15,7 +15,9 @@ in which the runs are trained. Four operations read it:
   process, ``workers`` at a time in plan order, each with its progress bar (steps, steps/s, time left,
   latest evaluation returns), checkpointing every tenth of its length or every 5 000 steps if sooner
   (:func:`~curiosity_paper.training.checkpoint_interval`), so a killed campaign resumes; a parked run's
-  checkpoint is copied into the results folder first, so a run outlives the machine that started it.
+  checkpoint is copied into the results folder first, so a run outlives the machine that started it. With
+  a time budget (:class:`Budget`, ``--hours``) it starts only the runs whose estimated time left fits in
+  what remains, so a machine or job with a time limit finishes what it starts.
 * :func:`park` copies the checkpoints of the unfinished runs into the parked folder (``--parked DIR``,
   outside the clone).
 * :func:`ship` moves finished runs into ``paper/results/``: compacted, the run id recomputed from the stored
@@ -28,10 +30,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import shutil
 import statistics
+import time
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, wait
@@ -44,10 +48,10 @@ from curiosity_paper.context import run_commit, training_commits
 from curiosity_paper.planning import cli_prefix, probe_speed
 from curiosity_paper.training import checkpoint_interval, done_line
 from curiosity_replay import paths
+from curiosity_replay.algos.buffers import CURIOSITY_BUFFERS
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.livelog import CSV_NAME
 from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore, compact_run, run_id
-from curiosity_replay.experiments.runner import CURIOSITY_BUFFERS
 from curiosity_replay.experiments.status import run_status
 from curiosity_replay.experiments.sweep import (
     EXECUTORS,
@@ -263,17 +267,20 @@ def curiosity_cost(speeds: Mapping[tuple[str, str, bool], float]) -> float | Non
 
 
 def seconds_left(runs: Sequence[PlannedRun], speeds: Mapping[tuple[str, str, bool], float],
-                 probe: bool = True) -> dict[str, tuple[float, str]]:
+                 probe: bool = True, probed: dict[tuple[str, str, bool], float] | None = None
+                 ) -> dict[str, tuple[float, str]]:
     """Run id -> (wall seconds left on one core, where the speed came from) for every run still to train.
 
-    The speed is the run's own heartbeat while it trains, else the recorded median of its class
+    The speed is the run's own heartbeat while it trains or where it was interrupted (the speed it last
+    had), else the recorded median of its class
     (:func:`recorded_speeds`), else the recorded median of the other class of its env and profile scaled by
     :func:`curiosity_cost` (speeds recorded under the same loads, where a probe on a machine busy with other
     runs is not), else (with ``probe``) a timed probe of a real run of its class on this machine
     (:func:`curiosity_paper.planning.probe_speed`: SAC updates, and curiosity updates for the buffers that
-    train the ensemble). A run with no speed from any of these is left out.
+    train the ensemble; ``probed`` keeps the probed speeds between calls). A run with no speed from any of
+    these is left out.
     """
-    probed: dict[tuple[str, str, bool], float] = {}
+    probed = {} if probed is None else probed
     out: dict[str, tuple[float, str]] = {}
     cost = curiosity_cost(speeds)
     for run in runs:
@@ -283,7 +290,7 @@ def seconds_left(runs: Sequence[PlannedRun], speeds: Mapping[tuple[str, str, boo
         left = cfg.total_steps - (run.step or 0)
         key = (run.job.env, run.job.profile, run.curiosity)
         other = (run.job.env, run.job.profile, not run.curiosity)
-        if run.state == "training" and run.steps_per_s:
+        if run.state in ("training", "interrupted") and run.steps_per_s:
             out[run.run_id] = (left / run.steps_per_s, "its heartbeat")
         elif key in speeds:
             out[run.run_id] = (left / speeds[key], "recorded runs")
@@ -298,6 +305,76 @@ def seconds_left(runs: Sequence[PlannedRun], speeds: Mapping[tuple[str, str, boo
                 probed[key] = cfg.total_steps / (cfg.total_steps / p.steps_per_s + n_evals * p.eval_s)
             out[run.run_id] = (left / probed[key], "probe")
     return out
+
+
+def seconds_left_here(runs: Sequence[PlannedRun], probed: dict[tuple[str, str, bool], float] | None = None
+                      ) -> dict[str, tuple[float, str]]:
+    """:func:`seconds_left` by this machine's speeds alone: a run's own heartbeat, else a timed probe of its
+    class here (``probed`` keeps them between calls). Recorded speeds are left out: they come from the
+    machines that trained the shipped runs, which differ from one another by up to a factor of 3."""
+    return seconds_left(runs, {}, probe=True, probed=probed)
+
+
+class Budget:
+    """A campaign's time budget (``--hours``): a run starts only where its estimated wall time left fits in
+    what remains of the budget, so that a campaign given the time its machine or cluster job has finishes
+    what it starts; a run that does not fit keeps its place in the order for the next campaign, and the
+    campaign goes on to the next run that fits.
+
+    Args:
+        hours: the budget, from now; a positive finite number.
+        estimate: run -> (wall seconds left, where the speed came from), or None where there is no estimate
+            (such a run never fits); default :func:`seconds_left_here` (its probes kept for the budget's life).
+        clock: seconds, monotonic (a test passes its own).
+    """
+
+    def __init__(self, hours: float,
+                 estimate: Callable[[PlannedRun], tuple[float, str] | None] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        if isinstance(hours, bool) or not isinstance(hours, (int, float)) or not 0 < hours < math.inf:
+            raise ValueError(f"--hours must be a positive number of hours, such as 2.5; got {hours!r}")
+        probed: dict[tuple[str, str, bool], float] = {}
+        self.estimate = estimate or (lambda run: seconds_left_here([run], probed).get(run.run_id))
+        self.clock = clock
+        self.deadline = clock() + 3600.0 * hours
+        self._said: set[str] = set()
+
+    def remaining_s(self) -> float:
+        """Seconds left of the budget (negative once it is spent)."""
+        return self.deadline - self.clock()
+
+    def fits(self, run: PlannedRun) -> bool:
+        """Whether ``run``'s estimated wall time left fits in what remains; the first time a run does not,
+        a line says why."""
+        estimate = self.estimate(run)
+        if estimate is not None and estimate[0] <= self.remaining_s():
+            return True
+        if run.run_id not in self._said:
+            self._said.add(run.run_id)
+            why = (f"~{estimate[0] / 3600:.1f} h left ({estimate[1]})" if estimate is not None
+                   else "no estimate of its time")
+            print(f"campaign: {run.job.spec().label()} ({run.run_id}) not started: {why}, "
+                  f"{max(self.remaining_s(), 0.0) / 3600:.1f} h of the budget remain", flush=True)
+        return False
+
+
+def budget_starts(runs: Sequence[PlannedRun], left: Mapping[str, tuple[float, str]], workers: int,
+                  hours: float) -> list[PlannedRun]:
+    """The runs a campaign with ``workers`` workers and a budget of ``hours`` would start, in order, if each
+    took its estimated time left (``left``, from :func:`seconds_left`): each run to train goes, in plan
+    order, to the worker that is free first, where it fits in what then remains of the budget (the rule of
+    :class:`Budget`, on simulated time)."""
+    free = [0.0] * workers
+    budget_s = 3600.0 * hours
+    starts = []
+    for run in runs:
+        if run.state not in TO_TRAIN or run.run_id not in left:
+            continue
+        worker = min(range(workers), key=free.__getitem__)
+        if free[worker] + left[run.run_id][0] <= budget_s:
+            free[worker] += left[run.run_id][0]
+            starts.append(run)
+    return starts
 
 
 def _latest_returns(store: ResultsStore, rid: str) -> str:
@@ -356,18 +433,22 @@ def format_plan(entries: Sequence[Entry], runs: Sequence[PlannedRun], left: Mapp
 
 # ------------------------------------------------------------------------------------------ train
 def next_run(entries: Sequence[Entry], results: Path, shipped: str | os.PathLike[str] | None = None,
-             busy: frozenset[str] = frozenset(), parked: str | os.PathLike[str] | None = None) -> PlannedRun | None:
-    """The first run of the plan that is :data:`TO_TRAIN` and not in ``busy`` (``None``: nothing is left)."""
+             busy: frozenset[str] = frozenset(), parked: str | os.PathLike[str] | None = None,
+             budget: Budget | None = None) -> PlannedRun | None:
+    """The first run of the plan that is :data:`TO_TRAIN`, not in ``busy`` and, with a ``budget``, fits in
+    it (``None``: nothing is left)."""
     runs = plan(entries, results, shipped, parked)
-    return next((r for r in runs if r.state in TO_TRAIN and r.run_id not in busy), None)
+    return next((r for r in runs if r.state in TO_TRAIN and r.run_id not in busy
+                 and (budget is None or budget.fits(r))), None)
 
 
 def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor: str = "local",
           address: str | None = None, limit: int | None = None,
           shipped: str | os.PathLike[str] | None = None,
           reload: Callable[[], Sequence[Entry]] | None = None,
-          parked: str | os.PathLike[str] | None = None) -> list[dict[str, Any]]:
-    """Train the runs of the plan that are :data:`TO_TRAIN`, in plan order, ``workers`` at a time.
+          parked: str | os.PathLike[str] | None = None, budget: Budget | None = None) -> list[dict[str, Any]]:
+    """Train the runs of the plan that are :data:`TO_TRAIN`, in plan order, ``workers`` at a time; with a
+    ``budget``, only those that fit in what remains of it when a worker is free (:class:`Budget`).
 
     The plan is read again before each run starts, so a run that another process (a second campaign, a
     sweep) took up meanwhile is left to it, and a run shipped meanwhile is not trained again; with
@@ -379,6 +460,8 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
     cluster as one sweep (:func:`curiosity_replay.experiments.sweep.run_sweep`).
     """
     check_executor(executor, address)
+    if executor == "ray" and budget is not None:
+        raise ValueError("--hours is for the local executor; a Ray cluster's scheduler sets its own time limits")
     if executor == "ray":
         runs = [r for r in plan(entries, results, shipped, parked) if r.state in TO_TRAIN][:limit]
         for parked_run in (r for r in runs if r.state == "parked"):
@@ -391,7 +474,7 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
         while True:
             while len(in_flight) < workers and (limit is None or len(done) + len(in_flight) < limit):
                 entries = _reread(reload, entries)
-                run = next_run(entries, results, shipped, frozenset(in_flight.values()), parked)
+                run = next_run(entries, results, shipped, frozenset(in_flight.values()), parked, budget)
                 if run is None:
                     break
                 if run.state == "parked":
@@ -510,6 +593,8 @@ each resuming its checkpoint, in a results folder that may lie outside the clone
 
   --dry-run        every run with its state (shipped, finished, training, interrupted or parked at
                    step s, missing) and the CPU hours left
+  --hours H        start only the runs whose estimated time left fits in what remains of H hours
+                   (a session or a cluster job with a time limit finishes what it starts)
   --ship           move the finished runs into paper/results/, each checked against its hashes
   --park           copy the unfinished runs' checkpoints into --parked DIR: keep it on storage that
                    outlives this machine, and give the next campaign the same --parked to resume them
@@ -527,6 +612,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--executor", default="local", choices=EXECUTORS)
     parser.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
     parser.add_argument("--limit", type=int, default=None, help="start at most this many runs (the first ones)")
+    parser.add_argument("--hours", type=float, default=None,
+                        help="a time budget: start only the runs whose time left, estimated by this machine's "
+                             "speed (a run's heartbeat, else a timed probe of its class), fits in what remains "
+                             "of HOURS (the others keep their place for the next campaign); with --dry-run, "
+                             "list the runs that would start")
     # One mode at a time: a --dry-run beside --ship would otherwise ship (and --park beside --ship be dropped).
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--dry-run", action="store_true", help="list every run with its state and the CPU hours left")
@@ -566,8 +656,14 @@ def _print_dry_run(args: argparse.Namespace, entries: list[Entry], runs: list[Pl
     speeds = recorded_speeds([ResultsStore(paths.shipped_results_dir()), ResultsStore(results)])
     locations = "".join(f" --{name} {value}" for name, value in (("file", args.file), ("parked", args.parked))
                         if value)
-    print(format_plan(entries, runs, seconds_left(runs, speeds, probe=not args.no_probe), results,
-                      args.workers, locations))
+    left = seconds_left(runs, speeds, probe=not args.no_probe)
+    print(format_plan(entries, runs, left, results, args.workers, locations))
+    if args.hours is not None:
+        here = seconds_left_here(runs)
+        starts = budget_starts(runs, here, args.workers, args.hours)
+        names = ", ".join(f"{r.job.spec().label()} ({r.run_id}, ~{here[r.run_id][0] / 3600:.1f} h by "
+                          f"{here[r.run_id][1]})" for r in starts) or "none"
+        print(f"within --hours {args.hours:g} on {args.workers} workers these runs would start: {names}")
     planned = {r.run_id for r in runs}
     for rid in (rid for rid in parking.parked_ids(parked) if rid not in planned):
         print(f"parked but in no entry: {rid} (a run id of other code or another file; delete "
@@ -583,6 +679,15 @@ def main(argv: list[str] | None = None) -> int:
         value = getattr(args, name)
         if value is not None and value < 1:
             parser.error(f"--{name} must be >= 1; got {value}")
+    if args.hours is not None and not 0 < args.hours < math.inf:
+        parser.error(f"--hours must be a positive number of hours, such as 2.5; got {args.hours}")
+    if args.hours is not None and args.no_probe:
+        parser.error("--hours estimates each run by this machine's speed (its heartbeat, else a timed probe of "
+                     "its class); drop --no-probe")
+    if args.hours is not None and args.executor == "ray":
+        parser.error("--hours is for the local executor; a Ray cluster's scheduler sets its own time limits")
+    if args.hours is not None and (args.ship is not None or args.park is not None):
+        parser.error("--hours is a budget for training (or --dry-run); --ship and --park take none")
     results = Path(args.results or paths.results_dir()).resolve()
     try:
         check_executor(args.executor, args.address)
@@ -602,8 +707,9 @@ def main(argv: list[str] | None = None) -> int:
             _print_dry_run(args, entries, runs, results, parked)
         else:
             ResultsStore(results).check_writable()
+            budget = None if args.hours is None else Budget(args.hours)
             done = train(entries, results, workers=args.workers, executor=args.executor, address=args.address,
-                         limit=args.limit, parked=parked, reload=lambda: load_campaign(args.file))
+                         limit=args.limit, parked=parked, reload=lambda: load_campaign(args.file), budget=budget)
             print(f"{len(done)} runs trained into {results}; ship them with --ship")
         return 0
     except (ValueError, FileNotFoundError, FileExistsError, MissingExtraError) as err:

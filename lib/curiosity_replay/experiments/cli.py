@@ -121,6 +121,9 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--buffer", required=True, help="fifo, hrb, mtr, hrbts, hcb, hcb_ts or oracle")
     run.add_argument("--seed", type=int, required=True)
     run.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    run.add_argument("--curiosity-thread", action="store_true",
+                     help="step the curiosity ensemble (hrbts, hcb, hcb_ts) on a second thread during SAC's "
+                          "update: the same numbers, about 1.4x the steps/s with a second idle core")
     sweep = sub.add_parser("sweep", help="a grid of runs")
     _add_run_args(sweep)
     sweep.add_argument("--buffers", default="all", help="'all' (the paper's five) or a comma-separated list")
@@ -159,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
             stored = run_experiment(args.env, args.setting, args.buffer, args.seed, args.profile,
                                     results=args.results, checkpoint_every=args.checkpoint_every,
                                     overrides=overrides, threads=args.threads, device=args.device,
-                                    tensorboard=args.tensorboard)
+                                    tensorboard=args.tensorboard, curiosity_thread=args.curiosity_thread)
             print(f"{stored.path}  ({stored.meta['wall_time_s']:.1f} s)")
             return 0
         _positive(args.workers, "--workers", parser)

@@ -21,6 +21,12 @@ One step, env step t (SPEC §3.11, §2 r, bb):
 
 Every random draw comes from a stream the caller seeds: the action stream (``action_rng``), the env's, the
 buffer's, SAC's and the ensemble's own generators.
+
+With ``curiosity_thread`` the ensemble's step of 5. runs on a second thread while SAC updates. The two share
+no tensor and no generator, and each torch operation computes what it computes on one thread, so the run is
+bit-identical to the serial loop; it only keeps a second core busy. Worth it where a core would idle (one run
+on a machine with more cores than runs); where every core trains a run of its own, the serial loop gives more
+steps per second in all.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -37,6 +44,7 @@ from curiosity_replay.algos.buffers import ReplayBuffer
 from curiosity_replay.algos.curiosity import CuriosityEnsemble, push_feed
 from curiosity_replay.algos.sac import SAC
 from curiosity_replay.tasks.envs import NonStationaryEnv
+from curiosity_replay.validation import check_bool
 
 #: SAC updates between two rows of the ``sac`` log (SPEC §5.1).
 SAC_LOG_EVERY = 1000
@@ -124,13 +132,18 @@ class TrainLoop:
         logs: where the SAC losses, the finished episodes and the curiosity trace go.
         ensemble: the curiosity ensemble that scores every transition and trains with SAC, or None.
         schedule: the task of every step, or None for a stationary env (task id 0).
+        curiosity_thread: step the ensemble on a second thread during SAC's update (the module docstring);
+            :meth:`close` ends that thread.
     """
 
     def __init__(self, env: NonStationaryEnv, agent: SAC, buffer: ReplayBuffer, action_rng: np.random.Generator,
                  settings: LoopSettings, logs: StepLogs, *, ensemble: CuriosityEnsemble | None = None,
-                 schedule: TaskSchedule | None = None) -> None:
+                 schedule: TaskSchedule | None = None, curiosity_thread: bool = False) -> None:
         self.env, self.agent, self.buffer, self.action_rng = env, agent, buffer, action_rng
         self.settings, self.logs, self.ensemble, self.schedule = settings, logs, ensemble, schedule
+        check_bool("curiosity_thread", curiosity_thread)
+        self._curiosity_pool = (ThreadPoolExecutor(1, thread_name_prefix="curiosity")
+                                if curiosity_thread and ensemble is not None else None)
         space = env.action_space
         self.act_low = np.asarray(space.low, np.float64)  # type: ignore[attr-defined]
         self.act_high = np.asarray(space.high, np.float64)  # type: ignore[attr-defined]
@@ -226,17 +239,29 @@ class TrainLoop:
         return ended
 
     def _update(self, t: int, timer: PartTimer | None) -> None:
-        """One SAC update on a sampled batch and one step of every curiosity net (SPEC §2 r)."""
+        """One SAC update on a sampled batch and one step of every curiosity net (SPEC §2 r); with the
+        curiosity thread, the ensemble's step overlaps SAC's (``curiosity`` then times only the wait for it)."""
         batch = self.buffer.sample(self.settings.batch_size)
         if timer is not None:
             timer.lap("buffer")
+        pending: Future | None = None
+        if self._curiosity_pool is not None:
+            pending = self._curiosity_pool.submit(self.ensemble.update)  # type: ignore[union-attr]
         losses = self.agent.update(batch)
         if timer is not None:
             timer.lap("update")
-        if self.ensemble is not None:
+        if pending is not None:
+            pending.result()  # re-raises the ensemble's error here
+        elif self.ensemble is not None:
             self.ensemble.update()
         if timer is not None:
             timer.lap("curiosity")
         self.n_updates += 1
         if self.n_updates % SAC_LOG_EVERY == 0:
             self.logs.sac.append((t + 1, *(float(losses[k]) for k in SAC_LOSSES)))
+
+    def close(self) -> None:
+        """End the curiosity thread, if there is one (the loop then steps the ensemble serially)."""
+        if self._curiosity_pool is not None:
+            self._curiosity_pool.shutdown()
+            self._curiosity_pool = None

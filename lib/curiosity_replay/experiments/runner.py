@@ -32,7 +32,7 @@ import pandas as pd
 import torch
 
 from curiosity_replay import validation
-from curiosity_replay.algos.buffers import BUFFER_NAMES, ReplayBuffer, make_buffer
+from curiosity_replay.algos.buffers import BUFFER_NAMES, CURIOSITY_BUFFERS, ReplayBuffer, make_buffer
 from curiosity_replay.algos.curiosity import CuriosityEnsemble
 from curiosity_replay.algos.nn import use_deterministic_algorithms
 from curiosity_replay.algos.sac import SAC, SACConfig, resolve_device
@@ -54,8 +54,6 @@ from curiosity_replay.experiments.status import PROGRESS_NAME, Heartbeat
 from curiosity_replay.statecheck import check_bit_generator_state, check_int, check_real
 from curiosity_replay.tasks.envs import make_env
 
-#: Buffers that compute curiosity for every transition and train the ensemble (SPEC §3.6).
-CURIOSITY_BUFFERS = ("hrbts", "hcb", "hcb_ts")
 #: Order of the child seed streams (SPEC §3.12).
 STREAMS = ("torch", "actions", "train_env", "eval_envs", "buffer", "curiosity")
 
@@ -138,9 +136,13 @@ class Experiment:
     ``device`` (``"cpu"`` or ``"cuda"``) is where SAC and the curiosity ensemble compute; buffers and
     envs stay on the host. It is recorded in ``run.json`` but is not part of the run id or the config
     hash: it changes the rounding of the arithmetic, not what the run is (CPU runs keep their ids).
+    ``curiosity_thread`` steps the curiosity ensemble on a second thread during SAC's update
+    (:mod:`~curiosity_replay.experiments.loop`): the same numbers, a second core busy; not part of the run id.
     """
 
-    def __init__(self, spec: RunSpec, store: ResultsStore | None = None, device: str = "cpu") -> None:
+    def __init__(self, spec: RunSpec, store: ResultsStore | None = None, device: str = "cpu",
+                 curiosity_thread: bool = False) -> None:
+        self.curiosity_thread = validation.check_bool("curiosity_thread", curiosity_thread)
         self.device = str(resolve_device(device))
         self.spec = spec
         self.cfg = spec.config()
@@ -186,7 +188,7 @@ class Experiment:
                                 curiosity_feed=cfg.curiosity.feed)
         #: The training loop; this class adds evaluation, snapshots, checkpoints and the store around it.
         self.loop = TrainLoop(self.env, self.agent, self.buffer, self.action_rng, settings, RunLogs(),
-                              ensemble=self.ensemble, schedule=self.schedule)
+                              ensemble=self.ensemble, schedule=self.schedule, curiosity_thread=self.curiosity_thread)
         self.front_capacity = self.loop.front_capacity
         self.elapsed_s = 0.0
         #: One entry per process that trained a stretch of the run (see :meth:`_start_segment`).
@@ -454,6 +456,7 @@ class Experiment:
                                     **{f"R{k}": f"{v:.0f}" for k, v in sorted(live.latest_returns.items())})
                     last_t, last_time = self.t, now
         finally:
+            self.loop.close()
             heartbeat.beat(self.t, force=True)
             if bar is not None:
                 bar.close()
@@ -654,10 +657,13 @@ def run_experiment(env: str, setting: str, buffer: str, seed: int, profile: str 
                    results: str | os.PathLike[str] = "results", checkpoint_every: int | None = None,
                    overrides: dict[str, Any] | None = None, progress: bool = True,
                    threads: int = 1, device: str = "cpu", on_locked: str = "wait",
-                   tensorboard: str | os.PathLike[str] | None = None) -> StoredRun:
+                   tensorboard: str | os.PathLike[str] | None = None,
+                   curiosity_thread: bool = False) -> StoredRun:
     """Run (or resume, or load if finished) one experiment and return its stored results.
 
     ``device``: ``"cpu"`` or ``"cuda"`` for SAC and the curiosity ensemble (not part of the run id).
+    ``curiosity_thread``: step the curiosity ensemble on a second thread (the same numbers; see
+    :class:`Experiment`).
     ``on_locked``: what to do when another process is training this run: ``wait`` for it, or ``skip``
     (raise :class:`~curiosity_replay.experiments.results.RunLockedError`).
     ``tensorboard``: also stream the scalars to TensorBoard there (output only: not part of the run id).
@@ -665,6 +671,6 @@ def run_experiment(env: str, setting: str, buffer: str, seed: int, profile: str 
     seed = validation.check_seed("seed", seed)  # before the threads are set: refused, not truncated (0.5 -> 0)
     torch.set_num_threads(threads)
     spec = RunSpec(env, setting, buffer, seed, profile, tuple(sorted((overrides or {}).items())))
-    return Experiment(spec, ResultsStore(results), device=device).run(checkpoint_every=checkpoint_every,
-                                                                     progress=progress, on_locked=on_locked,
-                                                                     tensorboard=tensorboard)
+    experiment = Experiment(spec, ResultsStore(results), device=device, curiosity_thread=curiosity_thread)
+    return experiment.run(checkpoint_every=checkpoint_every, progress=progress, on_locked=on_locked,
+                          tensorboard=tensorboard)

@@ -18,10 +18,12 @@ takes SB3's constructor arguments) but stores nothing in SB3's arrays: every tra
    buffers only: ``hrbts``, ``hcb``, ``hcb_ts``),
 2. stored with the hidden task id ``info["task_id"]`` and the global step (the adapter's count of
    transitions seen). An env that reports no ``task_id`` (not one of ours) stores task 0; only ``oracle``
-   acts on the id, and then requires it. A negative ``task_id`` is the envs' "unknown task" (a value off
-   the test values, e.g. ``set_task(1.2)`` on ``NonStationaryPendulum``): each distinct ``info["task_value"]``
-   of such a step gets an id of its own, the smallest from :data:`FIRST_UNKNOWN_TASK_ID` (3, after the test
-   values' 0, 1, 2) that no reported id and no other unknown value holds, in order of first appearance
+   acts on the id, and then requires it, one for all the envs of an ``add`` (it splits its one stream at the
+   task changes). A ``task_id`` must be an integer >= -1, as the envs' ``set_task`` takes it: -1 is the
+   envs' "unknown task" (a value off the test values, e.g. ``set_task(1.2)`` on ``NonStationaryPendulum``):
+   each distinct ``info["task_value"]`` of such a step gets an id of its own, the smallest from
+   :data:`FIRST_UNKNOWN_TASK_ID` (3, after the test values' 0, 1, 2) that no reported id and no other unknown
+   value holds, in order of first appearance
    (:attr:`CuriosityReplayBuffer.unknown_task_ids`; pickled, so a loaded buffer continues the numbering).
    An unknown task without a ``task_value``, or a reported id an unknown value already holds, raises a
    ``ValueError`` at ``add`` (pass ``task_id=`` to ``set_task`` / ``make_env``, or use the
@@ -37,7 +39,7 @@ TrainCadence`); ``curiosity=dict(device="cuda")`` (or ``"auto"``: SB3's device) 
 ``curiosity_batch_score=True`` scores the ``n_envs`` transitions of one vectorised step in one batch with
 the models as they were before that step, instead of one by one, each after the previous one's update.
 
-``terminated`` is ``done`` and not a time-limit truncation (``info["TimeLimit.truncated"]``) when
+``terminated`` is ``done`` (booleans or 0 / 1) and not a time-limit truncation (``info["TimeLimit.truncated"]``) when
 ``handle_timeout_termination`` is on, as SB3's own buffer computes ``dones * (1 - timeouts)``. With
 ``n_envs`` > 1 the envs' transitions of one step are taken in env order, each a step of the stream.
 
@@ -81,12 +83,12 @@ try:
 except ModuleNotFoundError as err:  # Stable-Baselines3 is the extra "sb3"
     raise explain(err, "curiosity_replay.integrations.sb3 (the Stable-Baselines3 adapter)") from err
 
-from curiosity_replay.algos.buffers import BUFFER_NAMES, SampleInfo, make_buffer
-from curiosity_replay.algos.buffers.storage import Batch
+from curiosity_replay.algos.buffers import BUFFER_NAMES, CURIOSITY_BUFFERS, SampleInfo, make_buffer
+from curiosity_replay.algos.buffers.storage import FLOAT32_OVERFLOW, Batch
 from curiosity_replay.algos.curiosity import CURIOSITY_FEEDS, CuriosityEnsemble, TrainCadence, push_feed
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.tasks.schedules import TEST_VALUES
-from curiosity_replay.validation import check_bool, check_choice, check_int, check_real
+from curiosity_replay.validation import check_bool, check_choice, check_int, check_real, fail
 
 __all__ = ["CuriosityLogCallback", "CuriosityReplayBuffer"]
 
@@ -99,6 +101,11 @@ ENSEMBLE_PARAMS = ("members", "weights", "batch_size", "lr", "hidden", "train_ze
 #: The paper's curiosity-FIFO fraction of N (SPEC §2 w: N·34 // 100).
 CURIOSITY_FIFO_FRAC = 0.34
 _STATE_VERSION = 1
+#: The curiosity arguments as ``_init_args`` holds their defaults; another value for a kind outside
+#: :data:`CURIOSITY_BUFFERS` would be ignored, so it is refused.
+_CURIOSITY_DEFAULTS: dict[str, Any] = {
+    "curiosity": {}, "curiosity_feed": None, "curiosity_fifo_frac": None, "curiosity_start": None,
+    "curiosity_train_every": 1, "curiosity_updates": None, "curiosity_batch_score": False}
 #: The adapter's own keyword arguments (the rest of ``replay_buffer_kwargs`` are :data:`BUFFER_PARAMS`).
 ADAPTER_PARAMS = ("kind", "seed", "paper", "curiosity", "curiosity_feed", "curiosity_fifo_frac", "curiosity_start",
                   "curiosity_train_every", "curiosity_updates", "curiosity_batch_score")
@@ -172,6 +179,17 @@ def _paper_defaults(paper: Any) -> tuple[dict[str, Any], dict[str, Any], str, fl
     return buf, ens, cur.feed, cur.fifo_frac
 
 
+def _check_curiosity_used(kind: str, args: dict[str, Any]) -> None:
+    """Refuse a curiosity argument other than its default for a kind without an ensemble (it would be ignored)."""
+    if kind in CURIOSITY_BUFFERS:
+        return
+    given = [name for name, default in _CURIOSITY_DEFAULTS.items() if args[name] != default]
+    if given:
+        raise ValueError(f"kind={kind!r} trains no curiosity ensemble, so {', '.join(given)} would have no effect; "
+                         f"only {', '.join(map(repr, CURIOSITY_BUFFERS))} train one: choose one of them, or leave "
+                         "the curiosity arguments out")
+
+
 class CuriosityReplayBuffer(ReplayBuffer):
     """Any of the seven buffers (``kind``) behind SB3's ``ReplayBuffer`` face.
 
@@ -210,8 +228,10 @@ class CuriosityReplayBuffer(ReplayBuffer):
         unknown_task_ids: ``{task_value: id}`` of the tasks the env reported as unknown (module docstring).
 
     Raises:
-        ValueError: an unknown kind or parameter, non-Box spaces, ``optimize_memory_usage=True``, or a
-            buffer parameter the buffer rejects; the message names the allowed values.
+        ValueError: an unknown kind or parameter, non-Box spaces, ``optimize_memory_usage=True``, a
+            ``handle_timeout_termination`` that is not a bool, a curiosity argument (``curiosity*``) other than
+            its default for a kind outside :data:`CURIOSITY_BUFFERS`, or a buffer parameter the buffer rejects;
+            the message names the allowed values.
     """
 
     def __init__(self, buffer_size: int, observation_space: spaces.Space, action_space: spaces.Space,
@@ -233,7 +253,9 @@ class CuriosityReplayBuffer(ReplayBuffer):
             "curiosity_batch_score": curiosity_batch_score, **buffer_params,
         }
         check_choice("kind", kind, BUFFER_NAMES)
-        if optimize_memory_usage:
+        # A bool only: truthiness would take "no" for True and 0.0 or None for SB3's False.
+        if check_bool("optimize_memory_usage", optimize_memory_usage, hint="pass optimize_memory_usage=False "
+                      "(SB3's default; the curiosity_replay buffers store next_obs in every row)"):
             raise ValueError("optimize_memory_usage=True is not supported: the curiosity_replay buffers store "
                              "next_obs in every row; pass optimize_memory_usage=False (SB3's default)")
         unknown = sorted(set(buffer_params) - set(BUFFER_PARAMS))
@@ -243,10 +265,12 @@ class CuriosityReplayBuffer(ReplayBuffer):
         bad = sorted(set(curiosity or {}) - set(ENSEMBLE_PARAMS))
         if bad:
             raise ValueError(f"unknown curiosity parameters {bad}; allowed: {', '.join(ENSEMBLE_PARAMS)}")
+        _check_curiosity_used(kind, self._init_args)
         # BaseBuffer only: SB3's ReplayBuffer.__init__ would allocate arrays that are never used.
         BaseBuffer.__init__(self, buffer_size, observation_space, action_space, device, n_envs=n_envs)
         self.optimize_memory_usage = False
-        self.handle_timeout_termination = bool(handle_timeout_termination)
+        self.handle_timeout_termination = check_bool("handle_timeout_termination", handle_timeout_termination,
+                                                     hint="True: a time-limit truncation is not terminal (SB3's)")
         self.kind, self.seed = kind, int(seed)
         self.obs_dim = _box_dim(observation_space, "observation")
         self.act_dim = _box_dim(action_space, "action")
@@ -332,17 +356,20 @@ class CuriosityReplayBuffer(ReplayBuffer):
         if value != 0 or isinstance(value, bool):
             raise AttributeError(_NO_RING)
 
-    def _task(self, info: dict[str, Any]) -> int:
+    def _task(self, info: dict[str, Any], env: int) -> int:
+        """The id env ``env``'s row is stored with (module docstring, point 2)."""
         task = info.get("task_id")
         if task is None:
             if self.kind == "oracle":
                 raise ValueError("kind='oracle' splits its reservoir at the true task changes, so the env must report "
                                  "info['task_id'] (an int >= 0; the curiosity_replay/... Gymnasium ids do); "
-                                 f"got info keys {sorted(info)}")
+                                 f"got info keys {sorted(info)} from env {env}")
             return 0
-        tid = int(task)
+        # An int only: int() would merge 1.7 or True into task 1, and a wrong id misplaces the oracle's boundaries.
+        tid = check_int(f"info['task_id'] of env {env}", task, -1,
+                        hint="ids 0, 1, ... name the tasks, -1 an unknown one (set_task's task_id)")
         if tid < 0:
-            return self._unknown_task(info)
+            return self._unknown_task(info, env)
         if tid not in self._reported_task_ids:
             self._claim_reported(tid)
         return tid
@@ -356,13 +383,14 @@ class CuriosityReplayBuffer(ReplayBuffer):
                              f"{_UNKNOWN_TASK_FIX}")
         self._reported_task_ids.add(tid)
 
-    def _unknown_task(self, info: dict[str, Any]) -> int:
+    def _unknown_task(self, info: dict[str, Any], env: int) -> int:
         """The id of an unknown task (``task_id`` < 0): one per distinct ``task_value``, first come first served."""
         if info.get("task_value") is None:
             raise ValueError(f"info['task_id'] is {info['task_id']} (the env does not know this task) and info has no "
                              f"'task_value' to tell unknown tasks apart, so they would be stored as one; "
                              f"{_UNKNOWN_TASK_FIX}")
-        value = check_real("info['task_value']", info["task_value"], hint=_UNKNOWN_TASK_FIX)
+        value = _task_value(info, env)
+        assert value is not None  # checked above
         tid = self.unknown_task_ids.get(value)
         if tid is None:
             taken = self._reported_task_ids | set(self.unknown_task_ids.values())
@@ -375,7 +403,10 @@ class CuriosityReplayBuffer(ReplayBuffer):
         the ids (:attr:`unknown_task_ids`, the reported ones) as they were before the step."""
         unknown, reported = dict(self.unknown_task_ids), set(self._reported_task_ids)
         try:
-            return [self._task(info) for info in infos]
+            tasks = [self._task(info, i) for i, info in enumerate(infos)]
+            if self.kind == "oracle":
+                _check_one_task(tasks)
+            return tasks
         except ValueError:
             self.unknown_task_ids, self._reported_task_ids = unknown, reported
             raise
@@ -388,9 +419,13 @@ class CuriosityReplayBuffer(ReplayBuffer):
             obs, next_obs: (n_envs, *obs_shape); action: (n_envs, *act_shape); reward, done: (n_envs,)
 
         Raises:
-            ValueError: not one info per env, an unknown task (``task_id`` < 0) without a ``task_value``, or a
-                reported ``task_id`` that an unknown task already holds; no row of the step is stored then, and
-                no task id of it is kept.
+            ValueError: not one info per env, a ``done`` that is not a boolean or 0 / 1, an
+                ``info["task_id"]`` that is not an integer >= -1, an ``info["schedule_step"]`` that is not an
+                integer >= 0, an ``info["TimeLimit.truncated"]`` that is not a boolean or 0 / 1 (read only with
+                ``handle_timeout_termination``), an ``info["task_value"]`` that is not a finite real number
+                (None: no value), an unknown task (``task_id`` -1) without a ``task_value``, a reported ``task_id``
+                that an unknown task already holds, or (``oracle``) envs on different tasks; no row of the step
+                is stored then, and no task id or schedule step of it is kept.
         """
         n = self.n_envs
         if len(infos) != n:
@@ -399,30 +434,31 @@ class CuriosityReplayBuffer(ReplayBuffer):
         o2 = np.asarray(next_obs, np.float32).reshape(n, self.obs_dim)
         act = np.asarray(action, np.float32).reshape(n, self.act_dim)
         rew = np.asarray(reward, np.float32).reshape(n)
-        terminated = np.asarray(done, bool).reshape(n)
+        terminated = _flags(done, n)
         if self.handle_timeout_termination:
-            terminated = terminated & ~np.array([bool(i.get("TimeLimit.truncated", False)) for i in infos])
+            terminated = terminated & ~np.array([_truncated(info, i) for i, info in enumerate(infos)])
+        schedule = [_schedule_step(info, i) for i, info in enumerate(infos)]
+        params = [_task_value(info, i) for i, info in enumerate(infos)]
         tasks = self._step_tasks(infos)
         # One batch of n rows through the nets instead of n single rows (curiosity_batch_score).
         scores = self.ensemble.score(o, act, rew, o2) if self.ensemble is not None and self.curiosity_batch_score \
             and n > 1 else None
-        for i, info in enumerate(infos):
-            self._add_one((o[i], act[i], float(rew[i]), o2[i]), bool(terminated[i]), info, tasks[i],
+        for i in range(n):
+            self._add_one((o[i], act[i], float(rew[i]), o2[i]), bool(terminated[i]), params[i], tasks[i],
                           None if scores is None else float(scores[i]))
-            if "schedule_step" in info:
-                self.schedule_steps[i] = int(info["schedule_step"])
+            if schedule[i] is not None:
+                self.schedule_steps[i] = schedule[i]
 
     def _add_one(self, transition: tuple[np.ndarray, np.ndarray, float, np.ndarray], terminated: bool,
-                 info: dict[str, Any], task: int, cur: float | None = None) -> None:
+                 param: float | None, task: int, cur: float | None = None) -> None:
         """Score (unless ``cur`` is the row's batch score), store, feed and train for one transition."""
         obs, action, reward, next_obs = transition
         if self.ensemble is not None:
             if cur is None:
                 cur = float(self.ensemble.score(obs, action, np.float32(reward), next_obs)[0])
             self.last_curiosity = cur
-        value = info.get("task_value")
         self.buffer.add(obs, action, reward, next_obs, terminated, task=task, step=self.n_seen,
-                        curiosity=cur, param=None if value is None else float(value))
+                        curiosity=cur, param=param)
         self.n_seen += 1
         if self.ensemble is not None:
             push_feed(self.ensemble, transition, feed=self.curiosity_feed, front_capacity=self.front_capacity,
@@ -511,6 +547,8 @@ class CuriosityReplayBuffer(ReplayBuffer):
             raise ValueError(f"saved CuriosityReplayBuffer has state version {state.get('version')!r}; this code reads "
                              f"version {_STATE_VERSION}")
         init = dict(state["init"])
+        if init["kind"] not in CURIOSITY_BUFFERS:  # saved before such ignored curiosity arguments were refused
+            init.update(_CURIOSITY_DEFAULTS)
         self.__init__(init.pop("buffer_size"), init.pop("observation_space"), init.pop("action_space"),  # type: ignore[misc]
                       **init)
         self.buffer.load_state_dict(state["buffer"])
@@ -568,6 +606,58 @@ class CuriosityReplayBuffer(ReplayBuffer):
 
     def __repr__(self) -> str:
         return f"CuriosityReplayBuffer(kind={self.kind!r}, {self.buffer!r}, n_envs={self.n_envs})"
+
+
+def _flags(done: Any, n: int) -> np.ndarray:
+    """``done`` as n bools; a value other than a bool or 0 / 1 (0.3, NaN) is no termination flag."""
+    flags = np.asarray(done).reshape(n)
+    if flags.dtype.kind not in "biuf" or not np.isin(flags, (0, 1)).all():
+        fail("done", "one boolean (or 0 / 1) per env", done, hint="pass the VecEnv's dones as SB3 does")
+    return flags.astype(bool)
+
+
+def _truncated(info: dict[str, Any], env: int) -> bool:
+    """Env ``env``'s ``info["TimeLimit.truncated"]`` (False where it reports none), checked before storing."""
+    # A bool or 0 / 1 only, as done: bool() would take 0.3 or "no" for a truncation and keep the row unterminated.
+    flag = info.get("TimeLimit.truncated", False)
+    arr = np.asarray(flag)
+    if arr.ndim != 0 or arr.dtype.kind not in "biuf" or arr not in (0, 1):
+        fail(f"info['TimeLimit.truncated'] of env {env}", "a boolean (or 0 / 1)", flag,
+             hint="True where the time limit cut the episode, as Gymnasium's TimeLimit and SB3's VecEnvs report it")
+    return bool(arr)
+
+
+def _task_value(info: dict[str, Any], env: int) -> float | None:
+    """Env ``env``'s ``info["task_value"]`` (None where it reports none), checked before the step is stored."""
+    value = info.get("task_value")
+    if value is None:
+        return None
+    # A real number only: float() would take "1.2" or True, and a NaN or inf would fail mid-step in the storage.
+    out = check_real(f"info['task_value'] of env {env}", value,
+                     hint="the task's parameter, as the curiosity_replay envs report it")
+    if abs(out) >= FLOAT32_OVERFLOW:
+        fail(f"info['task_value'] of env {env}", "a finite number in float32 (the buffers store it so)", value)
+    return out
+
+
+def _schedule_step(info: dict[str, Any], env: int) -> int | None:
+    """Env ``env``'s ``info["schedule_step"]`` (None where it reports none), checked before the step is stored."""
+    if "schedule_step" not in info:
+        return None
+    # An int only: resume_schedule hands it back to the env as the step to continue from.
+    return check_int(f"info['schedule_step'] of env {env}", info["schedule_step"], 0,
+                     hint="the drifting env's step count, as ScheduledEnv reports it")
+
+
+def _check_one_task(tasks: list[int]) -> None:
+    """Refuse an oracle step whose envs are on different tasks."""
+    if len(set(tasks)) > 1:
+        # The rows of one add are consecutive in the stream, so every row would be a task change: a
+        # sub-reservoir each, until the per-sub-reservoir cap is 0 and the oracle stores nothing new.
+        raise ValueError(f"kind='oracle' got task ids {tasks} from the {len(tasks)} envs of one step; the oracle "
+                         "splits its one stream at each task change, so envs on different tasks make every row a "
+                         "change and it soon stores no new row; run one task across the envs at a time, or use a "
+                         "detector-based kind such as 'hrbts'")
 
 
 class CuriosityLogCallback(BaseCallback):

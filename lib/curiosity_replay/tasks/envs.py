@@ -288,12 +288,10 @@ class NonStationaryEnv(gym.Wrapper):
         return self._task_id
 
     @property
-    def pending_task_value(self) -> float:
-        """The task value in effect after the next ``reset()``.
-
-        Equal to :attr:`task_value` except on Meta-World between a ``set_task`` and the next reset.
-        """
-        return self._task_value if self._pending is None else self._pending[0]
+    def pending_task(self) -> tuple[float, int]:
+        """The task value and id in effect after the next ``reset()``: :attr:`task_value` and :attr:`task_id`,
+        except on Meta-World between a ``set_task`` and the next reset."""
+        return (self._task_value, self._task_id) if self._pending is None else self._pending
 
     @property
     def test_values(self) -> tuple[float, ...] | tuple[int, ...]:

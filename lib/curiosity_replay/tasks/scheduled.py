@@ -257,9 +257,10 @@ class ScheduledEnv(gym.Wrapper):
 
     def _apply(self) -> None:
         t = self._clamped(self._t)
-        value = self.schedule.value(t)
-        if value != self.env.pending_task_value:  # type: ignore[attr-defined]
-            self.env.set_task(value, task_id=self.schedule.task_id(t))  # type: ignore[attr-defined]
+        task = self.schedule.value(t), self.schedule.task_id(t)
+        # A new task id of the same value is a new task too (a schedule may name one anew).
+        if task != self.env.pending_task:  # type: ignore[attr-defined]
+            self.env.set_task(task[0], task_id=task[1])  # type: ignore[attr-defined]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         """Start an episode; a ``seed`` also restarts the stream at :attr:`start_step` (Gymnasium: a seeded reset

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from curiosity_replay.algos.buffers.base import ReplayBuffer, SampleInfo, largest_remainder_split
+from curiosity_replay.algos.buffers.base import ReplayBuffer, SampleInfo, check_flag, largest_remainder_split
 from curiosity_replay.algos.buffers.fifo import FIFOBuffer
 from curiosity_replay.algos.buffers.hybrid import (
     CuriousTaskSeparatedBuffer,
@@ -32,6 +32,9 @@ from curiosity_replay.validation import check_choice
 BUFFER_NAMES = ("fifo", "hrb", "mtr", "hrbts", "hcb", "hcb_ts", "oracle")
 #: The five buffers the paper compares.
 PAPER_BUFFERS = ("fifo", "hrb", "mtr", "hrbts", "hcb")
+#: The buffers that read a per-transition curiosity (``needs_curiosity``); a run computes curiosity for every
+#: transition and trains the ensemble for them (SPEC §3.6).
+CURIOSITY_BUFFERS = ("hrbts", "hcb", "hcb_ts")
 MTR_VARIANTS = {"default": {"n_sub": 3, "beta": 0.5}, "kaplanis": KAPLANIS}
 
 
@@ -79,7 +82,8 @@ def make_buffer(
         task_similarity: hrbts / hcb_ts, beyond the paper: a task that comes back returns to its old
             sub-reservoir (paper §5.1's second open problem; :mod:`curiosity_replay.algos.task_similarity`).
 
-    Parameters a buffer does not use are ignored, so one parameter set can build every buffer; that is why
+    Parameters a buffer does not use are ignored (the flags no_waste, record_trace and task_similarity must still
+    be bools, for every buffer), so one parameter set can build every buffer; that is why
     every one after ``seed`` is keyword-only (``make_buffer("mtr", N, S, A, 0, 20)`` would have set the
     ``fifo_frac`` that MTR ignores, not ``n_sub``).
 
@@ -87,6 +91,9 @@ def make_buffer(
         ValueError: unknown name or an invalid parameter, with the allowed values.
     """
     check_choice("buffer name", name, BUFFER_NAMES)
+    # A truthy non-bool (record_trace=1, "no") would have been taken as True, silently.
+    no_waste, record_trace, task_similarity = (check_flag(flag, value) for flag, value in (
+        ("no_waste", no_waste), ("record_trace", record_trace), ("task_similarity", task_similarity)))
     if name == "fifo":
         return FIFOBuffer(capacity, obs_dim, act_dim, seed)
     if name == "mtr":
@@ -109,6 +116,7 @@ def make_buffer(
 
 __all__ = [
     "BUFFER_NAMES",
+    "CURIOSITY_BUFFERS",
     "PAPER_BUFFERS",
     "Batch",
     "CuriousTaskSeparatedBuffer",

@@ -15,8 +15,29 @@ from typing import Any, ClassVar, Literal, overload
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.buffers.storage import Batch, Row, Storage, Transitions, make_row, make_transitions
-from curiosity_replay.validation import check_int
+from curiosity_replay.algos.buffers.storage import (
+    Batch,
+    Row,
+    Storage,
+    Transitions,
+    check_dtypes,
+    make_row,
+    make_transitions,
+)
+from curiosity_replay.validation import check_bool, check_int
+
+_INT64_MAX = int(np.iinfo(np.int64).max)
+
+
+def check_flag(name: str, value: Any) -> bool:
+    """``value`` as a ``bool``: :func:`~curiosity_replay.validation.check_bool`, a numpy bool accepted too.
+
+    A truthy string or number is refused (``with_info="no"`` would have returned a tuple).
+
+    Raises:
+        ValueError: "<name> must be true or false; got <value!r>".
+    """
+    return check_bool(name, bool(value) if isinstance(value, np.bool_) else value)
 
 
 def largest_remainder_split(total: int, sizes: np.ndarray) -> np.ndarray:
@@ -78,13 +99,12 @@ class ReplayBuffer:
     """
 
     kind: ClassVar[str] = "base"
-    #: whether ``add`` must be given a finite curiosity value (the policy reads it).
+    #: whether ``add`` must be given a finite curiosity >= 0 (the policy reads it; a curiosity is a mean of squared
+    #: errors, SPEC §3.5).
     needs_curiosity: ClassVar[bool] = False
     #: whether the buffer places task boundaries (the task-separated buffers); the others report none.
     places_boundaries: ClassVar[bool] = False
     #: the reservoir key of the hybrid buffers ("uniform" or "curiosity"); None for a buffer without a reservoir.
-    #: With "curiosity" (hcb, hcb_ts) ``add`` refuses a negative curiosity, as a checkpoint of such a buffer
-    #: does (a curiosity is a mean of squared errors, SPEC §3.5).
     key_kind: ClassVar[str | None] = None
 
     def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, n_slots: int | None = None) -> None:
@@ -133,8 +153,10 @@ class ReplayBuffer:
         per-transition curiosity (SPEC §3.5), required by the curiosity-driven buffers.
 
         Raises:
-            ValueError: a field with the wrong shape, dtype or a non-finite value, missing curiosity, or a
-                negative one where curiosity is the key (hcb, hcb_ts). Nothing is stored when it raises.
+            ValueError: a field with the wrong shape, dtype or a non-finite value, a missing or negative
+                curiosity where the buffer needs one (:attr:`needs_curiosity`), or a boundary that a task-separated
+                buffer cannot hold (more sub-reservoirs than its reservoir has rows). Nothing is stored when it
+                raises.
         """
         if self.needs_curiosity and curiosity is None:
             raise ValueError(
@@ -144,20 +166,21 @@ class ReplayBuffer:
         if np.ndim(obs) == 1:  # one transition: the per-env-step hot path
             row = make_row(self.obs_dim, self.act_dim, obs, action, reward, next_obs, terminated, task, step,
                            curiosity, param)
-            if self.key_kind == "curiosity" and row[1] < 0.0:
+            if self.needs_curiosity and row[1] < 0.0:
                 self._refuse_negative_curiosity(row[1])
             self._add_row(row)
             return
         tr = make_transitions(self.obs_dim, self.act_dim, obs, action, reward, next_obs, terminated,
                               task=task, step=step, curiosity=curiosity, param=param)
-        if self.key_kind == "curiosity" and (tr.curiosity < 0.0).any():
+        if self.needs_curiosity and (tr.curiosity < 0.0).any():
             self._refuse_negative_curiosity(float(tr.curiosity.min()))
         self._add(tr)
 
     def _refuse_negative_curiosity(self, value: float) -> None:
-        # Accepted, it would be a key that load_state_dict refuses: the buffer's checkpoints could not be loaded.
+        # Refused here, at the add that gives it: accepted, it becomes a key that load_state_dict refuses (hcb,
+        # hcb_ts), or the log-shift detector raises on it C_f adds later, from an unrelated add (hrbts, hcb_ts).
         raise ValueError(
-            f"curiosity must be >= 0 for buffer {self.kind!r}, which keeps transitions by it as their key; got "
+            f"curiosity must be >= 0 for buffer {self.kind!r}, which orders or splits its data by it; got "
             f"{value!r} (a curiosity is a mean of squared prediction errors, SPEC §3.5; shift or square a signed "
             "score first)"
         )
@@ -192,8 +215,11 @@ class ReplayBuffer:
                 rows drawn, and the RNG draws, are the same either way.
 
         Raises:
-            ValueError: ``batch_size`` < 1 or larger than the number of stored transitions.
+            ValueError: ``batch_size`` < 1 or larger than the number of stored transitions, or ``with_info`` not a
+                bool.
         """
+        if type(with_info) is not bool:  # the per-env-step path: an identity test for the common case
+            with_info = check_flag("with_info", with_info)
         batch_size = check_int("batch_size", batch_size, 1)
         if batch_size > len(self):
             raise ValueError(
@@ -259,8 +285,12 @@ class ReplayBuffer:
         return {task: count / total for task, count in counts.items()} if total else {}
 
     def composition_counts(self, exclude_fifo: bool = False) -> dict[int, int]:
-        """Number of stored transitions per ground-truth task id (see :meth:`composition`)."""
-        skip = set(self.fifo_parts()) if exclude_fifo else set()
+        """Number of stored transitions per ground-truth task id (see :meth:`composition`).
+
+        Raises:
+            ValueError: ``exclude_fifo`` not a bool (a truthy string would leave the front out).
+        """
+        skip = set(self.fifo_parts()) if check_flag("exclude_fifo", exclude_fifo) else set()
         parts = [slots for name, slots in self.part_slots().items() if name not in skip]
         slots = np.concatenate(parts) if parts else np.zeros(0, np.int64)
         tasks, counts = np.unique(self.storage.task[slots], return_counts=True)
@@ -320,8 +350,10 @@ class ReplayBuffer:
         sc.check_keys("buffer", state, ("storage", "rng", "arrival", "n_added", "policy"))
         self.storage.check_state(state["storage"])
         sc.check_bit_generator_state("rng", state["rng"], type(self.rng.bit_generator).__name__)
+        check_dtypes("", state, {"arrival": self.arrival.dtype})
         arrival = sc.check_array("arrival", state["arrival"], "iu", self.arrival.shape, lo=0)
-        n_added = sc.check_int("n_added", state["n_added"], 0)
+        # n_added is stamped into the int64 arrival array at the next add
+        n_added = sc.check_int("n_added", state["n_added"], 0, _INT64_MAX)
         if arrival.size and arrival.max() >= max(n_added, 1):
             raise ValueError(f"state entry 'arrival' holds {arrival.max()}, not below n_added={n_added}")
         occupied = self._check_policy_state(sc.check_keys("policy", state["policy"], ()), n_added)

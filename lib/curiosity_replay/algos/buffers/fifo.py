@@ -12,7 +12,7 @@ import numpy as np
 
 from curiosity_replay import statecheck as sc
 from curiosity_replay.algos.buffers.base import ReplayBuffer
-from curiosity_replay.algos.buffers.storage import Row, Transitions
+from curiosity_replay.algos.buffers.storage import Row, Transitions, check_dtypes
 
 
 class SlotRing:
@@ -39,8 +39,11 @@ class SlotRing:
         self.size += 1
         return -1
 
+    def oldest(self) -> int:
+        return int(self.slots[self.head])
+
     def pop_oldest(self) -> int:
-        slot = int(self.slots[self.head])
+        slot = self.oldest()
         self.head = (self.head + 1) % self.capacity
         self.size -= 1
         return slot
@@ -60,13 +63,14 @@ class SlotRing:
         return {"slots": self.slots.copy(), "head": self.head, "size": self.size}
 
     def check_state(self, path: str, state: Any, n_slots: int) -> np.ndarray:
-        """Validate a :meth:`state_dict` (slots in [0, n_slots), head < capacity, size <= capacity); return
+        """Validate a :meth:`state_dict` (int64 slots in [0, n_slots), head < capacity, size <= capacity); return
         the occupied slots.
 
         Raises:
             ValueError: naming the entry.
         """
         sc.check_keys(path, state, ("slots", "head", "size"))
+        check_dtypes(path, state, {"slots": self.slots.dtype})
         slots = sc.check_array(f"{path}.slots", state["slots"], "iu", (self.capacity,), lo=0, hi=n_slots - 1)
         head = sc.check_int(f"{path}.head", state["head"], 0, self.capacity - 1)
         size = sc.check_int(f"{path}.size", state["size"], 0, self.capacity)

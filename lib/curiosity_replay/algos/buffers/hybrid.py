@@ -19,10 +19,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.buffers.base import ReplayBuffer
+from curiosity_replay.algos.buffers.base import ReplayBuffer, check_flag
 from curiosity_replay.algos.buffers.fifo import SlotRing
 from curiosity_replay.algos.buffers.reservoir import KeyedReservoir, KeyPolicy
-from curiosity_replay.algos.buffers.storage import Row
+from curiosity_replay.algos.buffers.storage import Row, Transitions
 from curiosity_replay.algos.buffers.task_separated import (
     BoundarySource,
     DetectorBoundaries,
@@ -86,8 +86,10 @@ class HybridBuffer(ReplayBuffer):
 
     def _add_row(self, row: Row) -> None:
         if self.front.size == self.front_capacity:
-            # The long-term part frees whatever leaves, so a slot is always free for the new row.
-            self.long.offer(self.front.pop_oldest())
+            # Offered before it leaves the front: an offer that raises leaves the front whole. The long-term part
+            # frees whatever leaves, so a slot is always free for the new row.
+            self.long.offer(self.front.oldest())
+            self.front.pop_oldest()
         self.front.push(self._new_slot(row))
 
     def _sample_slots(self, batch_size: int) -> np.ndarray:
@@ -165,6 +167,7 @@ class TaskSeparatedBuffer(HybridBuffer):
                  arl: float | None = None, task_similarity: bool = False) -> None:
         check_choice("detector_kind", detector_kind, ("snr", "logshift"))
         self.task_similarity = check_bool("task_similarity", task_similarity)
+        record_trace = check_flag("record_trace", record_trace)
         self.detector: SNRDetector | LogShiftDetector
         if detector_kind == "logshift":
             self.detector = LogShiftDetector(DEFAULT_ARL if arl is None else arl, record_trace=record_trace)
@@ -208,6 +211,19 @@ class TaskSeparatedBuffer(HybridBuffer):
 
     def _boundary_source(self) -> BoundarySource:
         return DetectorBoundaries(self.storage, self.detector)
+
+    def _add(self, tr: Transitions) -> None:
+        if not self.long.may_overflow(len(tr)):  # type: ignore[union-attr]
+            super()._add(tr)
+            return
+        # Near the edge (len(tr) boundaries could open sub-reservoir C_r + 1) a row of the batch may raise
+        # (TaskSeparatedReservoir._is_boundary): the state from before the batch comes back, so none of it is kept.
+        saved = self.state_dict()
+        try:
+            super()._add(tr)
+        except ValueError:
+            self.load_state_dict(saved)
+            raise
 
     def _make_long_part(self) -> TaskSeparatedReservoir:
         long = TaskSeparatedReservoir(self.long_capacity, KeyPolicy(self.key_kind, self.storage, self.rng),

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.buffers.storage import Storage
+from curiosity_replay.algos.buffers.storage import Storage, check_dtypes
 
 KEY_KINDS = ("uniform", "curiosity")
 
@@ -29,6 +29,10 @@ class SlotHeap:
     Shape:
         members: (max_size,) int64, the first ``size`` entries are occupied
     """
+
+    #: dtype of each array of :meth:`state_dict` (:meth:`check_state` refuses any other).
+    STATE_DTYPES = {"keys": np.dtype(np.float64), "arrivals": np.dtype(np.int64), "slots": np.dtype(np.int64),
+                    "members": np.dtype(np.int64)}
 
     def __init__(self, max_size: int, position: np.ndarray) -> None:
         self.max_size = max_size
@@ -76,21 +80,24 @@ class SlotHeap:
         keys, arrivals, slots = (zip(*self.heap) if self.heap else ((), (), ()))
         return {
             "max_size": self.max_size,
-            "keys": np.asarray(keys, np.float64),
-            "arrivals": np.asarray(arrivals, np.int64),
-            "slots": np.asarray(slots, np.int64),
+            "keys": np.asarray(keys, self.STATE_DTYPES["keys"]),
+            "arrivals": np.asarray(arrivals, self.STATE_DTYPES["arrivals"]),
+            "slots": np.asarray(slots, self.STATE_DTYPES["slots"]),
             "members": self.occupied(),
         }
 
     @staticmethod
     def check_state(path: str, state: Any, n_slots: int, max_size: int | None = None) -> np.ndarray:
         """Validate a :meth:`state_dict`: equal-length keys / arrivals / slots in heap order (no NaN key),
-        members the same slots, at most ``max_size`` entries; return the occupied slots.
+        members the same slots, at most ``max_size`` entries, every array of the dtype :meth:`state_dict` writes
+        (:data:`STATE_DTYPES`: a float128 key would overflow to an inf float64 key, a uint64 arrival beyond
+        int64 wrap); return the occupied slots.
 
         Raises:
             ValueError: naming the entry.
         """
         sc.check_keys(path, state, ("max_size", "keys", "arrivals", "slots", "members"))
+        check_dtypes(path, state, SlotHeap.STATE_DTYPES)
         cap = sc.check_int(f"{path}.max_size", state["max_size"], 1, None if max_size is None else max_size)
         keys = sc.check_array(f"{path}.keys", state["keys"], "f", (None,), finite=True)
         size = len(keys)

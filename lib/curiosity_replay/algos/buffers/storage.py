@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -143,7 +144,7 @@ _TASK_MAX = int(np.iinfo(np.int16).max)
 _STEP_MAX = int(np.iinfo(np.int64).max)
 #: The smallest magnitude that rounds to inf in float32 (round to nearest even): float32's largest finite
 #: value 2**128 - 2**104 plus half its ulp (2**104).
-_FLOAT32_OVERFLOW = float(2**128 - 2**103)
+FLOAT32_OVERFLOW = float(2**128 - 2**103)
 
 
 def make_row(obs_dim: int, act_dim: int, obs: Any, action: Any, reward: Any, next_obs: Any, terminated: Any,
@@ -189,7 +190,7 @@ def _param32(param: Any) -> float:
 
     A magnitude test, not a cast: casting would warn about the overflow before refusing it."""
     out = _scalar("param", param, "real")
-    if abs(out) >= _FLOAT32_OVERFLOW:
+    if abs(out) >= FLOAT32_OVERFLOW:
         raise ValueError(f"param is {param!r}, beyond float32; it must be finite in float32")
     return out
 
@@ -330,6 +331,27 @@ def make_transitions(
     )
 
 
+def check_dtypes(path: str, state: Mapping[str, Any], expected: Mapping[str, np.dtype[Any]], *,
+                 writer: str = "the buffer", source: str = "ReplayBuffer.state_dict") -> None:
+    """Each array of ``state`` named in ``expected`` has exactly that dtype, the one its ``state_dict`` writes (the
+    one rule for every state of the buffers: the storage, the arrival counter and the policies' heaps and rings).
+
+    Loading casts into the writer's arrays (or through ``float`` / ``int``), so a wider dtype would overflow or wrap
+    silently (float64 1e39 -> inf in float32, float128 1e400 -> inf in float64, uint64 2**63 -> negative in int64);
+    a narrower one is refused too: a state holds exactly what its writer writes. A value that is not an array is
+    left to :func:`~curiosity_replay.statecheck.check_array`, which names it.
+
+    Raises:
+        ValueError: naming the entry (``<path>.<name>``), the dtype found and the one expected.
+    """
+    prefix = f"{path}." if path else ""
+    for name, dtype in expected.items():
+        value = state[name]
+        if isinstance(value, np.ndarray) and value.dtype != dtype:
+            raise ValueError(f"state entry '{prefix}{name}' has dtype {value.dtype}; expected {dtype}, the dtype "
+                             f"{writer} writes (pass a state from {source}, its arrays unconverted)")
+
+
 class Storage:
     """Preallocated storage over ``capacity`` slots with a stack of free slots.
 
@@ -397,21 +419,23 @@ class Storage:
         )
 
     _STATE_FIELDS = ("rows", "curiosity", "task", "step", "param")
+    _FREE_DTYPE = np.dtype(np.int64)
 
     def state_dict(self) -> dict[str, Any]:
         state: dict[str, Any] = {name: getattr(self, name).copy() for name in self._STATE_FIELDS}
-        state["free"] = np.asarray(self._free, np.int64)
+        state["free"] = np.asarray(self._free, self._FREE_DTYPE)
         return state
 
     def check_state(self, state: dict[str, Any]) -> None:
-        """Validate a :meth:`state_dict` whole: dtypes, shapes (same capacity, obs_dim and act_dim), finite
-        learning rows with 0/1 ``terminated``, no inf curiosity or param (NaN marks "not given"), task
-        ids in the int16 range, steps >= 0, and distinct in-range free slots.
+        """Validate a :meth:`state_dict` whole: dtypes (exactly those :meth:`state_dict` writes), shapes (same
+        capacity, obs_dim and act_dim), finite learning rows with 0/1 ``terminated``, no inf curiosity or param
+        (NaN marks "not given"), task ids in the int16 range, steps >= 0, and distinct in-range free slots.
 
         Raises:
             ValueError: naming the field and what was expected.
         """
         sc.check_keys("storage", state, (*self._STATE_FIELDS, "free"))
+        self._check_dtypes(state)
         rows = sc.check_array("storage.rows", state["rows"], "f", self.rows.shape, finite=True)
         term = rows[:, -1]
         if not np.isin(term, (0.0, 1.0)).all():
@@ -425,6 +449,11 @@ class Storage:
         free = sc.check_array("storage.free", state["free"], "iu", (None,), lo=0, hi=self.capacity - 1)
         if len(np.unique(free)) != len(free):
             raise ValueError("state entry 'storage.free' lists a slot twice")
+
+    def _check_dtypes(self, state: dict[str, Any]) -> None:
+        """Each array has the dtype this storage writes (:func:`check_dtypes`)."""
+        expected = {name: getattr(self, name).dtype for name in self._STATE_FIELDS} | {"free": self._FREE_DTYPE}
+        check_dtypes("storage", state, expected, writer="the storage", source="Storage.state_dict")
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore a :meth:`state_dict`; it is checked whole (:meth:`check_state`) before anything is assigned."""

@@ -3,7 +3,8 @@
 Sub-reservoirs R_1..R_T are keyed min-heaps over slots of the buffer's one storage; only the newest,
 R_T, receives data. At a boundary, T grows, cap = C_r // T, and every older sub-reservoir hands
 exactly its lowest-(key, arrival) surplus over cap into the residual pool P (nothing is lost; paper
-Fig. 3). P stays sampleable and gives up its oldest item on every accepted insert into R_T.
+Fig. 3). P stays sampleable and gives up its oldest item on every accepted insert into R_T. T never exceeds C_r:
+a boundary that could open R_{C_r + 1} (cap 0, every later row dropped) raises ValueError, its offer undone.
 
 Boundaries come from a :class:`BoundarySource`: the curiosity-SNR detector (HRBTS, hcb_ts), the true
 task changes (the ``oracle`` buffer, the only policy that reads the hidden ``task`` field), or a fixed
@@ -41,7 +42,7 @@ import numpy as np
 from curiosity_replay import statecheck as sc
 from curiosity_replay.algos.buffers.base import largest_remainder_split
 from curiosity_replay.algos.buffers.reservoir import KeyPolicy, SlotHeap, _check_keys_kind
-from curiosity_replay.algos.buffers.storage import Storage
+from curiosity_replay.algos.buffers.storage import Storage, check_dtypes
 from curiosity_replay.algos.detector import SNRDetector
 from curiosity_replay.algos.shift_detector import LogShiftDetector
 from curiosity_replay.algos.task_similarity import ProbeState
@@ -201,11 +202,16 @@ class TaskSeparatedReservoir:
 
     def offer(self, slot: int) -> bool:
         """Offer the transition in ``slot`` (it just left the front FIFO); return whether it was kept (with
-        ``similarity``, a probe row counts as kept until the probe's decision places it)."""
+        ``similarity``, a probe row counts as kept until the probe's decision places it).
+
+        Raises:
+            ValueError: ``slot`` is a boundary that could open more sub-reservoirs than C_r rows can hold; nothing
+                changed (:meth:`_is_boundary`).
+        """
+        probe = self.similarity
+        found = self._is_boundary(slot)
         if self.offered_steps is not None:
             self.offered_steps.append(int(self.storage.step[slot]))
-        probe = self.similarity
-        found = self.boundaries.is_boundary(slot)
         if probe is None:
             if found and not self.at_limit:
                 self._boundary(slot)
@@ -226,6 +232,39 @@ class TaskSeparatedReservoir:
             self._decide()
         return True
 
+    def _is_boundary(self, slot: int) -> bool:
+        """Whether a new task starts with ``slot`` (the boundary source's verdict).
+
+        Raises:
+            ValueError: the boundary could open more sub-reservoirs than C_r rows can hold; the source is
+                restored first, so the offer changed nothing.
+        """
+        if not self.may_overflow(1):
+            return self.boundaries.is_boundary(slot)
+        # The source changes as it decides, and a refused offer must leave it as it was: its state (with a
+        # recorded trace, the trace too) is copied, only near the edge, where the next boundary could leave cap 0.
+        saved = self.boundaries.state_dict()
+        if not self.boundaries.is_boundary(slot):
+            return False
+        self.boundaries.load_state_dict(saved)
+        n = self._most_subs(1)
+        raise ValueError(
+            f"the long-term reservoir of {self.capacity} rows cannot hold {n} sub-reservoirs (C_r // {n} = 0 rows "
+            f"each: every later row would be dropped); the boundary found at step {int(self.storage.step[slot])} "
+            f"would open sub-reservoir {n}. Use a larger buffer (capacity), a larger detector k (fewer detected "
+            f"boundaries), fewer boundaries (task changes, oracle_boundaries) or max_subreservoirs <= {self.capacity}"
+        )
+
+    def may_overflow(self, n_boundaries: int) -> bool:
+        """Whether ``n_boundaries`` more boundaries could open more sub-reservoirs than C_r rows can hold."""
+        return self._most_subs(n_boundaries) > self.capacity
+
+    def _most_subs(self, n_boundaries: int) -> int:
+        """The most sub-reservoirs that ``n_boundaries`` more boundaries can leave: one each, one more for the
+        decision of a running probe (``similarity``), none beyond ``max_subreservoirs``."""
+        n = len(self.subs) + n_boundaries + int(self.similarity is not None and self.similarity.active)
+        return n if self.max_subreservoirs is None else min(n, self.max_subreservoirs)
+
     @property
     def at_limit(self) -> bool:
         """Whether ``max_subreservoirs`` sub-reservoirs exist (a boundary then opens none)."""
@@ -244,7 +283,8 @@ class TaskSeparatedReservoir:
         target = self.subs[self.active]
         grow = target.size < self.cap
         full = self.similarity is None or (grow and self.long_size >= self.capacity)
-        # Strict: equal keys are rejected. cap is 0 only when there are more sub-reservoirs than C_r slots.
+        # Strict: equal keys are rejected. cap is 0 only in a state saved with more sub-reservoirs than C_r slots
+        # (by a version that did not refuse such boundaries).
         if not grow and (self.cap == 0 or not key > target.min_key()):
             self.free(slot)
             return False
@@ -349,6 +389,7 @@ class TaskSeparatedReservoir:
         if self.similarity is not None:
             keys = (*keys, "active", "similarity")
         sc.check_keys(path, state, keys)
+        check_dtypes(path, state, {name: np.dtype(np.int64) for name in ("residual", "boundary_log", "offered_steps")})
         subs = state["subs"]
         if not isinstance(subs, list) or not subs:
             raise ValueError(f"state entry '{path}.subs' must be a non-empty list of sub-reservoir states")
