@@ -11,7 +11,7 @@ import pytest
 from curiosity_replay.algos.curiosity import HEADS, CuriosityEnsemble, active_heads
 from curiosity_replay.experiments.config import CuriosityParams, load_config
 from curiosity_replay.experiments.config_fields import ConfigError
-from curiosity_replay.validation import check_bool, check_choice, check_int, check_real, check_sequence
+from curiosity_replay.validation import check_bool, check_choice, check_flag, check_int, check_real, check_sequence
 
 
 @pytest.mark.parametrize(("call", "message"), [
@@ -28,6 +28,8 @@ from curiosity_replay.validation import check_bool, check_choice, check_int, che
     (lambda: check_real("x", "1.5"), "x must be a finite number; got '1.5'"),
     (lambda: check_real("x", False), "x must be a finite number; got False"),
     (lambda: check_bool("flag", 1), "flag must be true or false; got 1"),
+    (lambda: check_bool("flag", np.True_), "flag must be true or false; got np.True_"),
+    (lambda: check_flag("flag", "no"), "flag must be true or false; got 'no'"),
     (lambda: check_choice("feed", "old", ("evicted", "new")), "feed must be one of 'evicted', 'new'; got 'old'"),
     (lambda: check_sequence("h", 256), "h must be a list; got 256"),
     (lambda: check_sequence("h", "ab"), "h must be a list; got 'ab'"),
@@ -47,6 +49,7 @@ def test_values_come_back_normalised():
     assert check_real("x", 1.0, 0.0, 1.0) == 1.0  # closed bounds include the ends
     assert check_sequence("h", [1, 2]) == (1, 2)
     assert check_choice("c", "a", ["a"]) == "a" and check_bool("b", False) is False
+    assert check_flag("b", np.True_) is True and check_flag("b", np.False_) is False and check_flag("b", True) is True
 
 
 def test_a_given_error_class_carries_the_field():

@@ -24,11 +24,13 @@ import numbers
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any, NoReturn
 
+import numpy as np
+
 #: Builds the exception raised for a message (a ``ValueError`` or a subclass of it).
 ErrorFactory = Callable[[str], Exception]
 
-__all__ = ["MAX_SEED", "ErrorFactory", "check_bool", "check_choice", "check_int", "check_real", "check_seed",
-           "check_sequence", "fail", "is_int", "is_real"]
+__all__ = ["MAX_SEED", "ErrorFactory", "check_bool", "check_choice", "check_flag", "check_int", "check_real",
+           "check_seed", "check_sequence", "fail", "is_int", "is_real"]
 
 #: The largest run seed: seeds are 32-bit, the one bound ``run``, ``sweep``, a RunSpec and the campaign share.
 MAX_SEED = 2**32 - 1
@@ -87,6 +89,14 @@ def check_bool(name: str, value: Any, *, hint: str = "", error: ErrorFactory = V
     if not isinstance(value, bool):
         fail(name, "true or false", value, hint=hint, error=error)
     return value
+
+
+def check_flag(name: str, value: Any) -> bool:
+    """:func:`check_bool` that also takes a numpy bool (as a mask's element or a reduction gives it), as a ``bool``.
+
+    A truthy string or number is refused (``with_info="no"`` would have returned a tuple).
+    """
+    return check_bool(name, bool(value) if isinstance(value, np.bool_) else value)
 
 
 def check_choice(name: str, value: Any, allowed: Iterable[str], *, hint: str = "",

@@ -608,23 +608,26 @@ class CuriosityReplayBuffer(ReplayBuffer):
         return f"CuriosityReplayBuffer(kind={self.kind!r}, {self.buffer!r}, n_envs={self.n_envs})"
 
 
-def _flags(done: Any, n: int) -> np.ndarray:
-    """``done`` as n bools; a value other than a bool or 0 / 1 (0.3, NaN) is no termination flag."""
-    flags = np.asarray(done).reshape(n)
-    if flags.dtype.kind not in "biuf" or not np.isin(flags, (0, 1)).all():
-        fail("done", "one boolean (or 0 / 1) per env", done, hint="pass the VecEnv's dones as SB3 does")
+def _zero_one(name: str, value: Any, shape: tuple[int, ...], what: str, hint: str) -> np.ndarray:
+    """``value`` as bools of ``shape``: booleans or 0 / 1 only, as SB3's ``dones * (1 - timeouts)`` reads them
+    (``bool()`` would take 0.3, NaN or "no" for True)."""
+    flags = np.asarray(value)
+    if flags.shape != shape or flags.dtype.kind not in "biuf" or not np.isin(flags, (0, 1)).all():
+        fail(name, what, value, hint=hint)
     return flags.astype(bool)
+
+
+def _flags(done: Any, n: int) -> np.ndarray:
+    """``done`` as n termination flags."""
+    return _zero_one("done", np.asarray(done).reshape(n), (n,), "one boolean (or 0 / 1) per env",
+                     "pass the VecEnv's dones as SB3 does")
 
 
 def _truncated(info: dict[str, Any], env: int) -> bool:
     """Env ``env``'s ``info["TimeLimit.truncated"]`` (False where it reports none), checked before storing."""
-    # A bool or 0 / 1 only, as done: bool() would take 0.3 or "no" for a truncation and keep the row unterminated.
-    flag = info.get("TimeLimit.truncated", False)
-    arr = np.asarray(flag)
-    if arr.ndim != 0 or arr.dtype.kind not in "biuf" or arr not in (0, 1):
-        fail(f"info['TimeLimit.truncated'] of env {env}", "a boolean (or 0 / 1)", flag,
-             hint="True where the time limit cut the episode, as Gymnasium's TimeLimit and SB3's VecEnvs report it")
-    return bool(arr)
+    return bool(_zero_one(f"info['TimeLimit.truncated'] of env {env}", info.get("TimeLimit.truncated", False), (),
+                          "a boolean (or 0 / 1)", "True where the time limit cut the episode, as Gymnasium's "
+                          "TimeLimit and SB3's VecEnvs report it"))
 
 
 def _task_value(info: dict[str, Any], env: int) -> float | None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from curiosity_replay.algos.buffers.base import ReplayBuffer, SampleInfo, check_flag, largest_remainder_split
+from curiosity_replay.algos.buffers.base import ReplayBuffer, SampleInfo, largest_remainder_split
 from curiosity_replay.algos.buffers.fifo import FIFOBuffer
 from curiosity_replay.algos.buffers.hybrid import (
     CuriousTaskSeparatedBuffer,
@@ -26,7 +26,7 @@ from curiosity_replay.algos.buffers.hybrid import (
 )
 from curiosity_replay.algos.buffers.mtr import KAPLANIS, MultiTimescaleBuffer
 from curiosity_replay.algos.buffers.storage import Batch, Transitions
-from curiosity_replay.validation import check_choice
+from curiosity_replay.validation import check_choice, check_flag
 
 #: Every buffer name ``make_buffer`` accepts, in the paper's order, then the variants.
 BUFFER_NAMES = ("fifo", "hrb", "mtr", "hrbts", "hcb", "hcb_ts", "oracle")

@@ -24,20 +24,9 @@ from curiosity_replay.algos.buffers.storage import (
     make_row,
     make_transitions,
 )
-from curiosity_replay.validation import check_bool, check_int
+from curiosity_replay.validation import check_flag, check_int
 
 _INT64_MAX = int(np.iinfo(np.int64).max)
-
-
-def check_flag(name: str, value: Any) -> bool:
-    """``value`` as a ``bool``: :func:`~curiosity_replay.validation.check_bool`, a numpy bool accepted too.
-
-    A truthy string or number is refused (``with_info="no"`` would have returned a tuple).
-
-    Raises:
-        ValueError: "<name> must be true or false; got <value!r>".
-    """
-    return check_bool(name, bool(value) if isinstance(value, np.bool_) else value)
 
 
 def largest_remainder_split(total: int, sizes: np.ndarray) -> np.ndarray:

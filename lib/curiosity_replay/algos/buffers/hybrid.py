@@ -19,7 +19,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.buffers.base import ReplayBuffer, check_flag
+from curiosity_replay.algos.buffers.base import ReplayBuffer
 from curiosity_replay.algos.buffers.fifo import SlotRing
 from curiosity_replay.algos.buffers.reservoir import KeyedReservoir, KeyPolicy
 from curiosity_replay.algos.buffers.storage import Row, Transitions
@@ -36,6 +36,7 @@ from curiosity_replay.algos.task_similarity import ProbeState
 from curiosity_replay.validation import (
     check_bool,
     check_choice,
+    check_flag,
     check_int,
     check_real,
     check_sequence,
