@@ -315,6 +315,21 @@ def seconds_left_here(runs: Sequence[PlannedRun], probed: dict[tuple[str, str, b
     return seconds_left(runs, {}, probe=True, probed=probed)
 
 
+#: Why ``--hours`` and the Ray executor do not go together (:func:`train` and the command line say it).
+HOURS_NOT_FOR_RAY = "--hours is for the local executor; a Ray cluster's scheduler sets its own time limits"
+
+
+def check_hours(hours: Any) -> float:
+    """``hours`` if it is a positive finite number of hours (a time budget, ``--hours``).
+
+    Raises:
+        ValueError: naming the value, with an example.
+    """
+    if isinstance(hours, bool) or not isinstance(hours, (int, float)) or not 0 < hours < math.inf:
+        raise ValueError(f"--hours must be a positive number of hours, such as 2.5; got {hours!r}")
+    return float(hours)
+
+
 class Budget:
     """A campaign's time budget (``--hours``): a run starts only where its estimated wall time left fits in
     what remains of the budget, so that a campaign given the time its machine or cluster job has finishes
@@ -331,8 +346,7 @@ class Budget:
     def __init__(self, hours: float,
                  estimate: Callable[[PlannedRun], tuple[float, str] | None] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        if isinstance(hours, bool) or not isinstance(hours, (int, float)) or not 0 < hours < math.inf:
-            raise ValueError(f"--hours must be a positive number of hours, such as 2.5; got {hours!r}")
+        hours = check_hours(hours)
         probed: dict[tuple[str, str, bool], float] = {}
         self.estimate = estimate or (lambda run: seconds_left_here([run], probed).get(run.run_id))
         self.clock = clock
@@ -461,7 +475,7 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
     """
     check_executor(executor, address)
     if executor == "ray" and budget is not None:
-        raise ValueError("--hours is for the local executor; a Ray cluster's scheduler sets its own time limits")
+        raise ValueError(HOURS_NOT_FOR_RAY)
     if executor == "ray":
         runs = [r for r in plan(entries, results, shipped, parked) if r.state in TO_TRAIN][:limit]
         for parked_run in (r for r in runs if r.state == "parked"):
@@ -679,13 +693,16 @@ def main(argv: list[str] | None = None) -> int:
         value = getattr(args, name)
         if value is not None and value < 1:
             parser.error(f"--{name} must be >= 1; got {value}")
-    if args.hours is not None and not 0 < args.hours < math.inf:
-        parser.error(f"--hours must be a positive number of hours, such as 2.5; got {args.hours}")
+    if args.hours is not None:
+        try:
+            check_hours(args.hours)
+        except ValueError as err:
+            parser.error(str(err))
     if args.hours is not None and args.no_probe:
         parser.error("--hours estimates each run by this machine's speed (its heartbeat, else a timed probe of "
                      "its class); drop --no-probe")
     if args.hours is not None and args.executor == "ray":
-        parser.error("--hours is for the local executor; a Ray cluster's scheduler sets its own time limits")
+        parser.error(HOURS_NOT_FOR_RAY)
     if args.hours is not None and (args.ship is not None or args.park is not None):
         parser.error("--hours is a budget for training (or --dry-run); --ship and --park take none")
     results = Path(args.results or paths.results_dir()).resolve()
