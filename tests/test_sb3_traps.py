@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from curiosity_replay.algos.buffers import BUFFER_NAMES, CURIOSITY_BUFFERS
-from curiosity_replay.integrations.sb3 import CuriosityReplayBuffer
+from curiosity_replay.integrations.sb3 import CuriosityLogCallback, CuriosityReplayBuffer
 
 OBS = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
 ACT = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
@@ -182,3 +182,19 @@ def test_other_kinds_take_envs_on_different_tasks():
     buf = _buffer(kind="hrb", n_envs=2)
     _add(buf, [{"task_id": 0}, {"task_id": 1}])
     assert sorted(buf.composition()) == [0, 1]
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    (dict(exclude_fifo="no"), r"exclude_fifo must be true or false; got 'no'"),
+    (dict(exclude_fifo=0), r"exclude_fifo must be true or false; got 0"),
+    (dict(dump=None), r"dump must be true or false; got None"),
+    (dict(prefix=3), r"prefix must be a string such as 'buffer/'; got 3"),
+])
+def test_the_log_callback_refuses_flags_that_are_no_bools(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        CuriosityLogCallback(**kwargs)
+
+
+def test_the_log_callback_takes_numpy_bools():
+    callback = CuriosityLogCallback(exclude_fifo=np.False_, dump=np.True_)
+    assert callback.exclude_fifo is False and callback.dump is True and callback.prefix == "buffer/"

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import math
+import re
 
 import numpy as np
 import pytest
@@ -47,7 +49,9 @@ def golden_stream(buf, n_steps=6000, seed=3):
     nxt = (obs + 0.1 * rng.normal(size=obs.shape)).astype(np.float32)
     t = np.arange(n_steps)
     since = t % 1500
-    cur = np.exp(0.2 * rng.normal(size=n_steps) + 3.0 * np.exp(-since / 100.0)) * 0.05
+    # libm's exp, not np.exp: numpy's AVX-512 exp rounds some values otherwise, so the digests would depend on the CPU
+    exp = np.vectorize(math.exp, otypes=[np.float64])
+    cur = exp(0.2 * rng.normal(size=n_steps) + 3.0 * exp(-since / 100.0)) * 0.05
     cur[since < 30] += 2.0 * np.abs(rng.normal(size=int((since < 30).sum())))
     for i in range(n_steps):
         buf.add(obs[i], act[i], float(i % 5), nxt[i], False, task=int(t[i] // 1500) % 3, step=int(t[i]),
@@ -532,6 +536,27 @@ def test_a_running_probe_state_is_checked():
     for bad in (full, no_log, undecided_early):
         with pytest.raises(ValueError, match="similarity"):
             buf.load_state_dict(bad)
+
+
+@pytest.mark.parametrize(("path", "dtype"), [
+    (("x",), np.float32), (("y",), np.float128), (("keys",), np.float32), (("slots",), np.uint64),
+    (("arrivals",), np.int32), (("targets",), np.uint64), (("samples", 0, "x"), np.float32),
+    (("samples", 0, "arrival"), np.uint64),
+])
+def test_a_probe_state_of_other_dtypes_is_refused(path, dtype):
+    # Loading casts into the probe's arrays: a float128 row would turn inf, a uint64 slot beyond int64 negative.
+    buf = build(steps=[SEG])
+    task_stream(buf, [0, 1], spikes=False, stop=SEG + buf.front_capacity + 10)
+    bad = copy.deepcopy(buf.state_dict())
+    where = bad["policy"]["long"]["similarity"]
+    for key in path[:-1]:
+        where = where[key]
+    expected = where[path[-1]].dtype
+    where[path[-1]] = where[path[-1]].astype(dtype)
+    entry = ".".join(str(key) if isinstance(key, str) else f"[{key}]" for key in path).replace(".[", "[")
+    with pytest.raises(ValueError, match=rf"'policy.long.similarity.{re.escape(entry)}' has dtype "
+                                         rf"{np.dtype(dtype)}; expected {expected}"):
+        buf.load_state_dict(bad)
 
 
 # ------------------------------------------------------------------------------------ max_subreservoirs

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -113,3 +114,25 @@ def check_like(path: str, saved: Any, mine: Any, finite: bool = True) -> None:
     elif mine is None or isinstance(mine, str):
         if type(saved) is not type(mine):
             raise ValueError(f"state entry {path!r} must be {mine!r}-like; got {saved!r}")
+
+
+def check_dtypes(path: str, state: Mapping[str, Any], expected: Mapping[str, np.dtype[Any]], *,
+                 writer: str = "the buffer", source: str = "ReplayBuffer.state_dict") -> None:
+    """Each array of ``state`` named in ``expected`` has exactly that dtype, the one its ``state_dict`` writes (the
+    one rule for every state of the buffers: the storage, the arrival counter, the policies' heaps and rings, and the
+    task-similarity probe).
+
+    Loading casts into the writer's arrays (or through ``float`` / ``int``), so a wider dtype would overflow or wrap
+    silently (float64 1e39 -> inf in float32, float128 1e400 -> inf in float64, uint64 2**63 -> negative in int64);
+    a narrower one is refused too: a state holds exactly what its writer writes. A value that is not an array is
+    left to :func:`check_array`, which names it.
+
+    Raises:
+        ValueError: naming the entry (``<path>.<name>``), the dtype found and the one expected.
+    """
+    prefix = f"{path}." if path else ""
+    for name, dtype in expected.items():
+        value = state[name]
+        if isinstance(value, np.ndarray) and value.dtype != dtype:
+            raise ValueError(f"state entry '{prefix}{name}' has dtype {value.dtype}; expected {dtype}, the dtype "
+                             f"{writer} writes (pass a state from {source}, its arrays unconverted)")

@@ -394,6 +394,7 @@ class SideSample:
     def check_state(self, path: str, state: Any) -> None:
         """Raise ValueError unless ``state`` is a valid :meth:`state_dict` of a sample of this size."""
         sc.check_keys(path, state, ("x", "y", "arrival", "seen"))
+        sc.check_dtypes(path, state, {"x": self.x.dtype, "y": self.y.dtype, "arrival": self.arrival.dtype})
         k = min(sc.check_int(f"{path}.seen", state["seen"], 0), self.size)
         sc.check_array(f"{path}.x", state["x"], "f", (k, self.x.shape[1]), finite=True)
         sc.check_array(f"{path}.y", state["y"], "f", (k, self.y.shape[1]), finite=True)
@@ -522,6 +523,8 @@ class ProbeState:
             ValueError: naming the entry.
         """
         sc.check_keys(path, state, self._KEYS)
+        dtypes = {name: getattr(self, name).dtype for name in ("x", "y", "keys", "slots", "arrivals")}
+        sc.check_dtypes(path, state, dtypes | {"targets": np.dtype(np.int64)})
         if not isinstance(state["active"], (bool, np.bool_)):
             raise ValueError(f"state entry '{path}.active' must be a bool")
         active = bool(state["active"])

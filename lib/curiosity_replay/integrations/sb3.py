@@ -88,7 +88,7 @@ from curiosity_replay.algos.buffers.storage import FLOAT32_OVERFLOW, Batch
 from curiosity_replay.algos.curiosity import CURIOSITY_FEEDS, CuriosityEnsemble, TrainCadence, push_feed
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.tasks.schedules import TEST_VALUES
-from curiosity_replay.validation import check_bool, check_choice, check_int, check_real, fail
+from curiosity_replay.validation import check_bool, check_choice, check_flag, check_int, check_real, fail
 
 __all__ = ["CuriosityLogCallback", "CuriosityReplayBuffer"]
 
@@ -686,6 +686,7 @@ class CuriosityLogCallback(BaseCallback):
         prefix: key prefix.
 
     Raises:
+        ValueError: ``every`` not an integer >= 1, ``exclude_fifo`` or ``dump`` not a bool, ``prefix`` not a string.
         TypeError: at the start of training, when the model's buffer is not a :class:`CuriosityReplayBuffer`.
     """
 
@@ -693,7 +694,11 @@ class CuriosityLogCallback(BaseCallback):
                  verbose: int = 0) -> None:
         super().__init__(verbose)
         self.every = check_int("every", every, 1, hint="env steps between records, e.g. 1000")
-        self.exclude_fifo, self.dump, self.prefix = bool(exclude_fifo), bool(dump), str(prefix)
+        # Bools only: bool("no") would record the long-term part alone, or dump every record.
+        self.exclude_fifo, self.dump = check_flag("exclude_fifo", exclude_fifo), check_flag("dump", dump)
+        if not isinstance(prefix, str):
+            fail("prefix", "a string such as 'buffer/'", prefix)
+        self.prefix = prefix
         self._next = 0
         self.records = 0
 

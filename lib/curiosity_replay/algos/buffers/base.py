@@ -15,15 +15,7 @@ from typing import Any, ClassVar, Literal, overload
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.buffers.storage import (
-    Batch,
-    Row,
-    Storage,
-    Transitions,
-    check_dtypes,
-    make_row,
-    make_transitions,
-)
+from curiosity_replay.algos.buffers.storage import Batch, Row, Storage, Transitions, make_row, make_transitions
 from curiosity_replay.validation import check_flag, check_int
 
 _INT64_MAX = int(np.iinfo(np.int64).max)
@@ -339,7 +331,7 @@ class ReplayBuffer:
         sc.check_keys("buffer", state, ("storage", "rng", "arrival", "n_added", "policy"))
         self.storage.check_state(state["storage"])
         sc.check_bit_generator_state("rng", state["rng"], type(self.rng.bit_generator).__name__)
-        check_dtypes("", state, {"arrival": self.arrival.dtype})
+        sc.check_dtypes("", state, {"arrival": self.arrival.dtype})
         arrival = sc.check_array("arrival", state["arrival"], "iu", self.arrival.shape, lo=0)
         # n_added is stamped into the int64 arrival array at the next add
         n_added = sc.check_int("n_added", state["n_added"], 0, _INT64_MAX)

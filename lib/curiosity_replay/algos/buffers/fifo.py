@@ -12,7 +12,7 @@ import numpy as np
 
 from curiosity_replay import statecheck as sc
 from curiosity_replay.algos.buffers.base import ReplayBuffer
-from curiosity_replay.algos.buffers.storage import Row, Transitions, check_dtypes
+from curiosity_replay.algos.buffers.storage import Row, Transitions
 
 
 class SlotRing:
@@ -70,7 +70,7 @@ class SlotRing:
             ValueError: naming the entry.
         """
         sc.check_keys(path, state, ("slots", "head", "size"))
-        check_dtypes(path, state, {"slots": self.slots.dtype})
+        sc.check_dtypes(path, state, {"slots": self.slots.dtype})
         slots = sc.check_array(f"{path}.slots", state["slots"], "iu", (self.capacity,), lo=0, hi=n_slots - 1)
         head = sc.check_int(f"{path}.head", state["head"], 0, self.capacity - 1)
         size = sc.check_int(f"{path}.size", state["size"], 0, self.capacity)

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.buffers.storage import Storage, check_dtypes
+from curiosity_replay.algos.buffers.storage import Storage
 
 KEY_KINDS = ("uniform", "curiosity")
 
@@ -97,7 +97,7 @@ class SlotHeap:
             ValueError: naming the entry.
         """
         sc.check_keys(path, state, ("max_size", "keys", "arrivals", "slots", "members"))
-        check_dtypes(path, state, SlotHeap.STATE_DTYPES)
+        sc.check_dtypes(path, state, SlotHeap.STATE_DTYPES)
         cap = sc.check_int(f"{path}.max_size", state["max_size"], 1, None if max_size is None else max_size)
         keys = sc.check_array(f"{path}.keys", state["keys"], "f", (None,), finite=True)
         size = len(keys)

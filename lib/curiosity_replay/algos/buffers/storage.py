@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -331,27 +330,6 @@ def make_transitions(
     )
 
 
-def check_dtypes(path: str, state: Mapping[str, Any], expected: Mapping[str, np.dtype[Any]], *,
-                 writer: str = "the buffer", source: str = "ReplayBuffer.state_dict") -> None:
-    """Each array of ``state`` named in ``expected`` has exactly that dtype, the one its ``state_dict`` writes (the
-    one rule for every state of the buffers: the storage, the arrival counter and the policies' heaps and rings).
-
-    Loading casts into the writer's arrays (or through ``float`` / ``int``), so a wider dtype would overflow or wrap
-    silently (float64 1e39 -> inf in float32, float128 1e400 -> inf in float64, uint64 2**63 -> negative in int64);
-    a narrower one is refused too: a state holds exactly what its writer writes. A value that is not an array is
-    left to :func:`~curiosity_replay.statecheck.check_array`, which names it.
-
-    Raises:
-        ValueError: naming the entry (``<path>.<name>``), the dtype found and the one expected.
-    """
-    prefix = f"{path}." if path else ""
-    for name, dtype in expected.items():
-        value = state[name]
-        if isinstance(value, np.ndarray) and value.dtype != dtype:
-            raise ValueError(f"state entry '{prefix}{name}' has dtype {value.dtype}; expected {dtype}, the dtype "
-                             f"{writer} writes (pass a state from {source}, its arrays unconverted)")
-
-
 class Storage:
     """Preallocated storage over ``capacity`` slots with a stack of free slots.
 
@@ -451,9 +429,9 @@ class Storage:
             raise ValueError("state entry 'storage.free' lists a slot twice")
 
     def _check_dtypes(self, state: dict[str, Any]) -> None:
-        """Each array has the dtype this storage writes (:func:`check_dtypes`)."""
+        """Each array has the dtype this storage writes (:func:`~curiosity_replay.statecheck.check_dtypes`)."""
         expected = {name: getattr(self, name).dtype for name in self._STATE_FIELDS} | {"free": self._FREE_DTYPE}
-        check_dtypes("storage", state, expected, writer="the storage", source="Storage.state_dict")
+        sc.check_dtypes("storage", state, expected, writer="the storage", source="Storage.state_dict")
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore a :meth:`state_dict`; it is checked whole (:meth:`check_state`) before anything is assigned."""

@@ -42,7 +42,7 @@ import numpy as np
 from curiosity_replay import statecheck as sc
 from curiosity_replay.algos.buffers.base import largest_remainder_split
 from curiosity_replay.algos.buffers.reservoir import KeyPolicy, SlotHeap, _check_keys_kind
-from curiosity_replay.algos.buffers.storage import Storage, check_dtypes
+from curiosity_replay.algos.buffers.storage import Storage
 from curiosity_replay.algos.detector import SNRDetector
 from curiosity_replay.algos.shift_detector import LogShiftDetector
 from curiosity_replay.algos.task_similarity import ProbeState
@@ -389,7 +389,7 @@ class TaskSeparatedReservoir:
         if self.similarity is not None:
             keys = (*keys, "active", "similarity")
         sc.check_keys(path, state, keys)
-        check_dtypes(path, state, {name: np.dtype(np.int64) for name in ("residual", "boundary_log", "offered_steps")})
+        sc.check_dtypes(path, state, dict.fromkeys(("residual", "boundary_log", "offered_steps"), np.dtype(np.int64)))
         subs = state["subs"]
         if not isinstance(subs, list) or not subs:
             raise ValueError(f"state entry '{path}.subs' must be a non-empty list of sub-reservoir states")
