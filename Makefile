@@ -56,15 +56,18 @@ figure: $(STAMP)
 	@if [ "$(ID)" = list ]; then $(PY) -m curiosity_paper reproduce --list; \
 	else $(PY) -m curiosity_paper reproduce --only $(ID) --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS); fi
 
-# make campaign [WORKERS=2] [RESULTS=results] [DRY_RUN=1] [HOURS=2.5]: train the first missing runs of
-# paper/campaign.toml (DRY_RUN=1 lists every run with its state and the CPU hours left; HOURS starts only the
-# runs whose estimated time left fits in that budget); then `campaign --ship` moves them into paper/results/.
+# make campaign [WORKERS=2] [RESULTS=results] [DRY_RUN=1] [HOURS=2.5] [CURIOSITY_THREAD=1]: train the first
+# missing runs of paper/campaign.toml (DRY_RUN=1 lists every run with its state and the CPU hours left; HOURS
+# starts only the runs whose estimated time left fits in that budget; CURIOSITY_THREAD=1 gives each curiosity
+# run's ensemble a second thread, for WORKERS=1 on two cores); then `campaign --ship` moves them into
+# paper/results/.
 RESULTS ?= results
 DRY_RUN ?=
 HOURS ?=
+CURIOSITY_THREAD ?=
 campaign: $(STAMP)
 	$(PY) -m curiosity_paper campaign --workers $(WORKERS) --results $(RESULTS) $(if $(DRY_RUN),--dry-run) \
-		$(if $(HOURS),--hours $(HOURS))
+		$(if $(HOURS),--hours $(HOURS)) $(if $(CURIOSITY_THREAD),--curiosity-thread)
 
 report: $(STAMP)
 	$(PY) -m curiosity_paper report --profile $(PROFILE) $(SEED_ARG)

@@ -319,3 +319,13 @@ def test_dry_run_with_a_budget_probes_this_machine_and_lists_the_runs_that_would
     assert "these runs would start: pendulum/prolonged/fifo/seed0/smoke" in capsys.readouterr().out
     assert campaign.main([*argv, "0.0001"]) == 0
     assert "these runs would start: none" in capsys.readouterr().out
+
+
+def test_the_curiosity_thread_flag_is_taken_and_checked(tmp_path, capsys):
+    with pytest.raises(SystemExit) as err:
+        campaign.main(["--help"])
+    assert err.value.code == 0 and "--curiosity-thread" in capsys.readouterr().out
+    entries = campaign.load_campaign(write(tmp_path, SMOKE_ENTRY))
+    with pytest.raises(ValueError, match="curiosity_thread must be true or false; got 'yes'"):
+        campaign.train(entries, tmp_path / "results", workers=1, curiosity_thread="yes")
+    assert not (tmp_path / "results").exists()

@@ -69,3 +69,35 @@ def test_cli_reports_a_backwards_seed_range_without_a_traceback():
                           "prolonged", "--seeds", "3-1"], capture_output=True, text=True)
     assert out.returncode == 2
     assert "seed range '3-1' runs backwards" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_the_curiosity_thread_reaches_every_job_and_its_run_but_not_the_run_id(tmp_path, monkeypatch):
+    from curiosity_replay.experiments import sweep
+
+    plain, threaded = (sweep.make_jobs("pendulum", "prolonged", ["fifo", "hrbts"], [0], "smoke", tmp_path,
+                                       curiosity_thread=flag) for flag in (False, True))
+    assert [j.curiosity_thread for j in threaded] == [True, True] and not any(j.curiosity_thread for j in plain)
+    assert [sweep.job_run_id(j) for j in threaded] == [sweep.job_run_id(j) for j in plain]
+    with pytest.raises(ValueError, match="curiosity_thread must be true or false; got 1"):
+        sweep.make_jobs("pendulum", "prolonged", ["hrbts"], [0], "smoke", tmp_path, curiosity_thread=1)
+    given: dict = {}
+
+    class Stored:
+        run_id, meta = "0" * 16, {"wall_time_s": 0.0}
+
+    def fake_run(*args, **kwargs):
+        given.update(kwargs)
+        return Stored()
+
+    monkeypatch.setattr(sweep, "run_experiment", fake_run)
+    sweep.run_job(threaded[1])
+    assert given["curiosity_thread"] is True and given["threads"] == 1
+
+
+def test_run_and_sweep_take_the_curiosity_thread_flag(capsys):
+    from curiosity_replay.experiments.cli import main
+
+    for command in ("run", "sweep"):
+        with pytest.raises(SystemExit) as info:
+            main([command, "--help"])
+        assert info.value.code == 0 and "--curiosity-thread" in capsys.readouterr().out

@@ -39,7 +39,7 @@ import time
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, wait
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +54,7 @@ from curiosity_replay.experiments.livelog import CSV_NAME
 from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore, compact_run, run_id
 from curiosity_replay.experiments.status import run_status
 from curiosity_replay.experiments.sweep import (
+    CURIOSITY_THREAD_HELP,
     EXECUTORS,
     Job,
     check_executor,
@@ -65,6 +66,7 @@ from curiosity_replay.experiments.sweep import (
     worker_pool,
 )
 from curiosity_replay.extras import MissingExtraError
+from curiosity_replay.validation import check_bool
 
 #: The keys an ``[[entry]]`` of the campaign file may hold (``set`` and ``why`` are optional).
 ENTRY_KEYS = ("env", "setting", "profile", "buffers", "seeds", "set", "why")
@@ -460,9 +462,11 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
           address: str | None = None, limit: int | None = None,
           shipped: str | os.PathLike[str] | None = None,
           reload: Callable[[], Sequence[Entry]] | None = None,
-          parked: str | os.PathLike[str] | None = None, budget: Budget | None = None) -> list[dict[str, Any]]:
+          parked: str | os.PathLike[str] | None = None, budget: Budget | None = None,
+          curiosity_thread: bool = False) -> list[dict[str, Any]]:
     """Train the runs of the plan that are :data:`TO_TRAIN`, in plan order, ``workers`` at a time; with a
-    ``budget``, only those that fit in what remains of it when a worker is free (:class:`Budget`).
+    ``budget``, only those that fit in what remains of it when a worker is free (:class:`Budget`); with
+    ``curiosity_thread``, each curiosity run's ensemble steps on a second thread (one worker per two cores).
 
     The plan is read again before each run starts, so a run that another process (a second campaign, a
     sweep) took up meanwhile is left to it, and a run shipped meanwhile is not trained again; with
@@ -474,13 +478,14 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
     cluster as one sweep (:func:`curiosity_replay.experiments.sweep.run_sweep`).
     """
     check_executor(executor, address)
+    check_bool("curiosity_thread", curiosity_thread)
     if executor == "ray" and budget is not None:
         raise ValueError(HOURS_NOT_FOR_RAY)
     if executor == "ray":
         runs = [r for r in plan(entries, results, shipped, parked) if r.state in TO_TRAIN][:limit]
         for parked_run in (r for r in runs if r.state == "parked"):
             parking.unpark(parked_run.run_id, ResultsStore(results), parked)
-        jobs = [r.job for r in runs]
+        jobs = [replace(r.job, curiosity_thread=curiosity_thread) for r in runs]
         return run_sweep(jobs, workers=workers, executor="ray", address=address) if jobs else []
     done: list[dict[str, Any]] = []
     in_flight: dict[Future[dict[str, Any]], str] = {}
@@ -494,7 +499,8 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
                 if run.state == "parked":
                     parking.unpark(run.run_id, ResultsStore(results), parked)
                 print(f"campaign entry {run.entry}: {run.job.spec().label()} ({run.run_id}, {run.state})", flush=True)
-                in_flight[pool.submit(run_job, run.job, "skip", True)] = run.run_id
+                job = replace(run.job, curiosity_thread=curiosity_thread)
+                in_flight[pool.submit(run_job, job, "skip", True)] = run.run_id
             if not in_flight:
                 return done
             finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
@@ -609,6 +615,9 @@ each resuming its checkpoint, in a results folder that may lie outside the clone
                    step s, missing) and the CPU hours left
   --hours H        start only the runs whose estimated time left fits in what remains of H hours
                    (a session or a cluster job with a time limit finishes what it starts)
+  --curiosity-thread
+                   each curiosity run steps its ensemble on a second thread: with --workers 1 on two
+                   cores, one HRBTS or HCB run goes about 1.4x as fast (the same numbers)
   --ship           move the finished runs into paper/results/, each checked against its hashes
   --park           copy the unfinished runs' checkpoints into --parked DIR: keep it on storage that
                    outlives this machine, and give the next campaign the same --parked to resume them
@@ -626,6 +635,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--executor", default="local", choices=EXECUTORS)
     parser.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
     parser.add_argument("--limit", type=int, default=None, help="start at most this many runs (the first ones)")
+    parser.add_argument("--curiosity-thread", action="store_true", help=CURIOSITY_THREAD_HELP)
     parser.add_argument("--hours", type=float, default=None,
                         help="a time budget: start only the runs whose time left, estimated by this machine's "
                              "speed (a run's heartbeat, else a timed probe of its class), fits in what remains "
@@ -726,7 +736,8 @@ def main(argv: list[str] | None = None) -> int:
             ResultsStore(results).check_writable()
             budget = None if args.hours is None else Budget(args.hours)
             done = train(entries, results, workers=args.workers, executor=args.executor, address=args.address,
-                         limit=args.limit, parked=parked, reload=lambda: load_campaign(args.file), budget=budget)
+                         limit=args.limit, parked=parked, reload=lambda: load_campaign(args.file), budget=budget,
+                         curiosity_thread=args.curiosity_thread)
             print(f"{len(done)} runs trained into {results}; ship them with --ship")
         return 0
     except (ValueError, FileNotFoundError, FileExistsError, MissingExtraError) as err:

@@ -24,7 +24,7 @@ from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, compact_run
 from curiosity_replay.experiments.runner import run_experiment
 from curiosity_replay.experiments.status import check_results_folder, folder_status, format_status
-from curiosity_replay.experiments.sweep import make_jobs, parse_buffers, parse_seeds, run_sweep
+from curiosity_replay.experiments.sweep import CURIOSITY_THREAD_HELP, make_jobs, parse_buffers, parse_seeds, run_sweep
 from curiosity_replay.extras import MissingExtraError
 from curiosity_replay.validation import check_seed
 
@@ -58,6 +58,7 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
                    help="where SAC and the curiosity models compute: cpu (default) or cuda; not part of the run id")
     p.add_argument("--tensorboard", default=None, metavar="DIR",
                    help="also stream the scalars to TensorBoard under DIR/<run id> (needs tensorboard)")
+    p.add_argument("--curiosity-thread", action="store_true", help=CURIOSITY_THREAD_HELP)
 
 
 def parse_set(items: list[str]) -> dict[str, Any] | None:
@@ -121,9 +122,6 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--buffer", required=True, help="fifo, hrb, mtr, hrbts, hcb, hcb_ts or oracle")
     run.add_argument("--seed", type=int, required=True)
     run.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    run.add_argument("--curiosity-thread", action="store_true",
-                     help="step the curiosity ensemble (hrbts, hcb, hcb_ts) on a second thread during SAC's "
-                          "update: the same numbers, about 1.4x the steps/s with a second idle core")
     sweep = sub.add_parser("sweep", help="a grid of runs")
     _add_run_args(sweep)
     sweep.add_argument("--buffers", default="all", help="'all' (the paper's five) or a comma-separated list")
@@ -168,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         _positive(args.workers, "--workers", parser)
         jobs = make_jobs(args.env, args.setting, parse_buffers(args.buffers), parse_seeds(args.seeds),
                          args.profile, args.results, args.checkpoint_every, overrides, device=args.device,
-                         tensorboard=args.tensorboard)
+                         tensorboard=args.tensorboard, curiosity_thread=args.curiosity_thread)
         summaries = run_sweep(jobs, workers=args.workers, executor=args.executor, address=args.address)
         skipped = sum(1 for s in summaries if s.get("skipped"))
         print(f"{len(summaries)} runs in {args.results}: {len(summaries) - skipped} run now, {skipped} already done")

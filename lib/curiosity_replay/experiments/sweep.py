@@ -29,7 +29,7 @@ from curiosity_replay.experiments.results import ResultsStore, RunLockedError, r
 from curiosity_replay.experiments.runner import RunSpec, run_experiment
 from curiosity_replay.experiments.status import HEARTBEAT_S, training_note
 from curiosity_replay.extras import missing_extra
-from curiosity_replay.validation import MAX_SEED, check_choice, check_int, check_seed
+from curiosity_replay.validation import MAX_SEED, check_bool, check_choice, check_int, check_seed
 
 EXECUTORS = ("local", "ray")
 #: Bound of a seed spec: a sweep of more runs than this is a typo (0-100000). The largest seed, MAX_SEED, is
@@ -86,6 +86,12 @@ def parse_buffers(text: str | Sequence[str]) -> list[str]:
     return list(dict.fromkeys(names))
 
 
+#: ``--curiosity-thread`` of run, sweep and the campaign.
+CURIOSITY_THREAD_HELP = ("step the curiosity ensemble (hrbts, hcb, hcb_ts) on a second thread during SAC's update: "
+                         "the same numbers, about 1.4x the steps/s where a core would idle (one run per two cores); "
+                         "not part of the run id")
+
+
 @dataclass(frozen=True)
 class Job:
     """One run of a sweep, as sent to a worker (plain data, so it pickles to any executor)."""
@@ -100,6 +106,7 @@ class Job:
     overrides: tuple[tuple[str, Any], ...] = ()
     device: str = "cpu"  # SAC and curiosity; workers on one GPU each open their own CUDA context
     tensorboard: str | None = None  # output only, not part of the run id
+    curiosity_thread: bool = False  # the curiosity ensemble on a second thread: the same numbers, not in the run id
 
     def spec(self) -> RunSpec:
         return RunSpec(self.env, self.setting, self.buffer, self.seed, self.profile, self.overrides)
@@ -144,7 +151,7 @@ def run_job(job: Job, on_locked: str = "wait", progress: bool = False) -> dict[s
             stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
                                     checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
                                     progress=progress, threads=1, device=job.device, on_locked=on_locked,
-                                    tensorboard=job.tensorboard)
+                                    tensorboard=job.tensorboard, curiosity_thread=job.curiosity_thread)
         except RunLockedError:
             return {"job": job, "label": job.spec().label(), "locked": True, "wall_s": 0.0, "run_wall_s": 0.0}
     return {"run_id": stored.run_id, "label": job.spec().label(), "wall_s": time.perf_counter() - start,
@@ -200,16 +207,20 @@ def run_jobs(jobs: Sequence[Job], workers: int, *, on_locked: str = "skip",
 def make_jobs(env: str, setting: str, buffers: Iterable[str], seeds: Iterable[int], profile: str,
               results: str | os.PathLike[str], checkpoint_every: int | None = None,
               overrides: dict[str, Any] | None = None, device: str = "cpu",
-              tensorboard: str | os.PathLike[str] | None = None) -> list[Job]:
+              tensorboard: str | os.PathLike[str] | None = None, curiosity_thread: bool = False) -> list[Job]:
     """The grid, validated up front (unknown env/setting/profile/device fail here, before any work starts);
-    a (buffer, seed) listed twice becomes one job. Seeds are ints >= 0 (numpy ints too); a float or a bool
-    is refused, not truncated (``int(1.9)`` would make it seed 1, a duplicate that then disappears)."""
+    a (buffer, seed) listed twice becomes one job; ``curiosity_thread`` gives each curiosity run's ensemble a
+    second thread (:class:`~curiosity_replay.experiments.loop.TrainLoop`). Seeds are ints >= 0 (numpy ints
+    too); a float or a bool is refused, not truncated (``int(1.9)`` would make it seed 1, a duplicate that then
+    disappears)."""
     resolve_device(device)  # e.g. cuda without a GPU: one clear error now, not one per worker
+    check_bool("curiosity_thread", curiosity_thread)
     root = str(Path(results).resolve())  # absolute: Ray workers do not share the driver's cwd
     seeds = [check_seed("seed", s) for s in seeds]  # once: may be an iterator
     pairs = dict.fromkeys((b, s) for b in buffers for s in seeds)
     jobs = [Job(env, setting, b, s, profile, root, checkpoint_every, tuple(sorted((overrides or {}).items())),
-                device, None if tensorboard is None else str(Path(tensorboard).resolve())) for b, s in pairs]
+                device, None if tensorboard is None else str(Path(tensorboard).resolve()), curiosity_thread)
+            for b, s in pairs]
     if jobs:
         jobs[0].spec().config()  # raises a ValueError naming what is allowed
     return jobs
