@@ -356,8 +356,9 @@ class CuriosityReplayBuffer(ReplayBuffer):
         if value != 0 or isinstance(value, bool):
             raise AttributeError(_NO_RING)
 
-    def _task(self, info: dict[str, Any], env: int) -> int:
-        """The id env ``env``'s row is stored with (module docstring, point 2)."""
+    def _task(self, info: dict[str, Any], env: int, value: float | None) -> int:
+        """The id env ``env``'s row is stored with (module docstring, point 2); ``value``: its checked
+        ``info["task_value"]`` (:func:`_task_value`)."""
         task = info.get("task_id")
         if task is None:
             if self.kind == "oracle":
@@ -369,7 +370,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
         tid = check_int(f"info['task_id'] of env {env}", task, -1,
                         hint="ids 0, 1, ... name the tasks, -1 an unknown one (set_task's task_id)")
         if tid < 0:
-            return self._unknown_task(info, env)
+            return self._unknown_task(info, value)
         if tid not in self._reported_task_ids:
             self._claim_reported(tid)
         return tid
@@ -383,14 +384,12 @@ class CuriosityReplayBuffer(ReplayBuffer):
                              f"{_UNKNOWN_TASK_FIX}")
         self._reported_task_ids.add(tid)
 
-    def _unknown_task(self, info: dict[str, Any], env: int) -> int:
+    def _unknown_task(self, info: dict[str, Any], value: float | None) -> int:
         """The id of an unknown task (``task_id`` < 0): one per distinct ``task_value``, first come first served."""
-        if info.get("task_value") is None:
+        if value is None:
             raise ValueError(f"info['task_id'] is {info['task_id']} (the env does not know this task) and info has no "
                              f"'task_value' to tell unknown tasks apart, so they would be stored as one; "
                              f"{_UNKNOWN_TASK_FIX}")
-        value = _task_value(info, env)
-        assert value is not None  # checked above
         tid = self.unknown_task_ids.get(value)
         if tid is None:
             taken = self._reported_task_ids | set(self.unknown_task_ids.values())
@@ -398,12 +397,12 @@ class CuriosityReplayBuffer(ReplayBuffer):
             self.unknown_task_ids[value] = tid
         return tid
 
-    def _step_tasks(self, infos: list[dict[str, Any]]) -> list[int]:
+    def _step_tasks(self, infos: list[dict[str, Any]], values: list[float | None]) -> list[int]:
         """The task id of each env's row, before anything is stored: a bad task id stores no row and leaves
         the ids (:attr:`unknown_task_ids`, the reported ones) as they were before the step."""
         unknown, reported = dict(self.unknown_task_ids), set(self._reported_task_ids)
         try:
-            tasks = [self._task(info, i) for i, info in enumerate(infos)]
+            tasks = [self._task(info, i, value) for i, (info, value) in enumerate(zip(infos, values))]
             if self.kind == "oracle":
                 _check_one_task(tasks)
             return tasks
@@ -439,7 +438,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
             terminated = terminated & ~np.array([_truncated(info, i) for i, info in enumerate(infos)])
         schedule = [_schedule_step(info, i) for i, info in enumerate(infos)]
         params = [_task_value(info, i) for i, info in enumerate(infos)]
-        tasks = self._step_tasks(infos)
+        tasks = self._step_tasks(infos, params)
         # One batch of n rows through the nets instead of n single rows (curiosity_batch_score).
         scores = self.ensemble.score(o, act, rew, o2) if self.ensemble is not None and self.curiosity_batch_score \
             and n > 1 else None
@@ -612,7 +611,7 @@ def _zero_one(name: str, value: Any, shape: tuple[int, ...], what: str, hint: st
     """``value`` as bools of ``shape``: booleans or 0 / 1 only, as SB3's ``dones * (1 - timeouts)`` reads them
     (``bool()`` would take 0.3, NaN or "no" for True)."""
     flags = np.asarray(value)
-    if flags.shape != shape or flags.dtype.kind not in "biuf" or not np.isin(flags, (0, 1)).all():
+    if flags.shape != shape or flags.dtype.kind not in "biuf" or not ((flags == 0) | (flags == 1)).all():
         fail(name, what, value, hint=hint)
     return flags.astype(bool)
 
