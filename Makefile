@@ -56,18 +56,22 @@ figure: $(STAMP)
 	@if [ "$(ID)" = list ]; then $(PY) -m curiosity_paper reproduce --list; \
 	else $(PY) -m curiosity_paper reproduce --only $(ID) --profile $(PROFILE) $(SEED_ARG) --workers $(WORKERS); fi
 
-# make campaign [WORKERS=2] [RESULTS=results] [DRY_RUN=1] [HOURS=2.5] [CURIOSITY_THREAD=1]: train the first
-# missing runs of paper/campaign.toml (DRY_RUN=1 lists every run with its state and the CPU hours left; HOURS
-# starts only the runs whose estimated time left fits in that budget; CURIOSITY_THREAD=1 gives each curiosity
-# run's ensemble a second thread, for WORKERS=1 on two cores); then `campaign --ship` moves them into
-# paper/results/.
+# make campaign [WORKERS=2] [RESULTS=results] [DRY_RUN=1] [HOURS=2.5 | STOP_AFTER=2.5] [PARKED=dir]
+#     [CURIOSITY_THREAD=1]: train the first missing runs of paper/campaign.toml (DRY_RUN=1 lists every run with
+# its state and the CPU hours left; HOURS starts only the runs whose estimated time left fits in that budget;
+# STOP_AFTER stops every run at that limit with a checkpoint and parks it into PARKED, where the next campaign
+# resumes it; CURIOSITY_THREAD=1 gives each curiosity run's ensemble a second thread, for WORKERS=1 on two
+# cores); then `campaign --ship` moves them into paper/results/.
 RESULTS ?= results
 DRY_RUN ?=
 HOURS ?=
+STOP_AFTER ?=
+PARKED ?=
 CURIOSITY_THREAD ?=
 campaign: $(STAMP)
 	$(PY) -m curiosity_paper campaign --workers $(WORKERS) --results $(RESULTS) $(if $(DRY_RUN),--dry-run) \
-		$(if $(HOURS),--hours $(HOURS)) $(if $(CURIOSITY_THREAD),--curiosity-thread)
+		$(if $(HOURS),--hours $(HOURS)) $(if $(STOP_AFTER),--stop-after $(STOP_AFTER)) \
+		$(if $(PARKED),--parked $(PARKED)) $(if $(CURIOSITY_THREAD),--curiosity-thread)
 
 report: $(STAMP)
 	$(PY) -m curiosity_paper report --profile $(PROFILE) $(SEED_ARG)

@@ -17,7 +17,9 @@ in which the runs are trained. Four operations read it:
   (:func:`~curiosity_paper.training.checkpoint_interval`), so a killed campaign resumes; a parked run's
   checkpoint is copied into the results folder first, so a run outlives the machine that started it. With
   a time budget (:class:`Budget`, ``--hours``) it starts only the runs whose estimated time left fits in
-  what remains, so a machine or job with a time limit finishes what it starts.
+  what remains, so a machine or job with a time limit finishes what it starts; with a time limit
+  (``--stop-after``) every run stops at it with a checkpoint, which the command line then parks, so a run
+  longer than a session trains over several.
 * :func:`park` copies the checkpoints of the unfinished runs into the parked folder (``--parked DIR``,
   outside the clone).
 * :func:`ship` moves finished runs into ``paper/results/``: compacted, the run id recomputed from the stored
@@ -30,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import re
 import shutil
@@ -52,6 +53,7 @@ from curiosity_replay.algos.buffers import CURIOSITY_BUFFERS
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.livelog import CSV_NAME
 from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore, compact_run, run_id
+from curiosity_replay.experiments.runner import check_stop_at
 from curiosity_replay.experiments.status import run_status
 from curiosity_replay.experiments.sweep import (
     CURIOSITY_THREAD_HELP,
@@ -66,7 +68,7 @@ from curiosity_replay.experiments.sweep import (
     worker_pool,
 )
 from curiosity_replay.extras import MissingExtraError
-from curiosity_replay.validation import check_bool
+from curiosity_replay.validation import check_bool, check_hours
 
 #: The keys an ``[[entry]]`` of the campaign file may hold (``set`` and ``why`` are optional).
 ENTRY_KEYS = ("env", "setting", "profile", "buffers", "seeds", "set", "why")
@@ -317,19 +319,10 @@ def seconds_left_here(runs: Sequence[PlannedRun], probed: dict[tuple[str, str, b
     return seconds_left(runs, {}, probe=True, probed=probed)
 
 
-#: Why ``--hours`` and the Ray executor do not go together (:func:`train` and the command line say it).
-HOURS_NOT_FOR_RAY = "--hours is for the local executor; a Ray cluster's scheduler sets its own time limits"
-
-
-def check_hours(hours: Any) -> float:
-    """``hours`` if it is a positive finite number of hours (a time budget, ``--hours``).
-
-    Raises:
-        ValueError: naming the value, with an example.
-    """
-    if isinstance(hours, bool) or not isinstance(hours, (int, float)) or not 0 < hours < math.inf:
-        raise ValueError(f"--hours must be a positive number of hours, such as 2.5; got {hours!r}")
-    return float(hours)
+#: Why ``--hours`` or ``--stop-after`` and the Ray executor do not go together (:func:`train` and the command
+#: line say it).
+HOURS_NOT_FOR_RAY = ("--hours and --stop-after are for the local executor; a Ray cluster's scheduler sets its own "
+                     "time limits")
 
 
 class Budget:
@@ -348,7 +341,7 @@ class Budget:
     def __init__(self, hours: float,
                  estimate: Callable[[PlannedRun], tuple[float, str] | None] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        hours = check_hours(hours)
+        hours = check_hours("--hours", hours)
         probed: dict[tuple[str, str, bool], float] = {}
         self.estimate = estimate or (lambda run: seconds_left_here([run], probed).get(run.run_id))
         self.clock = clock
@@ -463,7 +456,7 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
           shipped: str | os.PathLike[str] | None = None,
           reload: Callable[[], Sequence[Entry]] | None = None,
           parked: str | os.PathLike[str] | None = None, budget: Budget | None = None,
-          curiosity_thread: bool = False) -> list[dict[str, Any]]:
+          curiosity_thread: bool = False, stop_at: float | None = None) -> list[dict[str, Any]]:
     """Train the runs of the plan that are :data:`TO_TRAIN`, in plan order, ``workers`` at a time; with a
     ``budget``, only those that fit in what remains of it when a worker is free (:class:`Budget`); with
     ``curiosity_thread``, each curiosity run's ensemble steps on a second thread (one worker per two cores).
@@ -475,11 +468,16 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
     parses is reported and the last good entries are kept). ``limit``
     caps how many runs this call starts. A ``parked`` run's checkpoint is copied into ``results`` before it
     starts (:func:`curiosity_paper.parking.unpark`). With ``executor="ray"`` the runs to train go to the
-    cluster as one sweep (:func:`curiosity_replay.experiments.sweep.run_sweep`).
+    cluster as one sweep (:func:`curiosity_replay.experiments.sweep.run_sweep`). With ``stop_at`` (a
+    ``time.time()`` deadline) every run still training then checkpoints at its next episode end and stops,
+    and no run starts after it; its summary says ``"stopped": True`` (see :func:`park`).
+
+    Returns the summary of every run it trained or stopped (:func:`~curiosity_replay.experiments.sweep.run_job`).
     """
     check_executor(executor, address)
     check_bool("curiosity_thread", curiosity_thread)
-    if executor == "ray" and budget is not None:
+    stop_at = check_stop_at(stop_at)
+    if executor == "ray" and (budget is not None or stop_at is not None):
         raise ValueError(HOURS_NOT_FOR_RAY)
     if executor == "ray":
         runs = [r for r in plan(entries, results, shipped, parked) if r.state in TO_TRAIN][:limit]
@@ -491,7 +489,8 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
     in_flight: dict[Future[dict[str, Any]], str] = {}
     with worker_pool(workers, progress=True) as pool:
         while True:
-            while len(in_flight) < workers and (limit is None or len(done) + len(in_flight) < limit):
+            while (len(in_flight) < workers and (limit is None or len(done) + len(in_flight) < limit)
+                   and (stop_at is None or time.time() < stop_at)):
                 entries = _reread(reload, entries)
                 run = next_run(entries, results, shipped, frozenset(in_flight.values()), parked, budget)
                 if run is None:
@@ -499,7 +498,7 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
                 if run.state == "parked":
                     parking.unpark(run.run_id, ResultsStore(results), parked)
                 print(f"campaign entry {run.entry}: {run.job.spec().label()} ({run.run_id}, {run.state})", flush=True)
-                job = replace(run.job, curiosity_thread=curiosity_thread)
+                job = replace(run.job, curiosity_thread=curiosity_thread, stop_at=stop_at)
                 in_flight[pool.submit(run_job, job, "skip", True)] = run.run_id
             if not in_flight:
                 return done
@@ -507,9 +506,13 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
             for future in finished:
                 del in_flight[future]
                 summary = future.result()
-                if not summary.get("locked"):
+                if summary.get("stopped"):
                     done.append(summary)
-                    print(done_line(summary, f"{len(done)} trained"), flush=True)
+                    print(f"{summary['label']} stopped at its time limit at step {summary['step']:,} of "
+                          f"{summary['total_steps']:,}, with a checkpoint ({summary['run_id']})", flush=True)
+                elif not summary.get("locked"):
+                    done.append(summary)
+                    print(done_line(summary, f"{sum(not s.get('stopped') for s in done)} trained"), flush=True)
 
 
 def _reread(reload: Callable[[], Sequence[Entry]] | None, entries: Sequence[Entry]) -> Sequence[Entry]:
@@ -615,6 +618,8 @@ each resuming its checkpoint, in a results folder that may lie outside the clone
                    step s, missing) and the CPU hours left
   --hours H        start only the runs whose estimated time left fits in what remains of H hours
                    (a session or a cluster job with a time limit finishes what it starts)
+  --stop-after H   every run stops at H hours with a checkpoint, parked into --parked: a run longer
+                   than a session trains over several, and nothing is lost at the limit
   --curiosity-thread
                    each curiosity run steps its ensemble on a second thread: with --workers 1 on two
                    cores, one HRBTS or HCB run goes about 1.4x as fast (the same numbers)
@@ -641,6 +646,10 @@ def _parser() -> argparse.ArgumentParser:
                              "speed (a run's heartbeat, else a timed probe of its class), fits in what remains "
                              "of HOURS (the others keep their place for the next campaign); with --dry-run, "
                              "list the runs that would start")
+    parser.add_argument("--stop-after", type=float, default=None, metavar="HOURS",
+                        help="a time limit: after HOURS every run checkpoints at its next episode end and stops, "
+                             "no run starts, and the stopped runs are parked into --parked (the next campaign "
+                             "resumes them)")
     # One mode at a time: a --dry-run beside --ship would otherwise ship (and --park beside --ship be dropped).
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--dry-run", action="store_true", help="list every run with its state and the CPU hours left")
@@ -694,6 +703,15 @@ def _print_dry_run(args: argparse.Namespace, entries: list[Entry], runs: list[Pl
               f"{parked / rid}.pt and .json if no campaign needs it)")
 
 
+def _park_stopped(args: argparse.Namespace, done: Sequence[dict[str, Any]], results: Path, parked: Path) -> None:
+    """Park the runs that ``--stop-after`` stopped (their checkpoints into ``parked``), saying so."""
+    stopped = {s["run_id"] for s in done if s.get("stopped")}
+    if stopped:
+        runs = [r for r in plan(load_campaign(args.file), results, parked=parked) if r.run_id in stopped]
+        print("\n".join(park(runs, results, parked)) + f"\nparked in {parked}; the next campaign given "
+              f"--parked {parked} resumes them", flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m curiosity_paper campaign``: train, list (``--dry-run``), ship (``--ship``) or park
     (``--park``); 0 on success, 2 (with the message) on a bad argument or campaign file."""
@@ -703,11 +721,19 @@ def main(argv: list[str] | None = None) -> int:
         value = getattr(args, name)
         if value is not None and value < 1:
             parser.error(f"--{name} must be >= 1; got {value}")
-    if args.hours is not None:
-        try:
-            check_hours(args.hours)
-        except ValueError as err:
-            parser.error(str(err))
+    for flag, value in (("--hours", args.hours), ("--stop-after", args.stop_after)):
+        if value is not None:
+            try:
+                check_hours(flag, value)
+            except ValueError as err:
+                parser.error(str(err))
+    if args.hours is not None and args.stop_after is not None:
+        parser.error("--hours starts only the runs that finish in time, --stop-after stops every run at the "
+                     "limit; give one")
+    if args.stop_after is not None and (args.dry_run or args.ship is not None or args.park is not None):
+        parser.error("--stop-after is a limit for training; --dry-run, --ship and --park take none")
+    if args.stop_after is not None and args.executor == "ray":
+        parser.error(HOURS_NOT_FOR_RAY)
     if args.hours is not None and args.no_probe:
         parser.error("--hours estimates each run by this machine's speed (its heartbeat, else a timed probe of "
                      "its class); drop --no-probe")
@@ -735,10 +761,12 @@ def main(argv: list[str] | None = None) -> int:
         else:
             ResultsStore(results).check_writable()
             budget = None if args.hours is None else Budget(args.hours)
+            stop_at = None if args.stop_after is None else time.time() + 3600 * args.stop_after
             done = train(entries, results, workers=args.workers, executor=args.executor, address=args.address,
                          limit=args.limit, parked=parked, reload=lambda: load_campaign(args.file), budget=budget,
-                         curiosity_thread=args.curiosity_thread)
-            print(f"{len(done)} runs trained into {results}; ship them with --ship")
+                         curiosity_thread=args.curiosity_thread, stop_at=stop_at)
+            _park_stopped(args, done, results, parked)
+            print(f"{sum(not s.get('stopped') for s in done)} runs trained into {results}; ship them with --ship")
         return 0
     except (ValueError, FileNotFoundError, FileExistsError, MissingExtraError) as err:
         parser.exit(2, f"error: {err}\n")

@@ -99,6 +99,14 @@ def check_flag(name: str, value: Any) -> bool:
     return check_bool(name, bool(value) if isinstance(value, np.bool_) else value)
 
 
+def check_hours(name: str, hours: Any) -> float:
+    """``hours`` as a float if it is a positive finite number of hours (a time budget or limit such as
+    ``--hours`` or ``--stop-after``); otherwise a ValueError naming ``name`` and the value, with an example."""
+    if isinstance(hours, bool) or not isinstance(hours, (int, float)) or not 0 < hours < math.inf:
+        raise ValueError(f"{name} must be a positive number of hours, such as 2.5; got {hours!r}")
+    return float(hours)
+
+
 def check_choice(name: str, value: Any, allowed: Iterable[str], *, hint: str = "",
                  error: ErrorFactory = ValueError) -> str:
     """``value`` if it is one of the strings ``allowed`` (the message lists them)."""

@@ -16,17 +16,18 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 import tomllib
 from typing import Any
 
 from curiosity_replay import paths
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, compact_run
-from curiosity_replay.experiments.runner import run_experiment
+from curiosity_replay.experiments.runner import RunStopped, run_experiment
 from curiosity_replay.experiments.status import check_results_folder, folder_status, format_status
 from curiosity_replay.experiments.sweep import CURIOSITY_THREAD_HELP, make_jobs, parse_buffers, parse_seeds, run_sweep
 from curiosity_replay.extras import MissingExtraError
-from curiosity_replay.validation import check_seed
+from curiosity_replay.validation import check_hours, check_seed
 
 #: Commands of the layers above the library, named so that a mistyped call says where they went.
 ARTIFACT_COMMANDS = {
@@ -122,6 +123,9 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--buffer", required=True, help="fifo, hrb, mtr, hrbts, hcb, hcb_ts or oracle")
     run.add_argument("--seed", type=int, required=True)
     run.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    run.add_argument("--stop-after", type=float, default=None, metavar="HOURS",
+                     help="stop at the first episode end after HOURS hours, with a checkpoint: the same command "
+                          "resumes it (a session or a cluster job with a time limit loses nothing)")
     sweep = sub.add_parser("sweep", help="a grid of runs")
     _add_run_args(sweep)
     sweep.add_argument("--buffers", default="all", help="'all' (the paper's five) or a comma-separated list")
@@ -157,10 +161,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run":
             _positive(args.threads, "--threads", parser)
             check_seed("--seed", args.seed)  # the bound sweep's seed specs have: a run no sweep could name
-            stored = run_experiment(args.env, args.setting, args.buffer, args.seed, args.profile,
-                                    results=args.results, checkpoint_every=args.checkpoint_every,
-                                    overrides=overrides, threads=args.threads, device=args.device,
-                                    tensorboard=args.tensorboard, curiosity_thread=args.curiosity_thread)
+            stop_at = None if args.stop_after is None else time.time() + 3600 * check_hours("--stop-after",
+                                                                                          args.stop_after)
+            try:
+                stored = run_experiment(args.env, args.setting, args.buffer, args.seed, args.profile,
+                                        results=args.results, checkpoint_every=args.checkpoint_every,
+                                        overrides=overrides, threads=args.threads, device=args.device,
+                                        tensorboard=args.tensorboard, curiosity_thread=args.curiosity_thread,
+                                        stop_at=stop_at)
+            except RunStopped as stop:
+                print(stop)
+                return 0
             print(f"{stored.path}  ({stored.meta['wall_time_s']:.1f} s)")
             return 0
         _positive(args.workers, "--workers", parser)

@@ -9,7 +9,9 @@ Everything a figure needs is logged (SPEC §5.1) and written to the results stor
 the first episode boundary after every ``checkpoint_every`` steps (agent, buffer, curiosity, RNG
 states and the logs so far); a killed run resumes from its checkpoint and ends bit-identical to an
 uninterrupted one, because every random draw comes from a stream whose state is in the checkpoint and
-evaluation episodes are seeded from (seed, evaluation index, task, episode) alone.
+evaluation episodes are seeded from (seed, evaluation index, task, episode) alone. A run given a deadline
+(``stop_at``) checkpoints at the first episode boundary after it and raises :class:`RunStopped`: a run longer
+than a session or a cluster job's time limit goes on in the next one and loses nothing.
 """
 
 from __future__ import annotations
@@ -53,6 +55,27 @@ from curiosity_replay.experiments.results import (
 from curiosity_replay.experiments.status import PROGRESS_NAME, Heartbeat
 from curiosity_replay.statecheck import check_bit_generator_state, check_int, check_real
 from curiosity_replay.tasks.envs import make_env
+
+
+class RunStopped(RuntimeError):
+    """A run stopped at its deadline (``stop_at``), its checkpoint written at step ``step`` of ``total_steps``:
+    running it again resumes there."""
+
+    def __init__(self, run_id: str, step: int, total_steps: int) -> None:
+        super().__init__(f"run {run_id} stopped at its deadline at step {step:,} of {total_steps:,}, with a "
+                         "checkpoint; run it again to resume")
+        self.run_id, self.step, self.total_steps = run_id, step, total_steps
+
+
+def check_stop_at(stop_at: Any) -> float | None:
+    """``stop_at`` if it is ``None`` or a finite wall-clock time in seconds since the epoch (``time.time()``)."""
+    if stop_at is None:
+        return None
+    if isinstance(stop_at, bool) or not isinstance(stop_at, (int, float)) or not math.isfinite(stop_at):
+        raise ValueError(f"stop_at must be a wall-clock time in seconds since the epoch (time.time() + seconds) or "
+                         f"None; got {stop_at!r}")
+    return float(stop_at)
+
 
 #: Order of the child seed streams (SPEC §3.12).
 STREAMS = ("torch", "actions", "train_env", "eval_envs", "buffer", "curiosity")
@@ -396,8 +419,12 @@ class Experiment:
 
     # ----------------------------------------------------------------------------------- driver
     def run(self, checkpoint_every: int | None = None, progress: bool = True,
-            on_locked: str = "wait", tensorboard: str | os.PathLike[str] | None = None) -> StoredRun:
+            on_locked: str = "wait", tensorboard: str | os.PathLike[str] | None = None,
+            stop_at: float | None = None) -> StoredRun:
         """Run to the end (resuming from a checkpoint if there is one) and store the results.
+
+        With ``stop_at`` (a ``time.time()`` deadline) a run still training then checkpoints at its next episode
+        boundary and raises :class:`RunStopped`; running it again resumes there, bit-identically.
 
         The results folder is checked first (before any compute). While it trains, the run holds its lock
         file in the store, so a second process asked for the same run waits for it (``on_locked="wait"``,
@@ -406,6 +433,7 @@ class Experiment:
         ``tensorboard/<run id>`` when ``tensorboard`` is given
         (:mod:`~curiosity_replay.experiments.livelog`, output only).
         """
+        stop_at = check_stop_at(stop_at)
         self.store.check_writable()
         if self.store.is_complete(self.rid):
             self.store.clear_leftovers(self.rid)
@@ -414,10 +442,10 @@ class Experiment:
             if self.store.is_complete(self.rid):  # another process finished it while this one waited
                 self._finish_checkpoints()
                 return self.store.load(self.rid)
-            return self._train(checkpoint_every, progress, tensorboard)
+            return self._train(checkpoint_every, progress, tensorboard, stop_at)
 
     def _train(self, checkpoint_every: int | None, progress: bool,
-               tensorboard: str | os.PathLike[str] | None) -> StoredRun:
+               tensorboard: str | os.PathLike[str] | None, stop_at: float | None) -> StoredRun:
         use_deterministic_algorithms()
         resumed = self.load_checkpoint()
         heartbeat = Heartbeat(self.store.run_dir(self.rid) / PROGRESS_NAME, self.rid, self.spec.label(),
@@ -439,12 +467,16 @@ class Experiment:
             while self.t < total:
                 ended = self.step()
                 live.sync(self.logs, self.buffer)
-                if next_checkpoint is not None and ended and self.t >= next_checkpoint and self.t < total:
+                due = ended and next_checkpoint is not None and self.t >= next_checkpoint
+                stop = ended and stop_at is not None and time.time() >= stop_at
+                if (due or stop) and self.t < total:
                     self.elapsed_s += time.perf_counter() - start
                     start = time.perf_counter()
                     self._close_segment()
                     self.save_checkpoint()
                     heartbeat.beat(self.t, checkpoint=True)
+                    if stop:
+                        break
                     next_checkpoint = (self.t // checkpoint_every + 1) * checkpoint_every  # type: ignore[operator]
                 if self.t % 200 == 0:
                     heartbeat.beat(self.t)
@@ -461,6 +493,8 @@ class Experiment:
             if bar is not None:
                 bar.close()
             live.close(*((self.logs, self.buffer) if self.t >= total else ()))
+        if self.t < total:  # stopped at its deadline, the checkpoint written
+            raise RunStopped(self.rid, self.t, total)
         self.elapsed_s += time.perf_counter() - start
         self._close_segment()
         stored = self._store()
@@ -658,7 +692,7 @@ def run_experiment(env: str, setting: str, buffer: str, seed: int, profile: str 
                    overrides: dict[str, Any] | None = None, progress: bool = True,
                    threads: int = 1, device: str = "cpu", on_locked: str = "wait",
                    tensorboard: str | os.PathLike[str] | None = None,
-                   curiosity_thread: bool = False) -> StoredRun:
+                   curiosity_thread: bool = False, stop_at: float | None = None) -> StoredRun:
     """Run (or resume, or load if finished) one experiment and return its stored results.
 
     ``device``: ``"cpu"`` or ``"cuda"`` for SAC and the curiosity ensemble (not part of the run id).
@@ -667,10 +701,13 @@ def run_experiment(env: str, setting: str, buffer: str, seed: int, profile: str 
     ``on_locked``: what to do when another process is training this run: ``wait`` for it, or ``skip``
     (raise :class:`~curiosity_replay.experiments.results.RunLockedError`).
     ``tensorboard``: also stream the scalars to TensorBoard there (output only: not part of the run id).
+    ``stop_at``: a ``time.time()`` deadline; a run still training then checkpoints at its next episode boundary
+    and raises :class:`RunStopped` (run it again to resume).
     """
+    stop_at = check_stop_at(stop_at)
     seed = validation.check_seed("seed", seed)  # before the threads are set: refused, not truncated (0.5 -> 0)
     torch.set_num_threads(threads)
     spec = RunSpec(env, setting, buffer, seed, profile, tuple(sorted((overrides or {}).items())))
     experiment = Experiment(spec, ResultsStore(results), device=device, curiosity_thread=curiosity_thread)
     return experiment.run(checkpoint_every=checkpoint_every, progress=progress, on_locked=on_locked,
-                          tensorboard=tensorboard)
+                          tensorboard=tensorboard, stop_at=stop_at)

@@ -26,7 +26,7 @@ from curiosity_replay.algos.buffers import BUFFER_NAMES, PAPER_BUFFERS
 from curiosity_replay.algos.nn import resolve_device
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore, RunLockedError, run_id
-from curiosity_replay.experiments.runner import RunSpec, run_experiment
+from curiosity_replay.experiments.runner import RunSpec, RunStopped, run_experiment
 from curiosity_replay.experiments.status import HEARTBEAT_S, training_note
 from curiosity_replay.extras import missing_extra
 from curiosity_replay.validation import MAX_SEED, check_bool, check_choice, check_int, check_seed
@@ -107,6 +107,7 @@ class Job:
     device: str = "cpu"  # SAC and curiosity; workers on one GPU each open their own CUDA context
     tensorboard: str | None = None  # output only, not part of the run id
     curiosity_thread: bool = False  # the curiosity ensemble on a second thread: the same numbers, not in the run id
+    stop_at: float | None = None  # a time.time() deadline: the run checkpoints and stops there (RunStopped)
 
     def spec(self) -> RunSpec:
         return RunSpec(self.env, self.setting, self.buffer, self.seed, self.profile, self.overrides)
@@ -144,16 +145,22 @@ def run_job(job: Job, on_locked: str = "wait", progress: bool = False) -> dict[s
     With ``on_locked="skip"``, a run that another process is training is not waited for: the summary
     says ``"locked": True`` (and holds the ``job``), and the sweep comes back to it after its other jobs.
     With ``progress`` the run draws its bar (env steps, steps/s, time left, latest evaluation returns) on
-    the terminal, on the line :func:`worker_pool` gave its worker."""
+    the terminal, on the line :func:`worker_pool` gave its worker. A job with a ``stop_at`` deadline that
+    stops before its end (:class:`~curiosity_replay.experiments.runner.RunStopped`, its checkpoint written)
+    gives ``"stopped": True`` and the ``step`` it stopped at."""
     start = time.perf_counter()
     with _progress_env(progress):
         try:
             stored = run_experiment(job.env, job.setting, job.buffer, job.seed, job.profile, results=job.results,
                                     checkpoint_every=job.checkpoint_every, overrides=dict(job.overrides) or None,
                                     progress=progress, threads=1, device=job.device, on_locked=on_locked,
-                                    tensorboard=job.tensorboard, curiosity_thread=job.curiosity_thread)
+                                    tensorboard=job.tensorboard, curiosity_thread=job.curiosity_thread,
+                                    stop_at=job.stop_at)
         except RunLockedError:
             return {"job": job, "label": job.spec().label(), "locked": True, "wall_s": 0.0, "run_wall_s": 0.0}
+        except RunStopped as stop:
+            return {"run_id": stop.run_id, "label": job.spec().label(), "stopped": True, "step": stop.step,
+                    "total_steps": stop.total_steps, "wall_s": time.perf_counter() - start}
     return {"run_id": stored.run_id, "label": job.spec().label(), "wall_s": time.perf_counter() - start,
             "run_wall_s": stored.meta["wall_time_s"]}
 
