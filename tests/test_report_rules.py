@@ -246,3 +246,13 @@ def test_report_refuses_bad_profiles_and_outputs_before_loading_a_run(argv, says
     err = capsys.readouterr().err
     assert err == f"error: {says.format(**fill)}\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_every_table_of_the_report_ends_before_the_text_that_follows_it():
+    """Markdown reads a text line right after a table as one more row: the report closes each table first."""
+    assert report._tables_closed(["| a |", "|---|", "| 1 |", "Fewer seeds.", "", "| b |", ""]) == [
+        "| a |", "|---|", "| 1 |", "", "Fewer seeds.", "", "| b |", ""]
+    lines = Path("paper/REPRODUCTION.md").read_text().splitlines()
+    joined = [i for i in range(1, len(lines)) if lines[i - 1].startswith("|") and lines[i]
+              and not lines[i].startswith("|")]
+    assert joined == [], f"paper/REPRODUCTION.md: a text line follows a table at lines {[i + 1 for i in joined]}"

@@ -196,7 +196,18 @@ def build_report(profiles: Sequence[str] | str, seeds: Mapping[str, list[int]] |
     out += open_problems.part_sections([(sc.profile, sc.open_claims) for sc in scales],
                                        open_problems.result_stores(results, shipped))
     out += ["## Deviations", "", *deviations_summary(), ""]
-    return "\n".join(out)
+    return "\n".join(_tables_closed(out))
+
+
+def _tables_closed(lines: list[str]) -> list[str]:
+    """``lines`` with a blank line after every table that a text line follows: Markdown would read that line
+    as one more row of the table."""
+    out: list[str] = []
+    for line in lines:
+        if out and out[-1].startswith("|") and line and not line.startswith("|"):
+            out.append("")
+        out.append(line)
+    return out
 
 
 def report_profiles(profile: str, profiles: str | None) -> list[str]:
