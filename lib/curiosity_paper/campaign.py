@@ -321,8 +321,8 @@ def seconds_left_here(runs: Sequence[PlannedRun], probed: dict[tuple[str, str, b
 
 #: Why ``--hours`` or ``--stop-after`` and the Ray executor do not go together (:func:`train` and the command
 #: line say it).
-HOURS_NOT_FOR_RAY = ("--hours and --stop-after are for the local executor; a Ray cluster's scheduler sets its own "
-                     "time limits")
+TIME_LIMITS_NOT_FOR_RAY = ("--hours and --stop-after are for the local executor; a Ray cluster's scheduler sets "
+                           "its own time limits")
 
 
 class Budget:
@@ -478,7 +478,7 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
     check_bool("curiosity_thread", curiosity_thread)
     stop_at = check_stop_at(stop_at)
     if executor == "ray" and (budget is not None or stop_at is not None):
-        raise ValueError(HOURS_NOT_FOR_RAY)
+        raise ValueError(TIME_LIMITS_NOT_FOR_RAY)
     if executor == "ray":
         runs = [r for r in plan(entries, results, shipped, parked) if r.state in TO_TRAIN][:limit]
         for parked_run in (r for r in runs if r.state == "parked"):
@@ -733,12 +733,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.stop_after is not None and (args.dry_run or args.ship is not None or args.park is not None):
         parser.error("--stop-after is a limit for training; --dry-run, --ship and --park take none")
     if args.stop_after is not None and args.executor == "ray":
-        parser.error(HOURS_NOT_FOR_RAY)
+        parser.error(TIME_LIMITS_NOT_FOR_RAY)
     if args.hours is not None and args.no_probe:
         parser.error("--hours estimates each run by this machine's speed (its heartbeat, else a timed probe of "
                      "its class); drop --no-probe")
     if args.hours is not None and args.executor == "ray":
-        parser.error(HOURS_NOT_FOR_RAY)
+        parser.error(TIME_LIMITS_NOT_FOR_RAY)
     if args.hours is not None and (args.ship is not None or args.park is not None):
         parser.error("--hours is a budget for training (or --dry-run); --ship and --park take none")
     results = Path(args.results or paths.results_dir()).resolve()
