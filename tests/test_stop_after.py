@@ -137,3 +137,18 @@ def _write(tmp_path, text: str):
     path = tmp_path / "campaign.toml"
     path.write_text(text)
     return path
+
+
+def test_a_sweep_bar_says_where_a_stopped_job_stopped(capsys):
+    """A job given ``stop_at`` comes back without a stored run's wall time: the sweep's bar names its step."""
+    from tqdm import tqdm
+
+    from curiosity_replay.experiments.sweep import TrainingNote
+
+    bar = tqdm(total=1, file=None, disable=False)
+    note = TrainingNote(bar, [])
+    note.finished({"run_id": "x", "label": "pendulum/prolonged/fifo/seed0/smoke", "stopped": True, "step": 200,
+                   "total_steps": 1200, "wall_s": 1.0})
+    note.close()
+    bar.close()
+    assert "pendulum/prolonged/fifo/seed0/smoke: stopped at step 200, with a checkpoint" in capsys.readouterr().err

@@ -161,8 +161,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run":
             _positive(args.threads, "--threads", parser)
             check_seed("--seed", args.seed)  # the bound sweep's seed specs have: a run no sweep could name
-            stop_at = None if args.stop_after is None else time.time() + 3600 * check_hours("--stop-after",
-                                                                                          args.stop_after)
+            limit_h = None if args.stop_after is None else check_hours("--stop-after", args.stop_after)
+            stop_at = None if limit_h is None else time.time() + 3600 * limit_h
             try:
                 stored = run_experiment(args.env, args.setting, args.buffer, args.seed, args.profile,
                                         results=args.results, checkpoint_every=args.checkpoint_every,

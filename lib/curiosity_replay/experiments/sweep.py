@@ -332,12 +332,15 @@ class TrainingNote:
         return "; ".join(n for n in notes if n)
 
     def finished(self, summary: dict[str, Any]) -> None:
-        """A run came back: count it on the bar and leave a line saying how long it took."""
+        """A run came back: count it on the bar and leave a line saying how long it took (or, for a job that
+        stopped at its ``stop_at``, where it stopped)."""
         with self.lock:
             self.pending.pop(summary.get("run_id", ""), None)
         if self.bar is not None:
             self.bar.update(1)
-            self.bar.write(f"{summary['label']}: done in {summary['run_wall_s']:.0f} s", file=sys.stderr)
+            what = (f"stopped at step {summary['step']:,}, with a checkpoint" if summary.get("stopped")
+                    else f"done in {summary['run_wall_s']:.0f} s")
+            self.bar.write(f"{summary['label']}: {what}", file=sys.stderr)
 
     def _loop(self) -> None:
         while not self.stop.wait(self.every):
