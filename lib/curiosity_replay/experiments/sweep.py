@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import importlib.util
+import multiprocessing
 import os
 import re
 import sys
@@ -18,7 +19,6 @@ import time
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,9 @@ EXECUTORS = ("local", "ray")
 MAX_SEEDS = 10_000
 #: Seconds between two refreshes of the sweep bar's note on the runs in training.
 WATCH_S = HEARTBEAT_S / 2
+#: Exit status of a training worker that stops because the sweep that started it is gone (sysexits'
+#: EX_TEMPFAIL: the run is not lost, a later sweep resumes it).
+ORPHAN_EXIT_CODE = 75
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -170,20 +173,43 @@ def _skip_locked(job: Job) -> dict[str, Any]:
 
 
 def _init_worker(slots: Any) -> None:
-    """Give each training worker its own line for its progress bar (tqdm reads TQDM_* defaults)."""
-    os.environ["TQDM_POSITION"] = str(slots.get())
-    os.environ.pop("CURIOSITY_REPLAY_NO_PROGRESS", None)
+    """Set up one training worker: it ends with the sweep that started it (:func:`_end_with_parent`); given
+    ``slots``, it draws its runs' progress bars on a terminal line of its own (tqdm reads TQDM_* defaults)."""
+    _end_with_parent()
+    if slots is not None:
+        os.environ["TQDM_POSITION"] = str(slots.get())
+        os.environ.pop("CURIOSITY_REPLAY_NO_PROGRESS", None)
+
+
+def _end_with_parent() -> None:
+    """Exit this worker process as soon as the process that started it has exited.
+
+    A pool's worker outlives a sweep ended by SIGTERM or SIGKILL (no ``finally`` runs there) and would train
+    its run to the end, hours later, holding the run's lock, so that the next sweep skips that run as one in
+    training. Exiting the way kill -9 does is safe: the run resumes from its last checkpoint.
+    """
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+
+    def exit_when_parent_exits() -> None:
+        parent.join()  # returns once the parent's end of the spawn pipe closes, i.e. when it exits
+        print(f"training worker {os.getpid()}: the sweep that started it exited; stopping (its run resumes from "
+              "its last checkpoint)", file=sys.stderr, flush=True)
+        os._exit(ORPHAN_EXIT_CODE)
+
+    threading.Thread(target=exit_when_parent_exits, name="end-with-parent", daemon=True).start()
 
 
 def worker_pool(workers: int, progress: bool = False) -> ProcessPoolExecutor:
-    """A pool of ``workers`` training processes; with ``progress``, each draws its runs' progress bars on a
-    terminal line of its own."""
-    ctx = get_context("spawn")  # not fork: torch and MuJoCo do not survive a fork of a process that used them
-    if not progress:
-        return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
-    slots = ctx.Queue()
-    for i in range(workers):
-        slots.put(i)
+    """A pool of ``workers`` training processes, each ending with this process; with ``progress``, each draws
+    its runs' progress bars on a terminal line of its own."""
+    ctx = multiprocessing.get_context("spawn")  # not fork: torch and MuJoCo do not survive a fork
+    slots = None
+    if progress:
+        slots = ctx.Queue()
+        for i in range(workers):
+            slots.put(i)
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(slots,))
 
 
