@@ -10,10 +10,8 @@ checkpoint, between checkpoints, while a run stores its results and between the 
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -22,17 +20,14 @@ import pandas as pd
 import pytest
 
 from curiosity_replay.experiments.results import ResultsStore
+from sweep_process import SWEEP_ENV, sweep_command
 
 TINY = {"sac.hidden": [32, 32], "time_scale": 0.004}
 KILLS = 4
-ENV = {**os.environ, "CURIOSITY_REPLAY_NO_PROGRESS": "1"}
 
 
-def sweep_command(root: Path) -> list[str]:
-    code = ("from curiosity_replay.experiments.sweep import make_jobs, run_sweep; "
-            f"jobs = make_jobs('pendulum', 'prolonged', ['fifo', 'hrbts'], [0], 'smoke', {str(root)!r}, "
-            f"checkpoint_every=100, overrides={TINY!r}); run_sweep(jobs, workers=1, progress=False)")
-    return [sys.executable, "-c", code]
+def tiny_sweep(root: Path) -> list[str]:
+    return sweep_command(root, ["fifo", "hrbts"], TINY, checkpoint_every=100)
 
 
 def leftovers(root: Path) -> list[Path]:
@@ -45,13 +40,13 @@ def leftovers(root: Path) -> list[Path]:
 def test_sweep_killed_at_random_moments_ends_bit_identical(tmp_path):
     clean, killed = tmp_path / "clean", tmp_path / "killed"
     start = time.perf_counter()
-    subprocess.run(sweep_command(clean), env=ENV, check=True, timeout=600)
+    subprocess.run(tiny_sweep(clean), env=SWEEP_ENV, check=True, timeout=600)
     span = time.perf_counter() - start
     rng = np.random.default_rng(15)
     moments = np.sort(rng.uniform(0.5, 0.9 * span, KILLS))
     n_killed = 0
     for moment in moments:
-        proc = subprocess.Popen(sweep_command(killed), env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        proc = subprocess.Popen(tiny_sweep(killed), env=SWEEP_ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         try:
             proc.wait(timeout=moment)
         except subprocess.TimeoutExpired:
@@ -59,7 +54,7 @@ def test_sweep_killed_at_random_moments_ends_bit_identical(tmp_path):
             proc.wait()
             n_killed += 1
     assert n_killed >= 1, "no restart was killed: the test would check nothing"
-    out = subprocess.run(sweep_command(killed), env=ENV, capture_output=True, text=True, timeout=600)
+    out = subprocess.run(tiny_sweep(killed), env=SWEEP_ENV, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert "Traceback" not in out.stderr
 

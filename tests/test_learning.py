@@ -7,7 +7,9 @@ thread each; a seed stops at its first evaluation (every 1000 steps) at or above
 test stops as soon as the outcome is decided. The loop is the library's
 (:func:`curiosity_replay.experiments.learning.learn_pendulum`, SAC + the ``fifo`` buffer); on 2026-12-16
 seeds 0-3 reached the threshold after 3 000, 4 000, 4 000 and 4 000 steps (7 minutes for the test on the
-shared 2-core VM; on a machine loaded past its cores the 1200 s wall-clock budget can run out first).
+shared 2-core VM). Each seed's budget is CPU time (``RLIMIT_CPU``), not wall-clock time, so that the test
+decides the same on a machine whose cores are busy with other work; a wall-clock limit remains only
+against a child that hangs without using CPU.
 
 The fast tests below check the loop's early stop, determinism and argument errors in seconds.
 """
@@ -16,6 +18,8 @@ from __future__ import annotations
 
 import json
 import os
+import resource
+import signal
 import subprocess
 import sys
 import time
@@ -28,7 +32,10 @@ SEEDS = (0, 1, 2, 3)
 NEEDED = 3
 THRESHOLD = -250.0
 MAX_STEPS = 15_000
-TIMEOUT_S = 1200
+#: CPU seconds of one seed (15 000 steps take about 300 s on the 2-core VM; SIGXCPU past the limit).
+CPU_LIMIT_S = 1200
+#: Wall-clock seconds of the whole test: only a hang, never a loaded machine, is meant to reach it.
+HANG_S = 4 * 3600
 
 _CHILD = f"""
 import json, sys
@@ -67,10 +74,14 @@ def test_bad_arguments_fail_before_training_with_a_clear_message(kwargs: dict[st
         learn_pendulum(0, **kwargs)  # type: ignore[arg-type]
 
 
+def _limit_cpu_time() -> None:
+    resource.setrlimit(resource.RLIMIT_CPU, (CPU_LIMIT_S, CPU_LIMIT_S + 10))
+
+
 def _start(seed: int) -> subprocess.Popen[str]:
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     return subprocess.Popen([sys.executable, "-c", _CHILD, str(seed)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_limit_cpu_time)
 
 
 @pytest.mark.slow
@@ -88,10 +99,11 @@ def test_sac_learns_stationary_pendulum_for_3_of_4_seeds() -> None:
             time.sleep(0.5)
             for seed, proc in list(running.items()):
                 if proc.poll() is None:
-                    assert time.perf_counter() - t0 < TIMEOUT_S, f"seed {seed} still running after {TIMEOUT_S} s"
+                    assert time.perf_counter() - t0 < HANG_S, f"seed {seed} still running after {HANG_S} s"
                     continue
                 out, err = proc.communicate()
                 del running[seed]
+                assert proc.returncode != -signal.SIGXCPU, f"seed {seed} used more than {CPU_LIMIT_S} s of CPU"
                 assert proc.returncode == 0, f"seed {seed} crashed:\n{err[-3000:]}"
                 results[seed] = json.loads(out.strip().splitlines()[-1])
                 if results[seed]["reached_at"] is not None:

@@ -40,6 +40,7 @@ from curiosity_replay.experiments.results import (
 from curiosity_replay.experiments.runner import Experiment, RunSpec, run_experiment
 from curiosity_replay.experiments.sweep import Job, make_jobs, parse_buffers, parse_seeds, run_job
 from helpers import push_stream
+from sweep_process import SWEEP_ENV, sweep_command
 
 #: A tiny run: the smoke profile at T = 600 with narrow networks (seconds; its numbers mean nothing).
 TINY = (("sac.hidden", (32, 32)), ("time_scale", 0.004))
@@ -377,13 +378,9 @@ def test_sweep_buffers_listed_twice_yield_one_job(tmp_path):
 
 @pytest.mark.slow
 def test_two_concurrent_sweep_processes_train_each_run_once(tmp_path):
-    code = ("import sys; from curiosity_replay.experiments.sweep import make_jobs, run_sweep; "
-            f"jobs = make_jobs('pendulum', 'prolonged', ['fifo', 'mtr'], [0], 'smoke', {str(tmp_path)!r}, "
-            f"overrides={dict(TINY)!r}); "
-            "out = run_sweep(jobs, workers=1, progress=False); print(len(out))")
-    env = {**os.environ, "CURIOSITY_REPLAY_NO_PROGRESS": "1"}
-    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True) for _ in range(2)]
+    command = sweep_command(tmp_path, ["fifo", "mtr"], dict(TINY))
+    procs = [subprocess.Popen(command, env=SWEEP_ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]
     outs = [p.communicate(timeout=300) for p in procs]
     for p, (out, err) in zip(procs, outs):
         assert p.returncode == 0, err

@@ -10,25 +10,21 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
 from curiosity_replay.experiments.results import ResultsStore
+from sweep_process import SWEEP_ENV, sweep_command
 
 #: 6 000 steps of a small SAC per run: several seconds of training, so that both are still running when the
 #: sweep is killed, and short enough to be finished by a second sweep.
 OVERRIDES = {"sac.hidden": [32, 32], "time_scale": 0.04}
-ENV = {**os.environ, "CURIOSITY_REPLAY_NO_PROGRESS": "1"}
 
 
-def sweep_command(root: Path) -> list[str]:
-    code = ("from curiosity_replay.experiments.sweep import make_jobs, run_sweep; "
-            f"jobs = make_jobs('pendulum', 'prolonged', ['fifo', 'mtr'], [0], 'smoke', {str(root)!r}, "
-            f"checkpoint_every=500, overrides={OVERRIDES!r}); run_sweep(jobs, workers=2, progress=False)")
-    return [sys.executable, "-c", code]
+def two_worker_sweep(root: Path) -> list[str]:
+    return sweep_command(root, ["fifo", "mtr"], OVERRIDES, workers=2, checkpoint_every=500)
 
 
 def lock_holders(root: Path) -> list[int]:
@@ -62,8 +58,8 @@ def wait_until(predicate, timeout: float, what: str) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
 def test_workers_of_a_killed_sweep_stop_and_the_next_sweep_finishes_their_runs(tmp_path, how):
-    sweep = subprocess.Popen(sweep_command(tmp_path), env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             text=True)
+    sweep = subprocess.Popen(two_worker_sweep(tmp_path), env=SWEEP_ENV, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE, text=True)
     workers: list[int] = []
     try:
         wait_until(lambda: len(lock_holders(tmp_path)) == 2 or sweep.poll() is not None, 240,
@@ -84,7 +80,7 @@ def test_workers_of_a_killed_sweep_stop_and_the_next_sweep_finishes_their_runs(t
     store = ResultsStore(tmp_path)
     assert store.index().empty, "a run finished although its worker was stopped"
 
-    again = subprocess.run(sweep_command(tmp_path), env=ENV, capture_output=True, text=True, timeout=600)
+    again = subprocess.run(two_worker_sweep(tmp_path), env=SWEEP_ENV, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr
     assert len(store.index()) == 2
     assert not list((tmp_path / ".checkpoints").iterdir()), "a lock or checkpoint was left behind"
