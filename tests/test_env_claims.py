@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
+import pandas as pd
+import pytest
+
 from curiosity_paper import env_claims
-from curiosity_paper.verdicts import FAILS, HOLDS, NOT_RUN, UNCLEAR
+from curiosity_paper.verdicts import FAILS, HOLDS, NOT_RUN, UNCLEAR, SettingRuns, gate_on_seeds
+from curiosity_replay.experiments.config import load_config
 
 
 def test_the_group_rule_can_come_out_every_way():
@@ -27,7 +33,37 @@ def test_every_part_without_runs_is_not_evaluated(tmp_path):
     parts = env_claims.evaluate_parts("quick", [0, 1, 2], results=tmp_path / "none", shipped=tmp_path / "none")
     rows = env_claims.verdict_rows(parts)
     keys = [text.split(")")[0].lstrip("(") for text, _ in rows]
-    assert keys == ["h1", "h2", "h3", "w1", "w2", "m1", "m2", "hf1", "hf2", "hs1"]
+    assert keys == ["h1", "h2", "h3", "h4", "w1", "w2", "w3", "m1", "m2", "m3", "hf1", "hf2", "hs1"]
     assert {verdict for _, verdict in rows} == {NOT_RUN}
     text = "\n".join(env_claims.part_sections("quick", parts))
     assert "## Meta-World prolonged" in text and "reach-v3" in text and "reset(seed=...)" in text
+
+
+def _hopper_detections(per_seed: dict[int, list[int]]) -> SettingRuns:
+    """Hopper prolonged (quick: change points 25 000 and 175 000, W = 5 000) with HRBTS detecting at
+    ``per_seed``'s steps; only the index, the boundaries and the config are read."""
+    index = pd.DataFrame([{"buffer": "hrbts", "seed": s, "run_id": f"hrbts{s}"} for s in per_seed])
+    bounds = pd.DataFrame([{"buffer": "hrbts", "seed": s, "run_id": f"hrbts{s}", "step": step}
+                           for s, steps in per_seed.items() for step in steps])
+    ctx = SimpleNamespace(config=load_config("hopper", "prolonged", "quick"))
+    return SettingRuns(ctx, index, pd.DataFrame(), pd.DataFrame(), bounds)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("per_seed", "verdict"), [
+    ({0: [25_400, 175_900], 1: [26_000, 178_000]}, HOLDS),        # both change points on every seed
+    ({0: [23_583, 105_628], 1: [23_583, 105_628]}, FAILS),         # shipped seed 0's: early, then mid-phase
+    ({0: [25_400, 175_900], 1: [25_400]}, UNCLEAR),                # mean recall 0.75: neither
+    ({0: [25_400, 60_000, 90_000, 175_900], 1: [25_400, 175_900]}, HOLDS),  # precision 0.5 on seed 0 is enough
+])
+def test_the_hopper_detection_claim_can_come_out_every_way(per_seed, verdict):
+    (claim,) = [c for c in env_claims.claims_hopper_prolonged(_hopper_detections(per_seed)) if c.key == "h4"]
+    gate_on_seeds(claim)
+    assert claim.verdict == verdict
+    assert "| 0 | " + ", ".join(map(str, per_seed[0])) + " |" in "\n".join(claim.evidence)
+
+
+def test_the_hopper_detection_claim_needs_two_hrbts_seeds():
+    (claim,) = [c for c in env_claims.claims_hopper_prolonged(_hopper_detections({0: [23_583, 105_628]}))
+                if c.key == "h4"]
+    gate_on_seeds(claim)
+    assert claim.verdict == UNCLEAR and "would read: does not hold" in claim.evidence[-1]

@@ -8,15 +8,22 @@ is inconclusive; a claim of two halves holds when both hold and fails when eithe
 
 * Hopper prolonged (Figs. 11, 13, Table 6): (h1) HRBTS keeps the most even composition at T; (h2) HRBTS
   forgets the short initial task p = 0.75 least (whole-window mean of phase 2 on p = 0.75); (h3) FIFO or MTR
-  learns the last task p = 8.75 best (phase 3).
+  learns the last task p = 8.75 best (phase 3); (h4) HRBTS's detector finds both change points.
 * Walker2d prolonged (Figs. 16, 17, Table 7): (w1) HRBTS keeps the most even composition at T; (w2) FIFO
-  learns the later short tasks best and HRB worst (phase 2 on p = 7.4 and phase 3 on p = 13.4).
+  learns the later short tasks best and HRB worst (phase 2 on p = 7.4 and phase 3 on p = 13.4); (w3) HRBTS's
+  detector finds both change points.
 * Meta-World prolonged (Figs. 14, 15): (m1) HRBTS keeps the most even composition at T; (m2) HRBTS forgets
-  the short initial task reach least (phase-2 mean return on reach).
+  the short initial task reach least (phase-2 mean return on reach); (m3) HRBTS's detector finds both change
+  points.
 * Hopper frequent (Fig. 19, paper §4.2): (hf1) HCB does not keep the most even composition at T (unlike
   Pendulum's (e)); (hf2) HRBTS detects no task boundary (a count: one detection on one seed refutes it).
 * Hopper sine (Fig. 25): (hs1) FIFO or MTR has the best return averaged over the three test tasks and the
   whole run.
+
+(h4), (w3) and (m3) are the task separation that HRBTS's even composition rests on (paper §4.1 item 1:
+HRBTS "was able to take advantage of task separation labels"; paper §2.2: one sub-reservoir per detected
+task), read with claim (g)'s rule (:func:`curiosity_paper.verdicts.boundary_detection`) on the live
+detections.
 
 A claim whose runs do not exist is ``not evaluated``; one seed per buffer gives ``inconclusive`` (the seed
 gate of the Pendulum claims).
@@ -38,6 +45,7 @@ from curiosity_paper.verdicts import (
     SettingRuns,
     best_is_separated,
     both_stats_evidence,
+    boundary_detection,
     ci,
     detection_verdict,
     gate_on_seeds,
@@ -112,8 +120,21 @@ def _phase_claim(key: str, text: str, runs: SettingRuns | None,
     return c
 
 
+def _detection_claim(key: str, part: str, runs: SettingRuns | None) -> Claim:
+    """HRBTS's live detections against the change points (:func:`boundary_detection`, claim (g)'s rule), gated
+    on HRBTS's seeds; ``part`` names the environment and setting."""
+    c = Claim(key, f"{part}: HRBTS's detector finds both task boundaries, the task separation its even "
+                   "composition rests on (paper §4.1 item 1).")
+    if runs is None or lacks(runs, ["hrbts"], c):
+        return c
+    c.runs.append(runs)
+    c.gated_by = ("hrbts",)
+    c.verdict, c.evidence = boundary_detection(runs)
+    return c
+
+
 def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:
-    """(h1)-(h3), Figs. 11 and 13, Table 6."""
+    """(h1)-(h4), Figs. 11 and 13, Table 6."""
     return [
         _evenness_claim("h1", "Hopper prolonged: HRBTS keeps the most even buffer composition (Fig. 11).", runs),
         _phase_claim("h2", "Hopper prolonged: HRBTS forgets the short initial task p = 0.75 least (Fig. 13; "
@@ -122,11 +143,12 @@ def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:
         _phase_claim("h3", "Hopper prolonged: FIFO or MTR learns the last task p = 8.75 best (Fig. 13; Table 6 "
                            "phase 3, p = 8.75: MTR 1015.5, FIFO 586.0, the others 147.7 to 336.4).", runs,
                      [(3, 2, lambda s: group_verdict(s, LEARNERS), "FIFO or MTR first")]),
+        _detection_claim("h4", "Hopper prolonged", runs),
     ]
 
 
 def claims_walker_prolonged(runs: SettingRuns | None) -> list[Claim]:
-    """(w1)-(w2), Figs. 16 and 17, Table 7."""
+    """(w1)-(w3), Figs. 16 and 17, Table 7."""
     def fifo_best_hrb_worst(stats: dict) -> str:
         return both(best_is_separated(stats, "fifo"), best_is_separated(stats, "hrb", higher=False))
 
@@ -135,15 +157,17 @@ def claims_walker_prolonged(runs: SettingRuns | None) -> list[Claim]:
         _phase_claim("w2", "Walker2d prolonged: FIFO learns the later short tasks best and HRB worst (Fig. 17).",
                      runs, [(2, 1, fifo_best_hrb_worst, "FIFO first, HRB last"),
                             (3, 2, fifo_best_hrb_worst, "FIFO first, HRB last")]),
+        _detection_claim("w3", "Walker2d prolonged", runs),
     ]
 
 
 def claims_metaworld_prolonged(runs: SettingRuns | None) -> list[Claim]:
-    """(m1)-(m2), Figs. 14 and 15."""
+    """(m1)-(m3), Figs. 14 and 15."""
     return [
         _evenness_claim("m1", "Meta-World prolonged: HRBTS keeps the most even buffer composition (Fig. 15).", runs),
         _phase_claim("m2", "Meta-World prolonged: HRBTS forgets the short initial task reach least (Fig. 14).",
                      runs, [(2, 0, lambda s: best_is_separated(s, "hrbts"), "HRBTS first")]),
+        _detection_claim("m3", "Meta-World prolonged", runs),
     ]
 
 

@@ -38,6 +38,7 @@ from curiosity_paper.verdicts import (
     SettingRuns,
     best_is_separated,
     both_stats_evidence,
+    boundary_detection,
     ci,
     detection_verdict,
     fmt_ci,
@@ -438,10 +439,10 @@ def control_verdict(base: str, rates: Mapping[int, float] | None, follows: Mappi
 
 
 def claim_g(pro: SettingRuns | None, controls: Mapping[str, ControlRuns | None] | None = None) -> Claim:
-    """(g) The detector finds the true boundaries of the prolonged setting: holds on the prolonged runs when
-    every seed has recall 1 and precision >= 0.5 (a detection matches in [g, g + W)), fails below a mean
-    recall of 0.5; then the ``controls`` (:data:`CONTROL_SETTINGS_G`) may refute it or make it inconclusive
-    (:func:`control_verdict`)."""
+    """(g) The detector finds the true boundaries of the prolonged setting: on the prolonged runs the rule of
+    :func:`~curiosity_paper.verdicts.boundary_detection` (holds when every seed has recall 1 and precision
+    >= 0.5, fails below a mean recall of 0.5); then the ``controls`` (:data:`CONTROL_SETTINGS_G`) may refute
+    it or make it inconclusive (:func:`control_verdict`)."""
     c = Claim("g", "The detector finds the true boundaries in the prolonged setting.")
     if pro is None or lacks(pro, ["hrbts"], c):
         return c
@@ -449,27 +450,8 @@ def claim_g(pro: SettingRuns | None, controls: Mapping[str, ControlRuns | None] 
     c.gated_by = ("hrbts",)
     cfg = pro.cfg
     window = scaled_detection_window(cfg)
-    runs = pro.index.loc[pro.index["buffer"] == "hrbts", ["buffer", "seed"]]
-    bounds = pro.bounds[pro.bounds["buffer"] == "hrbts"] if len(pro.bounds) else pro.bounds
-    table = metrics.detection_table(bounds, cfg.schedule.change_points, window=window,
-                                    front_capacity=cfg.front_size, runs=runs)
-    recall = table["recall"].to_numpy(float)
-    precision = table["precision"].to_numpy(float)
-    if np.all(recall == 1) and np.all(np.nan_to_num(precision) >= 0.5):
-        base = HOLDS
-    elif np.nanmean(recall) < 0.5:
-        base = FAILS
-    else:
-        base = UNCLEAR
-    rows = ["| seed | detections (step of the triggering transition) | precision | recall | mean latency | "
-            "decision latency (+C_f) |", "|---|---|---|---|---|---|"]
-    for _, r in table.sort_values("seed").iterrows():
-        steps = bounds.loc[bounds["seed"] == r["seed"], "step"].tolist() if len(bounds) else []
-        rows.append(f"| {r['seed']} | {', '.join(map(str, steps)) or 'none'} | {r['precision']:.2f} | "
-                    f"{r['recall']:.2f} | {r['mean_latency']:.0f} | {r.get('mean_decision_latency', np.nan):.0f} |")
-    c.evidence += [f"True change points {list(cfg.schedule.change_points[1:])}; a detection matches the first one "
-                   f"in [g, g + {window}) (SPEC §7 item 5, W = 10 000 paper steps scaled); HRBTS seeds: "
-                   f"{len(runs)}; on the prolonged stream alone: {base}.", "", *rows, ""]
+    base, lines = boundary_detection(pro)
+    c.evidence += [f"On the prolonged stream alone: {base}.", "", *lines]
     rates, follows, lines = _control_evidence(cfg, window, controls or {})
     c.verdict = control_verdict(base, rates, follows)
     c.evidence += lines

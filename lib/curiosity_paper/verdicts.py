@@ -27,6 +27,7 @@ from curiosity_paper.context import (
 from curiosity_paper.labels import buffer_label
 from curiosity_paper.views import (
     read_reported,
+    scaled_detection_window,
     synthetic_composition,
     task_labels,
 )
@@ -249,6 +250,39 @@ def detection_verdict(per_seed: Mapping[int, int]) -> str:
     if any(n > 0 for n in per_seed.values()):
         return FAILS
     return HOLDS if len(per_seed) >= MIN_SEEDS else (UNCLEAR if per_seed else NOT_RUN)
+
+
+def boundary_detection(runs: SettingRuns) -> tuple[str, list[str]]:
+    """HRBTS's live detections in the prolonged ``runs`` against the schedule's change points (SPEC §7 item 5):
+    ``holds`` when every seed has recall 1 and precision >= 0.5 (a detection matches change point g in
+    [g, g + W), W = 10 000 paper steps scaled), ``does not hold`` below a mean recall of 0.5, ``inconclusive``
+    between; with a sentence and a per-seed table (detections, precision, recall, latencies) as evidence."""
+    cfg = runs.cfg
+    window = scaled_detection_window(cfg)
+    seeds = runs.index.loc[runs.index["buffer"] == "hrbts", ["buffer", "seed"]]
+    bounds = runs.bounds[runs.bounds["buffer"] == "hrbts"] if len(runs.bounds) else runs.bounds
+    table = metrics.detection_table(bounds, cfg.schedule.change_points, window=window,
+                                    front_capacity=cfg.front_size, runs=seeds)
+    recall = table["recall"].to_numpy(float)
+    precision = table["precision"].to_numpy(float)
+    if np.all(recall == 1) and np.all(np.nan_to_num(precision) >= 0.5):
+        verdict = HOLDS
+    elif np.nanmean(recall) < 0.5:
+        verdict = FAILS
+    else:
+        verdict = UNCLEAR
+    rows = ["| seed | detections (step of the triggering transition) | precision | recall | mean latency | "
+            "decision latency (+C_f) |", "|---|---|---|---|---|---|"]
+    for _, r in table.sort_values("seed").iterrows():
+        steps = bounds.loc[bounds["seed"] == r["seed"], "step"].tolist() if len(bounds) else []
+        latencies = [r["mean_latency"], r.get("mean_decision_latency", np.nan)]  # NaN: no detection matched
+        latency_cells = " | ".join("–" if np.isnan(v) else f"{v:.0f}" for v in latencies)
+        rows.append(f"| {r['seed']} | {', '.join(map(str, steps)) or 'none'} | {r['precision']:.2f} | "
+                    f"{r['recall']:.2f} | {latency_cells} |")
+    lines = [f"True change points {list(cfg.schedule.change_points[1:])}; a detection matches the first one "
+             f"in [g, g + {window}) (SPEC §7 item 5, W = 10 000 paper steps scaled); HRBTS seeds: "
+             f"{len(seeds)}.", "", *rows, ""]
+    return verdict, lines
 
 
 def seed_count(n: int) -> str:
