@@ -5,9 +5,9 @@ Pendulum-v1 at length 1.0 with ``action_limit=2.0`` (SPEC §2 f's alternative; S
 within 15 000 env steps for at least 3 of 4 seeds. Seeds run as 2 parallel subprocesses with one torch
 thread each; a seed stops at its first evaluation (every 1000 steps) at or above the threshold, and the
 test stops as soon as the outcome is decided. The loop is the library's
-(:func:`curiosity_replay.experiments.learning.learn_pendulum`, SAC + the ``fifo`` buffer); on 2026-12-16
-seeds 0-3 reached the threshold after 3 000, 4 000, 4 000 and 4 000 steps (7 minutes for the test on the
-shared 2-core VM). Each seed's budget is CPU time (``RLIMIT_CPU``), not wall-clock time, so that the test
+(:func:`curiosity_replay.experiments.learning.learn_pendulum`, SAC + the ``fifo`` buffer); on 2026-12-25
+seeds 0-2 reached the threshold after 3 000, 4 000 and 4 000 steps, which decided it (142 s on the 2-core VM
+beside two training runs). Each seed's budget is CPU time (``RLIMIT_CPU``), not wall-clock time, so that the test
 decides the same on a machine whose cores are busy with other work; a wall-clock limit remains only
 against a child that hangs without using CPU.
 
@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import signal
 import subprocess
 import sys
@@ -38,7 +37,8 @@ CPU_LIMIT_S = 1200
 HANG_S = 4 * 3600
 
 _CHILD = f"""
-import json, sys
+import json, resource, sys
+resource.setrlimit(resource.RLIMIT_CPU, ({CPU_LIMIT_S}, {CPU_LIMIT_S + 10}))  # SIGXCPU at the soft limit
 from curiosity_replay.experiments.learning import learn_pendulum
 r = learn_pendulum(int(sys.argv[1]), total_steps={MAX_STEPS}, action_limit=2.0, eval_every=1000,
                    eval_episodes=10, stop_at={THRESHOLD}, threads=1)
@@ -74,14 +74,10 @@ def test_bad_arguments_fail_before_training_with_a_clear_message(kwargs: dict[st
         learn_pendulum(0, **kwargs)  # type: ignore[arg-type]
 
 
-def _limit_cpu_time() -> None:
-    resource.setrlimit(resource.RLIMIT_CPU, (CPU_LIMIT_S, CPU_LIMIT_S + 10))
-
-
 def _start(seed: int) -> subprocess.Popen[str]:
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     return subprocess.Popen([sys.executable, "-c", _CHILD, str(seed)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_limit_cpu_time)
+                            stderr=subprocess.PIPE, text=True, env=env)
 
 
 @pytest.mark.slow
