@@ -193,6 +193,16 @@ def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
     [run] = campaign.plan(entries, results, shipped)
     assert run.state == "shipped"
 
+    # A campaign of another clone on the same results folder (its own paper/results/ lacks the run) counts it
+    # as shipped from the note ship left, and trains nothing; without the shipped copy the note counts for nothing.
+    other_clone = tmp_path / "other_clone_results"
+    [run] = campaign.plan(entries, results, other_clone)
+    assert (run.state, run.wall_s) == ("shipped", summary["run_wall_s"])
+    assert campaign.train(entries, results, workers=1, shipped=other_clone) == []
+    shutil.rmtree(shipped / rid)
+    [run] = campaign.plan(entries, results, other_clone)
+    assert run.state == "missing"
+
 
 def test_ship_refuses_a_run_whose_configuration_hashes_elsewhere(tmp_path):
     """The run id is recomputed from run.json: a sidecar edited by hand cannot ship under the old id."""

@@ -52,7 +52,13 @@ from curiosity_replay import paths
 from curiosity_replay.algos.buffers import CURIOSITY_BUFFERS
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.livelog import CSV_NAME
-from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore, compact_run, run_id
+from curiosity_replay.experiments.results import (
+    CorruptResultsError,
+    ResultsStore,
+    atomic_write_bytes,
+    compact_run,
+    run_id,
+)
 from curiosity_replay.experiments.runner import check_stop_at
 from curiosity_replay.experiments.status import run_status
 from curiosity_replay.experiments.sweep import (
@@ -220,6 +226,9 @@ def _planned(number: int, job: Job, rid: str, store: ResultsStore, shipped: Resu
     for done, state in ((shipped, "shipped"), (store, "finished")):
         if done.is_complete(rid):
             return PlannedRun(number, job, rid, state, wall_s=_wall_s(done, rid))
+    elsewhere = shipped_elsewhere(store, rid)
+    if elsewhere is not None:
+        return PlannedRun(number, job, rid, "shipped", wall_s=_wall_s(elsewhere, rid))
     if not (store.run_dir(rid).is_dir() or store.checkpoint_file(rid).is_file()):
         at = parking.find(rid, parked)
         return PlannedRun(number, job, rid, "parked", at.step) if at else PlannedRun(number, job, rid, "missing")
@@ -527,6 +536,34 @@ def _reread(reload: Callable[[], Sequence[Entry]] | None, entries: Sequence[Entr
 
 
 # ------------------------------------------------------------------------------------------- ship
+#: The folder of a results folder where :func:`ship` records each run it moved out, and to where.
+SHIP_RECORDS = ".shipped"
+
+
+def _ship_record(results: Path, rid: str) -> Path:
+    return results / SHIP_RECORDS / f"{rid}.json"
+
+
+def _record_shipping(source: ResultsStore, rid: str, shipped: Path) -> None:
+    record = {"run_id": rid, "shipped_to": str(shipped.resolve()), "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    atomic_write_bytes(_ship_record(source.root, rid), json.dumps(record, indent=1).encode())
+
+
+def shipped_elsewhere(store: ResultsStore, rid: str) -> ResultsStore | None:
+    """The store that :func:`ship` moved run ``rid`` of ``store`` into, while it still holds the finished run
+    (``None`` otherwise, and for an unreadable record).
+
+    A campaign running from another clone than the one that shipped the run sees neither the run in its
+    results folder nor in its own ``paper/results/``; without this record it would train the run again.
+    """
+    try:
+        record = json.loads(_ship_record(store.root, rid).read_text())
+        target = ResultsStore(Path(record["shipped_to"]))
+        return target if target.is_complete(rid) else None
+    except (OSError, ValueError, KeyError, TypeError, CorruptResultsError):
+        return None
+
+
 def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
          shipped: str | os.PathLike[str] | None = None, parked: str | os.PathLike[str] | None = None,
          say: Callable[[str], None] | None = None) -> list[str]:
@@ -536,9 +573,10 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
     Each run is compacted (:func:`~curiosity_replay.experiments.results.compact_run`), its id recomputed
     from the configuration, buffer and seed its ``run.json`` stores, and every table read and checked
     against its recorded sha256, before it is copied to a temporary folder beside its target and renamed;
-    the source is removed last. Returns the lines that say what was shipped, each also handed to ``say``
-    as soon as its run is shipped (so that a later run's error does not hide what moved before it). A run
-    id listed twice is shipped once.
+    the source is removed last, leaving a record in ``results/.shipped/`` of where the run went
+    (:func:`shipped_elsewhere`: a campaign from another clone does not train it again). Returns the lines
+    that say what was shipped, each also handed to ``say`` as soon as its run is shipped (so that a later
+    run's error does not hide what moved before it). A run id listed twice is shipped once.
 
     Raises:
         FileNotFoundError: a run that ``results`` does not hold finished.
@@ -572,6 +610,7 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
         target = dst_root / rid
         if target.exists():
             if ResultsStore(dst_root).is_complete(rid) and _same_files(run.path, target):
+                _record_shipping(src_store, rid, dst_root)
                 shutil.rmtree(run.path)
                 note(f"{rid}: already shipped with the same files; removed from {src_store.root}")
                 continue
@@ -581,6 +620,7 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
         shutil.copytree(run.path, staging, ignore=shutil.ignore_patterns("live.csv", "progress.json", ".*"))
         os.replace(staging, target)
         ResultsStore(dst_root).load(rid)  # the shipped copy reads back as a finished run
+        _record_shipping(src_store, rid, dst_root)
         shutil.rmtree(run.path)
         size = sum(p.stat().st_size for p in target.iterdir())
         unparked = " and its parked checkpoint removed" if parking.discard(rid, parked) else ""
