@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from curiosity_paper import env_claims
-from curiosity_paper.verdicts import FAILS, HOLDS, NOT_RUN, UNCLEAR, SettingRuns, gate_on_seeds
+from curiosity_paper.verdicts import FAILS, HOLDS, NOT_RUN, UNCLEAR, SettingRuns, gate_on_seeds, load_setting
 from curiosity_replay.experiments.config import load_config
 
 
@@ -45,7 +45,8 @@ def _hopper_detections(per_seed: dict[int, list[int]]) -> SettingRuns:
     index = pd.DataFrame([{"buffer": "hrbts", "seed": s, "run_id": f"hrbts{s}"} for s in per_seed])
     bounds = pd.DataFrame([{"buffer": "hrbts", "seed": s, "run_id": f"hrbts{s}", "step": step}
                            for s, steps in per_seed.items() for step in steps])
-    ctx = SimpleNamespace(config=load_config("hopper", "prolonged", "quick"))
+    no_trace = pd.DataFrame(columns=["seed", "index", "value", "boundary", "quiet_count", "std", "env_time"])
+    ctx = SimpleNamespace(config=load_config("hopper", "prolonged", "quick"), table=lambda name, buffers: no_trace)
     return SettingRuns(ctx, index, pd.DataFrame(), pd.DataFrame(), bounds)  # type: ignore[arg-type]
 
 
@@ -67,3 +68,14 @@ def test_the_hopper_detection_claim_needs_two_hrbts_seeds():
                 if c.key == "h4"]
     gate_on_seeds(claim)
     assert claim.verdict == UNCLEAR and "would read: does not hold" in claim.evidence[-1]
+
+
+def test_the_shipped_hopper_detections_are_what_the_offline_rule_gives():
+    """Seed 0 of Hopper prolonged (shipped): the live detections, replayed on the recorded curiosity stream by
+    the offline detector, with the task at each and the quiet count it fired on."""
+    runs = load_setting("prolonged", "quick", [0], None, None, env="hopper")
+    (claim,) = [c for c in env_claims.claims_hopper_prolonged(runs) if c.key == "h4"]
+    text = "\n".join(claim.evidence)
+    assert "| 0 | 23583, 105628 | 0.00 | 0.00 |" in text
+    assert "finds exactly the recorded boundaries" in text
+    assert "| 0 | 23583 | 0.75 | 20788 | 0.403 | 23583, 105628 | 105628 |" in text  # the paper's k: no early one

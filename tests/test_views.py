@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from curiosity_paper import pendulum_claims, report, verdicts, views
+from curiosity_paper import report, verdicts, views
 from curiosity_replay.experiments.config import hyperparameter_table, load_config
 
 
@@ -141,7 +141,7 @@ def test_sine_claim_says_which_curiosity_buffer_beats_fifo_and_mtr():
 
 
 class _TraceContext:
-    """The part of an ArtifactContext that :func:`pendulum_claims.sine_detection_checks` reads: the config and the
+    """The part of an ArtifactContext that :func:`verdicts.detector_replay` reads: the config and the
     HRBTS detector tables."""
 
     def __init__(self, cfg, traces):
@@ -177,7 +177,7 @@ def test_sine_detection_checks_replay_the_recorded_stream():
     traces = pd.concat([_streaming_trace(signal, cfg, 0), _streaming_trace(signal[:3000], cfg, 1)])
     runs = report.SettingRuns(_TraceContext(cfg, traces), pd.DataFrame(), pd.DataFrame(), pd.DataFrame(),
                               pd.DataFrame())
-    text = "\n".join(pendulum_claims.sine_detection_checks(runs))
+    text = "\n".join(verdicts.detector_replay(runs))
     assert "finds exactly the recorded boundaries" in text
     assert f"| 0 | 4000 | {cfg.schedule.value(4300):.2f} | 3400 |" in text
     assert text.splitlines()[-2].endswith("| 4000 | none |")  # the paper's k does not fire on it
@@ -185,7 +185,7 @@ def test_sine_detection_checks_replay_the_recorded_stream():
 
     tampered = pd.concat([_streaming_trace(signal, cfg, 0, tamper=True)])
     runs = report.SettingRuns(_TraceContext(cfg, tampered), *[pd.DataFrame()] * 4)
-    assert "does NOT reproduce" in "\n".join(pendulum_claims.sine_detection_checks(runs))
+    assert "does NOT reproduce" in "\n".join(verdicts.detector_replay(runs))
 
 
 # ------------------------------------------------------------------- curve figures from shipped runs

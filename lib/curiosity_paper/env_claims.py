@@ -48,6 +48,7 @@ from curiosity_paper.verdicts import (
     boundary_detection,
     ci,
     detection_verdict,
+    detector_replay,
     gate_on_seeds,
     lacks,
     load_setting,
@@ -130,6 +131,8 @@ def _detection_claim(key: str, part: str, runs: SettingRuns | None) -> Claim:
     c.runs.append(runs)
     c.gated_by = ("hrbts",)
     c.verdict, c.evidence = boundary_detection(runs)
+    if runs.ctx is not None and len(runs.bounds):
+        c.evidence += detector_replay(runs)
     return c
 
 

@@ -41,6 +41,7 @@ from curiosity_paper.verdicts import (
     boundary_detection,
     ci,
     detection_verdict,
+    detector_replay,
     fmt_ci,
     lacks,
     oracle_evenness,
@@ -58,7 +59,6 @@ from curiosity_paper.views import (
 )
 from curiosity_replay import paths
 from curiosity_replay.algos.buffers import PAPER_BUFFERS
-from curiosity_replay.algos.detector import detect
 from curiosity_replay.analysis import metrics
 from curiosity_replay.analysis.stats import stratified_bootstrap_ci
 from curiosity_replay.experiments.config import RunConfig, load_config, paper_dir
@@ -275,7 +275,7 @@ def combine_halves(first: str, second: str) -> str:
 def claim_f(sine: SettingRuns | None) -> Claim:
     """(f) In the sine setting the curiosity buffers detect no boundaries (:func:`detection_verdict`) and do
     not beat FIFO or MTR on the final return (:func:`beats_table`, :func:`returns_verdict`), combined by
-    :func:`combine_halves`; with detections, the checks of :func:`sine_detection_checks` follow."""
+    :func:`combine_halves`; with detections, the checks of :func:`detector_replay` follow."""
     c = Claim("f", "In the sine setting the curiosity-based buffers detect no task boundaries and do not beat "
                    "FIFO or MTR.")
     if sine is None or lacks(sine, PAPER_BUFFERS, c):
@@ -306,55 +306,8 @@ def claim_f(sine: SettingRuns | None) -> Claim:
                    f"evaluations (steps {', '.join(map(str, last))}):", "",
                    *stats_table(stats, "final mean return", digits=1, seeds=sine.seed_counts), "", *rows]
     if sine.ctx is not None and any(det_per_seed.values()):
-        c.evidence += ["", *sine_detection_checks(sine)]
+        c.evidence += ["", *detector_replay(sine)]
     return c
-
-
-def sine_detection_checks(sine: SettingRuns) -> list[str]:
-    """What lies behind HRBTS's sine detections (the checks against a bug behind claim (f)).
-
-    Per HRBTS run, from its recorded detector trace (the curiosity of every transition offered to the
-    long-term part): each detection with the task value l there, the quiet count K it fired on and the
-    window's σ (SPEC §3.7: a candidate is σ + δ > 1/m); whether the offline detector
-    (:func:`curiosity_replay.algos.detector.detect`, an independent implementation) finds the same boundaries on
-    the same stream; and what it finds there with the paper's unscaled k, since the profile scales k with
-    time while the curiosity spikes that trigger a detection are not stretched by it.
-    """
-    cfg = sine.cfg
-    det = cfg.detector
-    paper_k = load_config(cfg.env, cfg.setting, "paper").detector.k
-    trace = sine.ctx.table("detector", buffers=["hrbts"])
-    rows = ["| seed | detection (offer index) | l there | K before | window σ | offline, same k | "
-            f"offline, paper's k = {paper_k} |", "|---|---|---|---|---|---|---|"]
-    agree = True
-    for seed, tr in trace.groupby("seed", sort=True):
-        tr = tr.sort_values("index")
-        values = tr["value"].to_numpy(float)
-        recorded = np.flatnonzero(tr["boundary"].to_numpy(bool))
-        offline = detect(values, det.n, det.k, det.m)
-        agree &= np.array_equal(offline, recorded)
-        with_paper_k = detect(values, det.n, paper_k, det.m)
-        quiet = tr["quiet_count"].to_numpy()
-        std = tr["std"].to_numpy(float)
-        env_time = tr["env_time"].to_numpy()
-        cells = [(f"{i}", f"{cfg.schedule.value(int(env_time[i])):.2f}", f"{quiet[i - 1]}", f"{std[i]:.3f}")
-                 for i in recorded] or [("none", "–", "–", "–")]
-        for j, cell in enumerate(cells):
-            same = (", ".join(map(str, offline)) or "none") if j == 0 else ""
-            paper = (", ".join(map(str, with_paper_k)) or "none") if j == 0 else ""
-            rows.append(f"| {seed if j == 0 else ''} | {' | '.join(cell)} | {same} | {paper} |")
-    return [f"Detector traces of the HRBTS runs (n = {det.n}, k = {det.k}, m = {det.m}: a detection is a "
-            f"value whose window has σ > 1/m = {1 / det.m:.3f} after more than k quiet values). The offline "
-            "detector, an independent implementation, "
-            + ("finds exactly the recorded boundaries on every run's stream, so the detections are what the "
-               "specified rule gives on that signal, not a bug in the streaming detector."
-               if agree else "does NOT reproduce the recorded boundaries on some run: suspect the streaming "
-                             "detector or the trace.")
-            + " The last column replays the same stream with the paper's k. The profile scales k by the time "
-              "scale, but not the curiosity spikes that trigger a detection, so here a spike can fire after a "
-              "quiet stretch too short to fire in the paper (a replay, not a paper-profile run: with the "
-              "paper's T the stream itself would differ).",
-            "", *rows]
 
 
 CONTROL_SETTINGS_G = ("prolonged_stationary", "prolonged_shifted")

@@ -32,9 +32,10 @@ from curiosity_paper.views import (
     task_labels,
 )
 from curiosity_replay.algos.buffers import PAPER_BUFFERS
+from curiosity_replay.algos.detector import detect
 from curiosity_replay.analysis import metrics
 from curiosity_replay.analysis.stats import bootstrap_mean_ci
-from curiosity_replay.experiments.config import RunConfig
+from curiosity_replay.experiments.config import RunConfig, load_config
 
 HOLDS, FAILS, UNCLEAR, NOT_RUN = "holds", "does not hold", "inconclusive", "not evaluated"
 
@@ -283,6 +284,60 @@ def boundary_detection(runs: SettingRuns) -> tuple[str, list[str]]:
              f"in [g, g + {window}) (SPEC §7 item 5, W = 10 000 paper steps scaled); HRBTS seeds: "
              f"{len(seeds)}.", "", *rows, ""]
     return verdict, lines
+
+
+def detector_replay(runs: SettingRuns) -> list[str]:
+    """What lies behind HRBTS's detections: the checks against a bug behind a detection claim ((f), (h4), ...).
+
+    Per HRBTS run, from its recorded detector trace (the curiosity of every transition offered to the
+    long-term part): each detection with the task there, the quiet count K it fired on and the window's σ
+    (SPEC §3.7: a candidate is σ + δ > 1/m); whether the offline detector
+    (:func:`curiosity_replay.algos.detector.detect`, an independent implementation) finds the same boundaries on
+    the same stream; and what it finds there with the paper's unscaled k, since the profile scales k with
+    time while the curiosity spikes that trigger a detection are not stretched by it.
+    """
+    cfg = runs.cfg
+    det = cfg.detector
+    paper_k = load_config(cfg.env, cfg.setting, "paper").detector.k
+    trace = runs.ctx.table("detector", buffers=["hrbts"])
+    symbol = cfg.task_names[0].split("=")[0] if "=" in cfg.task_names[0] else None  # l, p; Meta-World: names
+
+    def task_at(env_time: int) -> str:
+        value = cfg.schedule.value(env_time)
+        return f"{value:.2f}" if symbol else cfg.task_names[int(value)]
+
+    rows = [f"| seed | detection (offer index) | {symbol or 'task'} there | K before | window σ | offline, same k | "
+            f"offline, paper's k = {paper_k} |", "|---|---|---|---|---|---|---|"]
+    agree = True
+    for seed, tr in trace.groupby("seed", sort=True):
+        tr = tr.sort_values("index")
+        values = tr["value"].to_numpy(float)
+        recorded = np.flatnonzero(tr["boundary"].to_numpy(bool))
+        offline = detect(values, det.n, det.k, det.m)
+        agree &= np.array_equal(offline, recorded)
+        with_paper_k = detect(values, det.n, paper_k, det.m)
+        quiet = tr["quiet_count"].to_numpy()
+        std = tr["std"].to_numpy(float)
+        env_time = tr["env_time"].to_numpy()
+        cells = [(f"{i}", task_at(int(env_time[i])), f"{quiet[i - 1]}", f"{std[i]:.3f}")
+                 for i in recorded] or [("none", "–", "–", "–")]
+        for j, cell in enumerate(cells):
+            same = (", ".join(map(str, offline)) or "none") if j == 0 else ""
+            paper = (", ".join(map(str, with_paper_k)) or "none") if j == 0 else ""
+            rows.append(f"| {seed if j == 0 else ''} | {' | '.join(cell)} | {same} | {paper} |")
+    return [f"Detector traces of the HRBTS runs (n = {det.n}, k = {det.k}, m = {det.m}: a detection is a "
+            f"value whose window has σ > 1/m = {1 / det.m:.3f} after more than k quiet values; a candidate "
+            "restarts the quiet count, so none fires within k values after a detection). The offline "
+            "detector, an independent implementation, "
+            + ("finds exactly the recorded boundaries on every run's stream, so the detections are what the "
+               "specified rule gives on that signal, not a bug in the streaming detector."
+               if agree else "does NOT reproduce the recorded boundaries on some run: suspect the streaming "
+                             "detector or the trace.")
+            + " The last column replays the same stream with the paper's k. The profile scales k by the time "
+              "scale, but not the curiosity spikes that trigger a detection, so here a spike can fire after a "
+              "quiet stretch too short to fire in the paper (a replay, not a paper-profile run: with the "
+              "paper's T the stream itself would differ).",
+            "", *rows]
 
 
 def seed_count(n: int) -> str:
