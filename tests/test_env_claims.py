@@ -23,6 +23,21 @@ def test_the_group_rule_can_come_out_every_way():
     assert env_claims.group_verdict({"fifo": (1.0, 0.0, 2.0)}, group) == NOT_RUN
 
 
+def test_the_order_rules_can_come_out_every_way():
+    """``ahead`` (every buffer of one group above every buffer of another) and HCB second (h6, m4)."""
+    order = {"hrbts": (0.9, 0.88, 0.92), "hcb": (0.8, 0.78, 0.82), "hrb": (0.6, 0.58, 0.62),
+             "mtr": (0.5, 0.48, 0.52), "fifo": (0.0, 0.0, 0.0)}
+    assert env_claims.ahead(order, ("hrbts", "hcb"), ("hrb", "mtr", "fifo")) == HOLDS
+    assert env_claims.hcb_second(order) == HOLDS
+    hcb_first = {**order, "hcb": (0.95, 0.94, 0.96)}  # Hopper seed 0's order: HCB above HRBTS
+    assert env_claims.hcb_second(hcb_first) == FAILS
+    assert env_claims.ahead(hcb_first, ("hrbts", "hcb"), ("hrb", "mtr", "fifo")) == HOLDS
+    hrb_above_hcb = {**order, "hrb": (0.85, 0.84, 0.86)}
+    assert env_claims.ahead(hrb_above_hcb, ("hrbts", "hcb"), ("hrb", "mtr", "fifo")) == FAILS
+    overlap = {**order, "hrb": (0.79, 0.70, 0.81)}
+    assert env_claims.hcb_second(overlap) == UNCLEAR
+
+
 def test_a_claim_of_halves_needs_every_half():
     assert env_claims.both(HOLDS, HOLDS) == HOLDS
     assert env_claims.both(HOLDS, UNCLEAR) == UNCLEAR
@@ -33,7 +48,8 @@ def test_every_part_without_runs_is_not_evaluated(tmp_path):
     parts = env_claims.evaluate_parts("quick", [0, 1, 2], results=tmp_path / "none", shipped=tmp_path / "none")
     rows = env_claims.verdict_rows(parts)
     keys = [text.split(")")[0].lstrip("(") for text, _ in rows]
-    assert keys == ["h1", "h2", "h3", "h4", "w1", "w2", "w3", "m1", "m2", "m3", "hf1", "hf2", "hs1"]
+    assert keys == ["h1", "h2", "h3", "h4", "h5", "h6", "w1", "w2", "w3", "w4", "m1", "m2", "m3", "m4",
+                    "hf1", "hf2", "hs1"]
     assert {verdict for _, verdict in rows} == {NOT_RUN}
     text = "\n".join(env_claims.part_sections("quick", parts))
     assert "## Meta-World prolonged" in text and "reach-v3" in text and "reset(seed=...)" in text

@@ -8,13 +8,14 @@ is inconclusive; a claim of two halves holds when both hold and fails when eithe
 
 * Hopper prolonged (Figs. 11, 13, Table 6): (h1) HRBTS keeps the most even composition at T; (h2) HRBTS
   forgets the short initial task p = 0.75 least (whole-window mean of phase 2 on p = 0.75); (h3) FIFO or MTR
-  learns the last task p = 8.75 best (phase 3); (h4) HRBTS's detector finds both change points.
+  learns the last task p = 8.75 best (phase 3); (h4) HRBTS's detector finds both change points; (h5) HRB
+  learns the most exposed task p = 4.75 best (phase 2); (h6) HCB keeps the second most even composition.
 * Walker2d prolonged (Figs. 16, 17, Table 7): (w1) HRBTS keeps the most even composition at T; (w2) FIFO
   learns the later short tasks best and HRB worst (phase 2 on p = 7.4 and phase 3 on p = 13.4); (w3) HRBTS's
-  detector finds both change points.
+  detector finds both change points; (w4) HRBTS and HCB both keep more even compositions than the others.
 * Meta-World prolonged (Figs. 14, 15): (m1) HRBTS keeps the most even composition at T; (m2) HRBTS forgets
   the short initial task reach least (phase-2 mean return on reach); (m3) HRBTS's detector finds both change
-  points.
+  points; (m4) HCB keeps the second most even composition.
 * Hopper frequent (Fig. 19, paper §4.2): (hf1) HCB does not keep the most even composition at T (unlike
   Pendulum's (e)); (hf2) HRBTS detects no task boundary (a count: one detection on one seed refutes it).
 * Hopper sine (Fig. 25): (hs1) FIFO or MTR has the best return averaged over the three test tasks and the
@@ -86,16 +87,22 @@ def both(*verdicts: str) -> str:
     return HOLDS if all(v == HOLDS for v in verdicts) else UNCLEAR
 
 
-def _evenness_claim(key: str, text: str, runs: SettingRuns | None, best: str = "hrbts",
-                    negate: bool = False) -> Claim:
-    """Evenness of the non-FIFO part at T: ``best`` first and separated (or, with ``negate``, *not* first)."""
+def ahead(stats: Mapping[str, tuple[float, float, float]], above: Sequence[str], below: Sequence[str]) -> str:
+    """"Every buffer of ``above`` has a higher value than every buffer of ``below``": each of ``above`` first
+    among itself and ``below`` (:func:`best_is_separated`), all of them holding (:func:`both`)."""
+    return both(*(best_is_separated({b: stats[b] for b in (a, *below)}, a) for a in above))
+
+
+def _evenness_claim(key: str, text: str, runs: SettingRuns | None,
+                    rule: Callable[[dict], str] = lambda s: best_is_separated(s, "hrbts")) -> Claim:
+    """Evenness of the non-FIFO part at T, read by ``rule`` on its per-buffer stats (default: HRBTS first
+    and separated)."""
     c = Claim(key, text)
     if runs is None or lacks(runs, PAPER_BUFFERS, c):
         return c
     T = runs.cfg.total_steps
     stats = snapshot_evenness(runs, T)
-    verdict = best_is_separated(stats, best)
-    c.verdict = {HOLDS: FAILS, FAILS: HOLDS}.get(verdict, verdict) if negate else verdict
+    c.verdict = rule(stats)
     c.runs.append(runs)
     c.evidence += [f"Evenness E = −Σ p ln p / ln K of the non-FIFO part at s = T = {T} (1 = every task seen so "
                    "far holds the same share):", "", *stats_table(stats, "E at T", seeds=runs.seed_counts)]
@@ -121,6 +128,16 @@ def _phase_claim(key: str, text: str, runs: SettingRuns | None,
     return c
 
 
+#: (h6), (m4): paper §4.1 item 2, "HCB also maintains a better composition [...] but it falls behind HRBTS".
+HCB_SECOND = ("{part}: HCB keeps the second most even buffer composition, behind HRBTS and ahead of HRB, MTR and "
+              "FIFO ({fig}; paper §4.1 item 2).")
+
+
+def hcb_second(stats: Mapping[str, tuple[float, float, float]]) -> str:
+    """HRBTS above HCB, and HCB above HRB, MTR and FIFO (:func:`ahead`)."""
+    return both(ahead(stats, ("hrbts",), ("hcb",)), ahead(stats, ("hcb",), ("hrb", "mtr", "fifo")))
+
+
 def _detection_claim(key: str, part: str, runs: SettingRuns | None) -> Claim:
     """HRBTS's live detections against the change points (:func:`boundary_detection`, claim (g)'s rule), gated
     on HRBTS's seeds; ``part`` names the environment and setting."""
@@ -137,7 +154,7 @@ def _detection_claim(key: str, part: str, runs: SettingRuns | None) -> Claim:
 
 
 def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:
-    """(h1)-(h4), Figs. 11 and 13, Table 6."""
+    """(h1)-(h6), Figs. 11 and 13, Table 6."""
     return [
         _evenness_claim("h1", "Hopper prolonged: HRBTS keeps the most even buffer composition (Fig. 11).", runs),
         _phase_claim("h2", "Hopper prolonged: HRBTS forgets the short initial task p = 0.75 least (Fig. 13; "
@@ -147,11 +164,15 @@ def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:
                            "phase 3, p = 8.75: MTR 1015.5, FIFO 586.0, the others 147.7 to 336.4).", runs,
                      [(3, 2, lambda s: group_verdict(s, LEARNERS), "FIFO or MTR first")]),
         _detection_claim("h4", "Hopper prolonged", runs),
+        _phase_claim("h5", "Hopper prolonged: HRB, partial to the most exposed task, learns p = 4.75 best (paper "
+                           "§4.1 item 4; Table 6 phase 2, p = 4.75: HRB 1419.2 vs 438.9 to 1235.4).", runs,
+                     [(2, 1, lambda s: best_is_separated(s, "hrb"), "HRB first")]),
+        _evenness_claim("h6", HCB_SECOND.format(part="Hopper prolonged", fig="Fig. 11"), runs, hcb_second),
     ]
 
 
 def claims_walker_prolonged(runs: SettingRuns | None) -> list[Claim]:
-    """(w1)-(w3), Figs. 16 and 17, Table 7."""
+    """(w1)-(w4), Figs. 16 and 17, Table 7."""
     def fifo_best_hrb_worst(stats: dict) -> str:
         return both(best_is_separated(stats, "fifo"), best_is_separated(stats, "hrb", higher=False))
 
@@ -161,16 +182,21 @@ def claims_walker_prolonged(runs: SettingRuns | None) -> list[Claim]:
                      runs, [(2, 1, fifo_best_hrb_worst, "FIFO first, HRB last"),
                             (3, 2, fifo_best_hrb_worst, "FIFO first, HRB last")]),
         _detection_claim("w3", "Walker2d prolonged", runs),
+        _evenness_claim("w4", "Walker2d prolonged: HRBTS and HCB both keep a more even buffer composition than HRB, "
+                              "MTR and FIFO (Fig. 16; paper §4.1: \"both HRBTS and HCB were able to maintain "
+                              "better composition\").", runs,
+                        lambda s: ahead(s, ("hrbts", "hcb"), ("hrb", "mtr", "fifo"))),
     ]
 
 
 def claims_metaworld_prolonged(runs: SettingRuns | None) -> list[Claim]:
-    """(m1)-(m3), Figs. 14 and 15."""
+    """(m1)-(m4), Figs. 14 and 15."""
     return [
         _evenness_claim("m1", "Meta-World prolonged: HRBTS keeps the most even buffer composition (Fig. 15).", runs),
         _phase_claim("m2", "Meta-World prolonged: HRBTS forgets the short initial task reach least (Fig. 14).",
                      runs, [(2, 0, lambda s: best_is_separated(s, "hrbts"), "HRBTS first")]),
         _detection_claim("m3", "Meta-World prolonged", runs),
+        _evenness_claim("m4", HCB_SECOND.format(part="Meta-World prolonged", fig="Fig. 15"), runs, hcb_second),
     ]
 
 
@@ -184,8 +210,12 @@ def claims_hopper_frequent(runs: SettingRuns | None) -> list[Claim]:
         hf2.verdict = detection_verdict(per_seed)
         hf2.runs.append(runs)
         hf2.evidence.append("HRBTS detections per seed: " + ", ".join(f"seed {s}: {n}" for s, n in per_seed.items()))
+    def hcb_not_first(stats: dict) -> str:
+        verdict = best_is_separated(stats, "hcb")
+        return {HOLDS: FAILS, FAILS: HOLDS}.get(verdict, verdict)
+
     return [_evenness_claim("hf1", "Hopper frequent: HCB does not keep the most even buffer composition (Fig. 19; "
-                                   "unlike Pendulum's (e)).", runs, best="hcb", negate=True), hf2]
+                                   "unlike Pendulum's (e)).", runs, hcb_not_first), hf2]
 
 
 def claims_hopper_sine(runs: SettingRuns | None) -> list[Claim]:
