@@ -164,8 +164,8 @@ def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:
                            "phase 3, p = 8.75: MTR 1015.5, FIFO 586.0, the others 147.7 to 336.4).", runs,
                      [(3, 2, lambda s: group_verdict(s, LEARNERS), "FIFO or MTR first")]),
         _detection_claim("h4", "Hopper prolonged", runs),
-        _phase_claim("h5", "Hopper prolonged: HRB, partial to the most exposed task, learns p = 4.75 best (paper "
-                           "§4.1 item 4; Table 6 phase 2, p = 4.75: HRB 1419.2 vs 438.9 to 1235.4).", runs,
+        _phase_claim("h5", "Hopper prolonged: HRB, partial to the most exposed task, learns p = 4.75 best "
+                           "(paper §4.1 item 4; Table 6 phase 2, p = 4.75: HRB 1419.2 vs 438.9 to 1235.4).", runs,
                      [(2, 1, lambda s: best_is_separated(s, "hrb"), "HRB first")]),
         _evenness_claim("h6", HCB_SECOND.format(part="Hopper prolonged", fig="Fig. 11"), runs, hcb_second),
     ]
