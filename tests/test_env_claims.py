@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import pandas as pd
 import pytest
 
-from curiosity_paper import env_claims
+from curiosity_paper import env_claims, verdicts
 from curiosity_paper.verdicts import FAILS, HOLDS, NOT_RUN, UNCLEAR, SettingRuns, gate_on_seeds, load_setting
 from curiosity_replay.experiments.config import load_config
 
@@ -27,21 +27,21 @@ def test_the_order_rules_can_come_out_every_way():
     """``ahead`` (every buffer of one group above every buffer of another) and HCB second (h6, m4)."""
     order = {"hrbts": (0.9, 0.88, 0.92), "hcb": (0.8, 0.78, 0.82), "hrb": (0.6, 0.58, 0.62),
              "mtr": (0.5, 0.48, 0.52), "fifo": (0.0, 0.0, 0.0)}
-    assert env_claims.ahead(order, ("hrbts", "hcb"), ("hrb", "mtr", "fifo")) == HOLDS
-    assert env_claims.hcb_second(order) == HOLDS
+    assert verdicts.ahead(order, ("hrbts", "hcb"), ("hrb", "mtr", "fifo")) == HOLDS
+    assert verdicts.hcb_second(order) == HOLDS
     hcb_first = {**order, "hcb": (0.95, 0.94, 0.96)}  # Hopper seed 0's order: HCB above HRBTS
-    assert env_claims.hcb_second(hcb_first) == FAILS
-    assert env_claims.ahead(hcb_first, ("hrbts", "hcb"), ("hrb", "mtr", "fifo")) == HOLDS
+    assert verdicts.hcb_second(hcb_first) == FAILS
+    assert verdicts.ahead(hcb_first, ("hrbts", "hcb"), ("hrb", "mtr", "fifo")) == HOLDS
     hrb_above_hcb = {**order, "hrb": (0.85, 0.84, 0.86)}
-    assert env_claims.ahead(hrb_above_hcb, ("hrbts", "hcb"), ("hrb", "mtr", "fifo")) == FAILS
+    assert verdicts.ahead(hrb_above_hcb, ("hrbts", "hcb"), ("hrb", "mtr", "fifo")) == FAILS
     overlap = {**order, "hrb": (0.79, 0.70, 0.81)}
-    assert env_claims.hcb_second(overlap) == UNCLEAR
+    assert verdicts.hcb_second(overlap) == UNCLEAR
 
 
 def test_a_claim_of_halves_needs_every_half():
-    assert env_claims.both(HOLDS, HOLDS) == HOLDS
-    assert env_claims.both(HOLDS, UNCLEAR) == UNCLEAR
-    assert env_claims.both(UNCLEAR, FAILS, HOLDS) == FAILS
+    assert verdicts.both(HOLDS, HOLDS) == HOLDS
+    assert verdicts.both(HOLDS, UNCLEAR) == UNCLEAR
+    assert verdicts.both(UNCLEAR, FAILS, HOLDS) == FAILS
 
 
 def test_every_part_without_runs_is_not_evaluated(tmp_path):

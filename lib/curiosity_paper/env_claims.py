@@ -1,6 +1,6 @@
 """The paper's claims about Hopper, Walker2d and Meta-World, each a rule whose verdict can come out either way.
 
-Claims (a)-(g) of :mod:`curiosity_paper.pendulum_claims` are about Pendulum. The paper (paper §4, Figs. 11-25) makes
+Claims (a)-(j) of :mod:`curiosity_paper.pendulum_claims` are about Pendulum. The paper (paper §4, Figs. 11-25) makes
 further claims about the other three environments; each is written here as a testable claim, read with the
 rules of the Pendulum claims (:func:`curiosity_paper.verdicts.best_is_separated`: the claimed buffer first
 with its 95 % interval clear of the others' holds, another buffer clear above it does not hold, anything else
@@ -44,13 +44,16 @@ from curiosity_paper.verdicts import (
     UNCLEAR,
     Claim,
     SettingRuns,
+    ahead,
     best_is_separated,
+    both,
     both_stats_evidence,
     boundary_detection,
     ci,
     detection_verdict,
     detector_replay,
     gate_on_seeds,
+    hcb_second,
     lacks,
     load_setting,
     phase_table_with_ci,
@@ -78,19 +81,6 @@ def group_verdict(stats: Mapping[str, tuple[float, float, float]], group: Sequen
     if any(all(lo > i_hi for _, _, i_hi in inside.values()) for _, lo, _ in outside.values()):
         return FAILS
     return UNCLEAR
-
-
-def both(*verdicts: str) -> str:
-    """A claim of several halves: holds when all hold, does not hold when one fails, inconclusive otherwise."""
-    if FAILS in verdicts:
-        return FAILS
-    return HOLDS if all(v == HOLDS for v in verdicts) else UNCLEAR
-
-
-def ahead(stats: Mapping[str, tuple[float, float, float]], above: Sequence[str], below: Sequence[str]) -> str:
-    """"Every buffer of ``above`` has a higher value than every buffer of ``below``": each of ``above`` first
-    among itself and ``below`` (:func:`best_is_separated`), all of them holding (:func:`both`)."""
-    return both(*(best_is_separated({b: stats[b] for b in (a, *below)}, a) for a in above))
 
 
 def _evenness_claim(key: str, text: str, runs: SettingRuns | None,
@@ -131,11 +121,6 @@ def _phase_claim(key: str, text: str, runs: SettingRuns | None,
 #: (h6), (m4): paper §4.1 item 2, "HCB also maintains a better composition [...] but it falls behind HRBTS".
 HCB_SECOND = ("{part}: HCB keeps the second most even buffer composition, behind HRBTS and ahead of HRB, MTR and "
               "FIFO ({fig}; paper §4.1 item 2).")
-
-
-def hcb_second(stats: Mapping[str, tuple[float, float, float]]) -> str:
-    """HRBTS above HCB, and HCB above HRB, MTR and FIFO (:func:`ahead`)."""
-    return both(ahead(stats, ("hrbts",), ("hcb",)), ahead(stats, ("hcb",), ("hrb", "mtr", "fifo")))
 
 
 def _detection_claim(key: str, part: str, runs: SettingRuns | None) -> Claim:

@@ -1,7 +1,7 @@
-"""Claims (a)-(g): the paper's claims about Pendulum, one ``claim_*`` function each, read with the rules of
+"""Claims (a)-(j): the paper's claims about Pendulum, one ``claim_*`` function each, read with the rules of
 :mod:`curiosity_paper.verdicts`; and the Pendulum tables beside the paper's.
 
-How each claim is read:
+There is no (h), so that no key reads like Hopper's (h1)-(h6). How each claim is read:
 
 * (c) is tested in the paper's words, per snapshot of Figs. 10 and 18 (:func:`snapshot_share_verdict`,
   :func:`combine_snapshots`): the claim is about every snapshot, so it fails when one snapshot refutes it.
@@ -43,6 +43,7 @@ from curiosity_paper.verdicts import (
     detection_verdict,
     detector_replay,
     fmt_ci,
+    hcb_second,
     lacks,
     oracle_evenness,
     seed_count,
@@ -223,6 +224,40 @@ def claim_d(pro: SettingRuns | None) -> Claim:
     start, end, _ = pro.cfg.schedule.phases[1]
     c.evidence += [f"Evaluation return on l = 1.0 in phase 2 [{start}, {end}) (SPEC §2 v), per buffer. The verdict "
                    "uses the whole-window mean, as Table 5 prints it:", "", *lines]
+    return c
+
+
+def claim_i(pro: SettingRuns | None) -> Claim:
+    """(i) HCB keeps the second most even composition in the prolonged setting (paper §4.1 item 2: "HCB also
+    maintains a better composition [...] but it falls behind HRBTS"): the evenness of the non-FIFO part at
+    T, HRBTS above HCB and HCB above HRB, MTR and FIFO (:func:`~curiosity_paper.verdicts.hcb_second`)."""
+    c = Claim("i", "In the prolonged setting HCB keeps the second most even buffer composition, behind HRBTS and "
+                   "ahead of HRB, MTR and FIFO (paper §4.1 item 2).")
+    if pro is None or lacks(pro, PAPER_BUFFERS, c):
+        return c
+    T = pro.cfg.total_steps
+    stats = snapshot_evenness(pro, T)
+    c.verdict = hcb_second(stats)
+    c.runs.append(pro)
+    c.evidence += [f"Evenness of the non-FIFO part at s = T = {T} (the table of claim (a)):", "",
+                   *stats_table(stats, "E at T", seeds=pro.seed_counts)]
+    return c
+
+
+def claim_j(pro: SettingRuns | None) -> Claim:
+    """(j) HRB, partial to the most exposed task, learns it best (paper §4.1 item 4, "as seen in Figure 10 and
+    Figure 11"): the phase-2 return on l = 1.4 (whole-window mean, Table 5), HRB first with its interval clear
+    of every other buffer's. The paper's own Table 5 does not show it (FIFO first, HRB third)."""
+    c = Claim("j", "In the prolonged setting HRB, partial to the most exposed task, learns l = 1.4 best (paper §4.1 "
+                   "item 4; its own Table 5 phase 2, l = 1.4, has FIFO −370.2, MTR −371.7, HRB −385.0).")
+    if pro is None or lacks(pro, PAPER_BUFFERS, c):
+        return c
+    stats, lines = both_stats_evidence(pro, 2, 1, "hrb")
+    c.verdict = best_is_separated(stats, "hrb")
+    c.runs.append(pro)
+    start, end, _ = pro.cfg.schedule.phases[1]
+    c.evidence += [f"Evaluation return on l = 1.4 in phase 2 [{start}, {end}), per buffer (whole-window mean, as "
+                   "Table 5 prints it):", "", *lines]
     return c
 
 

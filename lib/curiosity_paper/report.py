@@ -2,7 +2,7 @@
 
 ``python -m curiosity_paper report --profile quick --seeds 0-2`` reads the runs that exist (the shipped
 ``paper/results/`` and the local ``results/``; it never trains), evaluates the paper's claims on them
-(Pendulum's (a)-(g), :mod:`curiosity_paper.pendulum_claims`; Hopper's, Walker2d's and Meta-World's,
+(Pendulum's (a)-(j), :mod:`curiosity_paper.pendulum_claims`; Hopper's, Walker2d's and Meta-World's,
 :mod:`curiosity_paper.env_claims`), sets Tables 5-9 beside the paper's Appendix C numbers with 95 %
 bootstrap intervals over seeds, and lists the deviations of ``paper/DEVIATIONS.md``. Every scale
 (``quick``, ``paper``) that has runs gets its own verdict, side by side, because a claim can hold at one
@@ -32,6 +32,8 @@ from curiosity_paper.pendulum_claims import (
     claim_e,
     claim_f,
     claim_g,
+    claim_i,
+    claim_j,
     consistency_checks,
     deviations_summary,
     load_control,
@@ -87,18 +89,18 @@ class ScaleReport:
 
     @property
     def all_claims(self) -> list[Claim]:
-        """Pendulum's claims (a)-(g), the other environments', then the open problems', in the report's order."""
+        """Pendulum's claims (a)-(j), the other environments', then the open problems', in the report's order."""
         return [*self.claims, *(c for _, _, claims in self.parts for c in claims), *self.open_claims]
 
 
 def evaluate_scale(profile: str, seeds: list[int], results: str | Path | None = None,
                    shipped: str | Path | None = None) -> ScaleReport:
-    """Load the runs of one profile that exist and evaluate claims (a)-(g) and the other environments' on them."""
+    """Load the runs of one profile that exist and evaluate claims (a)-(j) and the other environments' on them."""
     loaded = {s: load_setting(s, profile, seeds, results, shipped) for s in ("prolonged", "frequent", "sine")}
     controls = {s: load_control(s, profile, seeds, results, shipped) for s in CONTROL_SETTINGS_G}
     pro, freq = loaded["prolonged"], loaded["frequent"]
     claims = [claim_a(pro), claim_b(pro), claim_c(pro, freq), claim_d(pro), claim_e(freq), claim_f(loaded["sine"]),
-              claim_g(pro, controls)]
+              claim_g(pro, controls), claim_i(pro), claim_j(pro)]
     for c in claims:
         gate_on_seeds(c)
     return ScaleReport(profile, seeds, loaded, controls, claims,

@@ -92,6 +92,24 @@ def best_is_separated(stats: dict[str, tuple[float, float, float]], best: str, h
     return FAILS if beaten else UNCLEAR
 
 
+def both(*verdicts: str) -> str:
+    """A claim of several halves: holds when all hold, does not hold when one fails, inconclusive otherwise."""
+    if FAILS in verdicts:
+        return FAILS
+    return HOLDS if all(v == HOLDS for v in verdicts) else UNCLEAR
+
+
+def ahead(stats: Mapping[str, tuple[float, float, float]], above: Sequence[str], below: Sequence[str]) -> str:
+    """"Every buffer of ``above`` has a higher value than every buffer of ``below``": each of ``above`` first
+    among itself and ``below`` (:func:`best_is_separated`), all of them holding (:func:`both`)."""
+    return both(*(best_is_separated({b: stats[b] for b in (a, *below)}, a) for a in above))
+
+
+def hcb_second(stats: Mapping[str, tuple[float, float, float]]) -> str:
+    """HRBTS above HCB, and HCB above HRB, MTR and FIFO (:func:`ahead`)."""
+    return both(ahead(stats, ("hrbts",), ("hcb",)), ahead(stats, ("hcb",), ("hrb", "mtr", "fifo")))
+
+
 def in_paper_order(buffers: Iterable[str]) -> list[str]:
     """``buffers`` with the paper's five first, in its order, then any others as given."""
     given = list(buffers)
