@@ -49,7 +49,7 @@ def test_every_part_without_runs_is_not_evaluated(tmp_path):
     rows = env_claims.verdict_rows(parts)
     keys = [text.split(")")[0].lstrip("(") for text, _ in rows]
     assert keys == ["h1", "h2", "h3", "h4", "h5", "h6", "w1", "w2", "w3", "w4", "m1", "m2", "m3", "m4",
-                    "hf1", "hf2", "hs1"]
+                    "hf1", "hf2", "hs1", "hs2"]
     assert {verdict for _, verdict in rows} == {NOT_RUN}
     text = "\n".join(env_claims.part_sections("quick", parts))
     assert "## Meta-World prolonged" in text and "reach-v3" in text and "reset(seed=...)" in text
@@ -95,3 +95,17 @@ def test_the_shipped_hopper_detections_are_what_the_offline_rule_gives():
     assert "| 0 | 23583, 105628 | 0.00 | 0.00 |" in text
     assert "finds exactly the recorded boundaries" in text
     assert "| 0 | 23583 | 0.75 | 20788 | 0.403 | 23583, 105628 | 105628 |" in text  # the paper's k: no early one
+
+
+@pytest.mark.parametrize(("per_seed", "verdict"), [
+    ({0: [], 1: []}, HOLDS),          # no detection on two seeds
+    ({0: [], 1: [90_000]}, FAILS),     # a count: one detection on one seed refutes it
+    ({0: [90_000]}, FAILS),
+    ({0: []}, UNCLEAR),                # one quiet seed is not yet evidence
+])
+def test_the_no_detection_claims_count_detections(per_seed, verdict):
+    (hf2,) = [c for c in env_claims.claims_hopper_frequent(_hopper_detections(per_seed)) if c.key == "hf2"]
+    (hs2,) = [c for c in env_claims.claims_hopper_sine(_hopper_detections(per_seed)) if c.key == "hs2"]
+    for claim in (hf2, hs2):
+        gate_on_seeds(claim)
+        assert claim.verdict == verdict

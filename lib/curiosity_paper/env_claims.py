@@ -18,8 +18,8 @@ is inconclusive; a claim of two halves holds when both hold and fails when eithe
   points; (m4) HCB keeps the second most even composition.
 * Hopper frequent (Fig. 19, paper §4.2): (hf1) HCB does not keep the most even composition at T (unlike
   Pendulum's (e)); (hf2) HRBTS detects no task boundary (a count: one detection on one seed refutes it).
-* Hopper sine (Fig. 25): (hs1) FIFO or MTR has the best return averaged over the three test tasks and the
-  whole run.
+* Hopper sine (Fig. 25, paper §4.3): (hs1) FIFO or MTR has the best return averaged over the three test tasks
+  and the whole run; (hs2) HRBTS detects no task boundary (a count, as (hf2)).
 
 (h4), (w3) and (m3) are the task separation that HRBTS's even composition rests on (paper §4.1 item 1:
 HRBTS "was able to take advantage of task separation labels"; paper §2.2: one sub-reservoir per detected
@@ -185,29 +185,43 @@ def claims_metaworld_prolonged(runs: SettingRuns | None) -> list[Claim]:
     ]
 
 
+def _no_detection_claim(key: str, text: str, runs: SettingRuns | None) -> Claim:
+    """"HRBTS detects no task boundary": a count (:func:`detection_verdict`), so one detection on one seed
+    refutes it; with detections, the replay of :func:`detector_replay` follows."""
+    c = Claim(key, text)
+    c.count_based = True
+    if runs is None or lacks(runs, ["hrbts"], c):
+        return c
+    b = runs.bounds
+    per_seed = {int(s): int(((b["buffer"] == "hrbts") & (b["seed"] == s)).sum()) if len(b) else 0
+                for s in runs.seeds_of("hrbts")}
+    c.verdict = detection_verdict(per_seed)
+    c.runs.append(runs)
+    c.evidence.append("HRBTS detections per seed: " + ", ".join(f"seed {s}: {n}" for s, n in per_seed.items()))
+    if runs.ctx is not None and any(per_seed.values()):
+        c.evidence += ["", *detector_replay(runs)]
+    return c
+
+
 def claims_hopper_frequent(runs: SettingRuns | None) -> list[Claim]:
     """(hf1)-(hf2), Fig. 19 and paper §4.2."""
-    hf2 = Claim("hf2", "Hopper frequent: HRBTS detects no task boundary (paper §4.2), so it acts as HRB.")
-    hf2.count_based = True
-    if runs is not None and not lacks(runs, ["hrbts"], hf2):
-        b = runs.bounds
-        per_seed = {int(s): int(((b["buffer"] == "hrbts") & (b["seed"] == s)).sum()) for s in runs.seeds_of("hrbts")}
-        hf2.verdict = detection_verdict(per_seed)
-        hf2.runs.append(runs)
-        hf2.evidence.append("HRBTS detections per seed: " + ", ".join(f"seed {s}: {n}" for s, n in per_seed.items()))
     def hcb_not_first(stats: dict) -> str:
         verdict = best_is_separated(stats, "hcb")
         return {HOLDS: FAILS, FAILS: HOLDS}.get(verdict, verdict)
 
     return [_evenness_claim("hf1", "Hopper frequent: HCB does not keep the most even buffer composition (Fig. 19; "
-                                   "unlike Pendulum's (e)).", runs, hcb_not_first), hf2]
+                                   "unlike Pendulum's (e)).", runs, hcb_not_first),
+            _no_detection_claim("hf2", "Hopper frequent: HRBTS detects no task boundary (paper §4.2), so it acts as "
+                                       "HRB.", runs)]
 
 
 def claims_hopper_sine(runs: SettingRuns | None) -> list[Claim]:
-    """(hs1), Fig. 25: the whole-run return averaged over the three test tasks."""
+    """(hs1), Fig. 25: the whole-run return averaged over the three test tasks; (hs2), paper §4.3 item 1."""
     c = Claim("hs1", "Hopper sine: FIFO or MTR does best on average over the three test tasks (Fig. 25).")
+    hs2 = _no_detection_claim("hs2", "Hopper sine: HRBTS detects no task boundary and acts as HRB (paper §4.3 "
+                                     "item 1; Pendulum's is the first half of (f)).", runs)
     if runs is None or lacks(runs, PAPER_BUFFERS, c):
-        return [c]
+        return [c, hs2]
     curve = metrics.eval_curve(runs.evals)
     per_run = curve.groupby(["buffer", "seed"], as_index=False)["return"].mean()
     stats = {b: ci(g.sort_values("seed")["return"].to_numpy(float)) for b, g in per_run.groupby("buffer")}
@@ -215,7 +229,7 @@ def claims_hopper_sine(runs: SettingRuns | None) -> list[Claim]:
     c.runs.append(runs)
     c.evidence += ["Return averaged over the three test tasks and every evaluation of the run:", "",
                    *stats_table(stats, "task-average return", digits=1, seeds=runs.seed_counts)]
-    return [c]
+    return [c, hs2]
 
 
 @dataclass(frozen=True)
