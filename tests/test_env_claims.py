@@ -49,7 +49,7 @@ def test_every_part_without_runs_is_not_evaluated(tmp_path):
     rows = env_claims.verdict_rows(parts)
     keys = [text.split(")")[0].lstrip("(") for text, _ in rows]
     assert keys == ["h1", "h2", "h3", "h4", "h5", "h6", "w1", "w2", "w3", "w4", "m1", "m2", "m3", "m4",
-                    "hf1", "hf2", "hs1", "hs2"]
+                    "hf1", "hf2", "hf3", "hs1", "hs2"]
     assert {verdict for _, verdict in rows} == {NOT_RUN}
     text = "\n".join(env_claims.part_sections("quick", parts))
     assert "## Meta-World prolonged" in text and "reach-v3" in text and "reset(seed=...)" in text

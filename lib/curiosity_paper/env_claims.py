@@ -16,8 +16,9 @@ is inconclusive; a claim of two halves holds when both hold and fails when eithe
 * Meta-World prolonged (Figs. 14, 15): (m1) HRBTS keeps the most even composition at T; (m2) HRBTS forgets
   the short initial task reach least (phase-2 mean return on reach); (m3) HRBTS's detector finds both change
   points; (m4) HCB keeps the second most even composition.
-* Hopper frequent (Fig. 19, paper §4.2): (hf1) HCB does not keep the most even composition at T (unlike
-  Pendulum's (e)); (hf2) HRBTS detects no task boundary (a count: one detection on one seed refutes it).
+* Hopper frequent (Figs. 19, 21, Table 9, paper §4.2): (hf1) HCB does not keep the most even composition at T
+  (unlike Pendulum's (e)); (hf2) HRBTS detects no task boundary (a count: one detection on one seed refutes
+  it); (hf3) FIFO forgets the short task p = 0.75 soonest (phase 2, lowest return on p = 0.75).
 * Hopper sine (Fig. 25, paper §4.3): (hs1) FIFO or MTR has the best return averaged over the three test tasks
   and the whole run; (hs2) HRBTS detects no task boundary (a count, as (hf2)).
 
@@ -204,7 +205,7 @@ def _no_detection_claim(key: str, text: str, runs: SettingRuns | None) -> Claim:
 
 
 def claims_hopper_frequent(runs: SettingRuns | None) -> list[Claim]:
-    """(hf1)-(hf2), Fig. 19 and paper §4.2."""
+    """(hf1)-(hf3), Figs. 19 and 21, Table 9 and paper §4.2."""
     def hcb_not_first(stats: dict) -> str:
         verdict = best_is_separated(stats, "hcb")
         return {HOLDS: FAILS, FAILS: HOLDS}.get(verdict, verdict)
@@ -212,7 +213,10 @@ def claims_hopper_frequent(runs: SettingRuns | None) -> list[Claim]:
     return [_evenness_claim("hf1", "Hopper frequent: HCB does not keep the most even buffer composition (Fig. 19; "
                                    "unlike Pendulum's (e)).", runs, hcb_not_first),
             _no_detection_claim("hf2", "Hopper frequent: HRBTS detects no task boundary (paper §4.2), so it acts as "
-                                       "HRB.", runs)]
+                                       "HRB.", runs),
+            _phase_claim("hf3", "Hopper frequent: FIFO forgets the short task p = 0.75 soonest (Fig. 21; Table 9 "
+                                "phase 2, p = 0.75: FIFO 42.7 vs 65.8 to 105.5).", runs,
+                         [(2, 0, lambda s: best_is_separated(s, "fifo", higher=False), "FIFO last")])]
 
 
 def claims_hopper_sine(runs: SettingRuns | None) -> list[Claim]:
