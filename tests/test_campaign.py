@@ -197,7 +197,8 @@ def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
     # as shipped from the note ship left, and trains nothing; without the shipped copy the note counts for nothing.
     other_clone = tmp_path / "other_clone_results"
     [run] = campaign.plan(entries, results, other_clone)
-    assert (run.state, run.wall_s) == ("shipped", summary["run_wall_s"])
+    assert (run.state, run.wall_s, run.shipped_to) == ("shipped", summary["run_wall_s"], shipped.resolve())
+    assert f"into {shipped.resolve()}" in campaign.format_plan(entries, [run], {}, results, 2)
     assert campaign.train(entries, results, workers=1, shipped=other_clone) == []
     shutil.rmtree(shipped / rid)
     [run] = campaign.plan(entries, results, other_clone)

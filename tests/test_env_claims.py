@@ -36,6 +36,10 @@ def test_the_order_rules_can_come_out_every_way():
     assert verdicts.ahead(hrb_above_hcb, ("hrbts", "hcb"), ("hrb", "mtr", "fifo")) == FAILS
     overlap = {**order, "hrb": (0.79, 0.70, 0.81)}
     assert verdicts.hcb_second(overlap) == UNCLEAR
+    # MTR clear above HCB refutes it, whatever a wide HRB interval (with the highest mean) does.
+    wide = {**order, "mtr": (0.86, 0.85, 0.87), "hrb": (0.9, 0.5, 1.3)}
+    assert verdicts.hcb_second(wide) == FAILS
+    assert verdicts.ahead({"hrbts": (1.0, 1.0, 1.0)}, ("hrbts",), ("hcb",)) == NOT_RUN  # HCB has no value
 
 
 def test_a_claim_of_halves_needs_every_half():
@@ -76,7 +80,9 @@ def test_the_hopper_detection_claim_can_come_out_every_way(per_seed, verdict):
     (claim,) = [c for c in env_claims.claims_hopper_prolonged(_hopper_detections(per_seed)) if c.key == "h4"]
     gate_on_seeds(claim)
     assert claim.verdict == verdict
-    assert "| 0 | " + ", ".join(map(str, per_seed[0])) + " |" in "\n".join(claim.evidence)
+    text = "\n".join(claim.evidence)
+    assert "| 0 | " + ", ".join(map(str, per_seed[0])) + " |" in text
+    assert "cannot check them: no detector trace of seed 0, 1" in text  # no trace here: no replay is claimed
 
 
 def test_the_hopper_detection_claim_needs_two_hrbts_seeds():

@@ -22,6 +22,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -33,12 +34,16 @@ THRESHOLD = -250.0
 MAX_STEPS = 15_000
 #: CPU seconds of one seed (15 000 steps take about 300 s on the 2-core VM; SIGXCPU past the limit).
 CPU_LIMIT_S = 1200
-#: Wall-clock seconds of the whole test: only a hang, never a loaded machine, is meant to reach it.
-HANG_S = 4 * 3600
+#: Wall-clock seconds of the whole test: only a hang (a child that uses no CPU), never a loaded machine, is
+#: meant to reach it; the children write to files, so a full pipe cannot stall one.
+HANG_S = 2 * 3600
 
 _CHILD = f"""
 import json, resource, sys
-resource.setrlimit(resource.RLIMIT_CPU, ({CPU_LIMIT_S}, {CPU_LIMIT_S + 10}))  # SIGXCPU at the soft limit
+hard = resource.getrlimit(resource.RLIMIT_CPU)[1]
+soft = {CPU_LIMIT_S} if hard == resource.RLIM_INFINITY else min({CPU_LIMIT_S}, hard)
+resource.setrlimit(resource.RLIMIT_CPU, (soft, hard))  # SIGXCPU at the soft limit
+resource.setrlimit(resource.RLIMIT_CORE, (0, resource.getrlimit(resource.RLIMIT_CORE)[1]))  # and no core file
 from curiosity_replay.experiments.learning import learn_pendulum
 r = learn_pendulum(int(sys.argv[1]), total_steps={MAX_STEPS}, action_limit=2.0, eval_every=1000,
                    eval_episodes=10, stop_at={THRESHOLD}, threads=1)
@@ -74,14 +79,16 @@ def test_bad_arguments_fail_before_training_with_a_clear_message(kwargs: dict[st
         learn_pendulum(0, **kwargs)  # type: ignore[arg-type]
 
 
-def _start(seed: int) -> subprocess.Popen[str]:
+def _start(seed: int, folder: Path) -> subprocess.Popen[str]:
+    """Seed ``seed`` as a child process writing ``folder/<seed>.out`` and ``folder/<seed>.err``."""
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    return subprocess.Popen([sys.executable, "-c", _CHILD, str(seed)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    with open(folder / f"{seed}.out", "w") as out, open(folder / f"{seed}.err", "w") as err:
+        return subprocess.Popen([sys.executable, "-c", _CHILD, str(seed)], stdout=out, stderr=err, text=True,
+                                env=env)
 
 
 @pytest.mark.slow
-def test_sac_learns_stationary_pendulum_for_3_of_4_seeds() -> None:
+def test_sac_learns_stationary_pendulum_for_3_of_4_seeds(tmp_path: Path) -> None:
     t0 = time.perf_counter()
     pending = list(SEEDS)
     running: dict[int, subprocess.Popen[str]] = {}
@@ -91,17 +98,17 @@ def test_sac_learns_stationary_pendulum_for_3_of_4_seeds() -> None:
         while (pending or running) and passed < NEEDED and failed <= len(SEEDS) - NEEDED:
             while pending and len(running) < 2:
                 seed = pending.pop(0)
-                running[seed] = _start(seed)
+                running[seed] = _start(seed, tmp_path)
             time.sleep(0.5)
             for seed, proc in list(running.items()):
                 if proc.poll() is None:
                     assert time.perf_counter() - t0 < HANG_S, f"seed {seed} still running after {HANG_S} s"
                     continue
-                out, err = proc.communicate()
                 del running[seed]
                 assert proc.returncode != -signal.SIGXCPU, f"seed {seed} used more than {CPU_LIMIT_S} s of CPU"
+                err = (tmp_path / f"{seed}.err").read_text()
                 assert proc.returncode == 0, f"seed {seed} crashed:\n{err[-3000:]}"
-                results[seed] = json.loads(out.strip().splitlines()[-1])
+                results[seed] = json.loads((tmp_path / f"{seed}.out").read_text().strip().splitlines()[-1])
                 if results[seed]["reached_at"] is not None:
                     passed += 1
                 else:

@@ -190,6 +190,7 @@ class PlannedRun:
     total_steps: int | None = None
     steps_per_s: float | None = None
     wall_s: float | None = None  # a shipped or finished run's wall time (its run.json)
+    shipped_to: Path | None = None  # a run shipped into another clone's paper/results/ (its ship record)
 
     @property
     def name(self) -> str:
@@ -228,7 +229,7 @@ def _planned(number: int, job: Job, rid: str, store: ResultsStore, shipped: Resu
             return PlannedRun(number, job, rid, state, wall_s=_wall_s(done, rid))
     elsewhere = shipped_elsewhere(store, rid)
     if elsewhere is not None:
-        return PlannedRun(number, job, rid, "shipped", wall_s=_wall_s(elsewhere, rid))
+        return PlannedRun(number, job, rid, "shipped", wall_s=_wall_s(elsewhere, rid), shipped_to=elsewhere.root)
     if not (store.run_dir(rid).is_dir() or store.checkpoint_file(rid).is_file()):
         at = parking.find(rid, parked)
         return PlannedRun(number, job, rid, "parked", at.step) if at else PlannedRun(number, job, rid, "missing")
@@ -434,6 +435,8 @@ def format_plan(entries: Sequence[Entry], runs: Sequence[PlannedRun], left: Mapp
                 where += f" ({returns})" if returns else ""
             if run.wall_s is not None:
                 where += f" ({run.wall_s:,.0f} s wall, {run.wall_s / 3600:.1f} h)"
+            if run.shipped_to is not None:
+                where += f" into {run.shipped_to}"
             cost = left.get(run.run_id)
             est = f", ~{cost[0] / 3600:.1f} CPU h left ({cost[1]})" if cost else ""
             lines.append(f"   {run.name:<14} {run.run_id}  {where}{est}")
@@ -555,13 +558,16 @@ def shipped_elsewhere(store: ResultsStore, rid: str) -> ResultsStore | None:
 
     A campaign running from another clone than the one that shipped the run sees neither the run in its
     results folder nor in its own ``paper/results/``; without this record it would train the run again.
+
+    Raises:
+        CorruptResultsError: the shipped copy is damaged (reported, as everywhere, never taken for missing).
     """
     try:
         record = json.loads(_ship_record(store.root, rid).read_text())
         target = ResultsStore(Path(record["shipped_to"]))
-        return target if target.is_complete(rid) else None
-    except (OSError, ValueError, KeyError, TypeError, CorruptResultsError):
+    except (OSError, ValueError, KeyError, TypeError):
         return None
+    return target if target.is_complete(rid) else None
 
 
 def ship(run_ids: Sequence[str], results: str | os.PathLike[str],

@@ -18,14 +18,16 @@ is inconclusive; a claim of two halves holds when both hold and fails when eithe
   points; (m4) HCB keeps the second most even composition.
 * Hopper frequent (Figs. 19, 21, Table 9, paper §4.2): (hf1) HCB does not keep the most even composition at T
   (unlike Pendulum's (e)); (hf2) HRBTS detects no task boundary (a count: one detection on one seed refutes
-  it); (hf3) FIFO forgets the short task p = 0.75 soonest (phase 2, lowest return on p = 0.75).
+  it); (hf3) after the short task p = 0.75, FIFO does worst on it (phase 2, lowest return on p = 0.75: a
+  level, which forgetting and learning less both lower).
 * Hopper sine (Fig. 25, paper §4.3): (hs1) FIFO or MTR has the best return averaged over the three test tasks
   and the whole run; (hs2) HRBTS detects no task boundary (a count, as (hf2)).
 
 (h4), (w3) and (m3) are the task separation that HRBTS's even composition rests on (paper §4.1 item 1:
-HRBTS "was able to take advantage of task separation labels"; paper §2.2: one sub-reservoir per detected
-task), read with claim (g)'s rule (:func:`curiosity_paper.verdicts.boundary_detection`) on the live
-detections.
+HRBTS "was able to take advantage of task separation labels", said of Pendulum and Hopper; paper §2.2: one
+sub-reservoir per detected task), read with claim (g)'s rule (:func:`curiosity_paper.verdicts.boundary_detection`)
+on the live detections. (w3), (m3) and (m4) carry §4.1's summary of the Pendulum and Hopper runs over to the
+other two environments, and their text says so.
 
 A claim whose runs do not exist is ``not evaluated``; one seed per buffer gives ``inconclusive`` (the seed
 gate of the Pendulum claims).
@@ -119,16 +121,17 @@ def _phase_claim(key: str, text: str, runs: SettingRuns | None,
     return c
 
 
-#: (h6), (m4): paper §4.1 item 2, "HCB also maintains a better composition [...] but it falls behind HRBTS".
+#: (h6), (m4): paper §4.1 item 2, "HCB also maintains a better composition [...] but it falls behind HRBTS",
+#: said of the Pendulum and Hopper runs (Figs. 10, 11); ``source`` says where each claim takes it from.
 HCB_SECOND = ("{part}: HCB keeps the second most even buffer composition, behind HRBTS and ahead of HRB, MTR and "
-              "FIFO ({fig}; paper §4.1 item 2).")
+              "FIFO ({source}).")
 
 
-def _detection_claim(key: str, part: str, runs: SettingRuns | None) -> Claim:
+def _detection_claim(key: str, part: str, runs: SettingRuns | None, source: str = "paper §4.1 item 1") -> Claim:
     """HRBTS's live detections against the change points (:func:`boundary_detection`, claim (g)'s rule), gated
-    on HRBTS's seeds; ``part`` names the environment and setting."""
+    on HRBTS's seeds; ``part`` names the environment and setting, ``source`` where the paper says it."""
     c = Claim(key, f"{part}: HRBTS's detector finds both task boundaries, the task separation its even "
-                   "composition rests on (paper §4.1 item 1).")
+                   f"composition rests on ({source}).")
     if runs is None or lacks(runs, ["hrbts"], c):
         return c
     c.runs.append(runs)
@@ -153,7 +156,8 @@ def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:
         _phase_claim("h5", "Hopper prolonged: HRB, partial to the most exposed task, learns p = 4.75 best "
                            "(paper §4.1 item 4; Table 6 phase 2, p = 4.75: HRB 1419.2 vs 438.9 to 1235.4).", runs,
                      [(2, 1, lambda s: best_is_separated(s, "hrb"), "HRB first")]),
-        _evenness_claim("h6", HCB_SECOND.format(part="Hopper prolonged", fig="Fig. 11"), runs, hcb_second),
+        _evenness_claim("h6", HCB_SECOND.format(part="Hopper prolonged", source="Fig. 11; paper §4.1 item 2"),
+                        runs, hcb_second),
     ]
 
 
@@ -167,10 +171,9 @@ def claims_walker_prolonged(runs: SettingRuns | None) -> list[Claim]:
         _phase_claim("w2", "Walker2d prolonged: FIFO learns the later short tasks best and HRB worst (Fig. 17).",
                      runs, [(2, 1, fifo_best_hrb_worst, "FIFO first, HRB last"),
                             (3, 2, fifo_best_hrb_worst, "FIFO first, HRB last")]),
-        _detection_claim("w3", "Walker2d prolonged", runs),
+        _detection_claim("w3", "Walker2d prolonged", runs, "paper §4.1 item 1 says it of Pendulum and Hopper"),
         _evenness_claim("w4", "Walker2d prolonged: HRBTS and HCB both keep a more even buffer composition than HRB, "
-                              "MTR and FIFO (Fig. 16; paper §4.1: \"both HRBTS and HCB were able to maintain "
-                              "better composition\").", runs,
+                              "MTR and FIFO (Fig. 16; paper §4.1, the Walker2d experiment's item 1).", runs,
                         lambda s: ahead(s, ("hrbts", "hcb"), ("hrb", "mtr", "fifo"))),
     ]
 
@@ -181,8 +184,10 @@ def claims_metaworld_prolonged(runs: SettingRuns | None) -> list[Claim]:
         _evenness_claim("m1", "Meta-World prolonged: HRBTS keeps the most even buffer composition (Fig. 15).", runs),
         _phase_claim("m2", "Meta-World prolonged: HRBTS forgets the short initial task reach least (Fig. 14).",
                      runs, [(2, 0, lambda s: best_is_separated(s, "hrbts"), "HRBTS first")]),
-        _detection_claim("m3", "Meta-World prolonged", runs),
-        _evenness_claim("m4", HCB_SECOND.format(part="Meta-World prolonged", fig="Fig. 15"), runs, hcb_second),
+        _detection_claim("m3", "Meta-World prolonged", runs, "paper §4.1 item 1 says it of Pendulum and Hopper"),
+        _evenness_claim("m4", HCB_SECOND.format(
+            part="Meta-World prolonged", source="Fig. 15; paper §4.1 item 2 says it of Pendulum and Hopper"),
+            runs, hcb_second),
     ]
 
 
@@ -214,8 +219,10 @@ def claims_hopper_frequent(runs: SettingRuns | None) -> list[Claim]:
                                    "unlike Pendulum's (e)).", runs, hcb_not_first),
             _no_detection_claim("hf2", "Hopper frequent: HRBTS detects no task boundary (paper §4.2), so it acts as "
                                        "HRB.", runs),
-            _phase_claim("hf3", "Hopper frequent: FIFO forgets the short task p = 0.75 soonest (Fig. 21; Table 9 "
-                                "phase 2, p = 0.75: FIFO 42.7 vs 65.8 to 105.5).", runs,
+            _phase_claim("hf3", "Hopper frequent: after the short task p = 0.75, FIFO does worst on it (Fig. 21: "
+                                "FIFO \"showed tendency to forget sooner\"; Table 9 phase 2, p = 0.75: FIFO 42.7 "
+                                "vs 65.8 to 105.5, though FIFO is lowest in phase 1 too, 44.3 vs 50.1 to 78.2).",
+                         runs,
                          [(2, 0, lambda s: best_is_separated(s, "fifo", higher=False), "FIFO last")])]
 
 

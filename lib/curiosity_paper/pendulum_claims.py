@@ -247,9 +247,10 @@ def claim_i(pro: SettingRuns | None) -> Claim:
 def claim_j(pro: SettingRuns | None) -> Claim:
     """(j) HRB, partial to the most exposed task, learns it best (paper §4.1 item 4, "as seen in Figure 10 and
     Figure 11"): the phase-2 return on l = 1.4 (whole-window mean, Table 5), HRB first with its interval clear
-    of every other buffer's. The paper's own Table 5 does not show it (FIFO first, HRB third)."""
+    of every other buffer's. The paper's own Table 5 does not show it (FIFO first, HRB fourth)."""
     c = Claim("j", "In the prolonged setting HRB, partial to the most exposed task, learns l = 1.4 best (paper §4.1 "
-                   "item 4; its own Table 5 phase 2, l = 1.4, has FIFO −370.2, MTR −371.7, HRB −385.0).")
+                   "item 4; its own Table 5 phase 2, l = 1.4, has FIFO −370.2, MTR −371.7, HCB −382.4, HRB −385.0, "
+                   "HRBTS −404.9).")
     if pro is None or lacks(pro, PAPER_BUFFERS, c):
         return c
     stats, lines = both_stats_evidence(pro, 2, 1, "hrb")

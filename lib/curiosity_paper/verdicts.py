@@ -100,9 +100,15 @@ def both(*verdicts: str) -> str:
 
 
 def ahead(stats: Mapping[str, tuple[float, float, float]], above: Sequence[str], below: Sequence[str]) -> str:
-    """"Every buffer of ``above`` has a higher value than every buffer of ``below``": each of ``above`` first
-    among itself and ``below`` (:func:`best_is_separated`), all of them holding (:func:`both`)."""
-    return both(*(best_is_separated({b: stats[b] for b in (a, *below)}, a) for a in above))
+    """"Every buffer of ``above`` has a higher value than every buffer of ``below``", read pair by pair on the
+    (mean, low, high) intervals: holds when each of ``above`` has its interval clear above each of ``below``'s,
+    does not hold when some buffer of ``below`` is clear above one of ``above``, inconclusive otherwise; not
+    evaluated when a buffer named has no value."""
+    if any(b not in stats for b in (*above, *below)):
+        return NOT_RUN
+    if any(stats[b][1] > stats[a][2] for a in above for b in below):
+        return FAILS
+    return HOLDS if all(stats[a][1] > stats[b][2] for a in above for b in below) else UNCLEAR
 
 
 def hcb_second(stats: Mapping[str, tuple[float, float, float]]) -> str:
@@ -318,6 +324,8 @@ def detector_replay(runs: SettingRuns) -> list[str]:
     det = cfg.detector
     paper_k = load_config(cfg.env, cfg.setting, "paper").detector.k
     trace = runs.ctx.table("detector", buffers=["hrbts"])
+    detecting = set(runs.bounds.loc[runs.bounds["buffer"] == "hrbts", "seed"]) if len(runs.bounds) else set()
+    untraced = sorted(detecting - set(trace["seed"])) if len(trace) else sorted(detecting)
     symbol = cfg.task_names[0].split("=")[0] if "=" in cfg.task_names[0] else None  # l, p; Meta-World: names
 
     def task_at(env_time: int) -> str:
@@ -327,7 +335,7 @@ def detector_replay(runs: SettingRuns) -> list[str]:
     rows = [f"| seed | detection (offer index) | {symbol or 'task'} there | K before | window σ | offline, same k | "
             f"offline, paper's k = {paper_k} |", "|---|---|---|---|---|---|---|"]
     agree = True
-    for seed, tr in trace.groupby("seed", sort=True):
+    for seed, tr in (trace.groupby("seed", sort=True) if len(trace) else ()):
         tr = tr.sort_values("index")
         values = tr["value"].to_numpy(float)
         recorded = np.flatnonzero(tr["boundary"].to_numpy(bool))
@@ -343,14 +351,18 @@ def detector_replay(runs: SettingRuns) -> list[str]:
             same = (", ".join(map(str, offline)) or "none") if j == 0 else ""
             paper = (", ".join(map(str, with_paper_k)) or "none") if j == 0 else ""
             rows.append(f"| {seed if j == 0 else ''} | {' | '.join(cell)} | {same} | {paper} |")
+    if untraced or not len(trace):
+        check = f"cannot check them: no detector trace of seed {', '.join(map(str, untraced)) or 'any'}."
+    elif agree:
+        check = ("finds exactly the recorded boundaries on every run's stream, so the detections are what the "
+                 "specified rule gives on that signal, not a bug in the streaming detector.")
+    else:
+        check = "does NOT reproduce the recorded boundaries on some run: suspect the streaming detector or the trace."
     return [f"Detector traces of the HRBTS runs (n = {det.n}, k = {det.k}, m = {det.m}: a detection is a "
             f"value whose window has σ > 1/m = {1 / det.m:.3f} after more than k quiet values; a candidate "
             "restarts the quiet count, so none fires within k values after a detection). The offline "
             "detector, an independent implementation, "
-            + ("finds exactly the recorded boundaries on every run's stream, so the detections are what the "
-               "specified rule gives on that signal, not a bug in the streaming detector."
-               if agree else "does NOT reproduce the recorded boundaries on some run: suspect the streaming "
-                             "detector or the trace.")
+            + check
             + " The last column replays the same stream with the paper's k. The profile scales k by the time "
               "scale, but not the curiosity spikes that trigger a detection, so here a spike can fire after a "
               "quiet stretch too short to fire in the paper (a replay, not a paper-profile run: with the "
