@@ -26,7 +26,7 @@ is inconclusive; a claim of two halves holds when both hold and fails when eithe
 (h4), (w3) and (m3) are the task separation that HRBTS's even composition rests on (paper §4.1 item 1:
 HRBTS "was able to take advantage of task separation labels", said of Pendulum and Hopper; paper §2.2: one
 sub-reservoir per detected task), read with claim (g)'s rule (:func:`curiosity_paper.verdicts.boundary_detection`)
-on the live detections. (w3), (m3) and (m4) carry §4.1's summary of the Pendulum and Hopper runs over to the
+on the live detections. (w3), (m3) and (m4) carry paper §4.1's summary of the Pendulum and Hopper runs over to the
 other two environments, and their text says so.
 
 A claim whose runs do not exist is ``not evaluated``; one seed per buffer gives ``inconclusive`` (the seed
