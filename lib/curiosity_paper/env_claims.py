@@ -55,12 +55,12 @@ from curiosity_paper.verdicts import (
     ci,
     detection_verdict,
     detector_replay,
+    evenness_claim,
     gate_on_seeds,
     hcb_second,
     lacks,
     load_setting,
     phase_table_with_ci,
-    snapshot_evenness,
     stats_table,
 )
 from curiosity_paper.views import task_labels
@@ -84,22 +84,6 @@ def group_verdict(stats: Mapping[str, tuple[float, float, float]], group: Sequen
     if any(all(lo > i_hi for _, _, i_hi in inside.values()) for _, lo, _ in outside.values()):
         return FAILS
     return UNCLEAR
-
-
-def _evenness_claim(key: str, text: str, runs: SettingRuns | None,
-                    rule: Callable[[dict], str] = lambda s: best_is_separated(s, "hrbts")) -> Claim:
-    """Evenness of the non-FIFO part at T, read by ``rule`` on its per-buffer stats (default: HRBTS first
-    and separated)."""
-    c = Claim(key, text)
-    if runs is None or lacks(runs, PAPER_BUFFERS, c):
-        return c
-    T = runs.cfg.total_steps
-    stats = snapshot_evenness(runs, T)
-    c.verdict = rule(stats)
-    c.runs.append(runs)
-    c.evidence += [f"Evenness E = −Σ p ln p / ln K of the non-FIFO part at s = T = {T} (1 = every task seen so "
-                   "far holds the same share):", "", *stats_table(stats, "E at T", seeds=runs.seed_counts)]
-    return c
 
 
 def _phase_claim(key: str, text: str, runs: SettingRuns | None,
@@ -145,7 +129,7 @@ def _detection_claim(key: str, part: str, runs: SettingRuns | None, source: str 
 def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:
     """(h1)-(h6), Figs. 11 and 13, Table 6."""
     return [
-        _evenness_claim("h1", "Hopper prolonged: HRBTS keeps the most even buffer composition (Fig. 11).", runs),
+        evenness_claim("h1", "Hopper prolonged: HRBTS keeps the most even buffer composition (Fig. 11).", runs),
         _phase_claim("h2", "Hopper prolonged: HRBTS forgets the short initial task p = 0.75 least (Fig. 13; "
                            "Table 6 phase 2, p = 0.75: HRBTS 464.1 vs 233.5 to 374.3).", runs,
                      [(2, 0, lambda s: best_is_separated(s, "hrbts"), "HRBTS first")]),
@@ -156,7 +140,7 @@ def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:
         _phase_claim("h5", "Hopper prolonged: HRB, partial to the most exposed task, learns p = 4.75 best "
                            "(paper §4.1 item 4; Table 6 phase 2, p = 4.75: HRB 1419.2 vs 438.9 to 1235.4).", runs,
                      [(2, 1, lambda s: best_is_separated(s, "hrb"), "HRB first")]),
-        _evenness_claim("h6", HCB_SECOND.format(part="Hopper prolonged", source="Fig. 11; paper §4.1 item 2"),
+        evenness_claim("h6", HCB_SECOND.format(part="Hopper prolonged", source="Fig. 11; paper §4.1 item 2"),
                         runs, hcb_second),
     ]
 
@@ -167,12 +151,12 @@ def claims_walker_prolonged(runs: SettingRuns | None) -> list[Claim]:
         return both(best_is_separated(stats, "fifo"), best_is_separated(stats, "hrb", higher=False))
 
     return [
-        _evenness_claim("w1", "Walker2d prolonged: HRBTS keeps the most even buffer composition (Fig. 16).", runs),
+        evenness_claim("w1", "Walker2d prolonged: HRBTS keeps the most even buffer composition (Fig. 16).", runs),
         _phase_claim("w2", "Walker2d prolonged: FIFO learns the later short tasks best and HRB worst (Fig. 17).",
                      runs, [(2, 1, fifo_best_hrb_worst, "FIFO first, HRB last"),
                             (3, 2, fifo_best_hrb_worst, "FIFO first, HRB last")]),
         _detection_claim("w3", "Walker2d prolonged", runs, "paper §4.1 item 1 says it of Pendulum and Hopper"),
-        _evenness_claim("w4", "Walker2d prolonged: HRBTS and HCB both keep a more even buffer composition than HRB, "
+        evenness_claim("w4", "Walker2d prolonged: HRBTS and HCB both keep a more even buffer composition than HRB, "
                               "MTR and FIFO (Fig. 16; paper §4.1, the Walker2d experiment's item 1).", runs,
                         lambda s: ahead(s, ("hrbts", "hcb"), ("hrb", "mtr", "fifo"))),
     ]
@@ -181,11 +165,11 @@ def claims_walker_prolonged(runs: SettingRuns | None) -> list[Claim]:
 def claims_metaworld_prolonged(runs: SettingRuns | None) -> list[Claim]:
     """(m1)-(m4), Figs. 14 and 15."""
     return [
-        _evenness_claim("m1", "Meta-World prolonged: HRBTS keeps the most even buffer composition (Fig. 15).", runs),
+        evenness_claim("m1", "Meta-World prolonged: HRBTS keeps the most even buffer composition (Fig. 15).", runs),
         _phase_claim("m2", "Meta-World prolonged: HRBTS forgets the short initial task reach least (Fig. 14).",
                      runs, [(2, 0, lambda s: best_is_separated(s, "hrbts"), "HRBTS first")]),
         _detection_claim("m3", "Meta-World prolonged", runs, "paper §4.1 item 1 says it of Pendulum and Hopper"),
-        _evenness_claim("m4", HCB_SECOND.format(
+        evenness_claim("m4", HCB_SECOND.format(
             part="Meta-World prolonged", source="Fig. 15; paper §4.1 item 2 says it of Pendulum and Hopper"),
             runs, hcb_second),
     ]
@@ -215,7 +199,7 @@ def claims_hopper_frequent(runs: SettingRuns | None) -> list[Claim]:
         verdict = best_is_separated(stats, "hcb")
         return {HOLDS: FAILS, FAILS: HOLDS}.get(verdict, verdict)
 
-    return [_evenness_claim("hf1", "Hopper frequent: HCB does not keep the most even buffer composition (Fig. 19; "
+    return [evenness_claim("hf1", "Hopper frequent: HCB does not keep the most even buffer composition (Fig. 19; "
                                    "unlike Pendulum's (e)).", runs, hcb_not_first),
             _no_detection_claim("hf2", "Hopper frequent: HRBTS detects no task boundary (paper §4.2), so it acts as "
                                        "HRB.", runs),

@@ -42,6 +42,7 @@ from curiosity_paper.verdicts import (
     ci,
     detection_verdict,
     detector_replay,
+    evenness_claim,
     fmt_ci,
     hcb_second,
     lacks,
@@ -211,55 +212,42 @@ def recency_extra(pro: SettingRuns) -> list[str]:
             f"most recent: {order}):", "", *stats_table(stats, "mean age", digits=0, seeds=pro.seed_counts)]
 
 
-def claim_d(pro: SettingRuns | None) -> Claim:
-    """(d) HRBTS forgets the initial task least: the phase-2 return on l = 1.0 (whole-window mean, Table 5),
-    HRBTS first with its interval clear of every other buffer's; the late-phase statistic beside it."""
-    c = Claim("d", "In the prolonged setting HRBTS forgets the short initial task (l = 1.0) least by the end of "
-                   "phase 2 (paper, Table 5 phase 2, l = 1.0: HRBTS −368.8 vs −791.9 to −911.9).")
+def _phase2_first(c: Claim, pro: SettingRuns | None, task: int, best: str) -> Claim:
+    """``c`` read on the phase-2 return on test task ``task`` (whole-window mean, Table 5): ``best`` first with
+    its interval clear of every other buffer's; the late-phase statistic beside it."""
     if pro is None or lacks(pro, PAPER_BUFFERS, c):
         return c
-    stats, lines = both_stats_evidence(pro, 2, 0, "hrbts")
-    c.verdict = best_is_separated(stats, "hrbts")
+    stats, lines = both_stats_evidence(pro, 2, task, best)
+    c.verdict = best_is_separated(stats, best)
     c.runs.append(pro)
     start, end, _ = pro.cfg.schedule.phases[1]
-    c.evidence += [f"Evaluation return on l = 1.0 in phase 2 [{start}, {end}) (SPEC §2 v), per buffer. The verdict "
-                   "uses the whole-window mean, as Table 5 prints it:", "", *lines]
+    c.evidence += [f"Evaluation return on {task_labels(pro.cfg)[task]} in phase 2 [{start}, {end}) (SPEC §2 v), per "
+                   "buffer. The verdict uses the whole-window mean, as Table 5 prints it:", "", *lines]
     return c
+
+
+def claim_d(pro: SettingRuns | None) -> Claim:
+    """(d) HRBTS forgets the initial task least: the phase-2 return on l = 1.0 (:func:`_phase2_first`)."""
+    return _phase2_first(Claim("d", "In the prolonged setting HRBTS forgets the short initial task (l = 1.0) least by "
+                                    "the end of phase 2 (paper, Table 5 phase 2, l = 1.0: HRBTS −368.8 vs −791.9 to "
+                                    "−911.9)."), pro, 0, "hrbts")
 
 
 def claim_i(pro: SettingRuns | None) -> Claim:
     """(i) HCB keeps the second most even composition in the prolonged setting (paper §4.1 item 2: "HCB also
     maintains a better composition [...] but it falls behind HRBTS"): the evenness of the non-FIFO part at
     T, HRBTS above HCB and HCB above HRB, MTR and FIFO (:func:`~curiosity_paper.verdicts.hcb_second`)."""
-    c = Claim("i", "In the prolonged setting HCB keeps the second most even buffer composition, behind HRBTS and "
-                   "ahead of HRB, MTR and FIFO (paper §4.1 item 2).")
-    if pro is None or lacks(pro, PAPER_BUFFERS, c):
-        return c
-    T = pro.cfg.total_steps
-    stats = snapshot_evenness(pro, T)
-    c.verdict = hcb_second(stats)
-    c.runs.append(pro)
-    c.evidence += [f"Evenness of the non-FIFO part at s = T = {T} (the table of claim (a)):", "",
-                   *stats_table(stats, "E at T", seeds=pro.seed_counts)]
-    return c
+    return evenness_claim("i", "In the prolonged setting HCB keeps the second most even buffer composition, behind "
+                               "HRBTS and ahead of HRB, MTR and FIFO (paper §4.1 item 2).", pro, hcb_second)
 
 
 def claim_j(pro: SettingRuns | None) -> Claim:
     """(j) HRB, partial to the most exposed task, learns it best (paper §4.1 item 4, "as seen in Figure 10 and
-    Figure 11"): the phase-2 return on l = 1.4 (whole-window mean, Table 5), HRB first with its interval clear
-    of every other buffer's. The paper's own Table 5 does not show it (FIFO first, HRB fourth)."""
-    c = Claim("j", "In the prolonged setting HRB, partial to the most exposed task, learns l = 1.4 best (paper §4.1 "
-                   "item 4; its own Table 5 phase 2, l = 1.4, has FIFO −370.2, MTR −371.7, HCB −382.4, HRB −385.0, "
-                   "HRBTS −404.9).")
-    if pro is None or lacks(pro, PAPER_BUFFERS, c):
-        return c
-    stats, lines = both_stats_evidence(pro, 2, 1, "hrb")
-    c.verdict = best_is_separated(stats, "hrb")
-    c.runs.append(pro)
-    start, end, _ = pro.cfg.schedule.phases[1]
-    c.evidence += [f"Evaluation return on l = 1.4 in phase 2 [{start}, {end}), per buffer (whole-window mean, as "
-                   "Table 5 prints it):", "", *lines]
-    return c
+    Figure 11"): the phase-2 return on l = 1.4 (:func:`_phase2_first`). The paper's own Table 5 does not show
+    it (FIFO first, HRB fourth)."""
+    return _phase2_first(Claim("j", "In the prolonged setting HRB, partial to the most exposed task, learns l = 1.4 "
+                                    "best (paper §4.1 item 4; its own Table 5 phase 2, l = 1.4, has FIFO −370.2, MTR "
+                                    "−371.7, HCB −382.4, HRB −385.0, HRBTS −404.9)."), pro, 1, "hrb")
 
 
 def claim_e(freq: SettingRuns | None) -> Claim:

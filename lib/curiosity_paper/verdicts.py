@@ -12,7 +12,7 @@ with these rules; :mod:`curiosity_paper.report` writes them into ``paper/REPRODU
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -275,6 +275,22 @@ def detection_verdict(per_seed: Mapping[int, int]) -> str:
     if any(n > 0 for n in per_seed.values()):
         return FAILS
     return HOLDS if len(per_seed) >= MIN_SEEDS else (UNCLEAR if per_seed else NOT_RUN)
+
+
+def evenness_claim(key: str, text: str, runs: SettingRuns | None,
+                    rule: Callable[[dict], str] = lambda s: best_is_separated(s, "hrbts")) -> Claim:
+    """A claim on the evenness of the non-FIFO part at T, read by ``rule`` on its per-buffer stats (default:
+    HRBTS first and separated); not evaluated unless all five buffers have runs."""
+    c = Claim(key, text)
+    if runs is None or lacks(runs, PAPER_BUFFERS, c):
+        return c
+    T = runs.cfg.total_steps
+    stats = snapshot_evenness(runs, T)
+    c.verdict = rule(stats)
+    c.runs.append(runs)
+    c.evidence += [f"Evenness E = −Σ p ln p / ln K of the non-FIFO part at s = T = {T} (1 = every task seen so "
+                   "far holds the same share):", "", *stats_table(stats, "E at T", seeds=runs.seed_counts)]
+    return c
 
 
 def boundary_detection(runs: SettingRuns) -> tuple[str, list[str]]:
