@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from curiosity_paper import campaign
+from curiosity_paper import campaign, shipping
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore
 
@@ -167,7 +167,7 @@ def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
     eval_table = results / rid / "eval.parquet"
     eval_table.write_bytes(eval_table.read_bytes()[:-8] + b"\0" * 8)
     with pytest.raises(CorruptResultsError):
-        campaign.ship([rid], results, shipped)
+        shipping.ship([rid], results, shipped)
     assert not (shipped / rid).exists()
     shutil.rmtree(results / rid)
     shutil.copytree(backup, results / rid)
@@ -179,13 +179,13 @@ def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
     meta["provenance"]["git_commit"] = "0" * 40 + "+dirty"
     sidecar.write_text(json.dumps(meta))
     with pytest.raises(ValueError, match="not a commit"):
-        campaign.ship([rid], results, shipped)
+        shipping.ship([rid], results, shipped)
     meta["provenance"]["git_commit"] = "0" * 40
     for segment in meta["provenance"].get("segments") or []:
         segment["git_commit"] = "0" * 40
     sidecar.write_text(json.dumps(meta))
     said: list[str] = []
-    [line] = campaign.ship([rid, rid], results, shipped, say=said.append)  # listed twice, shipped once
+    [line] = shipping.ship([rid, rid], results, shipped, say=said.append)  # listed twice, shipped once
     assert said == [line] and "shipped to" in line and not (results / rid).exists()
     stored = ResultsStore(shipped).load(rid)
     assert stored.meta["run_id"] == rid and not (shipped / rid / "live.csv").exists()
@@ -214,7 +214,7 @@ def test_ship_refuses_a_run_whose_configuration_hashes_elsewhere(tmp_path):
     meta["seed"] = int(meta["seed"]) + 100
     (results / src.name / "run.json").write_text(json.dumps(meta))
     with pytest.raises(CorruptResultsError, match="hashes to another run id"):
-        campaign.ship([src.name], results, tmp_path / "shipped")
+        shipping.ship([src.name], results, tmp_path / "shipped")
     assert not (tmp_path / "shipped" / src.name).exists()
 
 

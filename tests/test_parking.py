@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 import torch
 
-from curiosity_paper import campaign, parking
+from curiosity_paper import campaign, parking, shipping
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore
 from curiosity_replay.experiments.runner import Experiment
@@ -96,7 +96,7 @@ def test_a_parked_run_resumes_on_a_bare_folder_and_equals_an_uninterrupted_run(t
         pd.testing.assert_frame_equal(reference.table(name), resumed.table(name), check_exact=True)
 
     _commit_every_segment(results / run.run_id)
-    [shipped_line] = campaign.ship([summary["run_id"]], results, shipped, parked)
+    [shipped_line] = shipping.ship([summary["run_id"]], results, shipped, parked)
     assert "parked checkpoint removed" in shipped_line and parking.find(run.run_id, parked) is None
     assert not any(parked.iterdir()) and parking.parked_ids(parked) == []
 

@@ -1,0 +1,128 @@
+"""Shipping a finished run: from a results folder (which may lie outside the clone) into ``paper/results/``.
+
+:func:`ship` compacts the run, recomputes its id from its configuration, checks every table against its
+recorded sha256 and moves it, leaving a record in the results folder of where it went
+(:func:`shipped_elsewhere`), so that a campaign of another clone on the same folder
+(:mod:`curiosity_paper.campaign`) does not train it again.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from curiosity_paper import parking
+from curiosity_paper.context import run_commit, training_commits
+from curiosity_replay import paths
+from curiosity_replay.experiments.results import (
+    CorruptResultsError,
+    ResultsStore,
+    atomic_write_bytes,
+    compact_run,
+    run_id,
+)
+
+#: The folder of a results folder where :func:`ship` records each run it moved out, and to where.
+SHIP_RECORDS = ".shipped"
+
+
+def _ship_record(results: Path, rid: str) -> Path:
+    return results / SHIP_RECORDS / f"{rid}.json"
+
+
+def _record_shipping(source: ResultsStore, rid: str, shipped: Path) -> None:
+    record = {"run_id": rid, "shipped_to": str(shipped.resolve()), "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    atomic_write_bytes(_ship_record(source.root, rid), json.dumps(record, indent=1).encode())
+
+
+def shipped_elsewhere(store: ResultsStore, rid: str) -> ResultsStore | None:
+    """The store that :func:`ship` moved run ``rid`` of ``store`` into, while it still holds the finished run
+    (``None`` otherwise, and for an unreadable record).
+
+    A campaign running from another clone than the one that shipped the run sees neither the run in its
+    results folder nor in its own ``paper/results/``; without this record it would train the run again.
+
+    Raises:
+        CorruptResultsError: the shipped copy is damaged (reported, as everywhere, never taken for missing).
+    """
+    try:
+        record = json.loads(_ship_record(store.root, rid).read_text())
+        target = ResultsStore(Path(record["shipped_to"]))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return target if target.is_complete(rid) else None
+
+
+def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
+         shipped: str | os.PathLike[str] | None = None, parked: str | os.PathLike[str] | None = None,
+         say: Callable[[str], None] | None = None) -> list[str]:
+    """Move the finished runs ``run_ids`` of ``results`` into ``shipped`` (default ``paper/results/``) and
+    remove their parked checkpoints from ``parked`` (default ``paper/parked/``).
+
+    Each run is compacted (:func:`~curiosity_replay.experiments.results.compact_run`), its id recomputed
+    from the configuration, buffer and seed its ``run.json`` stores, and every table read and checked
+    against its recorded sha256, before it is copied to a temporary folder beside its target and renamed;
+    the source is removed last, leaving a record in ``results/.shipped/`` of where the run went
+    (:func:`shipped_elsewhere`: a campaign from another clone does not train it again). Returns the lines
+    that say what was shipped, each also handed to ``say`` as soon as its run is shipped (so that a later
+    run's error does not hide what moved before it). A run id listed twice is shipped once.
+
+    Raises:
+        FileNotFoundError: a run that ``results`` does not hold finished.
+        CorruptResultsError: a run whose id does not match its configuration or whose table does not match
+            its hash (nothing of it is shipped).
+        ValueError: a run trained (in whole or in part) from uncommitted code (``+dirty``).
+        FileExistsError: ``shipped`` already holds that run id with other contents.
+    """
+    src_store = ResultsStore(results)
+    dst_root = Path(shipped if shipped is not None else paths.shipped_results_dir())
+    lines: list[str] = []
+
+    def note(line: str) -> None:
+        lines.append(line)
+        if say is not None:
+            say(line)
+
+    for rid in dict.fromkeys(run_ids):
+        compact_run(src_store.run_dir(rid))
+        run = src_store.load(rid)
+        meta = run.meta
+        if run_id(meta["config"], meta["buffer"], int(meta["seed"])) != rid:
+            raise CorruptResultsError(f"{run.path}: its run.json configuration hashes to another run id than "
+                                      f"{rid}; it is not shipped")
+        commits = [run_commit(meta), *training_commits(meta)]
+        if not all(re.fullmatch(r"[0-9a-f]{40}", c) for c in commits):
+            raise ValueError(f"{rid} was trained from a tree that is not a commit ({', '.join(sorted(set(commits)))}):"
+                             " a shipped run names the commit that made it; train it again from a clean checkout")
+        for name in run.tables:
+            run.table(name)  # raises CorruptResultsError on a table that does not match its sha256
+        target = dst_root / rid
+        if target.exists():
+            if ResultsStore(dst_root).is_complete(rid) and _same_files(run.path, target):
+                _record_shipping(src_store, rid, dst_root)
+                shutil.rmtree(run.path)
+                note(f"{rid}: already shipped with the same files; removed from {src_store.root}")
+                continue
+            raise FileExistsError(f"{target} exists with other contents; compare it with {run.path} by hand")
+        staging = dst_root / f".{rid}.shipping"
+        shutil.rmtree(staging, ignore_errors=True)
+        shutil.copytree(run.path, staging, ignore=shutil.ignore_patterns("live.csv", "progress.json", ".*"))
+        os.replace(staging, target)
+        ResultsStore(dst_root).load(rid)  # the shipped copy reads back as a finished run
+        _record_shipping(src_store, rid, dst_root)
+        shutil.rmtree(run.path)
+        size = sum(p.stat().st_size for p in target.iterdir())
+        unparked = " and its parked checkpoint removed" if parking.discard(rid, parked) else ""
+        note(f"{rid}: {meta['env']}/{meta['setting']}/{meta['buffer']}/seed{meta['seed']}/{meta['profile']}"
+             f" shipped to {target} ({size / 1e6:.2f} MB, {meta['wall_time_s']:.0f} s wall){unparked}")
+    return lines
+
+
+def _same_files(a: Path, b: Path) -> bool:
+    names = sorted(p.name for p in b.iterdir())
+    return all((a / n).is_file() and (a / n).read_bytes() == (b / n).read_bytes() for n in names)
