@@ -174,6 +174,7 @@ def test_seed_gate_names_each_buffer_below_two_seeds_in_the_paper_order():
     assert claim.verdict == verdicts.UNCLEAR
     assert "for FIFO (1 seed), HRBTS (1 seed):" in claim.evidence[-1]
     assert claim.evidence[-1].endswith("would read: holds).")
+    assert report.verdict_cell(claim) == "**inconclusive** (1 seed reads: holds)"  # the summary table's cell
 
 
 @pytest.mark.parametrize(("seeds", "gated_by", "expected"), [
@@ -185,6 +186,8 @@ def test_seed_gate_counts_only_the_gating_buffers(seeds, gated_by, expected):
     claim = _claim_on(seeds, verdicts.FAILS, gated_by)
     report.gate_on_seeds(claim)
     assert claim.verdict == expected and (expected == verdicts.UNCLEAR) == bool(claim.evidence)
+    assert report.verdict_cell(claim) == (f"**{expected}**" if expected != verdicts.UNCLEAR
+                                          else "**inconclusive** (1 seed reads: does not hold)")
 
 
 # ------------------------------------------------------------------------------------ layout helpers

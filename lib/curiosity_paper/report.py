@@ -39,6 +39,7 @@ from curiosity_paper.pendulum_claims import (
     load_control,
 )
 from curiosity_paper.verdicts import (
+    MIN_SEEDS,
     Claim,
     SettingRuns,
     gate_on_seeds,
@@ -108,11 +109,16 @@ def evaluate_scale(profile: str, seeds: list[int], results: str | Path | None = 
                        open_problems.open_problem_claims(profile, seeds, open_problems.result_stores(results, shipped)))
 
 
+def verdict_cell(c: Claim) -> str:
+    """The verdict in bold, and what it reads on seeds too few to decide it (``Claim.reading``)."""
+    return f"**{c.verdict}**" + (f" ({c.reading})" if c.reading else "")
+
+
 def verdict_table(scales: Sequence[ScaleReport]) -> list[str]:
     """One row per claim, one column per profile (scale) that has runs."""
     lines = ["| claim | " + " | ".join(f"`{sc.profile}`" for sc in scales) + " |", "|---|" + "---|" * len(scales)]
     for i, c in enumerate(scales[0].all_claims):
-        lines.append(f"| ({c.key}) {c.text} | " + " | ".join(f"**{sc.all_claims[i].verdict}**" for sc in scales)
+        lines.append(f"| ({c.key}) {c.text} | " + " | ".join(verdict_cell(sc.all_claims[i]) for sc in scales)
                      + " |")
     return lines
 
@@ -183,7 +189,10 @@ def build_report(profiles: Sequence[str] | str, seeds: Mapping[str, list[int]] |
                 f"paper. " + PROFILE_NOTES.get(sc.profile, ""), ""]
     if empty:
         out += [f"No runs yet at the profile(s) {', '.join(f'`{p}`' for p in empty)}: left out.", ""]
-    out += ["## Verdicts", "", "One column per profile (scale) that has runs.", "", *verdict_table(scales), ""]
+    out += ["## Verdicts", "",
+            f"One column per profile (scale) that has runs. A verdict that fewer than {MIN_SEEDS} seeds per buffer "
+            "cannot decide is inconclusive, and what those seeds read follows it in brackets.", "",
+            *verdict_table(scales), ""]
     for i, claim in enumerate(scales[0].claims):
         out += [f"### ({claim.key}) {claim.text}", ""]
         for sc in scales:

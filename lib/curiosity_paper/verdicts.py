@@ -57,6 +57,9 @@ class Claim:
     runs: list[SettingRuns] = field(default_factory=list)
     #: A verdict from counts (detections), not estimates: one seed decides it, no interval needed.
     count_based: bool = False
+    #: What the verdict reads on seeds too few to decide it (:func:`gate_on_seeds`), with their count, e.g.
+    #: ``"1 seed reads: does not hold"``; None when the verdict stands as it is.
+    reading: str | None = None
 
 
 def ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
@@ -431,6 +434,7 @@ def gate_on_seeds(c: Claim) -> None:
             if n < MIN_SEEDS:
                 short[buffer] = min(int(n), short.get(buffer, int(n)))
     if short:
+        c.reading = f"{seed_count(min(short.values()))} reads: {c.verdict}"
         names = ", ".join(f"{buffer_label(b)} ({seed_count(short[b])})" for b in in_paper_order(short))
         c.evidence.append(f"Fewer than {MIN_SEEDS} seeds so far for {names}: an interval over one seed is a "
                           f"point, so the verdict stays inconclusive (on these seeds the claim would read: "
