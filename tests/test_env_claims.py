@@ -15,12 +15,12 @@ from curiosity_replay.experiments.config import load_config
 def test_the_group_rule_can_come_out_every_way():
     group = ("fifo", "mtr")
     clear = {"fifo": (10.0, 9.0, 11.0), "mtr": (5.0, 4.0, 6.0), "hrb": (2.0, 1.0, 3.0), "hcb": (3.0, 2.0, 4.0)}
-    assert env_claims.group_verdict(clear, group) == HOLDS
+    assert verdicts.group_verdict(clear, group) == HOLDS
     beaten = {**clear, "hcb": (20.0, 19.0, 21.0)}
-    assert env_claims.group_verdict(beaten, group) == FAILS
+    assert verdicts.group_verdict(beaten, group) == FAILS
     overlap = {**clear, "hcb": (9.5, 8.0, 12.0)}
-    assert env_claims.group_verdict(overlap, group) == UNCLEAR
-    assert env_claims.group_verdict({"fifo": (1.0, 0.0, 2.0)}, group) == NOT_RUN
+    assert verdicts.group_verdict(overlap, group) == UNCLEAR
+    assert verdicts.group_verdict({"fifo": (1.0, 0.0, 2.0)}, group) == NOT_RUN
 
 
 def test_the_order_rules_can_come_out_every_way():
@@ -40,6 +40,27 @@ def test_the_order_rules_can_come_out_every_way():
     wide = {**order, "mtr": (0.86, 0.85, 0.87), "hrb": (0.9, 0.5, 1.3)}
     assert verdicts.hcb_second(wide) == FAILS
     assert verdicts.ahead({"hrbts": (1.0, 1.0, 1.0)}, ("hrbts",), ("hcb",)) == NOT_RUN  # HCB has no value
+
+
+def test_not_first_swaps_the_first_rule():
+    hcb_top = {"hcb": (0.9, 0.88, 0.92), "hrbts": (0.7, 0.68, 0.72)}
+    assert verdicts.first("hcb")(hcb_top) == HOLDS and verdicts.not_first("hcb")(hcb_top) == FAILS
+    hrbts_top = {"hcb": (0.7, 0.68, 0.72), "hrbts": (0.9, 0.88, 0.92)}
+    assert verdicts.not_first("hcb")(hrbts_top) == HOLDS
+    overlap = {"hcb": (0.8, 0.7, 0.9), "hrbts": (0.79, 0.7, 0.9)}
+    assert verdicts.not_first("hcb")(overlap) == UNCLEAR
+    assert verdicts.not_first("hcb")({"hcb": (0.8, 0.7, 0.9)}) == NOT_RUN
+    assert verdicts.first("fifo", higher=False)({"fifo": (1.0, 0.5, 1.5), "hrb": (3.0, 2.5, 3.5)}) == HOLDS
+
+
+def test_the_late_phase_reading_uses_the_claims_own_rule():
+    """(h3) on shipped Hopper seed 0: MTR's late-phase return on p = 8.75 (1 563) tops every buffer, so the
+    group rule "FIFO or MTR first" reads holds there too, whatever HRBTS (879) does."""
+    runs = load_setting("prolonged", "quick", [0], None, None, env="hopper")
+    (claim,) = [c for c in env_claims.claims_hopper_prolonged(runs) if c.key == "h3"]
+    text = "\n".join(claim.evidence)
+    assert "| MTR | 1514.7 [1514.7, 1514.7] | seed 0: 1514.7 | 1563.0 [1563.0, 1563.0] | 1 |" in text
+    assert "On the late-phase statistic the same rule would read: holds." in text
 
 
 def test_a_claim_of_halves_needs_every_half():

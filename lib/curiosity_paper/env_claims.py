@@ -41,68 +41,31 @@ from pathlib import Path
 
 from curiosity_paper.labels import env_label
 from curiosity_paper.verdicts import (
-    FAILS,
-    HOLDS,
-    NOT_RUN,
-    UNCLEAR,
     Claim,
     SettingRuns,
     ahead,
-    best_is_separated,
     both,
-    both_stats_evidence,
     boundary_detection,
     ci,
     detection_verdict,
     detector_replay,
     evenness_claim,
+    first,
     gate_on_seeds,
+    group_verdict,
     hcb_second,
     lacks,
     load_setting,
+    not_first,
+    phase_claim,
     phase_table_with_ci,
     stats_table,
 )
-from curiosity_paper.views import task_labels
 from curiosity_replay.algos.buffers import PAPER_BUFFERS
 from curiosity_replay.analysis import metrics
 
 #: The buffers that the paper credits with learning new tasks (Figs. 13, 14, 25).
 LEARNERS = ("fifo", "mtr")
-
-
-def group_verdict(stats: Mapping[str, tuple[float, float, float]], group: Sequence[str]) -> str:
-    """"The best buffer is one of ``group``": holds when the best member's interval clears every other
-    buffer's; does not hold when a buffer outside the group clears every member's; inconclusive otherwise."""
-    inside = {b: s for b, s in stats.items() if b in group}
-    outside = {b: s for b, s in stats.items() if b not in group}
-    if not inside or not outside:
-        return NOT_RUN
-    best = max(inside, key=lambda b: inside[b][0])
-    if all(inside[best][1] > hi for _, _, hi in outside.values()):
-        return HOLDS
-    if any(all(lo > i_hi for _, _, i_hi in inside.values()) for _, lo, _ in outside.values()):
-        return FAILS
-    return UNCLEAR
-
-
-def _phase_claim(key: str, text: str, runs: SettingRuns | None,
-                 parts: Sequence[tuple[int, int, Callable[[dict], str], str]]) -> Claim:
-    """A claim on whole-window phase means: ``parts`` are (phase, eval task, rule on the stats, what)."""
-    c = Claim(key, text)
-    if runs is None or lacks(runs, PAPER_BUFFERS, c):
-        return c
-    verdicts = []
-    labels = task_labels(runs.cfg)
-    for phase, task, rule, what in parts:
-        stats, lines = both_stats_evidence(runs, phase, task, "hrbts")
-        verdicts.append(rule(stats))
-        start, end, _ = runs.cfg.schedule.phases[phase - 1]
-        c.evidence += [f"{what}: return on {labels[task]} in phase {phase} [{start}, {end}) ({verdicts[-1]}; "
-                       "whole-window mean, as the paper's tables print it):", "", *lines[:-2], ""]
-    c.verdict = both(*verdicts)
-    c.runs.append(runs)
-    return c
 
 
 #: (h6), (m4): paper §4.1 item 2, "HCB also maintains a better composition [...] but it falls behind HRBTS",
@@ -130,16 +93,16 @@ def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:
     """(h1)-(h6), Figs. 11 and 13, Table 6."""
     return [
         evenness_claim("h1", "Hopper prolonged: HRBTS keeps the most even buffer composition (Fig. 11).", runs),
-        _phase_claim("h2", "Hopper prolonged: HRBTS forgets the short initial task p = 0.75 least (Fig. 13; "
-                           "Table 6 phase 2, p = 0.75: HRBTS 464.1 vs 233.5 to 374.3).", runs,
-                     [(2, 0, lambda s: best_is_separated(s, "hrbts"), "HRBTS first")]),
-        _phase_claim("h3", "Hopper prolonged: FIFO or MTR learns the last task p = 8.75 best (Fig. 13; Table 6 "
-                           "phase 3, p = 8.75: MTR 1015.5, FIFO 586.0, the others 147.7 to 336.4).", runs,
-                     [(3, 2, lambda s: group_verdict(s, LEARNERS), "FIFO or MTR first")]),
+        phase_claim(Claim("h2", "Hopper prolonged: HRBTS forgets the short initial task p = 0.75 least (Fig. 13; "
+                                "Table 6 phase 2, p = 0.75: HRBTS 464.1 vs 233.5 to 374.3)."), runs,
+                    [(2, 0, first("hrbts"), "HRBTS first")]),
+        phase_claim(Claim("h3", "Hopper prolonged: FIFO or MTR learns the last task p = 8.75 best (Fig. 13; Table 6 "
+                                "phase 3, p = 8.75: MTR 1015.5, FIFO 586.0, the others 147.7 to 336.4)."), runs,
+                    [(3, 2, lambda s: group_verdict(s, LEARNERS), "FIFO or MTR first")]),
         _detection_claim("h4", "Hopper prolonged", runs),
-        _phase_claim("h5", "Hopper prolonged: HRB, partial to the most exposed task, learns p = 4.75 best "
-                           "(paper §4.1 item 4; Table 6 phase 2, p = 4.75: HRB 1419.2 vs 438.9 to 1235.4).", runs,
-                     [(2, 1, lambda s: best_is_separated(s, "hrb"), "HRB first")]),
+        phase_claim(Claim("h5", "Hopper prolonged: HRB, partial to the most exposed task, learns p = 4.75 best "
+                                "(paper §4.1 item 4; Table 6 phase 2, p = 4.75: HRB 1419.2 vs 438.9 to 1235.4)."),
+                    runs, [(2, 1, first("hrb"), "HRB first")]),
         evenness_claim("h6", HCB_SECOND.format(part="Hopper prolonged", source="Fig. 11; paper §4.1 item 2"),
                         runs, hcb_second),
     ]
@@ -147,14 +110,15 @@ def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:
 
 def claims_walker_prolonged(runs: SettingRuns | None) -> list[Claim]:
     """(w1)-(w4), Figs. 16 and 17, Table 7."""
-    def fifo_best_hrb_worst(stats: dict) -> str:
-        return both(best_is_separated(stats, "fifo"), best_is_separated(stats, "hrb", higher=False))
+    def fifo_best_hrb_worst(stats: Mapping[str, tuple[float, float, float]]) -> str:
+        return both(first("fifo")(stats), first("hrb", higher=False)(stats))
 
     return [
         evenness_claim("w1", "Walker2d prolonged: HRBTS keeps the most even buffer composition (Fig. 16).", runs),
-        _phase_claim("w2", "Walker2d prolonged: FIFO learns the later short tasks best and HRB worst (Fig. 17).",
-                     runs, [(2, 1, fifo_best_hrb_worst, "FIFO first, HRB last"),
-                            (3, 2, fifo_best_hrb_worst, "FIFO first, HRB last")]),
+        phase_claim(Claim("w2", "Walker2d prolonged: FIFO learns the later short tasks best and HRB worst "
+                                "(Fig. 17)."),
+                    runs, [(2, 1, fifo_best_hrb_worst, "FIFO first, HRB last"),
+                           (3, 2, fifo_best_hrb_worst, "FIFO first, HRB last")]),
         _detection_claim("w3", "Walker2d prolonged", runs, "paper §4.1 item 1 says it of Pendulum and Hopper"),
         evenness_claim("w4", "Walker2d prolonged: HRBTS and HCB both keep a more even buffer composition than HRB, "
                               "MTR and FIFO (Fig. 16; paper §4.1, the Walker2d experiment's item 1).", runs,
@@ -166,8 +130,9 @@ def claims_metaworld_prolonged(runs: SettingRuns | None) -> list[Claim]:
     """(m1)-(m4), Figs. 14 and 15."""
     return [
         evenness_claim("m1", "Meta-World prolonged: HRBTS keeps the most even buffer composition (Fig. 15).", runs),
-        _phase_claim("m2", "Meta-World prolonged: HRBTS forgets the short initial task reach least (Fig. 14).",
-                     runs, [(2, 0, lambda s: best_is_separated(s, "hrbts"), "HRBTS first")]),
+        phase_claim(Claim("m2", "Meta-World prolonged: HRBTS forgets the short initial task reach least "
+                                "(Fig. 14)."),
+                    runs, [(2, 0, first("hrbts"), "HRBTS first")]),
         _detection_claim("m3", "Meta-World prolonged", runs, "paper §4.1 item 1 says it of Pendulum and Hopper"),
         evenness_claim("m4", HCB_SECOND.format(
             part="Meta-World prolonged", source="Fig. 15; paper §4.1 item 2 says it of Pendulum and Hopper"),
@@ -195,19 +160,15 @@ def _no_detection_claim(key: str, text: str, runs: SettingRuns | None) -> Claim:
 
 def claims_hopper_frequent(runs: SettingRuns | None) -> list[Claim]:
     """(hf1)-(hf3), Figs. 19 and 21, Table 9 and paper §4.2."""
-    def hcb_not_first(stats: dict) -> str:
-        verdict = best_is_separated(stats, "hcb")
-        return {HOLDS: FAILS, FAILS: HOLDS}.get(verdict, verdict)
-
     return [evenness_claim("hf1", "Hopper frequent: HCB does not keep the most even buffer composition (Fig. 19; "
-                                   "unlike Pendulum's (e)).", runs, hcb_not_first),
+                                   "unlike Pendulum's (e)).", runs, not_first("hcb")),
             _no_detection_claim("hf2", "Hopper frequent: HRBTS detects no task boundary (paper §4.2), so it acts as "
                                        "HRB.", runs),
-            _phase_claim("hf3", "Hopper frequent: after the short task p = 0.75, FIFO does worst on it (Fig. 21: "
-                                "FIFO \"showed tendency to forget sooner\"; Table 9 phase 2, p = 0.75: FIFO 42.7 "
-                                "vs 65.8 to 105.5, though FIFO is lowest in phase 1 too, 44.3 vs 50.1 to 78.2).",
-                         runs,
-                         [(2, 0, lambda s: best_is_separated(s, "fifo", higher=False), "FIFO last")])]
+            phase_claim(Claim("hf3", "Hopper frequent: after the short task p = 0.75, FIFO does worst on it "
+                                     "(Fig. 21: FIFO \"showed tendency to forget sooner\"; Table 9 phase 2, "
+                                     "p = 0.75: FIFO 42.7 vs 65.8 to 105.5, though FIFO is lowest in phase 1 too, "
+                                     "44.3 vs 50.1 to 78.2)."),
+                        runs, [(2, 0, first("fifo", higher=False), "FIFO last")])]
 
 
 def claims_hopper_sine(runs: SettingRuns | None) -> list[Claim]:

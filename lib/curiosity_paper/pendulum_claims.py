@@ -43,10 +43,12 @@ from curiosity_paper.verdicts import (
     detection_verdict,
     detector_replay,
     evenness_claim,
+    first,
     fmt_ci,
     hcb_second,
     lacks,
     oracle_evenness,
+    phase_claim,
     seed_count,
     segment_tasks,
     snapshot_evenness,
@@ -212,25 +214,11 @@ def recency_extra(pro: SettingRuns) -> list[str]:
             f"most recent: {order}):", "", *stats_table(stats, "mean age", digits=0, seeds=pro.seed_counts)]
 
 
-def _phase2_first(c: Claim, pro: SettingRuns | None, task: int, best: str) -> Claim:
-    """``c`` read on the phase-2 return on test task ``task`` (whole-window mean, Table 5): ``best`` first with
-    its interval clear of every other buffer's; the late-phase statistic beside it."""
-    if pro is None or lacks(pro, PAPER_BUFFERS, c):
-        return c
-    stats, lines = both_stats_evidence(pro, 2, task, best)
-    c.verdict = best_is_separated(stats, best)
-    c.runs.append(pro)
-    start, end, _ = pro.cfg.schedule.phases[1]
-    c.evidence += [f"Evaluation return on {task_labels(pro.cfg)[task]} in phase 2 [{start}, {end}) (SPEC §2 v), per "
-                   "buffer. The verdict uses the whole-window mean, as Table 5 prints it:", "", *lines]
-    return c
-
-
 def claim_d(pro: SettingRuns | None) -> Claim:
-    """(d) HRBTS forgets the initial task least: the phase-2 return on l = 1.0 (:func:`_phase2_first`)."""
-    return _phase2_first(Claim("d", "In the prolonged setting HRBTS forgets the short initial task (l = 1.0) least by "
-                                    "the end of phase 2 (paper, Table 5 phase 2, l = 1.0: HRBTS −368.8 vs −791.9 to "
-                                    "−911.9)."), pro, 0, "hrbts")
+    """(d) HRBTS forgets the initial task least: the phase-2 return on l = 1.0 (:func:`phase_claim`)."""
+    return phase_claim(Claim("d", "In the prolonged setting HRBTS forgets the short initial task (l = 1.0) least by "
+                                  "the end of phase 2 (paper, Table 5 phase 2, l = 1.0: HRBTS −368.8 vs −791.9 to "
+                                  "−911.9)."), pro, [(2, 0, first("hrbts"), "HRBTS first")])
 
 
 def claim_i(pro: SettingRuns | None) -> Claim:
@@ -243,11 +231,12 @@ def claim_i(pro: SettingRuns | None) -> Claim:
 
 def claim_j(pro: SettingRuns | None) -> Claim:
     """(j) HRB, partial to the most exposed task, learns it best (paper §4.1 item 4, "as seen in Figure 10 and
-    Figure 11"): the phase-2 return on l = 1.4 (:func:`_phase2_first`). The paper's own Table 5 does not show
+    Figure 11"): the phase-2 return on l = 1.4 (:func:`phase_claim`). The paper's own Table 5 does not show
     it (FIFO first, HRB fourth)."""
-    return _phase2_first(Claim("j", "In the prolonged setting HRB, partial to the most exposed task, learns l = 1.4 "
-                                    "best (paper §4.1 item 4; its own Table 5 phase 2, l = 1.4, has FIFO −370.2, MTR "
-                                    "−371.7, HCB −382.4, HRB −385.0, HRBTS −404.9)."), pro, 1, "hrb")
+    return phase_claim(Claim("j", "In the prolonged setting HRB, partial to the most exposed task, learns l = 1.4 "
+                                  "best (paper §4.1 item 4; its own Table 5 phase 2, l = 1.4, has FIFO −370.2, MTR "
+                                  "−371.7, HCB −382.4, HRB −385.0, HRBTS −404.9)."), pro,
+                       [(2, 1, first("hrb"), "HRB first")])
 
 
 def claim_e(freq: SettingRuns | None) -> Claim:
@@ -258,7 +247,7 @@ def claim_e(freq: SettingRuns | None) -> Claim:
         return c
     T = freq.cfg.total_steps
     even = snapshot_evenness(freq, T)
-    ret, lines = both_stats_evidence(freq, 3, 0, "hcb")
+    ret, lines = both_stats_evidence(freq, 3, 0, first("hcb"))
     v1, v2 = best_is_separated(even, "hcb"), best_is_separated(ret, "hcb")
     c.verdict = HOLDS if v1 == v2 == HOLDS else (FAILS if FAILS in (v1, v2) else UNCLEAR)
     c.runs.append(freq)

@@ -95,6 +95,35 @@ def best_is_separated(stats: dict[str, tuple[float, float, float]], best: str, h
     return FAILS if beaten else UNCLEAR
 
 
+Rule = Callable[[Mapping[str, tuple[float, float, float]]], str]  # per-buffer (mean, low, high) -> a verdict
+
+
+def first(best: str, higher: bool = True) -> Rule:
+    """The rule "``best`` has the highest (``higher``) or lowest value" (:func:`best_is_separated`)."""
+    return lambda stats: best_is_separated(dict(stats), best, higher)
+
+
+def not_first(buffer: str) -> Rule:
+    """The rule "``buffer`` does not have the highest value": :func:`first` with holds and does not hold
+    swapped, so another buffer clear above it holds and ``buffer`` clear above all the others refutes it."""
+    return lambda stats: {HOLDS: FAILS, FAILS: HOLDS}.get(v := best_is_separated(dict(stats), buffer), v)
+
+
+def group_verdict(stats: Mapping[str, tuple[float, float, float]], group: Sequence[str]) -> str:
+    """"The best buffer is one of ``group``": holds when the best member's interval clears every other
+    buffer's; does not hold when a buffer outside the group clears every member's; inconclusive otherwise."""
+    inside = {b: s for b, s in stats.items() if b in group}
+    outside = {b: s for b, s in stats.items() if b not in group}
+    if not inside or not outside:
+        return NOT_RUN
+    best = max(inside, key=lambda b: inside[b][0])
+    if all(inside[best][1] > hi for _, _, hi in outside.values()):
+        return HOLDS
+    if any(all(lo > i_hi for _, _, i_hi in inside.values()) for _, lo, _ in outside.values()):
+        return FAILS
+    return UNCLEAR
+
+
 def both(*verdicts: str) -> str:
     """A claim of several halves: holds when all hold, does not hold when one fails, inconclusive otherwise."""
     if FAILS in verdicts:
@@ -248,9 +277,9 @@ def phase_frame(runs: SettingRuns, phase: int, eval_task: int, stat: str = "mean
     return per[["buffer", "seed", "return"]]
 
 
-def both_stats_evidence(runs: SettingRuns, phase: int, eval_task: int, what: str) -> tuple[dict, list[str]]:
+def both_stats_evidence(runs: SettingRuns, phase: int, eval_task: int, rule: Rule) -> tuple[dict, list[str]]:
     """(whole-window stats, evidence) of one phase × test task: the mean the verdict uses, then the
-    late-phase statistic beside it, each with the seeds per buffer."""
+    late-phase statistic beside it, each with the seeds per buffer, and what ``rule`` reads on the latter."""
     frame = phase_frame(runs, phase, eval_task)
     whole = {b: ci(v) for b, v in values_by_buffer(frame, "return").items()}
     late = {b: ci(v) for b, v in phase_per_seed(runs, phase, eval_task, "end").items()}
@@ -260,8 +289,26 @@ def both_stats_evidence(runs: SettingRuns, phase: int, eval_task: int, what: str
     for b in [b for b in PAPER_BUFFERS if b in whole]:
         lines.append(f"| {buffer_label(b)} | {fmt_ci(*whole[b])} | {by_seed(frame[frame['buffer'] == b])} | "
                      f"{fmt_ci(*late[b])} | {n.get(b, 0)} |")
-    end_verdict = best_is_separated(late, what)
-    return whole, [*lines, "", f"On the late-phase statistic the same rule would read: {end_verdict}."]
+    return whole, [*lines, "", f"On the late-phase statistic the same rule would read: {rule(late)}."]
+
+
+def phase_claim(c: Claim, runs: SettingRuns | None, parts: Sequence[tuple[int, int, Rule, str]]) -> Claim:
+    """``c`` read on whole-window phase means (SPEC §2 v), as the paper's Tables 5-9 print them: ``parts``
+    are (phase, 1-based; test task, 0-based; the rule on the per-buffer stats; what it says), and the claim
+    holds when every part does (:func:`both`); not evaluated unless all five buffers have runs."""
+    if runs is None or lacks(runs, PAPER_BUFFERS, c):
+        return c
+    verdicts = []
+    labels = task_labels(runs.cfg)
+    for phase, task, rule, what in parts:
+        stats, lines = both_stats_evidence(runs, phase, task, rule)
+        verdicts.append(rule(stats))
+        start, end, _ = runs.cfg.schedule.phases[phase - 1]
+        c.evidence += [f"{what}: return on {labels[task]} in phase {phase} [{start}, {end}) ({verdicts[-1]}; "
+                       "whole-window mean, as the paper's tables print it):", "", *lines, ""]
+    c.verdict = both(*verdicts)
+    c.runs.append(runs)
+    return c
 
 
 def by_seed(frame: pd.DataFrame) -> str:
