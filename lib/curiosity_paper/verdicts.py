@@ -304,8 +304,9 @@ def phase_claim(c: Claim, runs: SettingRuns | None, parts: Sequence[tuple[int, i
         stats, lines = both_stats_evidence(runs, phase, task, rule)
         verdicts.append(rule(stats))
         start, end, _ = runs.cfg.schedule.phases[phase - 1]
-        c.evidence += [f"{what}: return on {labels[task]} in phase {phase} [{start}, {end}) ({verdicts[-1]}; "
-                       "whole-window mean, as the paper's tables print it):", "", *lines, ""]
+        c.evidence += [*([""] if c.evidence else []),
+                       f"{what}: return on {labels[task]} in phase {phase} [{start}, {end}) ({verdicts[-1]}; "
+                       "whole-window mean, as the paper's tables print it):", "", *lines]
     c.verdict = both(*verdicts)
     c.runs.append(runs)
     return c
