@@ -20,8 +20,10 @@ from curiosity_paper import parking
 from curiosity_paper.context import run_commit, training_commits
 from curiosity_replay import paths
 from curiosity_replay.experiments.results import (
+    SIDECAR,
     CorruptResultsError,
     ResultsStore,
+    StoredRun,
     atomic_write_bytes,
     compact_run,
     run_id,
@@ -29,6 +31,10 @@ from curiosity_replay.experiments.results import (
 
 #: The folder of a results folder where :func:`ship` records each run it moved out, and to where.
 SHIP_RECORDS = ".shipped"
+
+#: What a shipped run leaves behind: the live log, the heartbeat and hidden files (``shutil.copytree``'s
+#: ``ignore`` callable: (directory, names) -> the names not copied).
+NOT_SHIPPED = shutil.ignore_patterns("live.csv", "progress.json", ".*")
 
 
 def _ship_record(results: Path, rid: str) -> Path:
@@ -66,16 +72,17 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
 
     Each run is compacted (:func:`~curiosity_replay.experiments.results.compact_run`), its id recomputed
     from the configuration, buffer and seed its ``run.json`` stores, and every table read and checked
-    against its recorded sha256, before it is copied to a temporary folder beside its target and renamed;
-    the source is removed last, leaving a record in ``results/.shipped/`` of where the run went
+    against its recorded sha256, before it is copied to a temporary folder beside its target, the copy checked
+    file by file and hash by hash, and renamed; the source is removed last (also when the target already
+    holds exactly its files), leaving a record in ``results/.shipped/`` of where the run went
     (:func:`shipped_elsewhere`: a campaign from another clone does not train it again). Returns the lines
     that say what was shipped, each also handed to ``say`` as soon as its run is shipped (so that a later
     run's error does not hide what moved before it). A run id listed twice is shipped once.
 
     Raises:
         FileNotFoundError: a run that ``results`` does not hold finished.
-        CorruptResultsError: a run whose id does not match its configuration or whose table does not match
-            its hash (nothing of it is shipped).
+        CorruptResultsError: a run whose id does not match its configuration, whose table does not match
+            its hash, or whose copy differs from it (nothing of it is shipped, the source stays).
         ValueError: a run trained (in whole or in part) from uncommitted code (``+dirty``).
         FileExistsError: ``shipped`` already holds that run id with other contents.
     """
@@ -99,11 +106,10 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
         if not all(re.fullmatch(r"[0-9a-f]{40}", c) for c in commits):
             raise ValueError(f"{rid} was trained from a tree that is not a commit ({', '.join(sorted(set(commits)))}):"
                              " a shipped run names the commit that made it; train it again from a clean checkout")
-        for name in run.tables:
-            run.table(name)  # raises CorruptResultsError on a table that does not match its sha256
+        run.verify()
         target = dst_root / rid
         if target.exists():
-            if ResultsStore(dst_root).is_complete(rid) and _same_files(run.path, target):
+            if _same_files(run.path, target):
                 _record_shipping(src_store, rid, dst_root)
                 shutil.rmtree(run.path)
                 note(f"{rid}: already shipped with the same files; removed from {src_store.root}")
@@ -111,9 +117,10 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
             raise FileExistsError(f"{target} exists with other contents; compare it with {run.path} by hand")
         staging = dst_root / f".{rid}.shipping"
         shutil.rmtree(staging, ignore_errors=True)
-        shutil.copytree(run.path, staging, ignore=shutil.ignore_patterns("live.csv", "progress.json", ".*"))
+        shutil.copytree(run.path, staging, ignore=NOT_SHIPPED)
+        _check_copy(run.path, staging)
         os.replace(staging, target)
-        ResultsStore(dst_root).load(rid)  # the shipped copy reads back as a finished run
+        ResultsStore(dst_root).load(rid).verify()  # the shipped copy reads back as the same finished run
         _record_shipping(src_store, rid, dst_root)
         shutil.rmtree(run.path)
         size = sum(p.stat().st_size for p in target.iterdir())
@@ -123,6 +130,32 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
     return lines
 
 
-def _same_files(a: Path, b: Path) -> bool:
-    names = sorted(p.name for p in b.iterdir())
-    return all((a / n).is_file() and (a / n).read_bytes() == (b / n).read_bytes() for n in names)
+def _shipped_names(run_dir: Path) -> list[str]:
+    """The files of ``run_dir`` that a shipped copy holds (the live log, the heartbeat and dotfiles stay)."""
+    names = [p.name for p in run_dir.iterdir()]
+    return sorted(set(names) - NOT_SHIPPED(str(run_dir), names))
+
+
+def _same_files(source: Path, copy: Path) -> bool:
+    """Whether ``copy`` holds exactly the files of ``source`` that ship, byte for byte (so deleting
+    ``source`` loses nothing)."""
+    names = _shipped_names(source)
+    return (copy.is_dir() and sorted(p.name for p in copy.iterdir()) == names
+            and all((copy / n).is_file() and (source / n).read_bytes() == (copy / n).read_bytes() for n in names))
+
+
+def _check_copy(source: Path, copy: Path) -> None:
+    """Check the copy of a finished run before it takes its place: the same files, and every table's hash.
+
+    Raises:
+        CorruptResultsError: the copy differs from ``source`` (it is removed; ``source`` stays).
+    """
+    if _same_files(source, copy):
+        try:
+            StoredRun(copy, json.loads((copy / SIDECAR).read_text())).verify()
+            return
+        except CorruptResultsError:
+            pass
+    shutil.rmtree(copy, ignore_errors=True)
+    raise CorruptResultsError(f"the copy of {source} into {copy.parent} differs from it; nothing was shipped, "
+                              f"{source} is left as it was")

@@ -242,6 +242,17 @@ class StoredRun:
             )
         return pd.read_parquet(path)
 
+    def verify(self) -> None:
+        """Check every table's bytes against its recorded hash, without reading them as tables.
+
+        Raises:
+            CorruptResultsError: a table is missing or does not match its recorded hash (named in the message).
+        """
+        for name, entry in self.meta["files"].items():
+            path = self.path / f"{name}.parquet"
+            if not path.is_file() or _sha256(path) != entry["sha256"]:
+                raise CorruptResultsError(f"{path} is missing or corrupt (its sha256 does not match {SIDECAR})")
+
 
 class ResultsStore:
     """Runs under one root directory (default ``results/``)."""
