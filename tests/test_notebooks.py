@@ -214,10 +214,11 @@ def test_report_reads_the_smoke_runs_and_gives_a_verdict_per_claim(smoke_results
               progress=False)
     out = tmp_path / "REPRODUCTION.md"
     shipped = tmp_path_factory.getbasetemp() / "no_shipped_results"
+    shipped.mkdir(exist_ok=True)
     assert report.main(["--profile", "smoke", "--seeds", "0", "--results", str(smoke_results),
                         "--shipped", str(shipped), "--out", str(out)]) == 0
     text = out.read_text()
-    verdicts = re.findall(r"^\| \(([a-j])\) .* \| \*\*(.+)\*\* \|$", text, flags=re.M)
+    verdicts = re.findall(r"^\| \(([a-j])\) .* \| \*\*([^*]+)\*\*(?: \(1 seed reads: [^)]+\))? \|$", text, flags=re.M)
     assert [k for k, _ in verdicts] == list("abcdefgij")
     assert {v for _, v in verdicts} <= {rules.HOLDS, rules.FAILS, rules.UNCLEAR, rules.NOT_RUN}
     assert "## Table 5" in text and "## Table 8" in text

@@ -236,6 +236,10 @@ def _never(*args, **kw):
     (["--out", "{dir}"], "--out {dir}: is a directory; pass a file name, e.g. {dir}/REPRODUCTION.md"),
     (["--out", "{file}/x.md"], "--out {file}/x.md: its folder cannot be made (a file is in the way); pass a path "
                                "under a folder"),
+    # Before: a report of 30 "not evaluated" sections, as if no run existed.
+    (["--shipped", "{file}"], "--shipped {file}: is a file; pass the folder that holds the runs"),
+    (["--shipped", "{dir}/nope"], "--shipped {dir}/nope: does not exist; pass the folder that holds the runs"),
+    (["--results", "{file}"], "--results {file}: not a folder; pass a folder"),
 ])
 def test_report_refuses_bad_profiles_and_outputs_before_loading_a_run(argv, says, monkeypatch, tmp_path, capsys):
     # Before: a traceback, a pandas error or an error only after every quick run was evaluated.

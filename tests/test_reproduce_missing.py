@@ -157,3 +157,17 @@ def test_a_file_given_for_a_folder_is_refused_before_any_notebook(flag, under, m
     err = capsys.readouterr().err
     assert err.startswith(f"error: {flag} {bad}: not a folder") and err.endswith("; pass a folder\n")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"] and afile.read_text() == "x"
+
+
+@pytest.mark.parametrize("given", ["afile", "nope"])
+def test_a_shipped_folder_that_is_not_one_is_refused_before_any_notebook(given, monkeypatch, tmp_path, capsys):
+    """Before: fig10 "skipped: no run exists yet", with a sweep that would train the shipped runs again."""
+    monkeypatch.setattr(reproduce, "plan_missing", lambda *a, **kw: pytest.fail("nothing may be planned"))
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(SystemExit) as exc:
+        reproduce_cli.main(["--only", "fig10", "--no-estimate", "--figures", str(tmp_path / "figs"),
+                            "--results", str(tmp_path / "res"), "--shipped", str(tmp_path / given)])
+    assert exc.value.code == 2
+    what = "is a file" if given == "afile" else "does not exist"
+    says = f"error: --shipped {tmp_path / given}: {what}; pass the folder that holds the runs\n"
+    assert capsys.readouterr().err == says

@@ -285,6 +285,10 @@ def main(argv: list[str] | None = None) -> int:
                    else FIGURES_DIR / f"REPRODUCTION-{'-'.join(profiles)}.md")
         out = Path(args.out).expanduser() if args.out else default
         check_out(out)
+        if args.results is not None:
+            paths.check_folder("--results", args.results)
+        if args.shipped is not None:
+            paths.check_existing_folder("--shipped", args.shipped)
         text = build_report(profiles, seeds, args.results, args.shipped)
     except ValueError as err:
         parser.exit(2, f"error: {err}\n")

@@ -48,6 +48,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{k:<8} not reproduced: {v}")
             return 0
         ids = [i.strip() for i in args.only.split(",")] if args.only else None
+        if args.shipped is not None:  # a mistyped one would read as "no runs yet" and skip every figure
+            paths.check_existing_folder("--shipped", args.shipped)
         results = reproduce(ids, profile=args.profile, seeds=args.seeds, figures=args.figures,
                             results=args.results, shipped=args.shipped, workers=args.workers,
                             missing=args.missing, estimate=not args.no_estimate)

@@ -114,6 +114,16 @@ def resolve(p: str | os.PathLike[str]) -> Path:
     return path if path.is_absolute() else base_dir() / path
 
 
+def check_existing_folder(flag: str, path: str | os.PathLike[str]) -> Path:
+    """``path`` if it is an existing folder: raise ``ValueError`` naming ``flag`` otherwise. For folders a
+    command reads runs from: a mistyped one would read as "no runs yet" and quietly skip every figure."""
+    path = Path(path).expanduser()
+    if not path.is_dir():
+        what = "is a file" if path.exists() else "does not exist"
+        raise ValueError(f"{flag} {path}: {what}; pass the folder that holds the runs")
+    return path
+
+
 def check_folder(flag: str, path: str | os.PathLike[str]) -> Path:
     """``path`` if it is, or can be made as, a folder: raise ``ValueError`` naming ``flag`` when it, or the
     nearest of its parents that exists, is not a directory. Commands call it before any work, so that a file
