@@ -185,8 +185,9 @@ def build_report(profiles: Sequence[str] | str, seeds: Mapping[str, list[int]] |
            "`holds` only "
            "when the intervals separate. Every table states the seeds per buffer it rests on.", ""]
     for sc in scales:
-        out += [f"Profile `{sc.profile}`: see `paper/profiles/{sc.profile}.toml` for what it cuts relative to the "
-                f"paper. " + PROFILE_NOTES.get(sc.profile, ""), ""]
+        cuts = (f"see `paper/profiles/{sc.profile}.toml` for what it cuts relative to the paper. "
+                if (paper_dir() / "profiles" / f"{sc.profile}.toml").is_file() else "")
+        out += [f"Profile `{sc.profile}`: {cuts}{PROFILE_NOTES.get(sc.profile, '')}", ""]
     if empty:
         out += [f"No runs yet at the profile(s) {', '.join(f'`{p}`' for p in empty)}: left out.", ""]
     out += ["## Verdicts", "",
