@@ -3,6 +3,7 @@ checked copy stands in ``paper/results/``."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -60,3 +61,14 @@ def test_a_run_already_shipped_with_the_same_files_leaves_the_source(source, tmp
     assert line.startswith(f"{RID}: already shipped with the same files")
     assert not (source / RID).exists()
     ResultsStore(shipped).load(RID).verify()
+
+
+def test_a_run_from_uncommitted_code_is_refused_and_left_byte_for_byte(source, tmp_path):
+    sidecar = source / RID / "run.json"
+    meta = json.loads(sidecar.read_text())
+    meta["provenance"]["git_commit"] = "0" * 40 + "+dirty"
+    sidecar.write_text(json.dumps(meta))
+    before = {p.name: p.read_bytes() for p in (source / RID).iterdir()}
+    with pytest.raises(ValueError, match="not a commit"):
+        shipping.ship([RID], source, tmp_path / "shipped", tmp_path / "parked")
+    assert {p.name: p.read_bytes() for p in (source / RID).iterdir()} == before

@@ -96,16 +96,10 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
             say(line)
 
     for rid in dict.fromkeys(run_ids):
+        _check_shippable(src_store.load(rid))  # before compaction rewrites any file of a run that cannot ship
         compact_run(src_store.run_dir(rid))
         run = src_store.load(rid)
         meta = run.meta
-        if run_id(meta["config"], meta["buffer"], int(meta["seed"])) != rid:
-            raise CorruptResultsError(f"{run.path}: its run.json configuration hashes to another run id than "
-                                      f"{rid}; it is not shipped")
-        commits = [run_commit(meta), *training_commits(meta)]
-        if not all(re.fullmatch(r"[0-9a-f]{40}", c) for c in commits):
-            raise ValueError(f"{rid} was trained from a tree that is not a commit ({', '.join(sorted(set(commits)))}):"
-                             " a shipped run names the commit that made it; train it again from a clean checkout")
         run.verify()
         target = dst_root / rid
         if target.exists():
@@ -128,6 +122,23 @@ def ship(run_ids: Sequence[str], results: str | os.PathLike[str],
         note(f"{rid}: {meta['env']}/{meta['setting']}/{meta['buffer']}/seed{meta['seed']}/{meta['profile']}"
              f" shipped to {target} ({size / 1e6:.2f} MB, {meta['wall_time_s']:.0f} s wall){unparked}")
     return lines
+
+
+def _check_shippable(run: StoredRun) -> None:
+    """Raise unless ``run``'s id matches its configuration and every commit that trained it is a commit.
+
+    Raises:
+        CorruptResultsError: the configuration hashes to another run id.
+        ValueError: a segment of the run was trained from uncommitted code (``+dirty``).
+    """
+    meta, rid = run.meta, run.run_id
+    if run_id(meta["config"], meta["buffer"], int(meta["seed"])) != rid:
+        raise CorruptResultsError(f"{run.path}: its run.json configuration hashes to another run id than "
+                                  f"{rid}; it is not shipped")
+    commits = [run_commit(meta), *training_commits(meta)]
+    if not all(re.fullmatch(r"[0-9a-f]{40}", c) for c in commits):
+        raise ValueError(f"{rid} was trained from a tree that is not a commit ({', '.join(sorted(set(commits)))}):"
+                         " a shipped run names the commit that made it; train it again from a clean checkout")
 
 
 def _shipped_names(run_dir: Path) -> list[str]:
