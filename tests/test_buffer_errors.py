@@ -40,6 +40,10 @@ def build(name, capacity=100, **kw):
         (dict(name="fifo", obs_dim=0), r"obs_dim must be an integer >= 1"),
         (dict(name="fifo", seed=-1), r"seed must be an integer >= 0"),
         (dict(name="oracle", oracle_boundaries=[-3]), r"oracle_boundaries must be a list of step indices"),
+        (dict(name="oracle", oracle_boundaries=[100, 100]),
+         r"oracle_boundaries must be .*strictly increasing.*got \[100, 100\]; .*drop the repeated"),
+        (dict(name="oracle", oracle_boundaries=[200, 100]),
+         r"oracle_boundaries must be .*strictly increasing.*got \[200, 100\]; .*sort"),
     ],
 )
 def test_bad_construction_parameters(kwargs, match):

@@ -36,6 +36,20 @@ def test_largest_remainder_split_is_exact_and_breaks_ties_to_lower_index():
         assert np.all(draws[sizes == 0] == 0)
 
 
+@pytest.mark.parametrize("total, sizes, match", [
+    (5, np.array([0, 0]), r"sizes must be .*a positive sum.*got \[0, 0\]"),
+    (5, np.array([3, -1]), r"sizes must be .*non-negative.*got \[3, -1\]"),
+    (5, np.array([2.7, 1.2]), r"sizes must be .*integers.*got \[2.7, 1.2\]"),
+    (5, np.array([True, False]), r"sizes must be .*integers"),
+    (5, np.array([[1, 2]]), r"sizes must be a 1-d array"),
+    (-1, np.array([1, 2]), r"total must be an integer >= 0; got -1"),
+    (2.0, np.array([1, 2]), r"total must be an integer >= 0; got 2.0"),
+])
+def test_largest_remainder_split_refuses_sizes_or_totals_outside_its_contract(total, sizes, match):
+    with pytest.raises(ValueError, match=match):
+        largest_remainder_split(total, sizes)
+
+
 # ------------------------------------------------------------------------------------------------ FIFO
 @pytest.mark.parametrize("chunk", [0, 37, 1000])
 def test_fifo_keeps_exactly_the_last_capacity(chunk):
@@ -222,6 +236,23 @@ def test_a_forced_boundary_opens_one_sub_reservoir_however_many_rows_share_its_s
     again = make_buffer("oracle", 200, 2, 1, seed=0, oracle_boundaries=[50, 75])
     again.load_state_dict(state)
     assert again.long.boundaries.n_fired == 1
+
+
+@pytest.mark.parametrize("first", [0, 5])
+def test_a_forced_boundary_before_any_offered_row_opens_no_empty_sub_reservoir(first):
+    """schedule.change_points start at 0 (the first task's start): a boundary there has nothing before it to
+    separate, so it opens no sub-reservoir; left empty, sub0 would hold a third of the budget for the whole run."""
+    def run(boundaries):
+        buf = make_buffer("oracle", 2000, 1, 1, 0, oracle_boundaries=boundaries)
+        for t in range(first, 4000):
+            buf.add(np.array([t], np.float32), np.zeros(1), 0.0, np.zeros(1), False, task=int(t >= 1000), step=t)
+        return buf
+    with_start, without = run([0, 1000]), run([1000])
+    assert len(with_start) == len(without) == 2000
+    assert with_start.boundaries == without.boundaries == [(1000 - first, 1000, 2)]
+    sizes = {name: len(slots) for name, slots in with_start.part_slots().items()}
+    assert sizes == {"fifo": 100, "sub0": 950, "sub1": 950, "residual": 0}
+    assert with_start.long.boundaries.n_fired == 2  # the step at the start is consumed, not pending
 
 
 def test_residual_gives_one_item_per_accepted_insert_until_empty():

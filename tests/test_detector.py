@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -597,6 +598,17 @@ def test_non_finite_value_rejected_state_unchanged(bad: float, n_before: int) ->
     for v in x[n_before:].tolist():
         det.update(v)
     assert_traces_identical(det.trace(), ref.trace())
+
+
+@pytest.mark.parametrize("bad", ["0.3", b"0.3", np.str_("0.3"), True, False, np.bool_(True), np.array(True)])
+def test_a_string_or_bool_value_is_refused_and_leaves_the_state_unchanged(bad: Any) -> None:
+    # float() takes "0.3" and True; either would enter the window as a value of the stream.
+    det = SNRDetector(3, 2, 1.5)
+    det.update(0.5)
+    with pytest.raises(ValueError, match=r"value must be a real number .*; got"):
+        det.update(bad)
+    assert det.n_seen == 1
+    assert det.update(np.float32(0.5)) is False and det.update(2) is False and det.n_seen == 3
 
 
 def test_offline_rejects_non_finite_signal() -> None:

@@ -247,8 +247,8 @@ def test_task_separated_sub_reservoirs_never_mix_and_hold_equal_shares(name, par
     if name == "oracle":  # told the true changes: one task per sub-reservoir
         for heap in long.subs:
             assert len(set(buf.storage.task[heap.occupied()].tolist())) <= 1
-    if name == "oracle_steps":  # every forced step offered to the long-term part opened one
-        assert [b[1] for b in bounds] == [c for c in sorted(set(cuts)) if c < long.n_offered]
+    if name == "oracle_steps":  # every forced step offered to the long-term part after its first row opens one
+        assert [b[1] for b in bounds] == [c for c in sorted(set(cuts)) if 0 < c < long.n_offered]
 
 
 # -------------------------------------------------------------------------------------- detector

@@ -213,6 +213,78 @@ def test_full_is_the_stored_budget_and_pos_is_no_ring_index(tmp_path):
     assert not model.replay_buffer.full and model.replay_buffer.size() == 0
 
 
+class _MatrixActionEnv(gym.Env):
+    """A task whose actions form a 2 x 2 Box (SB3 flattens them to 4 in its buffer)."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (2, 2), np.float32)
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self._obs = self.np_random.uniform(-1, 1, 3).astype(np.float32)
+        return self._obs, {}
+
+    def step(self, action):
+        self._obs = np.clip(self._obs + 0.1 * action.sum(axis=1).mean(), -1, 1).astype(np.float32)
+        return self._obs, -float(np.square(action).sum()), False, False, {}
+
+
+def test_a_matrix_action_space_samples_like_sb3s_buffer_and_trains_sac():
+    # SB3's buffer stores (size, n_envs, action_dim) and samples actions as (B, action_dim); the critic's th.cat
+    # of observations and actions cannot take (B, 2, 2).
+    env = _MatrixActionEnv()
+    ours = CuriosityReplayBuffer(100, env.observation_space, env.action_space, "cpu", kind="fifo")
+    sb3 = ReplayBuffer(100, env.observation_space, env.action_space, "cpu")
+    for buf in (ours, sb3):
+        for _ in range(10):
+            buf.add(np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 2, 2)), np.zeros(1), np.zeros(1), [{}])
+    got, want = ours.sample(4), sb3.sample(4)
+    shapes = [[None if x is None else tuple(x.shape) for x in samples] for samples in (got, want)]
+    assert shapes[0] == shapes[1] and tuple(got.actions.shape) == (4, 4)
+    model = SAC("MlpPolicy", env, buffer_size=300, batch_size=32, learning_starts=50, seed=0,
+                policy_kwargs=dict(net_arch=[16]), replay_buffer_class=CuriosityReplayBuffer,
+                replay_buffer_kwargs=dict(kind="hcb", curiosity=dict(batch_size=32, hidden=(16,))))
+    model.learn(300)
+    rb = model.replay_buffer
+    assert rb.n_seen == 300 and rb.size() == 300 and rb.sample(32).actions.shape == (32, 4)
+    assert model._n_updates == 250  # one SAC update per step from learning_starts on
+
+
+def test_a_wrongly_shaped_step_is_refused_with_the_expected_and_received_shapes():
+    obs_space, act_space = _space_pair()
+    buf = CuriosityReplayBuffer(100, obs_space, act_space, device="cpu", n_envs=2, kind="fifo")
+    o, a = np.zeros((2, 3), np.float32), np.zeros((2, 1), np.float32)
+    for bad, match in ((dict(obs=o.T), r"obs has shape \(3, 2\); expected \(2, 3\)"),
+                       (dict(next_obs=np.zeros((2, 4))), r"next_obs has shape \(2, 4\); expected \(2, 3\)"),
+                       (dict(action=np.zeros(3)), r"action has shape \(3,\); expected \(2, 1\)"),
+                       (dict(reward=np.zeros(3)), r"reward has shape \(3,\); expected \(2,\)"),
+                       (dict(done=np.zeros((1, 3))), r"done has shape \(1, 3\); expected \(2,\)")):
+        step = dict(obs=o, next_obs=o, action=a, reward=np.zeros(2), done=np.zeros(2), infos=[{}, {}]) | bad
+        with pytest.raises(ValueError, match=match):
+            buf.add(**step)
+    assert buf.size() == 0 and buf.n_seen == 0
+    buf.add(o, o, a, np.zeros((2, 1)), np.zeros(2), [{}, {}])  # SB3's flat (n_envs, dim) rows and (n, 1) rewards
+    assert buf.size() == 2
+
+
+@pytest.mark.parametrize("kind, kwargs", [("mtr", {}), ("oracle", {}), ("hrb", {})])
+def test_full_latches_once_the_buffer_has_been_filled_as_sb3s_flag_does(kind, kwargs):
+    # MTR holds n_sub * (N // n_sub) = 99 rows of 100, and an oracle boundary leaves C_r // 2 * 2 < C_r: a flag
+    # read off the rows held would never turn True for MTR, and would fall back to False at the boundary.
+    obs_space, act_space = _space_pair()
+    buf = CuriosityReplayBuffer(100, obs_space, act_space, device="cpu", kind=kind, **kwargs)
+    full_at = buf.buffer.max_size if kind == "mtr" else 100
+    flags = []
+    for t in range(400):
+        buf.add(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 1)), np.zeros(1), np.zeros(1),
+                [{"task_id": int(t >= 200)}])
+        flags.append(buf.full)
+    assert flags == [False] * (full_at - 1) + [True] * (400 - full_at + 1)
+    assert pickle.loads(pickle.dumps(buf)).full
+    buf.reset()
+    assert not buf.full
+
+
 def test_vectorised_envs_store_every_env_in_order():
     obs_space, act_space = _space_pair()
     buf = CuriosityReplayBuffer(600, obs_space, act_space, device="cpu", n_envs=3, kind="hrbts", **SMALL)
@@ -240,8 +312,12 @@ def test_bad_arguments_are_clear_errors():
         CuriosityReplayBuffer(100, obs_space, act_space, kind="hrbts", window=3)
     with pytest.raises(ValueError, match="kind must be one of 'fifo', .*; got 'lifo'"):
         CuriosityReplayBuffer(100, obs_space, act_space, kind="lifo")
-    with pytest.raises(ValueError, match="needs the detector parameters"):
-        CuriosityReplayBuffer(100, obs_space, act_space, kind="hrbts")
+    with pytest.raises(ValueError, match=r"kind='hrbts' \(the default kind\) needs the detector parameters n, k "
+                                         r"and m; got n=None.*replay_buffer_kwargs=dict\(kind='hrbts', n=600, "
+                                         r"k=8000, m=1.5\).*paper=\('pendulum', 'prolonged'\)"):
+        CuriosityReplayBuffer(100, obs_space, act_space)
+    with pytest.raises(ValueError, match=r"kind='hcb_ts' needs the detector parameters n, k and m; got .*m=None"):
+        CuriosityReplayBuffer(100, obs_space, act_space, kind="hcb_ts", n=10, k=20)
     with pytest.raises(ValueError, match="Box observation"):
         CuriosityReplayBuffer(100, gym.spaces.Dict({"x": obs_space}), act_space, kind="fifo")
 
@@ -253,6 +329,20 @@ def test_paper_defaults_come_from_appendix_b():
     assert (det.n, det.k, det.m) == (600, 8000, 1.5)
     assert buf.ensemble.members == 3 and buf.ensemble.fifo_capacity == 6800 and buf.curiosity_feed == "evicted"
     assert buf.ensemble.weights == (0.0, 1.0, 0.0)
+
+
+def test_an_explicit_mtr_variant_wins_over_paper():
+    # The paper's table holds MTR's n_sub=3, beta=0.5; buffer parameters win over paper, mtr_variant included.
+    obs_space, act_space = _space_pair()
+    paper = ("pendulum", "prolonged")
+    kaplanis = CuriosityReplayBuffer(20_000, obs_space, act_space, kind="mtr", mtr_variant="kaplanis", paper=paper)
+    assert (kaplanis.buffer.n_sub, kaplanis.buffer.beta) == (20, 0.85)
+    own = CuriosityReplayBuffer(20_000, obs_space, act_space, kind="mtr", mtr_variant="kaplanis", n_sub=5, paper=paper)
+    assert (own.buffer.n_sub, own.buffer.beta) == (5, 0.85)  # an explicit n_sub wins over the variant's
+    plain = CuriosityReplayBuffer(20_000, obs_space, act_space, kind="mtr", paper=paper)
+    assert (plain.buffer.n_sub, plain.buffer.beta) == (3, 0.5)
+    again = pickle.loads(pickle.dumps(kaplanis))
+    assert (again.buffer.n_sub, again.buffer.beta) == (20, 0.85)
 
 
 @pytest.mark.slow

@@ -169,3 +169,23 @@ def test_the_callback_writes_the_buffer_state_to_sb3s_logger(tmp_path):
     assert float(last["buffer/curiosity/mean"]) > 0 and float(last["buffer/curiosity/inverse_loss"]) > 0
     with pytest.raises(TypeError, match="replay_buffer_class=CuriosityReplayBuffer"):
         SAC("MlpPolicy", env, buffer_size=100, seed=0).learn(10, callback=CuriosityLogCallback(every=5))
+
+
+def test_the_callback_logs_the_log_shift_detectors_state(tmp_path):
+    # The log-shift rule has no mean, std, snr or quiet count; reading them would end learn() at the first record.
+    env = gym.make(PENDULUM, change_points=(0, 150), values=(1.0, 1.8), total_steps=300)
+    model = SAC("MlpPolicy", env, buffer_size=300, batch_size=32, learning_starts=50, seed=0,
+                policy_kwargs=dict(net_arch=[16]), replay_buffer_class=CuriosityReplayBuffer,
+                replay_buffer_kwargs=dict(kind="hrbts", detector_kind="logshift",
+                                          curiosity=dict(batch_size=32, hidden=(16, 16))))
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    callback = CuriosityLogCallback(every=100)
+    model.learn(250, callback=callback)
+    with open(tmp_path / "progress.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("buffer/size")]
+    assert callback.records == 3 and [int(float(r["buffer/n_seen"])) for r in rows] == [100, 200, 250]
+    last = {k: v for k, v in rows[-1].items() if k.startswith("buffer/detector/") and v}
+    assert last.keys() == {f"buffer/detector/{name}" for name in ("baseline", "scale", "z", "n_seen")}
+    det = model.replay_buffer.buffer.detector
+    assert float(last["buffer/detector/n_seen"]) == det.n_seen > 0
+    assert float(last["buffer/detector/scale"]) == pytest.approx(det.scale)

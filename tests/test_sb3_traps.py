@@ -7,6 +7,7 @@ import pickle
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 
 from curiosity_replay.algos.buffers import BUFFER_NAMES, CURIOSITY_BUFFERS
 from curiosity_replay.integrations.sb3 import CuriosityLogCallback, CuriosityReplayBuffer
@@ -15,6 +16,11 @@ OBS = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
 ACT = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
 DETECTOR = dict(n=50, k=200, m=3.0)
 PLAIN_KINDS = [k for k in BUFFER_NAMES if k not in CURIOSITY_BUFFERS]
+
+
+def _weights(buf: CuriosityReplayBuffer) -> torch.Tensor:
+    assert buf.ensemble is not None
+    return torch.cat([p.detach().flatten() for p in buf.ensemble.nets["inverse"].parameter_list()])
 
 
 def _buffer(kind: str = "oracle", n_envs: int = 1, **kwargs) -> CuriosityReplayBuffer:
@@ -38,7 +44,8 @@ def _refused(buf: CuriosityReplayBuffer, infos: list[dict], match: str, done=Non
 @pytest.mark.parametrize("task", [1.7, True, "2", 2.0, -2, np.float64(1.0)])
 def test_a_task_id_that_is_no_integer_from_minus_1_is_refused(task):
     buf = _buffer(kind="hrb", n_envs=2)
-    _refused(buf, [{"task_id": 0}, {"task_id": task}], r"info\['task_id'\] of env 1 must be an integer >= -1; got ")
+    _refused(buf, [{"task_id": 0}, {"task_id": task}],
+             r"info\['task_id'\] of env 1 must be an integer in \[-1, 32767\]; got ")
 
 
 def test_integer_task_ids_of_any_integer_type_are_stored():
@@ -176,6 +183,46 @@ def test_an_oracle_refuses_envs_on_different_tasks_in_one_step():
     for _ in range(60):  # all envs changing task together is one change (placed past the 50-row front FIFO)
         _add(buf, [{"task_id": 1}, {"task_id": 1}])
     assert sorted(buf.composition()) == [0, 1] and len(buf.boundaries) == 1
+
+
+def _step(t: int, n: int = 3) -> dict:
+    """Step ``t`` of ``n`` envs, distinct finite rows, as SB3 hands them to ``add``."""
+    base = np.arange(n, dtype=np.float32)[:, None] / 10 + t / 100
+    return dict(obs=np.tile(base, 2), next_obs=np.tile(base, 2) + 0.01, action=base.copy(), reward=base[:, 0].copy(),
+                done=np.zeros(n), infos=[{} for _ in range(n)])
+
+
+@pytest.mark.parametrize("kind", ["hrb", "hcb"])
+@pytest.mark.parametrize(("field", "value"), [("next_obs", np.nan), ("obs", np.inf), ("action", np.nan),
+                                              ("reward", -np.inf)])
+def test_a_bad_row_of_a_later_env_stores_no_row_of_the_step(kind, field, value):
+    # Stored env by env, env 0's row would be kept (and, for a curiosity kind, fed to the FIFO and trained on)
+    # before env 2's row is found bad, and a retry would store it twice.
+    extra = dict(curiosity=dict(batch_size=8, hidden=(8,))) if kind in CURIOSITY_BUFFERS else {}
+    buf = _buffer(kind=kind, n_envs=3, **extra)
+    for t in range(10):
+        buf.add(**_step(t))
+    before = pickle.loads(pickle.dumps(buf))
+    bad = _step(10)
+    bad[field] = bad[field].copy()
+    bad[field][2] = value
+    with pytest.raises(ValueError, match=rf"{field} of env 2 holds NaN or inf .*no row of the step is stored"):
+        buf.add(**bad)
+    assert (buf.size(), buf.n_seen, buf.buffer.n_added) == (before.size(), before.n_seen, before.buffer.n_added) == \
+        (30, 30, 30)
+    if buf.ensemble is not None:
+        assert len(buf.ensemble) == len(before.ensemble) and len(buf.delay) == len(before.delay)
+        assert torch.equal(_weights(buf), _weights(before))
+    for clone in (buf, before):
+        clone.add(**_step(11))
+    assert torch.equal(buf.sample(16).observations, before.sample(16).observations)
+
+
+def test_a_task_id_beyond_the_stored_range_in_a_later_env_stores_no_row():
+    buf = _buffer(kind="hrb", n_envs=2)
+    _refused(buf, [{"task_id": 0}, {"task_id": 40_000}], r"info\['task_id'\] of env 1 must be an integer in "
+                                                        r"\[-1, 32767\]; got 40000")
+    assert buf.size() == 0
 
 
 def test_other_kinds_take_envs_on_different_tasks():

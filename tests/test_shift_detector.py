@@ -198,6 +198,15 @@ def test_bad_values_are_refused_and_leave_the_state_unchanged() -> None:
     assert after["t"] == before["t"] == 3 and np.array_equal(after["block"], before["block"])
 
 
+@pytest.mark.parametrize("bad", ["0.3", np.str_("0.3"), True, np.bool_(True), np.array(True)])
+def test_a_string_or_bool_value_is_refused_and_leaves_the_state_unchanged(bad: Any) -> None:
+    det = LogShiftDetector()
+    det.update(0.1)
+    with pytest.raises(ValueError, match=r"value must be a real number .*; got"):
+        det.update(bad)
+    assert det.n_seen == 1
+
+
 def test_trace_columns_and_timing() -> None:
     rng = np.random.default_rng(0)
     x = curiosity(rng, [(2_000, 1e-2), (500, 1.0)])

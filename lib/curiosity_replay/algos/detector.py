@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.stream_detector import StreamDetector
+from curiosity_replay.algos.stream_detector import StreamDetector, as_value
 from curiosity_replay.validation import check_int, check_real
 
 __all__ = [
@@ -241,13 +241,15 @@ class SNRDetector(StreamDetector):
             immediately before it. Always False for the first n values (window filling).
 
         Raises:
-            ValueError: if ``value`` is NaN or infinite; the detector state is left unchanged.
+            ValueError: if ``value`` is NaN or infinite, or a string or a bool
+                (:func:`~curiosity_replay.algos.stream_detector.as_value`); the detector state is left unchanged.
 
         This is a hot path, inlined on purpose: HRBTS offers every transition it keeps, once per env step, so the
         window update, the rolling moments and the test stay in one body with the state read into locals (a
         Python call per step for each part would cost more than the arithmetic it does).
         """
-        x = float(value)
+        # The buffers pass Python floats: one identity test, and the conversion only for other types.
+        x = value if type(value) is float else as_value(value)
         if x - x != 0.0:  # NaN or ±inf (x - x is NaN for both); cheaper than math.isfinite
             raise ValueError(f"value must be finite, got {value!r}")
         n = self._n

@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 
 from curiosity_replay import statecheck as sc
-from curiosity_replay.algos.stream_detector import StreamDetector
+from curiosity_replay.algos.stream_detector import StreamDetector, as_value
 from curiosity_replay.validation import check_real
 
 __all__ = [
@@ -212,9 +212,11 @@ class LogShiftDetector(StreamDetector):
         """Feed one value (a curiosity, >= 0); return True iff a task boundary fires on it.
 
         Raises:
-            ValueError: if ``value`` is negative, NaN or infinite; the detector state is left unchanged.
+            ValueError: if ``value`` is negative, NaN or infinite, or a string or a bool
+                (:func:`~curiosity_replay.algos.stream_detector.as_value`); the detector state is left unchanged.
         """
-        x = float(value)
+        # The buffers pass Python floats: one identity test, and the conversion only for other types.
+        x = value if type(value) is float else as_value(value)
         if not x >= 0.0 or x == math.inf:  # also catches NaN
             raise ValueError(f"value must be a finite curiosity >= 0, got {value!r}")
         idx = self._t

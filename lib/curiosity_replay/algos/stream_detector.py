@@ -7,7 +7,8 @@ state they keep alike (values received, 0-based boundary indices, the per-value 
 SPEC §5.1 item 4 in a :class:`~curiosity_replay.algos.trace_columns.TraceColumns`), the properties that
 read it, and the checks of those entries of a ``state_dict``. Each subclass writes its own ``update`` (the
 hot path, which reads ``_t``, ``_boundaries`` and ``_tr`` directly), ``state_dict``, ``check_state`` and
-``load_state_dict``; this class adds nothing to ``update``.
+``load_state_dict``; this class adds nothing to ``update``. :func:`as_value` is the conversion both ``update``
+methods apply to a value that is not a Python float.
 """
 
 from __future__ import annotations
@@ -20,7 +21,26 @@ import numpy as np
 from curiosity_replay import statecheck as sc
 from curiosity_replay.algos.trace_columns import TraceColumns
 
-__all__ = ["StreamDetector"]
+__all__ = ["StreamDetector", "as_value"]
+
+#: dtype kinds of numpy scalars and 0-d arrays that ``float()`` converts but that hold no real number.
+_NOT_REAL_KINDS = frozenset("bUS")
+
+
+def as_value(value: Any) -> float:
+    """``value`` (a real number, Python or numpy) as a float for a detector's ``update``.
+
+    Raises:
+        ValueError: ``value`` is a string or a bool (Python or numpy), which ``float()`` would take as the
+            stream values 0.3 or 1.0 (a bad type is a ``ValueError``, as everywhere in the library:
+            :mod:`curiosity_replay.validation`). Anything else ``float()`` cannot convert raises its own
+            ``TypeError``.
+    """
+    kind = getattr(getattr(value, "dtype", None), "kind", "")
+    if isinstance(value, (str, bytes, bool)) or kind in _NOT_REAL_KINDS:
+        raise ValueError(f"value must be a real number (a Python or numpy float or int, e.g. a curiosity); got "
+                        f"{value!r} ({type(value).__name__}); pass the number itself, not its text or a flag")
+    return float(value)
 
 
 class StreamDetector:

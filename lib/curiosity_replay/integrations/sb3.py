@@ -19,12 +19,12 @@ takes SB3's constructor arguments) but stores nothing in SB3's arrays: every tra
 2. stored with the hidden task id ``info["task_id"]`` and the global step (the adapter's count of
    transitions seen). An env that reports no ``task_id`` (not one of ours) stores task 0; only ``oracle``
    acts on the id, and then requires it, one for all the envs of an ``add`` (it splits its one stream at the
-   task changes). A ``task_id`` must be an integer >= -1, as the envs' ``set_task`` takes it: -1 is the
-   envs' "unknown task" (a value off the test values, e.g. ``set_task(1.2)`` on ``NonStationaryPendulum``):
-   each distinct ``info["task_value"]`` of such a step gets an id of its own, the smallest from
-   :data:`FIRST_UNKNOWN_TASK_ID` (3, after the test values' 0, 1, 2) that no reported id and no other unknown
-   value holds, in order of first appearance
-   (:attr:`CuriosityReplayBuffer.unknown_task_ids`; pickled, so a loaded buffer continues the numbering).
+   task changes). A ``task_id`` must be an integer in [-1, 32767] (stored as int16), as the envs' ``set_task``
+   takes it: -1 is the envs' "unknown task" (a value off the test values, e.g. ``set_task(1.2)`` on
+   ``NonStationaryPendulum``): each distinct ``info["task_value"]`` of such a step gets an id of its own, the
+   smallest from :data:`FIRST_UNKNOWN_TASK_ID` (3, after the test values' 0, 1, 2) that no reported id and no
+   other unknown value holds, in order of first appearance (:attr:`CuriosityReplayBuffer.unknown_task_ids`;
+   pickled, so a loaded buffer continues the numbering).
    An unknown task without a ``task_value``, or a reported id an unknown value already holds, raises a
    ``ValueError`` at ``add`` (pass ``task_id=`` to ``set_task`` / ``make_env``, or use the
    ``curiosity_replay/<Env>-<setting>-v0`` ids, which give every value an id),
@@ -53,8 +53,9 @@ ensemble's ``state_dict`` (storage, RNG, detector, networks, optimisers, curiosi
 last ``info["schedule_step"]``, which :meth:`CuriosityReplayBuffer.resume_schedule` hands back to the
 drifting envs of a resumed run.
 
-SB3's ring attributes: ``full`` is True once the buffer holds ``buffer_size`` rows (``size()``, all envs
-together); ``pos`` raises ``AttributeError``, as the buffers keep rows by their policy, not at a ring index.
+SB3's ring attributes: ``full`` is True once ``buffer_size`` transitions were added (all envs together; MTR:
+its ``max_size``) and stays True, as SB3's flag does once its ring has wrapped; ``pos`` raises
+``AttributeError``, as the buffers keep rows by their policy, not at a ring index.
 
 Logging: :class:`CuriosityLogCallback` writes the composition, boundaries, detector state and curiosity
 statistics to SB3's logger every N steps.
@@ -83,10 +84,28 @@ try:
 except ModuleNotFoundError as err:  # Stable-Baselines3 is the extra "sb3"
     raise explain(err, "curiosity_replay.integrations.sb3 (the Stable-Baselines3 adapter)") from err
 
-from curiosity_replay.algos.buffers import BUFFER_NAMES, CURIOSITY_BUFFERS, SampleInfo, make_buffer
-from curiosity_replay.algos.buffers.storage import FLOAT32_OVERFLOW, Batch
+from curiosity_replay.algos.buffers import (
+    BUFFER_NAMES,
+    CURIOSITY_BUFFERS,
+    MultiTimescaleBuffer,
+    SampleInfo,
+    make_buffer,
+)
+from curiosity_replay.algos.buffers.storage import Batch
 from curiosity_replay.algos.curiosity import CURIOSITY_FEEDS, CuriosityEnsemble, TrainCadence, push_feed
+from curiosity_replay.algos.detector import SNRDetector
+from curiosity_replay.algos.shift_detector import LogShiftDetector
 from curiosity_replay.experiments.config import load_config
+from curiosity_replay.integrations.sb3_rows import (
+    check_finite,
+    check_one_task,
+    done_flags,
+    env_rows,
+    per_env,
+    read_schedule_step,
+    read_task_value,
+    read_truncated,
+)
 from curiosity_replay.tasks.schedules import TEST_VALUES
 from curiosity_replay.validation import check_bool, check_choice, check_flag, check_int, check_real, fail
 
@@ -115,10 +134,12 @@ _MODEL_SEARCH_DEPTH = 8
 #: The first id the adapter gives a task the env reports as unknown (``info["task_id"] < 0``): the envs give
 #: their test values the ids 0, 1, 2, so unknown values start after them.
 FIRST_UNKNOWN_TASK_ID = max(len(values) for values in TEST_VALUES.values())
+#: The largest task id the buffers store (their ``task`` field is int16).
+TASK_ID_MAX = int(np.iinfo(np.int16).max)
 _UNKNOWN_TASK_FIX = ("pass task_id= to set_task / make_env, or use the curiosity_replay/<Env>-<setting>-v0 ids, "
                      "which give every value an id")
 _NO_RING = ("CuriosityReplayBuffer has no ring position 'pos': its buffers keep rows by policy, not at a ring "
-            "index; use size() for the rows stored and full for 'holds buffer_size rows'")
+            "index; use size() for the rows stored and full for 'has been filled'")
 
 
 def _model_seed() -> tuple[bool, int | None]:
@@ -179,6 +200,31 @@ def _paper_defaults(paper: Any) -> tuple[dict[str, Any], dict[str, Any], str, fl
     return buf, ens, cur.feed, cur.fifo_frac
 
 
+def _with_paper(paper: dict[str, Any], given: dict[str, Any]) -> dict[str, Any]:
+    """The buffer parameters: the ``given`` ones win over the ``paper`` ones. An explicit ``mtr_variant``
+    brings its own n_sub and beta, so the paper's (3, 0.5; SPEC §2 o) are dropped; an explicit n_sub or beta
+    still wins over the variant's (:func:`~curiosity_replay.algos.buffers.make_buffer`)."""
+    if "mtr_variant" in given:
+        paper = {name: value for name, value in paper.items() if name not in ("n_sub", "beta")}
+    return {**paper, **given}
+
+
+def _check_detector_params(kind: str, params: dict[str, Any]) -> None:
+    """Refuse an SNR-rule kind without its n, k and m, naming the ways to give them through SB3 (the buffer's
+    own message names make_buffer's arguments, which SB3 users do not call)."""
+    if kind not in ("hrbts", "hcb_ts") or params.get("detector_kind", "snr") != "snr":
+        return
+    if all(params.get(name) is not None for name in ("n", "k", "m")):
+        return
+    default = " (the default kind)" if kind == "hrbts" else ""
+    got = ", ".join(f"{name}={params.get(name)!r}" for name in ("n", "k", "m"))
+    raise ValueError(f"kind={kind!r}{default} needs the detector parameters n, k and m; got {got}. Pass them in "
+                     f"replay_buffer_kwargs, e.g. replay_buffer_kwargs=dict(kind={kind!r}, n=600, k=8000, m=1.5) "
+                     "(paper Table 2, Pendulum), take the paper's with replay_buffer_kwargs=dict(kind=..., "
+                     "paper=('pendulum', 'prolonged')), use detector_kind='logshift' (no n, k, m), or a kind "
+                     "without a detector such as 'hrb'")
+
+
 def _check_curiosity_used(kind: str, args: dict[str, Any]) -> None:
     """Refuse a curiosity argument other than its default for a kind without an ensemble (it would be ignored)."""
     if kind in CURIOSITY_BUFFERS:
@@ -220,10 +266,12 @@ class CuriosityReplayBuffer(ReplayBuffer):
         curiosity_batch_score: score the ``n_envs`` transitions of one ``add`` in one batch with the models
             of before it (default False: one by one, each after the previous one's update, as a stream).
         **buffer_params: :func:`~curiosity_replay.algos.buffers.make_buffer` parameters (:data:`BUFFER_PARAMS`),
-            e.g. ``n=600, k=8000, m=1.5``; they win over ``paper``.
+            e.g. ``n=600, k=8000, m=1.5``; they win over ``paper``. An explicit ``mtr_variant`` brings its own
+            n_sub and beta (the paper's 3 and 0.5 give way), and an explicit n_sub or beta wins over both.
 
     Attributes:
-        full: True once the buffer holds ``buffer_size`` rows (``size() >= buffer_size``; read-only).
+        full: True once as many transitions were added as the buffer holds at most (``buffer_size``; MTR: its
+            ``max_size``), then until ``reset()``, as SB3's flag (read-only).
         pos: not kept: reading it raises ``AttributeError`` (the buffers have no ring index; use ``size()``).
         unknown_task_ids: ``{task_value: id}`` of the tasks the env reported as unknown (module docstring).
 
@@ -276,7 +324,8 @@ class CuriosityReplayBuffer(ReplayBuffer):
         self.act_dim = _box_dim(action_space, "action")
         buf_defaults, ens_defaults, feed, fifo_frac = ({}, {}, "evicted", CURIOSITY_FIFO_FRAC) if paper is None \
             else _paper_defaults(paper)
-        self._buffer_params = {**buf_defaults, **buffer_params}
+        self._buffer_params = _with_paper(buf_defaults, buffer_params)
+        _check_detector_params(kind, self._buffer_params)
         self._ensemble_params = {**ens_defaults, **(curiosity or {})}
         self.curiosity_feed = check_choice("curiosity_feed", feed if curiosity_feed is None else curiosity_feed,
                                            CURIOSITY_FEEDS)
@@ -295,6 +344,8 @@ class CuriosityReplayBuffer(ReplayBuffer):
         self.buffer = make_buffer(self.kind, capacity=self.buffer_size, obs_dim=self.obs_dim, act_dim=self.act_dim,
                                   seed=self.seed, **self._buffer_params)
         self.front_capacity = int(getattr(self.buffer, "front_capacity", 0))
+        #: Transitions added at which :attr:`full` turns True: MTR holds at most n_sub·(N // n_sub) rows.
+        self._full_at = self.buffer.max_size if isinstance(self.buffer, MultiTimescaleBuffer) else self.buffer_size
         self.ensemble: CuriosityEnsemble | None = None
         if self.buffer.needs_curiosity:
             fifo = max(1, math.floor(self.buffer_size * self.curiosity_fifo_frac))
@@ -335,15 +386,17 @@ class CuriosityReplayBuffer(ReplayBuffer):
 
     @property
     def full(self) -> bool:
-        """True once the buffer holds ``buffer_size`` rows (all envs together), as SB3's ring is full."""
-        return len(self.buffer) >= self.buffer_size
+        """True once as many transitions were added (all envs together) as the buffer holds at most
+        (``buffer_size``; MTR: its ``max_size``), and from then on until :meth:`reset`, as SB3's flag is set once
+        its ring has wrapped. ``size()`` may still fall below that later (a task boundary's cap C_r // T)."""
+        return self.n_seen >= self._full_at
 
     @full.setter
     def full(self, value: bool) -> None:
-        # BaseBuffer.__init__ and reset() assign False; the stored rows decide, so that write is moot.
+        # BaseBuffer.__init__ and reset() assign False; the transitions added decide, so that write is moot.
         if value is not False:
-            raise AttributeError("CuriosityReplayBuffer.full is read-only: it is size() >= buffer_size, the rows "
-                                 f"stored; got full = {value!r}")
+            raise AttributeError("CuriosityReplayBuffer.full is read-only: it is True once the transitions added "
+                                 f"reach the buffer's capacity; got full = {value!r}")
 
     @property
     def pos(self) -> int:
@@ -367,7 +420,8 @@ class CuriosityReplayBuffer(ReplayBuffer):
                                  f"got info keys {sorted(info)} from env {env}")
             return 0
         # An int only: int() would merge 1.7 or True into task 1, and a wrong id misplaces the oracle's boundaries.
-        tid = check_int(f"info['task_id'] of env {env}", task, -1,
+        # Bounded by the int16 storage, here, before any row of the step is stored.
+        tid = check_int(f"info['task_id'] of env {env}", task, -1, TASK_ID_MAX,
                         hint="ids 0, 1, ... name the tasks, -1 an unknown one (set_task's task_id)")
         if tid < 0:
             return self._unknown_task(info, value)
@@ -404,7 +458,7 @@ class CuriosityReplayBuffer(ReplayBuffer):
         try:
             tasks = [self._task(info, i, value) for i, (info, value) in enumerate(zip(infos, values))]
             if self.kind == "oracle":
-                _check_one_task(tasks)
+                check_one_task(tasks)
             return tasks
         except ValueError:
             self.unknown_task_ids, self._reported_task_ids = unknown, reported
@@ -415,33 +469,43 @@ class CuriosityReplayBuffer(ReplayBuffer):
         """Store one vectorised env step: ``n_envs`` transitions, in env order (SB3's argument order).
 
         Shape:
-            obs, next_obs: (n_envs, *obs_shape); action: (n_envs, *act_shape); reward, done: (n_envs,)
+            obs, next_obs: (n_envs, *obs_shape) or (n_envs, obs_dim); action: (n_envs, *act_shape) or
+            (n_envs, action_dim); reward, done: n_envs values, e.g. (n_envs,) (n_envs = 1 also takes a single
+            env's unbatched row)
 
         Raises:
-            ValueError: not one info per env, a ``done`` that is not a boolean or 0 / 1, an
-                ``info["task_id"]`` that is not an integer >= -1, an ``info["schedule_step"]`` that is not an
-                integer >= 0, an ``info["TimeLimit.truncated"]`` that is not a boolean or 0 / 1 (read only with
-                ``handle_timeout_termination``), an ``info["task_value"]`` that is not a finite real number
-                (None: no value), an unknown task (``task_id`` -1) without a ``task_value``, a reported ``task_id``
-                that an unknown task already holds, or (``oracle``) envs on different tasks; no row of the step
-                is stored then, and no task id or schedule step of it is kept.
+            ValueError: an array of another shape (the message gives the expected one), a NaN or inf (or a value
+                beyond float32) in any env's obs, next_obs, action or reward, not one info per env, a ``done``
+                that is not a boolean or 0 / 1, an ``info["task_id"]`` that is not an integer in [-1, 32767], an
+                ``info["schedule_step"]`` that is not an integer >= 0, an ``info["TimeLimit.truncated"]`` that is
+                not a boolean or 0 / 1 (read only with ``handle_timeout_termination``), an ``info["task_value"]``
+                that is not a finite real number (None: no value), an unknown task (``task_id`` -1) without a
+                ``task_value``, a reported ``task_id`` that an unknown task already holds, or (``oracle``) envs
+                on different tasks; no row of the step is stored then, and no task id or schedule step of it is
+                kept.
         """
         n = self.n_envs
         if len(infos) != n:
             raise ValueError(f"add() got {len(infos)} infos for n_envs={n}; pass one info dict per env")
-        o = np.asarray(obs, np.float32).reshape(n, self.obs_dim)
-        o2 = np.asarray(next_obs, np.float32).reshape(n, self.obs_dim)
-        act = np.asarray(action, np.float32).reshape(n, self.act_dim)
-        rew = np.asarray(reward, np.float32).reshape(n)
-        terminated = _flags(done, n)
+        o = env_rows("obs", obs, n, self.obs_shape, self.obs_dim)
+        o2 = env_rows("next_obs", next_obs, n, self.obs_shape, self.obs_dim)
+        act = env_rows("action", action, n, tuple(self.action_space.shape or ()), self.act_dim)
+        rew = per_env("reward", np.asarray(reward, np.float32), n)
+        if n > 1:  # one row is checked whole by the buffer before it stores it; n rows are stored one by one
+            check_finite({"obs": o, "next_obs": o2, "action": act, "reward": rew})
+        terminated = done_flags(done, n)
         if self.handle_timeout_termination:
-            terminated = terminated & ~np.array([_truncated(info, i) for i, info in enumerate(infos)])
-        schedule = [_schedule_step(info, i) for i, info in enumerate(infos)]
-        params = [_task_value(info, i) for i, info in enumerate(infos)]
+            terminated = terminated & ~np.array([read_truncated(info, i) for i, info in enumerate(infos)])
+        schedule = [read_schedule_step(info, i) for i, info in enumerate(infos)]
+        params = [read_task_value(info, i) for i, info in enumerate(infos)]
         tasks = self._step_tasks(infos, params)
         # One batch of n rows through the nets instead of n single rows (curiosity_batch_score).
         scores = self.ensemble.score(o, act, rew, o2) if self.ensemble is not None and self.curiosity_batch_score \
             and n > 1 else None
+        if scores is not None and not np.isfinite(scores).all():
+            raise ValueError(f"the curiosity ensemble scored env {int(np.flatnonzero(~np.isfinite(scores))[0])}'s "
+                             "transition as NaN or inf; no row of the step is stored (the nets have diverged: "
+                             "lower curiosity=dict(lr=...) or rescale the observations)")
         for i in range(n):
             self._add_one((o[i], act[i], float(rew[i]), o2[i]), bool(terminated[i]), params[i], tasks[i],
                           None if scores is None else float(scores[i]))
@@ -516,10 +580,13 @@ class CuriosityReplayBuffer(ReplayBuffer):
         return self.buffer.boundaries
 
     def _to_samples(self, batch: Batch, env: Any) -> ReplayBufferSamples:
-        shape, act_shape = self.obs_shape, tuple(self.action_space.shape or (self.act_dim,))
+        """``batch`` as SB3's samples: observations (B, *obs_shape), actions (B, action_dim) flat as SB3's
+        ``ReplayBuffer._get_samples`` gives them (its policies concatenate them with the observations),
+        rewards and dones (B, 1)."""
+        shape = self.obs_shape
         data: list[np.ndarray] = [
             np.asarray(self._normalize_obs(batch.obs.reshape(-1, *shape), env)),
-            batch.action.reshape(-1, *act_shape),
+            batch.action.reshape(-1, self.act_dim),
             np.asarray(self._normalize_obs(batch.next_obs.reshape(-1, *shape), env)),
             batch.terminated.astype(np.float32).reshape(-1, 1),
             self._normalize_reward(batch.reward.reshape(-1, 1), env),
@@ -607,61 +674,6 @@ class CuriosityReplayBuffer(ReplayBuffer):
         return f"CuriosityReplayBuffer(kind={self.kind!r}, {self.buffer!r}, n_envs={self.n_envs})"
 
 
-def _zero_one(name: str, value: Any, shape: tuple[int, ...], what: str, hint: str) -> np.ndarray:
-    """``value`` as bools of ``shape``: booleans or 0 / 1 only, as SB3's ``dones * (1 - timeouts)`` reads them
-    (``bool()`` would take 0.3, NaN or "no" for True)."""
-    flags = np.asarray(value)
-    if flags.shape != shape or flags.dtype.kind not in "biuf" or not ((flags == 0) | (flags == 1)).all():
-        fail(name, what, value, hint=hint)
-    return flags.astype(bool)
-
-
-def _flags(done: Any, n: int) -> np.ndarray:
-    """``done`` as n termination flags."""
-    return _zero_one("done", np.asarray(done).reshape(n), (n,), "one boolean (or 0 / 1) per env",
-                     "pass the VecEnv's dones as SB3 does")
-
-
-def _truncated(info: dict[str, Any], env: int) -> bool:
-    """Env ``env``'s ``info["TimeLimit.truncated"]`` (False where it reports none), checked before storing."""
-    return bool(_zero_one(f"info['TimeLimit.truncated'] of env {env}", info.get("TimeLimit.truncated", False), (),
-                          "a boolean (or 0 / 1)", "True where the time limit cut the episode, as Gymnasium's "
-                          "TimeLimit and SB3's VecEnvs report it"))
-
-
-def _task_value(info: dict[str, Any], env: int) -> float | None:
-    """Env ``env``'s ``info["task_value"]`` (None where it reports none), checked before the step is stored."""
-    value = info.get("task_value")
-    if value is None:
-        return None
-    # A real number only: float() would take "1.2" or True, and a NaN or inf would fail mid-step in the storage.
-    out = check_real(f"info['task_value'] of env {env}", value,
-                     hint="the task's parameter, as the curiosity_replay envs report it")
-    if abs(out) >= FLOAT32_OVERFLOW:
-        fail(f"info['task_value'] of env {env}", "a finite number in float32 (the buffers store it so)", value)
-    return out
-
-
-def _schedule_step(info: dict[str, Any], env: int) -> int | None:
-    """Env ``env``'s ``info["schedule_step"]`` (None where it reports none), checked before the step is stored."""
-    if "schedule_step" not in info:
-        return None
-    # An int only: resume_schedule hands it back to the env as the step to continue from.
-    return check_int(f"info['schedule_step'] of env {env}", info["schedule_step"], 0,
-                     hint="the drifting env's step count, as ScheduledEnv reports it")
-
-
-def _check_one_task(tasks: list[int]) -> None:
-    """Refuse an oracle step whose envs are on different tasks."""
-    if len(set(tasks)) > 1:
-        # The rows of one add are consecutive in the stream, so every row would be a task change: a
-        # sub-reservoir each, until the per-sub-reservoir cap is 0 and the oracle stores nothing new.
-        raise ValueError(f"kind='oracle' got task ids {tasks} from the {len(tasks)} envs of one step; the oracle "
-                         "splits its one stream at each task change, so envs on different tasks make every row a "
-                         "change and it soon stores no new row; run one task across the envs at a time, or use a "
-                         "detector-based kind such as 'hrbts'")
-
-
 class CuriosityLogCallback(BaseCallback):
     """Records the buffer's state to SB3's logger (so to TensorBoard, CSV or stdout) every ``every`` steps.
 
@@ -672,7 +684,8 @@ class CuriosityLogCallback(BaseCallback):
     * ``composition/task<i>``: share of task i (the long-term part only with ``exclude_fifo``);
       ``part/<part>/task<i>``: count of task i in each part (``composition_by_part``);
     * ``boundaries``, ``last_boundary_step``: placed task boundaries, and the step of the newest;
-    * ``detector/{mean,std,snr,candidate,quiet_count,n_seen}``: the SNR detector's state (hrbts, hcb_ts);
+    * ``detector/{mean,std,snr,candidate,quiet_count,n_seen}``: the SNR detector's state (hrbts, hcb_ts), or
+      ``detector/{baseline,scale,z,n_seen}`` with ``detector_kind="logshift"`` (NaN until its first block);
     * ``curiosity/{last,mean,std,max}``: the newest curiosity and the stored rows' curiosity, and
       ``curiosity/<head>_loss``: the ensemble's last training loss, mean over members (curiosity buffers).
 
@@ -732,6 +745,16 @@ class CuriosityLogCallback(BaseCallback):
         self.records += 1
 
 
+def _detector_log_values(detector: SNRDetector | LogShiftDetector | None) -> dict[str, float]:
+    """The state of the buffer's detector under ``detector/`` (none without one: fifo, hrb, mtr, hcb, oracle)."""
+    if detector is None:
+        return {}
+    # The two rules keep different statistics (SPEC §3.7; the log-shift module's baseline, scale, z).
+    names = ("mean", "std", "snr", "quiet_count", "candidate") if isinstance(detector, SNRDetector) \
+        else ("baseline", "scale", "z")
+    return {f"detector/{name}": float(getattr(detector, name)) for name in (*names, "n_seen")}
+
+
 def buffer_log_values(buf: CuriosityReplayBuffer, exclude_fifo: bool = True) -> dict[str, float]:
     """What :class:`CuriosityLogCallback` records, as ``{key: value}`` (keys without the prefix)."""
     inner = buf.buffer
@@ -745,11 +768,7 @@ def buffer_log_values(buf: CuriosityReplayBuffer, exclude_fifo: bool = True) -> 
     out["boundaries"] = float(len(bounds))
     if bounds:
         out["last_boundary_step"] = float(bounds[-1][1])
-    detector = getattr(inner, "detector", None)
-    if detector is not None:
-        for name in ("mean", "std", "snr", "quiet_count", "n_seen"):
-            out[f"detector/{name}"] = float(getattr(detector, name))
-        out["detector/candidate"] = float(detector.candidate)
+    out.update(_detector_log_values(getattr(inner, "detector", None)))
     if buf.ensemble is not None:
         slots = np.concatenate(list(inner.part_slots().values()))
         stored = inner.storage.curiosity[slots]

@@ -72,8 +72,11 @@ def make_buffer(
         n, k, m: SNR detector window, quiet-count threshold and factor (hrbts, hcb_ts; paper Table 2).
         no_waste: MTR overflow store on (the authors' default).
         mtr_variant: ``default`` (3, 0.5) or ``kaplanis`` (20, 0.85); explicit n_sub / beta win.
-        oracle_boundaries: ``oracle`` only: force boundaries at these step indices instead of the
-            true task changes, one per listed step, at the first offered row whose ``step`` reaches it.
+        oracle_boundaries: ``oracle`` only: force boundaries at these step indices (strictly increasing)
+            instead of the true task changes, one per listed step, at the first offered row whose ``step``
+            reaches it. Steps that one offered row reaches together open one boundary, and steps that the
+            first offered row reaches open none (no row before them to separate), so
+            ``schedule.change_points``, which start at 0, may be passed whole.
         record_trace: hrbts / hcb_ts: keep the detector's per-offer trace (Fig. 2).
         max_subreservoirs: hrbts / hcb_ts / oracle: cap on the number of sub-reservoirs (SPEC §2 y).
         detector_kind: hrbts / hcb_ts: ``snr`` (the paper's rule, n, k, m) or ``logshift`` (the scale-free

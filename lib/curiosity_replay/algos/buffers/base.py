@@ -16,7 +16,7 @@ import numpy as np
 
 from curiosity_replay import statecheck as sc
 from curiosity_replay.algos.buffers.storage import Batch, Row, Storage, Transitions, make_row, make_transitions
-from curiosity_replay.validation import check_flag, check_int
+from curiosity_replay.validation import check_flag, check_int, fail, is_int
 
 _INT64_MAX = int(np.iinfo(np.int64).max)
 
@@ -29,9 +29,23 @@ def largest_remainder_split(total: int, sizes: np.ndarray) -> np.ndarray:
 
     Shape:
         sizes: (P,) non-negative ints with a positive sum -> (P,) ints summing to ``total``
+
+    Raises:
+        ValueError: ``total`` not an integer >= 0, or ``sizes`` not a 1-d integer array of non-negative sizes
+            with a positive sum (SPEC §3.3: parts of total n > 0); the split would not add up to ``total``.
     """
-    sizes = np.asarray(sizes, np.int64)
+    if not is_int(total) or total < 0:
+        fail("total", "an integer >= 0", total, hint="the number of draws to split")
+    raw = np.asarray(sizes)
+    if raw.ndim != 1 or raw.dtype.kind not in "iu":
+        fail("sizes", f"a 1-d array of integers, one part size each (this one has dtype {raw.dtype}, shape "
+             f"{raw.shape})", raw.tolist())
+    sizes = raw.astype(np.int64, copy=False)
     n = int(sizes.sum())
+    # Two reductions only: this runs at every sample, and the split below adds up to total only on this contract.
+    if n <= 0 or int(sizes.min()) < 0:
+        fail("sizes", "non-negative integers with a positive sum (SPEC §3.3)", raw.tolist(),
+             hint="split over parts of which at least one holds rows")
     scaled = total * sizes
     draws = scaled // n
     remainder = scaled % n

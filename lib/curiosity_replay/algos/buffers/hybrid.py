@@ -282,6 +282,21 @@ class CuriousTaskSeparatedBuffer(TaskSeparatedBuffer):
     key_kind = "curiosity"
 
 
+def _forced_steps(oracle_boundaries: Any) -> list[int]:
+    """``oracle_boundaries`` as a list of ints: step indices >= 0, strictly increasing (one boundary each)."""
+    what = "a list of step indices >= 0"
+    steps = check_sequence("oracle_boundaries", oracle_boundaries, hint=what)
+    if not all(is_int(s) and s >= 0 for s in steps):
+        fail("oracle_boundaries", what, oracle_boundaries)
+    out = [int(s) for s in steps]
+    if any(b <= a for a, b in zip(out, out[1:])):
+        # Refused, not sorted: a repeated step cannot open the one boundary per listed step that it reads as.
+        fix = "drop the repeated steps" if len(set(out)) < len(out) else "sort them"
+        fail("oracle_boundaries", "strictly increasing step indices, one boundary each", oracle_boundaries,
+             hint=f"{fix}, e.g. sorted(set(steps))")
+    return out
+
+
 class OracleTaskSeparatedBuffer(TaskSeparatedBuffer):
     """oracle: HRBTS told the true task changes (or forced ``oracle_boundaries`` step indices).
 
@@ -294,12 +309,7 @@ class OracleTaskSeparatedBuffer(TaskSeparatedBuffer):
 
     def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int, fifo_frac: float = 0.05, *,
                  oracle_boundaries: list[int] | None = None, max_subreservoirs: int | None = None) -> None:
-        if oracle_boundaries is not None:
-            what = "a list of step indices >= 0"
-            steps = check_sequence("oracle_boundaries", oracle_boundaries, hint=what)
-            if not all(is_int(s) and s >= 0 for s in steps):
-                fail("oracle_boundaries", what, oracle_boundaries)
-        self.oracle_boundaries = None if oracle_boundaries is None else sorted(int(s) for s in oracle_boundaries)
+        self.oracle_boundaries = None if oracle_boundaries is None else _forced_steps(oracle_boundaries)
         self.detector = None  # type: ignore[assignment]
         self.max_subreservoirs = max_subreservoirs
         HybridBuffer.__init__(self, capacity, obs_dim, act_dim, seed, fifo_frac)

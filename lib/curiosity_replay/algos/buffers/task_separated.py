@@ -117,12 +117,16 @@ class StepBoundaries(BoundarySource):
 
     Once per listed step, not once per row: a batched ``add`` of k envs offers k rows of one step, and a
     boundary per row would open k - 1 sub-reservoirs of one row each. Listed steps that one offered row
-    passes together open one boundary.
+    passes together open one boundary, and those the first offered row reaches open none
+    (:meth:`TaskSeparatedReservoir._is_boundary`).
+
+    Args:
+        steps: strictly increasing step indices (the oracle buffer checks them).
     """
 
     def __init__(self, storage: Storage, steps: list[int]) -> None:
         self.storage = storage
-        self.steps = sorted({int(s) for s in steps})
+        self.steps = [int(s) for s in steps]
         #: listed steps consumed so far (a prefix of ``steps``)
         self.n_fired = 0
 
@@ -235,16 +239,21 @@ class TaskSeparatedReservoir:
     def _is_boundary(self, slot: int) -> bool:
         """Whether a new task starts with ``slot`` (the boundary source's verdict).
 
+        A boundary at the first offer is none: no row precedes it to separate, and it would leave R_1 empty
+        for good, holding C_r // T of the budget (``oracle_boundaries`` from ``schedule.change_points``, which
+        start at 0). The detectors cannot fire there (the SNR rule tests from its n-th value on, the log-shift
+        rule after its warm-up), nor the task changes (the first task is no change).
+
         Raises:
             ValueError: the boundary could open more sub-reservoirs than C_r rows can hold; the source is
                 restored first, so the offer changed nothing.
         """
         if not self.may_overflow(1):
-            return self.boundaries.is_boundary(slot)
+            return self.boundaries.is_boundary(slot) and self.n_offered > 0
         # The source changes as it decides, and a refused offer must leave it as it was: its state (with a
         # recorded trace, the trace too) is copied, only near the edge, where the next boundary could leave cap 0.
         saved = self.boundaries.state_dict()
-        if not self.boundaries.is_boundary(slot):
+        if not self.boundaries.is_boundary(slot) or self.n_offered == 0:
             return False
         self.boundaries.load_state_dict(saved)
         n = self._most_subs(1)
