@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from curiosity_paper import campaign, shipping
+from curiosity_paper import campaign, planning, shipping
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore
 
@@ -161,17 +161,6 @@ def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
     assert run.wall_s == summary["run_wall_s"] and f"{run.wall_s:,.0f} s wall" in text  # its run.json's wall time
     assert campaign.train(entries, results, workers=1, shipped=shipped) == []  # nothing left to train
 
-    # A table that does not match its recorded hash is refused, and nothing is shipped.
-    backup = tmp_path / "backup"
-    shutil.copytree(results / rid, backup)
-    eval_table = results / rid / "eval.parquet"
-    eval_table.write_bytes(eval_table.read_bytes()[:-8] + b"\0" * 8)
-    with pytest.raises(CorruptResultsError):
-        shipping.ship([rid], results, shipped)
-    assert not (shipped / rid).exists()
-    shutil.rmtree(results / rid)
-    shutil.copytree(backup, results / rid)
-
     # A run trained from uncommitted code is refused; one trained from a commit ships (this test's tree may
     # be either, so the sidecar names each in turn).
     sidecar = results / rid / "run.json"
@@ -184,6 +173,18 @@ def test_train_dry_run_and_ship_a_real_run(tmp_path, capsys):
     for segment in meta["provenance"].get("segments") or []:
         segment["git_commit"] = "0" * 40
     sidecar.write_text(json.dumps(meta))
+
+    # A table that does not match its recorded hash is refused, and nothing is shipped.
+    backup = tmp_path / "backup"
+    shutil.copytree(results / rid, backup)
+    eval_table = results / rid / "eval.parquet"
+    eval_table.write_bytes(eval_table.read_bytes()[:-8] + b"\0" * 8)
+    with pytest.raises(CorruptResultsError):
+        shipping.ship([rid], results, shipped)
+    assert not (shipped / rid).exists()
+    shutil.rmtree(results / rid)
+    shutil.copytree(backup, results / rid)
+
     said: list[str] = []
     [line] = shipping.ship([rid, rid], results, shipped, say=said.append)  # listed twice, shipped once
     assert said == [line] and "shipped to" in line and not (results / rid).exists()
@@ -232,10 +233,30 @@ def test_the_cli_refuses_a_parked_file_and_ship_ids_of_no_entry(tmp_path, capsys
     with pytest.raises(SystemExit):
         campaign.main(["--file", str(path), "--results", results, "--parked", str(afile), "--dry-run"])
     assert f"--parked {afile} is a file; pass a folder" in capsys.readouterr().err
+    (tmp_path / "existing").mkdir()
     with pytest.raises(SystemExit):
-        campaign.main(["--file", str(path), "--results", results, "--ship", "0123456789abcdef"])
+        campaign.main(["--file", str(path), "--results", str(tmp_path / "existing"), "--ship", "0123456789abcdef"])
     assert "--ship: 0123456789abcdef is no run of the campaign" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("mode", [["--dry-run", "--no-probe"], ["--ship"], ["--park"]])
+def test_the_cli_refuses_a_results_file_and_ship_or_park_a_missing_folder(tmp_path, capsys, mode):
+    """A file given for --results is refused by every mode, as by training; --ship and --park read the folder,
+    so a missing one is refused too (a dry run lists every run of a missing folder as missing)."""
+    path, afile, missing = write(tmp_path, SMOKE_ENTRY), tmp_path / "afile", tmp_path / "none"
+    afile.write_text("x")
+    with pytest.raises(SystemExit) as err:
+        campaign.main(["--file", str(path), "--results", str(afile), *mode])
+    assert err.value.code == 2 and f"results folder {afile} exists but is not a directory" in capsys.readouterr().err
+    argv = ["--file", str(path), "--results", str(missing), *mode]
+    if mode[0] == "--dry-run":
+        assert campaign.main(argv) == 0 and "1 missing" in capsys.readouterr().out
+    else:
+        with pytest.raises(SystemExit) as err:
+            campaign.main(argv)
+        assert err.value.code == 2 and f"results folder {missing} does not exist" in capsys.readouterr().err
+    assert not missing.exists()
 
 
 def test_the_cli_refuses_an_address_without_the_ray_executor(tmp_path, capsys):
@@ -287,6 +308,34 @@ def test_an_interrupted_run_is_estimated_by_its_own_last_speed(tmp_path):
     halfway = campaign.PlannedRun(run.entry, run.job, run.run_id, "interrupted", total // 2, total, 5.0)
     left = campaign.seconds_left([halfway], {("pendulum", "smoke", False): 1000.0}, probe=False)
     assert left == {run.run_id: ((total - total // 2) / 5.0, "its heartbeat")}
+
+
+def test_a_run_without_a_checkpoint_is_costed_from_step_0(tmp_path):
+    """A heartbeat at step 1 100 with no checkpoint (a sweep without --checkpoint-every) means a restart."""
+    entries = campaign.load_campaign(write(tmp_path, SMOKE_ENTRY))
+    results = tmp_path / "results"
+    rid = campaign.plan(entries, results, tmp_path / "shipped")[0].run_id
+    (results / rid).mkdir(parents=True)
+    (results / rid / "progress.json").write_text(json.dumps({"step": 1100, "total_steps": 1200, "steps_per_s": 5.0}))
+    [run] = campaign.plan(entries, results, tmp_path / "shipped")
+    assert (run.state, run.step) == ("missing", None)
+    left = campaign.seconds_left([run], {("pendulum", "smoke", False): 10.0}, probe=False)
+    assert left == {rid: (1200 / 10.0, "recorded runs")}
+    assert campaign.budget_starts([run], left, 1, 100 / 3600) == []  # the whole run does not fit 100 s
+
+
+def test_the_dry_runs_hours_on_workers_are_never_below_the_longest_run_and_unknown_without_estimates(tmp_path):
+    entries = campaign.load_campaign(write(tmp_path, SMOKE_ENTRY.replace('["fifo"]', '"fifo,hrb,mtr"')))
+    results = tmp_path / "results"
+    a, b, c = campaign.plan(entries, results, tmp_path / "shipped")
+    hour = {r.run_id: (3600.0, "a test") for r in (a, b, c)}
+    assert "about 1.0 CPU hours left, 1.0 h on 2 workers" in campaign.format_plan(entries, [a], hour, results, 2)
+    assert "about 3.0 CPU hours left, 2.0 h on 2 workers" in campaign.format_plan(entries, [a, b, c], hour, results, 2)
+    text = campaign.format_plan(entries, [a, b], {a.run_id: hour[a.run_id]}, results, 2)
+    assert "about 1.0 CPU hours left, 1.0 h on 2 workers (1 runs without an estimate)" in text
+    text = campaign.format_plan(entries, [a], {}, results, 2)
+    assert "CPU hours left unknown (1 runs without an estimate)" in text and "0.0" not in text.splitlines()[-1]
+    assert planning.wall_seconds([3.0, 1.0, 1.0, 1.0], 2) == 3.0 and planning.wall_seconds([], 2) == 0.0
 
 
 @pytest.mark.parametrize("value", [True, 0, -1.0, float("nan"), float("inf"), "2"])

@@ -3,15 +3,18 @@ resumes in a results folder that never saw it, and ends equal to an uninterrupte
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import shutil
+import types
+from concurrent.futures import Future
 
 import pandas as pd
 import pytest
 import torch
 
-from curiosity_paper import campaign, parking, shipping
+from curiosity_paper import campaign, campaign_pool, parking, shipping
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import ResultsStore
 from curiosity_replay.experiments.runner import Experiment
@@ -134,6 +137,71 @@ def test_the_results_folders_own_checkpoint_wins_over_a_parked_one(tmp_path, kil
     assert planned.state == "interrupted"
 
 
+def _checkpoint_at(store: ResultsStore, rid: str, step: int) -> None:
+    """A checkpoint of run ``rid`` at env step ``step`` in ``store``, holding what parking reads (run id, step)."""
+    path = store.checkpoint_file(rid)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(parking.ckpt.dumps({"run_id": rid, "t": step}))
+
+
+def test_the_further_checkpoint_wins_and_parking_never_goes_back(tmp_path, capsys):
+    """Machine B parked the run at step 1 000; machine A's results folder still holds its own at step 200."""
+    path = tmp_path / "campaign.toml"
+    path.write_text(SMOKE_ENTRY)
+    entries = campaign.load_campaign(path)
+    results, parked, shipped = (tmp_path / "a").resolve(), tmp_path / "parked", tmp_path / "shipped"
+    rid = campaign.plan(entries, results, shipped, parked)[0].run_id
+    _checkpoint_at(ResultsStore(tmp_path / "b"), rid, 1000)
+    parking.park(rid, ResultsStore(tmp_path / "b"), parked)
+    store = ResultsStore(results)
+    _checkpoint_at(store, rid, 200)
+    files = {p.name: p.read_bytes() for p in parked.iterdir()}
+
+    [run] = campaign.plan(entries, results, shipped, parked)
+    assert (run.state, run.step) == ("parked", 1000)
+    assert ("parked at step 1,000 (this folder's checkpoint is at step 200; it resumes from the parked one)"
+            in campaign.format_plan(entries, [run], {}, results, 1))
+    # --park, the parking after --stop-after, and a plan made before machine B parked all keep the parked one.
+    [line] = campaign.park([run], results, parked)
+    assert "not parked again: kept the parked checkpoint at step 1,000" in line
+    [line] = campaign.park([dataclasses.replace(run, state="interrupted", step=200)], results, parked)
+    assert f"not parked: run {rid} is parked at step 1,000 in {parked}, further than the checkpoint at step 200" in line
+    campaign._park_stopped(argparse.Namespace(file=str(path)), [{"run_id": rid, "stopped": True}], results, parked)
+    assert "not parked again" in capsys.readouterr().out
+    with pytest.raises(parking.BehindParkedError, match=f"delete {rid}.pt and {rid}.json there first"):
+        parking.park(rid, store, parked)
+    assert {p.name: p.read_bytes() for p in parked.iterdir()} == files  # nothing replaced, nothing left over
+
+    # Training copies the further one over this folder's, saying so; then both are at step 1 000, and this
+    # folder's is used.
+    pool = types.SimpleNamespace(submit=lambda *args: Future())
+    campaign_pool.LocalRuns(1, None, None).start(pool, run, results, parked, False)
+    assert (f"({rid}, parked; this folder's checkpoint is at step 200; it resumes from the parked one)"
+            in capsys.readouterr().out)
+    assert parking.checkpoint_step(store.checkpoint_file(rid)) == 1000
+    [run] = campaign.plan(entries, results, shipped, parked)
+    assert (run.state, run.step, run.note) == ("interrupted", 1000, "the parked checkpoint is at step 1,000; it "
+                                                                     "resumes from this folder's")
+
+
+def test_a_parked_checkpoint_wins_over_a_run_folder_without_one(tmp_path):
+    """A run folder with a heartbeat but no checkpoint would start over: the parked checkpoint resumes it."""
+    path = tmp_path / "campaign.toml"
+    path.write_text(SMOKE_ENTRY)
+    entries = campaign.load_campaign(path)
+    results, parked = (tmp_path / "a").resolve(), tmp_path / "parked"
+    rid = campaign.plan(entries, results, tmp_path / "shipped", parked)[0].run_id
+    _checkpoint_at(ResultsStore(tmp_path / "b"), rid, 400)
+    parking.park(rid, ResultsStore(tmp_path / "b"), parked)
+    (results / rid).mkdir(parents=True)
+    (results / rid / "progress.json").write_text(json.dumps({"step": 1100, "total_steps": 1200}))
+    [run] = campaign.plan(entries, results, tmp_path / "shipped", parked)
+    assert (run.state, run.step, run.note) == ("parked", 400, "this folder has no checkpoint; it resumes from the "
+                                                             "parked one")
+    assert parking.unpark(rid, ResultsStore(results), parked) is not None
+    assert parking.checkpoint_step(ResultsStore(results).checkpoint_file(rid)) == 400
+
+
 def test_parking_needs_a_checkpoint_of_that_run(tmp_path, killed):
     entries, run, results = interrupted_run(tmp_path, killed)
     store, parked = ResultsStore(results), tmp_path / "parked"
@@ -162,6 +230,7 @@ def test_a_bad_sidecar_says_which_file_and_what_to_do(tmp_path):
 def test_park_cli_with_nothing_unfinished(tmp_path, capsys):
     path = tmp_path / "campaign.toml"
     path.write_text(SMOKE_ENTRY)
+    (tmp_path / "results").mkdir()
     assert campaign.main(["--file", str(path), "--results", str(tmp_path / "results"), "--park"]) == 0
     assert "no unfinished run with a checkpoint to park" in capsys.readouterr().out
     with pytest.raises(SystemExit):

@@ -7,21 +7,23 @@ in which the runs are trained. Four operations read it:
 * :func:`plan` looks every run up by its id (no training, no table loading) and gives its state:
   ``shipped`` (in ``paper/results/``), ``finished`` (in the campaign's results folder, waiting to be
   shipped), ``training`` (a live process holds its lock), ``interrupted`` (a checkpoint resumes it),
-  ``parked`` (its checkpoint is in ``paper/parked/``, :mod:`curiosity_paper.parking`) or ``missing``;
+  ``parked`` (its checkpoint is in ``paper/parked/``, :mod:`curiosity_paper.parking`; where both folders
+  hold one, the state names the one further along) or ``missing`` (a run without a checkpoint too);
   :func:`format_plan` adds the CPU hours left, from the speeds that finished runs of the same env, profile
   and curiosity class recorded, else those of the other class scaled by the curiosity ensemble's recorded
   cost, or a timed probe on this machine where none did.
 * :func:`train` trains the first runs of the plan that are neither shipped, finished nor trained by another
   process, ``workers`` at a time in plan order, each with its progress bar (steps, steps/s, time left,
   latest evaluation returns), checkpointing every tenth of its length or every 5 000 steps if sooner
-  (:func:`~curiosity_paper.training.checkpoint_interval`), so a killed campaign resumes; a parked run's
+  (:func:`~curiosity_paper.context.checkpoint_interval`), so a killed campaign resumes; a parked run's
   checkpoint is copied into the results folder first, so a run outlives the machine that started it. With
   a time budget (:class:`Budget`, ``--hours``) it starts only the runs whose estimated time left fits in
   what remains, so a machine or job with a time limit finishes what it starts; with a time limit
   (``--stop-after``) every run stops at it with a checkpoint, which the command line then parks, so a run
-  longer than a session trains over several.
+  longer than a session trains over several. A failed run is reported at once, no run starts after it,
+  and the campaign ends with an error once the runs in flight have ended (:mod:`curiosity_paper.campaign_pool`).
 * :func:`park` copies the checkpoints of the unfinished runs into the parked folder (``--parked DIR``,
-  outside the clone).
+  outside the clone), never over a parked checkpoint further along.
 * :func:`ship` moves finished runs into ``paper/results/``: compacted, the run id recomputed from the stored
   configuration, every table checked against its recorded sha256, copied under a temporary name and renamed,
   so a shipped run is never half-written; the source folder goes only after the copy checks out, and its
@@ -34,18 +36,20 @@ import argparse
 import json
 import os
 import statistics
+import sys
 import time
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from curiosity_paper import parking
-from curiosity_paper.planning import cli_prefix, probe_speed
+from curiosity_paper.campaign_pool import CampaignError, LocalRuns
+from curiosity_paper.context import checkpoint_interval
+from curiosity_paper.planning import cli_prefix, probe_speed, wall_seconds
 from curiosity_paper.shipping import ship, shipped_elsewhere
-from curiosity_paper.training import checkpoint_interval, done_line
 from curiosity_replay import paths
 from curiosity_replay.algos.buffers import CURIOSITY_BUFFERS
 from curiosity_replay.experiments.config import load_config
@@ -54,7 +58,7 @@ from curiosity_replay.experiments.results import (
     ResultsStore,
 )
 from curiosity_replay.experiments.runner import check_stop_at
-from curiosity_replay.experiments.status import run_status
+from curiosity_replay.experiments.status import RunStatus, check_results_folder, run_status
 from curiosity_replay.experiments.sweep import (
     CURIOSITY_THREAD_HELP,
     EXECUTORS,
@@ -63,7 +67,6 @@ from curiosity_replay.experiments.sweep import (
     job_run_id,
     parse_buffers,
     parse_seeds,
-    run_job,
     run_sweep,
     worker_pool,
 )
@@ -104,7 +107,7 @@ class Entry:
 
     def jobs(self, results: Path) -> list[Job]:
         """One job per (buffer, seed), checkpointing every
-        :func:`~curiosity_paper.training.checkpoint_interval` steps."""
+        :func:`~curiosity_paper.context.checkpoint_interval` steps."""
         cfg = load_config(self.env, self.setting, self.profile, dict(self.overrides) or None)
         every = checkpoint_interval(cfg.total_steps)
         return [Job(self.env, self.setting, b, s, self.profile, str(results), every, self.overrides)
@@ -185,6 +188,7 @@ class PlannedRun:
     steps_per_s: float | None = None
     wall_s: float | None = None  # a shipped or finished run's wall time (its run.json)
     shipped_to: Path | None = None  # a run shipped into another clone's paper/results/ (its ship record)
+    note: str = ""  # which checkpoint it resumes from, where both folders hold one
 
     @property
     def name(self) -> str:
@@ -218,6 +222,8 @@ def plan(entries: Sequence[Entry], results: str | os.PathLike[str],
 
 def _planned(number: int, job: Job, rid: str, store: ResultsStore, shipped: ResultsStore,
              parked: Path) -> PlannedRun:
+    """Run ``rid``'s state: shipped, finished, training, or else resumable from the further of the results
+    folder's checkpoint and the parked one (a run with neither starts from step 0: ``missing``)."""
     for done, state in ((shipped, "shipped"), (store, "finished")):
         if done.is_complete(rid):
             return PlannedRun(number, job, rid, state, wall_s=_wall_s(done, rid))
@@ -228,9 +234,30 @@ def _planned(number: int, job: Job, rid: str, store: ResultsStore, shipped: Resu
         at = parking.find(rid, parked)
         return PlannedRun(number, job, rid, "parked", at.step) if at else PlannedRun(number, job, rid, "missing")
     status = run_status(store, rid)
-    state = {"training": "training", "interrupted": "interrupted"}.get(status.state, "missing")
-    step = status.checkpoint_step if state == "interrupted" and status.checkpoint_step is not None else status.step
-    return PlannedRun(number, job, rid, state, step, status.total_steps, status.steps_per_s)
+    if status.state == "training":
+        return PlannedRun(number, job, rid, "training", status.step, status.total_steps, status.steps_per_s)
+    at = parking.find(rid, parked)
+    if at is not None:
+        return _further_of(number, job, rid, store, status, at)
+    if status.state != "interrupted":  # no checkpoint: it starts again from step 0, whatever its heartbeat says
+        return PlannedRun(number, job, rid, "missing", None, status.total_steps)
+    step = status.checkpoint_step if status.checkpoint_step is not None else status.step
+    return PlannedRun(number, job, rid, "interrupted", step, status.total_steps, status.steps_per_s)
+
+
+def _further_of(number: int, job: Job, rid: str, store: ResultsStore, status: RunStatus,
+                at: parking.ParkedRun) -> PlannedRun:
+    """Run ``rid`` to resume from the further of its checkpoint in ``store`` (read for its step) and its parked
+    one ``at``, a tie going to ``store``'s; the note says which, and where the other stands."""
+    own = parking.checkpoint_step(store.checkpoint_file(rid)) if status.state == "interrupted" else None
+    if own is not None and own >= at.step:
+        return PlannedRun(number, job, rid, "interrupted", own, status.total_steps, status.steps_per_s,
+                          note=f"the parked checkpoint is at step {at.step:,}; it resumes from this folder's")
+    why = (f"this folder's checkpoint is at step {own:,}" if own is not None else
+           "this folder's checkpoint is unreadable" if status.state == "interrupted" else
+           "this folder has no checkpoint")
+    return PlannedRun(number, job, rid, "parked", at.step, status.total_steps,
+                      note=f"{why}; it resumes from the parked one")
 
 
 def _wall_s(store: ResultsStore, rid: str) -> float | None:
@@ -427,6 +454,7 @@ def format_plan(entries: Sequence[Entry], runs: Sequence[PlannedRun], left: Mapp
                 where += f" at step {run.step:,}" + (f"/{run.total_steps:,}" if run.total_steps else "")
                 returns = _latest_returns(store, run.run_id)
                 where += f" ({returns})" if returns else ""
+            where += f" ({run.note})" if run.note else ""
             if run.wall_s is not None:
                 where += f" ({run.wall_s:,.0f} s wall, {run.wall_s / 3600:.1f} h)"
             if run.shipped_to is not None:
@@ -435,15 +463,25 @@ def format_plan(entries: Sequence[Entry], runs: Sequence[PlannedRun], left: Mapp
             est = f", ~{cost[0] / 3600:.1f} CPU h left ({cost[1]})" if cost else ""
             lines.append(f"   {run.name:<14} {run.run_id}  {where}{est}")
     counts = {s: sum(r.state == s for r in runs) for s in STATES}
-    hours = sum(s for s, _ in left.values()) / 3600
-    unknown = sum(r.state not in ("shipped", "finished") and r.run_id not in left for r in runs)
-    lines.append(", ".join(f"{n} {s}" for s, n in counts.items()) +
-                 f"; about {hours:.1f} CPU hours left, {hours / max(workers, 1):.1f} h on {workers} workers" +
-                 (f" ({unknown} runs without an estimate)" if unknown else ""))
+    to_train = [r for r in runs if r.state not in ("shipped", "finished")]
+    lines.append(", ".join(f"{n} {s}" for s, n in counts.items()) + "; " + _hours_left(to_train, left, workers))
     if counts["finished"]:
         lines.append(f"ship the finished runs: {cli_prefix().replace('curiosity_replay', 'curiosity_paper')}"
                      f" campaign --results {results}{locations} --ship")
     return "\n".join(lines)
+
+
+def _hours_left(runs: Sequence[PlannedRun], left: Mapping[str, tuple[float, str]], workers: int) -> str:
+    """``about 2.3 CPU hours left, 1.4 h on 2 workers``: the estimates of ``runs`` summed, and the time until
+    ``workers`` workers end them (:func:`~curiosity_paper.planning.wall_seconds`: never less than the longest
+    run); ``unknown`` where no run has an estimate."""
+    known = [left[r.run_id][0] for r in runs if r.run_id in left]
+    unknown = len(runs) - len(known)
+    without = f" ({unknown} runs without an estimate)" if unknown else ""
+    if unknown and not known:
+        return f"CPU hours left unknown{without}"
+    return (f"about {sum(known) / 3600:.1f} CPU hours left, {wall_seconds(known, workers) / 3600:.1f} h on "
+            f"{workers} workers{without}")
 
 
 # ------------------------------------------------------------------------------------------ train
@@ -476,7 +514,10 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
     starts (:func:`curiosity_paper.parking.unpark`). With ``executor="ray"`` the runs to train go to the
     cluster as one sweep (:func:`curiosity_replay.experiments.sweep.run_sweep`). With ``stop_at`` (a
     ``time.time()`` deadline) every run still training then checkpoints at its next episode end and stops,
-    and no run starts after it; its summary says ``"stopped": True`` (see :func:`park`).
+    and no run starts after it; its summary says ``"stopped": True`` (see :func:`park`). A run that fails, or
+    a next run that cannot be started, is reported at once; then no run starts, the runs in flight go on to
+    their end, and :class:`~curiosity_paper.campaign_pool.CampaignError` is raised
+    (:mod:`curiosity_paper.campaign_pool`).
 
     Returns the summary of every run it trained or stopped (:func:`~curiosity_replay.experiments.sweep.run_job`).
     """
@@ -491,34 +532,26 @@ def train(entries: Sequence[Entry], results: Path, *, workers: int = 2, executor
             parking.unpark(parked_run.run_id, ResultsStore(results), parked)
         jobs = [replace(r.job, curiosity_thread=curiosity_thread) for r in runs]
         return run_sweep(jobs, workers=workers, executor="ray", address=address) if jobs else []
-    done: list[dict[str, Any]] = []
-    in_flight: dict[Future[dict[str, Any]], str] = {}
+    local = LocalRuns(workers, limit, stop_at)
     with worker_pool(workers, progress=True) as pool:
         while True:
-            while (len(in_flight) < workers and (limit is None or len(done) + len(in_flight) < limit)
-                   and (stop_at is None or time.time() < stop_at)):
-                entries = _reread(reload, entries)
-                run = next_run(entries, results, shipped, frozenset(in_flight.values()), parked, budget)
-                if run is None:
-                    break
-                if run.state == "parked":
-                    parking.unpark(run.run_id, ResultsStore(results), parked)
-                print(f"campaign entry {run.entry}: {run.job.spec().label()} ({run.run_id}, {run.state})", flush=True)
-                job = replace(run.job, curiosity_thread=curiosity_thread, stop_at=stop_at)
-                in_flight[pool.submit(run_job, job, "skip", True)] = run.run_id
-            if not in_flight:
-                return done
-            finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+            try:
+                while local.room():
+                    entries = _reread(reload, entries)
+                    run = next_run(entries, results, shipped, local.busy(), parked, budget)
+                    if run is None:
+                        break
+                    local.start(pool, run, results, parked, curiosity_thread)
+            except Exception as err:  # noqa: BLE001 - reported now, raised once the runs in flight end
+                local.fail("planning the next run", err)
+            if not local.in_flight:
+                break
+            finished, _ = wait(local.in_flight, return_when=FIRST_COMPLETED)
             for future in finished:
-                del in_flight[future]
-                summary = future.result()
-                if summary.get("stopped"):
-                    done.append(summary)
-                    print(f"{summary['label']} stopped at its time limit at step {summary['step']:,} of "
-                          f"{summary['total_steps']:,}, with a checkpoint ({summary['run_id']})", flush=True)
-                elif not summary.get("locked"):
-                    done.append(summary)
-                    print(done_line(summary, f"{sum(not s.get('stopped') for s in done)} trained"), flush=True)
+                local.collect(future)
+    if local.failure is not None:
+        raise CampaignError(local.failure[0], local.done) from local.failure[1]
+    return local.done
 
 
 def _reread(reload: Callable[[], Sequence[Entry]] | None, entries: Sequence[Entry]) -> Sequence[Entry]:
@@ -536,15 +569,22 @@ def _reread(reload: Callable[[], Sequence[Entry]] | None, entries: Sequence[Entr
 def park(runs: Sequence[PlannedRun], results: str | os.PathLike[str],
          parked: str | os.PathLike[str] | None = None) -> list[str]:
     """Park the checkpoint of every run of ``runs`` that is ``training`` or ``interrupted`` in ``results``
-    (:func:`curiosity_paper.parking.park`); returns the lines that say what was parked."""
+    (:func:`curiosity_paper.parking.park`); returns the lines that say what was parked. A run whose parked
+    checkpoint is further along keeps it, and its line says so (nothing is replaced or lost)."""
     store = ResultsStore(results)
     lines = []
     for run in runs:
-        if run.state in ("training", "interrupted") and store.checkpoint_file(run.run_id).is_file():
-            at = parking.park(run.run_id, store, parked)
-            total = f"/{run.total_steps:,}" if run.total_steps else ""
-            lines.append(f"{run.run_id}: {run.job.spec().label()} parked at step {at.step:,}{total} "
-                         f"({at.bytes / 1e6:.1f} MB)")
+        label, total = run.job.spec().label(), f"/{run.total_steps:,}" if run.total_steps else ""
+        if run.state == "parked" and store.checkpoint_file(run.run_id).is_file():
+            lines.append(f"{run.run_id}: {label} not parked again: kept the parked checkpoint at step "
+                         f"{run.step:,}{total} ({run.note})")
+        elif run.state in ("training", "interrupted") and store.checkpoint_file(run.run_id).is_file():
+            try:
+                at = parking.park(run.run_id, store, parked)
+            except parking.BehindParkedError as err:
+                lines.append(f"{run.run_id}: {label} not parked: {err}")
+                continue
+            lines.append(f"{run.run_id}: {label} parked at step {at.step:,}{total} ({at.bytes / 1e6:.1f} MB)")
     return lines
 
 
@@ -564,7 +604,13 @@ each resuming its checkpoint, in a results folder that may lie outside the clone
                    cores, one HRBTS or HCB run goes about 1.4x as fast (the same numbers)
   --ship           move the finished runs into paper/results/, each checked against its hashes
   --park           copy the unfinished runs' checkpoints into --parked DIR: keep it on storage that
-                   outlives this machine, and give the next campaign the same --parked to resume them
+                   outlives this machine, and give the next campaign the same --parked to resume them;
+                   a parked checkpoint is never replaced by one at an earlier step
+
+Where the results folder and --parked both hold a checkpoint of a run, it resumes from the one further
+along (--dry-run and the line that starts it say which). A run that fails, or a run that cannot start (a
+parked checkpoint that fails its sha256), is reported at once; then no run starts, the runs in flight go
+on to their end (stored, or stopped by --stop-after and parked), and the campaign exits with status 1.
 """
 
 
@@ -653,7 +699,8 @@ def _park_stopped(args: argparse.Namespace, done: Sequence[dict[str, Any]], resu
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m curiosity_paper campaign``: train, list (``--dry-run``), ship (``--ship``) or park
-    (``--park``); 0 on success, 2 (with the message) on a bad argument or campaign file."""
+    (``--park``); 0 on success, 1 when a run failed (:func:`_train_cli`), 2 (with the message) on a bad
+    argument, campaign file or results folder."""
     parser = _parser()
     args = parser.parse_args(argv)
     for name in ("workers", "limit"):
@@ -685,6 +732,7 @@ def main(argv: list[str] | None = None) -> int:
         check_executor(args.executor, args.address)
         entries = load_campaign(args.file)
         parked = _parked_folder(args.parked)
+        _check_results(args, results)
         runs = plan(entries, results, parked=parked)
         _check_named_runs(args, runs)
         if args.ship is not None:
@@ -698,16 +746,38 @@ def main(argv: list[str] | None = None) -> int:
         elif args.dry_run:
             _print_dry_run(args, entries, runs, results, parked)
         else:
-            ResultsStore(results).check_writable()
-            budget = None if args.hours is None else Budget(args.hours)
-            stop_at = None if args.stop_after is None else time.time() + 3600 * args.stop_after
-            done = train(entries, results, workers=args.workers, executor=args.executor, address=args.address,
-                         limit=args.limit, parked=parked, reload=lambda: load_campaign(args.file), budget=budget,
-                         curiosity_thread=args.curiosity_thread, stop_at=stop_at)
-            _park_stopped(args, done, results, parked)
-            print(f"{sum(not s.get('stopped') for s in done)} runs trained into {results}; ship them with --ship")
+            return _train_cli(args, entries, results, parked)
         return 0
     except (ValueError, FileNotFoundError, FileExistsError, MissingExtraError) as err:
         parser.exit(2, f"error: {err}\n")
     return 2
 
+
+def _check_results(args: argparse.Namespace, results: Path) -> None:
+    """Refuse, before any work, a ``--results`` that is a file, and for ``--ship`` and ``--park`` (which read
+    it) one that does not exist (:func:`~curiosity_replay.experiments.status.check_results_folder`); training
+    checks that it can write there (:meth:`~curiosity_replay.experiments.results.ResultsStore.check_writable`)."""
+    if args.ship is None and args.park is None and not args.dry_run:
+        ResultsStore(results).check_writable()
+    elif args.ship is not None or args.park is not None or results.exists():
+        check_results_folder(results)
+
+
+def _train_cli(args: argparse.Namespace, entries: list[Entry], results: Path, parked: Path) -> int:
+    """Training (no mode flag): :func:`train`, then the runs its time limit stopped parked, even after a run
+    failed (:class:`~curiosity_paper.campaign_pool.CampaignError`: 1, with the message, else 0)."""
+    budget = None if args.hours is None else Budget(args.hours)
+    stop_at = None if args.stop_after is None else time.time() + 3600 * args.stop_after
+    failure: CampaignError | None = None
+    try:
+        done = train(entries, results, workers=args.workers, executor=args.executor, address=args.address,
+                     limit=args.limit, parked=parked, reload=lambda: load_campaign(args.file), budget=budget,
+                     curiosity_thread=args.curiosity_thread, stop_at=stop_at)
+    except CampaignError as err:
+        done, failure = err.done, err
+    _park_stopped(args, done, results, parked)
+    print(f"{sum(not s.get('stopped') for s in done)} runs trained into {results}; ship them with --ship", flush=True)
+    if failure is not None:
+        print(f"error: {failure}", file=sys.stderr, flush=True)
+        return 1
+    return 0

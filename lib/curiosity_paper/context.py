@@ -11,6 +11,7 @@ loads their tables, and writes the outputs with a provenance sidecar (:func:`run
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -25,7 +26,7 @@ from curiosity_paper.manifest import FIGURES_DIR, LOCAL_RESULTS_DIR
 from curiosity_replay import paths
 from curiosity_replay.experiments.config import RunConfig, available_profiles, load_config
 from curiosity_replay.experiments.results import ResultsStore, atomic_write_bytes, git_commit
-from curiosity_replay.experiments.sweep import make_jobs, parse_buffers, parse_seeds, run_sweep
+from curiosity_replay.experiments.sweep import Job, make_jobs, parse_buffers, parse_seeds, run_sweep
 from curiosity_replay.tasks.schedules import check_env_setting
 from curiosity_replay.validation import check_int
 
@@ -33,8 +34,19 @@ from curiosity_replay.validation import check_int
 DEFAULT_SEEDS: dict[str, str] = {"paper": "0-7", "quick": "0-2", "smoke": "0"}
 
 #: Env steps per second of one run on one core of the reference machine (SAC update dominated, SPEC
-#: §3.10 sizes; measured 55-70 for Pendulum): the estimate of a notebook that trains by itself (ensure_runs).
+#: §3.10 sizes; measured 55-70 for Pendulum): the speed a notebook that trains by itself (ensure_runs) assumes
+#: for a run whose class no finished run has recorded.
 TYPICAL_STEPS_PER_S = 60
+#: The most env steps between two checkpoints of a run: a killed run loses at most this much work (2-6 minutes
+#: of a MuJoCo run on one core, where a tenth of a 400 000-step Walker2d run is up to an hour).
+CHECKPOINT_STEPS = 5_000
+
+
+def checkpoint_interval(total_steps: int) -> int:
+    """Env steps between checkpoints of a run of ``total_steps``: a tenth of it, at most :data:`CHECKPOINT_STEPS`."""
+    return max(1, min(total_steps // 10, CHECKPOINT_STEPS))
+
+
 #: What to do with runs no store holds: ``skip`` (print the command and the cost, draw what exists) or
 #: ``train`` (opt-in: train them first, with a progress bar per run).
 MISSING_POLICIES = ("train", "skip")
@@ -105,6 +117,9 @@ class ArtifactContext:
         run is reused exactly when its configuration equals the one asked for.
 
         Args:
+            checkpoint_every: env steps between the checkpoints of a run it trains, so that an interrupted
+                notebook resumes when run again; default
+                :func:`checkpoint_interval` (a tenth of the run, at most 5 000).
             missing: ``skip`` (the default, :data:`DEFAULT_MISSING`: go on with the runs that exist; the
                 returned index lists only those), ``train`` (run them through the sweep into the local
                 cache) or ``error``.
@@ -115,17 +130,16 @@ class ArtifactContext:
         """
         if missing not in (*MISSING_POLICIES, "error"):
             raise ValueError(f"missing must be 'train', 'skip' or 'error'; got {missing!r}")
-        jobs = make_jobs(self.env, self.setting, self.buffers, self.seeds, self.profile, self.results_dir,
-                         checkpoint_every)
+        every = checkpoint_every or checkpoint_interval(self.config.total_steps)
+        jobs = make_jobs(self.env, self.setting, self.buffers, self.seeds, self.profile, self.results_dir, every)
         todo = [j for j in jobs if self._store_of(j.spec().run_id()) is None]
         if todo and missing == "error":
             raise ValueError(f"{len(todo)} of {len(jobs)} runs are missing: "
                              f"{', '.join(j.spec().label() for j in todo[:5])}{' ...' if len(todo) > 5 else ''}")
         if todo and missing == "train":
-            hours = len(todo) * self.config.total_steps / TYPICAL_STEPS_PER_S / self.workers / 3600
             print(f"{self.artifact_id}: {len(todo)} of {len(jobs)} runs are missing; training them "
-                  f"({self.workers} workers) into {self.results_dir}, roughly {hours:.1f} h at "
-                  f"{TYPICAL_STEPS_PER_S} env steps/s per worker (interrupt and rerun to resume)")
+                  f"({self.workers} workers) into {self.results_dir}, {self._time_to_train(todo)}, each "
+                  f"checkpointing every {every:,} steps (interrupt and rerun to resume)")
             run_sweep(todo, workers=self.workers, progress=progress)
         elif todo:
             print(f"{self.artifact_id}: skipping {len(todo)} missing runs of {len(jobs)}")
@@ -149,6 +163,15 @@ class ArtifactContext:
         if not todo:
             print(f"{self.artifact_id}: all {len(jobs)} runs found")
         return pd.DataFrame(rows)
+
+    def _time_to_train(self, todo: Sequence[Job]) -> str:
+        """``roughly 1.2 h at an assumed ...`` (or minutes): the wall time of ``todo`` on :attr:`workers` workers at
+        :data:`TYPICAL_STEPS_PER_S` per run, saying that it is an assumption (the campaign's ``--dry-run`` and
+        ``make reproduce`` estimate from recorded speeds or a timed probe)."""
+        seconds = math.ceil(len(todo) / self.workers) * self.config.total_steps / TYPICAL_STEPS_PER_S
+        took = f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{max(1, round(seconds / 60))} min"
+        return (f"roughly {took} at an assumed {TYPICAL_STEPS_PER_S} env steps/s per run (Pendulum's speed "
+                "on one core; the MuJoCo environments run at 25-55, see the README's cost table)")
 
     def table(self, name: str, buffers: Sequence[str] | None = None) -> pd.DataFrame:
         """Table ``name`` of every run of the grid (or of ``buffers``), with the run key columns first.

@@ -236,6 +236,15 @@ def batch_seconds(n_runs: int, run_s: float, workers: int) -> float:
     return math.ceil(n_runs / max(workers, 1)) * run_s
 
 
+def wall_seconds(run_s: Sequence[float], workers: int) -> float:
+    """Seconds until ``workers`` parallel workers end runs of ``run_s`` seconds each, every run going, in order,
+    to the worker that is free first (as a campaign and a sweep hand them out): never less than the longest run."""
+    free = [0.0] * max(workers, 1)
+    for seconds in run_s:
+        free[free.index(min(free))] += seconds
+    return max(free)
+
+
 #: What :func:`describe_missing` says of the runs it lists, by their state: ``missing`` before a batch,
 #: ``trained`` after ``MISSING=train``, ``not_trained`` after the default ``MISSING=skip``.
 MISSING_HEADS: dict[str, str] = {

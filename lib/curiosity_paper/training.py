@@ -11,6 +11,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from curiosity_paper.context import checkpoint_interval
 from curiosity_paper.planning import MissingGrid, fmt_s
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.sweep import Job, run_jobs, run_sweep
@@ -19,16 +20,6 @@ from curiosity_replay.experiments.sweep import Job, run_jobs, run_sweep
 def done_line(summary: Mapping[str, Any], count: str) -> str:
     """``[2/5] hopper/prolonged/fifo/seed0/quick done in 74 min (a278563394bd7dc4)``."""
     return f"[{count}] {summary['label']} done in {fmt_s(summary['wall_s'])} ({summary['run_id']})"
-
-
-#: The most env steps between two checkpoints of a run: a killed run loses at most this much work (2-6 minutes
-#: of a MuJoCo run on one core, where a tenth of a 400 000-step Walker2d run is up to an hour).
-CHECKPOINT_STEPS = 5_000
-
-
-def checkpoint_interval(total_steps: int) -> int:
-    """Env steps between checkpoints of a run of ``total_steps``: a tenth of it, at most :data:`CHECKPOINT_STEPS`."""
-    return max(1, min(total_steps // 10, CHECKPOINT_STEPS))
 
 
 def train_missing(grid: MissingGrid, *, results: Path, workers: int, progress: bool = True,
