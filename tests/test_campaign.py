@@ -9,8 +9,10 @@ from pathlib import Path
 import pytest
 
 from curiosity_paper import campaign, planning, shipping
+from curiosity_replay.experiments.cli import parse_set
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.results import CorruptResultsError, ResultsStore
+from curiosity_replay.experiments.sweep import job_run_id
 
 SMOKE_ENTRY = """
 [[entry]]
@@ -45,6 +47,19 @@ def test_the_shipped_campaign_resolves_and_keeps_the_projects_order():
     assert max(prolonged) < keys.index(("pendulum", "frequent", "paper"))
     assert entries[keys.index(("pendulum", "frequent", "paper"))].buffers == ("hcb", "hrbts")
     assert all(e.why for e in entries)
+
+
+def test_an_entrys_title_gives_overrides_that_set_reads_back_to_the_same_runs(tmp_path):
+    """The dry run's title of each entry with overrides, copied onto a command line, trains the same runs
+    (before: ``--set detector.task_similarity=True``, which ``--set`` reads as the string "True")."""
+    with_set = [e for e in campaign.load_campaign() if e.overrides]
+    assert with_set
+    for entry in with_set:
+        flags = entry.title().split(" --set ")[1:]
+        parsed = parse_set(flags) or {}
+        again = campaign.Entry(entry.env, entry.setting, entry.profile, entry.buffers, entry.seeds,
+                               tuple(sorted(parsed.items())))
+        assert [job_run_id(j) for j in again.jobs(tmp_path)] == [job_run_id(j) for j in entry.jobs(tmp_path)]
 
 
 def test_a_run_checkpoints_every_tenth_or_every_5000_steps_if_sooner(tmp_path):

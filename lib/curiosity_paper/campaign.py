@@ -101,7 +101,9 @@ class Entry:
     why: str = ""
 
     def title(self) -> str:
-        extra = "".join(f" --set {k}={v}" for k, v in self.overrides)
+        """``env/setting/profile buffers seeds s --set KEY=VALUE ...``, each override written as ``--set``
+        reads it back (:func:`~curiosity_replay.experiments.cli.parse_set`), so a reader can copy it."""
+        extra = "".join(f" --set {k}={_as_toml(v)}" for k, v in self.overrides)
         return (f"{self.env}/{self.setting}/{self.profile} {','.join(self.buffers)} "
                 f"seeds {','.join(map(str, self.seeds))}{extra}")
 
@@ -112,6 +114,15 @@ class Entry:
         every = checkpoint_interval(cfg.total_steps)
         return [Job(self.env, self.setting, b, s, self.profile, str(results), every, self.overrides)
                 for b in self.buffers for s in self.seeds]
+
+
+def _as_toml(value: Any) -> str:
+    """``value`` as the TOML value ``--set`` parses back to it: ``true``, ``1.0``, ``[1.0, 0.0]``, ``logshift``."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(_as_toml(v) for v in value) + "]"
+    return str(value)
 
 
 def _entry(raw: Any, where: str) -> Entry:
