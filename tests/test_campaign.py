@@ -92,8 +92,10 @@ def test_a_bad_campaign_file_fails_at_once_naming_the_entry(tmp_path, body, mess
 
 
 def test_a_missing_campaign_file_says_which(tmp_path):
-    with pytest.raises(FileNotFoundError, match="--file"):
+    with pytest.raises(FileNotFoundError, match="none.toml does not exist; pass --file"):
         campaign.load_campaign(tmp_path / "none.toml")
+    with pytest.raises(FileNotFoundError, match="is a folder; pass --file"):
+        campaign.load_campaign(tmp_path)
 
 
 def test_a_run_listed_twice_is_planned_once_for_its_first_entry(tmp_path):

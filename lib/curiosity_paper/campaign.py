@@ -174,7 +174,8 @@ def load_campaign(path: str | os.PathLike[str] | None = None) -> list[Entry]:
     """
     file = Path(path) if path is not None else campaign_file()
     if not file.is_file():
-        raise FileNotFoundError(f"campaign file {file} does not exist; pass --file <campaign.toml>")
+        what = "is a folder" if file.is_dir() else "does not exist"
+        raise FileNotFoundError(f"campaign file {file} {what}; pass --file <campaign.toml>")
     try:
         data = tomllib.loads(file.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as err:
