@@ -54,6 +54,12 @@ def test_an_entrys_title_gives_overrides_that_set_reads_back_to_the_same_runs(tm
     (before: ``--set detector.task_similarity=True``, which ``--set`` reads as the string "True")."""
     with_set = [e for e in campaign.load_campaign() if e.overrides]
     assert with_set
+    nested = tmp_path / "nested.toml"  # a table in `set` becomes dotted keys
+    nested.write_text('[[entry]]\nenv = "pendulum"\nsetting = "prolonged"\nprofile = "smoke"\nbuffers = "hrbts"\n'
+                      'seeds = 0\nset = { detector = { k = 300 } }\nwhy = "nested"\n')
+    [entry] = campaign.load_campaign(nested)
+    assert entry.title().endswith(" --set detector.k=300")
+    with_set.append(entry)
     for entry in with_set:
         flags = entry.title().split(" --set ")[1:]
         parsed = parse_set(flags) or {}
