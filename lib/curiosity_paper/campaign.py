@@ -52,6 +52,7 @@ from curiosity_paper.planning import cli_prefix, probe_speed, wall_seconds
 from curiosity_paper.shipping import ship, shipped_elsewhere
 from curiosity_replay import paths
 from curiosity_replay.algos.buffers import CURIOSITY_BUFFERS
+from curiosity_replay.experiments.cli import set_flags
 from curiosity_replay.experiments.config import load_config
 from curiosity_replay.experiments.livelog import CSV_NAME
 from curiosity_replay.experiments.results import (
@@ -103,7 +104,7 @@ class Entry:
     def title(self) -> str:
         """``env/setting/profile buffers seeds s --set KEY=VALUE ...``, each override written as ``--set``
         reads it back (:func:`~curiosity_replay.experiments.cli.parse_set`), so a reader can copy it."""
-        extra = "".join(f" --set {k}={_as_toml(v)}" for k, v in _dotted(self.overrides))
+        extra = "".join(f" --set {flag}" for flag in set_flags(self.overrides))
         return (f"{self.env}/{self.setting}/{self.profile} {','.join(self.buffers)} "
                 f"seeds {','.join(map(str, self.seeds))}{extra}")
 
@@ -114,27 +115,6 @@ class Entry:
         every = checkpoint_interval(cfg.total_steps)
         return [Job(self.env, self.setting, b, s, self.profile, str(results), every, self.overrides)
                 for b in self.buffers for s in self.seeds]
-
-
-def _dotted(overrides: Sequence[tuple[str, Any]], prefix: str = "") -> list[tuple[str, Any]]:
-    """``(("detector", {"k": 300}),)`` -> ``[("detector.k", 300)]``: a table of the campaign file's ``set`` as
-    the dotted keys ``--set`` takes."""
-    out: list[tuple[str, Any]] = []
-    for key, value in overrides:
-        if isinstance(value, Mapping):
-            out += _dotted(list(value.items()), f"{prefix}{key}.")
-        else:
-            out.append((f"{prefix}{key}", value))
-    return out
-
-
-def _as_toml(value: Any) -> str:
-    """``value`` as the TOML value ``--set`` parses back to it: ``true``, ``1.0``, ``[1.0, 0.0]``, ``logshift``."""
-    if isinstance(value, bool):
-        return str(value).lower()
-    if isinstance(value, (tuple, list)):
-        return "[" + ", ".join(_as_toml(v) for v in value) + "]"
-    return str(value)
 
 
 def _entry(raw: Any, where: str) -> Entry:

@@ -18,6 +18,7 @@ import argparse
 import sys
 import time
 import tomllib
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from curiosity_replay import paths
@@ -89,6 +90,29 @@ def parse_set(items: list[str]) -> dict[str, Any] | None:
             value = raw.strip()
         out[key] = tuple(value) if isinstance(value, list) else value
     return out or None
+
+
+def set_flags(overrides: Iterable[tuple[str, Any]], prefix: str = "") -> list[str]:
+    """The inverse of :func:`parse_set`: ``(("detector", {"k": 300}), ("x", True))`` ->
+    ``["detector.k=300", "x=true"]``, each a ``--set`` value that reads back to the same override (a table
+    becomes dotted keys, a value its TOML)."""
+    out: list[str] = []
+    for key, value in overrides:
+        if isinstance(value, Mapping):
+            out += set_flags(value.items(), f"{prefix}{key}.")
+        else:
+            out.append(f"{prefix}{key}={_as_toml(value)}")
+    return out
+
+
+def _as_toml(value: Any) -> str:
+    """``value`` as the TOML value :func:`parse_set` reads back to it: ``true``, ``1.0``, ``[1.0, 0.0]``,
+    ``logshift`` (a string that is not TOML is taken as given)."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(_as_toml(v) for v in value) + "]"
+    return str(value)
 
 
 def _check_overrides(args: argparse.Namespace) -> dict[str, Any] | None:
