@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from types import SimpleNamespace
 
 import pandas as pd
@@ -136,3 +137,26 @@ def test_the_no_detection_claims_count_detections(per_seed, verdict):
     for claim in (hf2, hs2):
         gate_on_seeds(claim)
         assert claim.verdict == verdict
+
+
+def test_a_detector_that_never_fired_says_how_close_it_came():
+    """Walker2d prolonged seed 0 (shipped): HRBTS detects nothing; its trace shows why, the window's σ peaking at
+    3.409, 1 541 offers into p = 7.4, against the threshold 1/m = 5 (m = 0.2, paper Table 2)."""
+    runs = load_setting("prolonged", "quick", [0], None, None, env="walker2d")
+    (claim,) = [c for c in env_claims.claims_walker_prolonged(runs) if c.key == "w3"]
+    text = "\n".join(claim.evidence)
+    assert "| 0 | none | nan | 0.00 |" in text and "σ > 1/m = 5.000" in text
+    assert "| 0 | none (largest σ: 251541) | 7.40 | 249541 | 3.409 | none | none |" in text
+    assert "the paper's k, which this profile keeps" in text
+
+
+def test_an_hrbts_run_without_a_boundary_is_checked_against_hrb():
+    """HRBTS that detects nothing is HRB (SPEC §3.8): Walker2d seed 0's evaluations are HRB's value for value;
+    one return changed makes the check say so."""
+    runs = load_setting("prolonged", "quick", [0], None, None, env="walker2d")
+    assert "equal HRB's value for value" in env_claims.acts_as_hrb(runs)[-1]
+    evals = runs.evals.copy()
+    evals.loc[evals.index[evals["buffer"] == "hrbts"][5], "return"] += 1e-3
+    assert "differ from HRB's" in env_claims.acts_as_hrb(replace(runs, evals=evals))[-1]
+    hopper = load_setting("prolonged", "quick", [0], None, None, env="hopper")
+    assert env_claims.acts_as_hrb(hopper) == []  # HRBTS detected there: no such check

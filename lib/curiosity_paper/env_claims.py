@@ -39,6 +39,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import pandas as pd
+
 from curiosity_paper.labels import env_label
 from curiosity_paper.verdicts import (
     Claim,
@@ -84,9 +86,31 @@ def _detection_claim(key: str, part: str, runs: SettingRuns | None, source: str 
     c.runs.append(runs)
     c.gated_by = ("hrbts",)
     c.verdict, c.evidence = boundary_detection(runs)
-    if runs.ctx is not None and len(runs.bounds):
+    if runs.ctx is not None:  # also without detections: how close the window's σ came to 1/m
         c.evidence += detector_replay(runs)
+    c.evidence += acts_as_hrb(runs)
     return c
+
+
+def acts_as_hrb(runs: SettingRuns) -> list[str]:
+    """A check on the implementation: an HRBTS run that detected no boundary is HRB (SPEC §3.8, paper §4.4),
+    so its evaluation returns equal those of HRB's run of the same seed, value for value; ``[]`` where no
+    seed has both runs without an HRBTS detection."""
+    detecting = set(runs.bounds.loc[runs.bounds["buffer"] == "hrbts", "seed"]) if len(runs.bounds) else set()
+    seeds = sorted(set(runs.seeds_of("hrbts")) & set(runs.seeds_of("hrb")) - detecting)
+    if not seeds:
+        return []
+    cols = ["seed", "step", "eval_task", "return"]
+
+    def curve(buffer: str) -> pd.DataFrame:
+        own = runs.evals[(runs.evals["buffer"] == buffer) & runs.evals["seed"].isin(seeds)]
+        return own[cols].sort_values(cols[:3]).reset_index(drop=True)
+
+    same = curve("hrbts").equals(curve("hrb"))
+    verdict = ("equal HRB's value for value, as they must" if same else
+               "differ from HRB's: suspect the buffers, since HRBTS without a boundary is HRB")
+    return ["", f"HRBTS detected no boundary on seed {', '.join(map(str, seeds))}: its evaluation returns there "
+            f"{verdict} (HRBTS without its detector is HRB, SPEC §3.8)."]
 
 
 def claims_hopper_prolonged(runs: SettingRuns | None) -> list[Claim]:

@@ -382,10 +382,11 @@ def detector_replay(runs: SettingRuns) -> list[str]:
 
     Per HRBTS run, from its recorded detector trace (the curiosity of every transition offered to the
     long-term part): each detection with the task there, the quiet count K it fired on and the window's σ
-    (SPEC §3.7: a candidate is σ + δ > 1/m); whether the offline detector
-    (:func:`curiosity_replay.algos.detector.detect`, an independent implementation) finds the same boundaries on
-    the same stream; and what it finds there with the paper's unscaled k, since the profile scales k with
-    time while the curiosity spikes that trigger a detection are not stretched by it.
+    (SPEC §3.7: a candidate is σ + δ > 1/m), or for a run without any, the offer where σ came closest;
+    whether the offline detector (:func:`curiosity_replay.algos.detector.detect`, an independent
+    implementation) finds the same boundaries on the same stream; and what it finds there with the paper's
+    unscaled k, since the profile scales k with time while the curiosity spikes that trigger a detection are
+    not stretched by it.
     """
     cfg = runs.cfg
     det = cfg.detector
@@ -412,8 +413,11 @@ def detector_replay(runs: SettingRuns) -> list[str]:
         quiet = tr["quiet_count"].to_numpy()
         std = tr["std"].to_numpy(float)
         env_time = tr["env_time"].to_numpy()
-        cells = [(f"{i}", task_at(int(env_time[i])), f"{quiet[i - 1]}", f"{std[i]:.3f}")
-                 for i in recorded] or [("none", "–", "–", "–")]
+        cells = [(f"{i}", task_at(int(env_time[i])), f"{quiet[i - 1]}", f"{std[i]:.3f}") for i in recorded]
+        if not cells and np.isfinite(std).any():  # where the run came closest to a candidate (σ largest)
+            i = int(np.nanargmax(std))
+            cells = [(f"none (largest σ: {i})", task_at(int(env_time[i])), f"{quiet[i - 1]}", f"{std[i]:.3f}")]
+        cells = cells or [("none", "–", "–", "–")]
         for j, cell in enumerate(cells):
             same = (", ".join(map(str, offline)) or "none") if j == 0 else ""
             paper = (", ".join(map(str, with_paper_k)) or "none") if j == 0 else ""
@@ -429,12 +433,17 @@ def detector_replay(runs: SettingRuns) -> list[str]:
             f"value whose window has σ > 1/m = {1 / det.m:.3f} after more than k quiet values; a candidate "
             "restarts the quiet count, so none fires within k values after a detection). The offline "
             "detector, an independent implementation, "
-            + check
-            + " The last column replays the same stream with the paper's k. The profile scales k by the time "
-              "scale, but not the curiosity spikes that trigger a detection, so here a spike can fire after a "
-              "quiet stretch too short to fire in the paper (a replay, not a paper-profile run: with the "
-              "paper's T the stream itself would differ).",
-            "", *rows]
+            + check + " " + _paper_k_note(det.k, paper_k), "", *rows]
+
+
+def _paper_k_note(k: int, paper_k: int) -> str:
+    """What the replay with the paper's k shows, given the profile's ``k``."""
+    if k == paper_k:
+        return "The last column replays the same stream with the paper's k, which this profile keeps."
+    return ("The last column replays the same stream with the paper's k. The profile scales k by the time scale, "
+            "but not the curiosity spikes that trigger a detection, so here a spike can fire after a quiet "
+            "stretch too short to fire in the paper (a replay, not a paper-profile run: with the paper's T the "
+            "stream itself would differ).")
 
 
 def seed_count(n: int) -> str:
