@@ -181,7 +181,8 @@ def test_sine_detection_checks_replay_the_recorded_stream():
     assert "finds exactly the recorded boundaries" in text
     assert f"| 0 | 4000 | {cfg.schedule.value(4300):.2f} | 3400 |" in text
     assert text.splitlines()[-2].endswith("| 4000 | none |")  # the paper's k does not fire on it
-    assert text.splitlines()[-1].startswith("| 1 | none |")
+    last = text.splitlines()[-1]  # seed 1 never fires: the row says where its window's σ came closest
+    assert last.startswith("| 1 | none (largest σ: ") and last.endswith("| none | none |")
 
     tampered = pd.concat([_streaming_trace(signal, cfg, 0, tamper=True)])
     runs = report.SettingRuns(_TraceContext(cfg, tampered), *[pd.DataFrame()] * 4)
