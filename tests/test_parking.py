@@ -173,14 +173,17 @@ def test_the_further_checkpoint_wins_and_parking_never_goes_back(tmp_path, capsy
     assert {p.name: p.read_bytes() for p in parked.iterdir()} == files  # nothing replaced, nothing left over
 
     # Training copies the further one over this folder's, saying so; then both are at step 1 000, and this
-    # folder's is used.
+    # folder's is used without a note.
     pool = types.SimpleNamespace(submit=lambda *args: Future())
     campaign_pool.LocalRuns(1, None, None).start(pool, run, results, parked, False)
     assert (f"({rid}, parked; this folder's checkpoint is at step 200; it resumes from the parked one)"
             in capsys.readouterr().out)
     assert parking.checkpoint_step(store.checkpoint_file(rid)) == 1000
     [run] = campaign.plan(entries, results, shipped, parked)
-    assert (run.state, run.step, run.note) == ("interrupted", 1000, "the parked checkpoint is at step 1,000; it "
+    assert (run.state, run.step, run.note) == ("interrupted", 1000, "")  # the same checkpoint twice: no note
+    _checkpoint_at(store, rid, 1500)  # training goes on here past the parked one, which the note then names
+    [run] = campaign.plan(entries, results, shipped, parked)
+    assert (run.state, run.step, run.note) == ("interrupted", 1500, "the parked checkpoint is at step 1,000; it "
                                                                      "resumes from this folder's")
 
 

@@ -59,7 +59,7 @@ def test_describe_missing_gives_commands_and_costs(tmp_path):
     assert "--buffers fifo,hrb --seeds 0-1 --profile quick" in text
     assert "4 of 15 runs missing, needed by fig24" in text and "timed probe on this machine" in text
     assert "MISSING=train" in text
-    assert planning.batch_seconds(4, cost.run_s, 2) == 2 * cost.run_s
+    assert context.batch_seconds(4, cost.run_s, 2) == 2 * cost.run_s
 
 
 def test_default_skip_never_trains_and_skips_entries_without_runs_without_a_kernel(tmp_path):

@@ -252,11 +252,12 @@ def _planned(number: int, job: Job, rid: str, store: ResultsStore, shipped: Resu
 def _further_of(number: int, job: Job, rid: str, store: ResultsStore, status: RunStatus,
                 at: parking.ParkedRun) -> PlannedRun:
     """Run ``rid`` to resume from the further of its checkpoint in ``store`` (read for its step) and its parked
-    one ``at``, a tie going to ``store``'s; the note says which, and where the other stands."""
+    one ``at``, a tie going to ``store``'s; the note says which, and where the other stands (none on a tie: the
+    two are the same checkpoint)."""
     own = parking.checkpoint_step(store.checkpoint_file(rid)) if status.state == "interrupted" else None
     if own is not None and own >= at.step:
-        return PlannedRun(number, job, rid, "interrupted", own, status.total_steps, status.steps_per_s,
-                          note=f"the parked checkpoint is at step {at.step:,}; it resumes from this folder's")
+        note = f"the parked checkpoint is at step {at.step:,}; it resumes from this folder's" if own > at.step else ""
+        return PlannedRun(number, job, rid, "interrupted", own, status.total_steps, status.steps_per_s, note=note)
     why = (f"this folder's checkpoint is at step {own:,}" if own is not None else
            "this folder's checkpoint is unreadable" if status.state == "interrupted" else
            "this folder has no checkpoint")

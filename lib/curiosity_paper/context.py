@@ -61,6 +61,11 @@ class NoRunsError(RuntimeError):
     draw. :func:`curiosity_paper.reproduce.reproduce` reports such an entry as skipped, not failed."""
 
 
+def batch_seconds(n_runs: int, run_s: float, workers: int) -> float:
+    """Seconds for ``n_runs`` runs of ``run_s`` each on ``workers`` parallel workers (whole rounds)."""
+    return math.ceil(n_runs / max(workers, 1)) * run_s
+
+
 def parse_seed_list(seeds: str | int | Sequence[int]) -> list[int]:
     """Seeds as a notebook gives them: ``"0-2"``, ``"0,3"``, ``2`` or ``[0, 1, 2]``; all >= 0, no repeats.
 
@@ -168,7 +173,7 @@ class ArtifactContext:
         """``roughly 1.2 h at an assumed ...`` (or minutes): the wall time of ``todo`` on :attr:`workers` workers at
         :data:`TYPICAL_STEPS_PER_S` per run, saying that it is an assumption (the campaign's ``--dry-run`` and
         ``make reproduce`` estimate from recorded speeds or a timed probe)."""
-        seconds = math.ceil(len(todo) / self.workers) * self.config.total_steps / TYPICAL_STEPS_PER_S
+        seconds = batch_seconds(len(todo), self.config.total_steps / TYPICAL_STEPS_PER_S, self.workers)
         took = f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{max(1, round(seconds / 60))} min"
         return (f"roughly {took} at an assumed {TYPICAL_STEPS_PER_S} env steps/s per run (Pendulum's speed "
                 "on one core; the MuJoCo environments run at 25-55, see the README's cost table)")

@@ -9,7 +9,6 @@ into seconds per run; :func:`describe_missing` says all of it in a few lines.
 from __future__ import annotations
 
 import json
-import math
 import shlex
 import sys
 import tempfile
@@ -22,7 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from curiosity_paper.context import parse_seed_list
+from curiosity_paper.context import batch_seconds, parse_seed_list
 from curiosity_paper.manifest import Artifact
 from curiosity_replay import paths
 from curiosity_replay.experiments.config import load_config
@@ -229,11 +228,6 @@ def _recorded_rates(env: str, profile: str, stores: Sequence[ResultsStore]) -> l
 def fmt_s(seconds: float) -> str:
     """``74 min`` below an hour and a half, ``2.3 h`` from there on."""
     return f"{seconds / 3600:.1f} h" if seconds >= 5400 else f"{seconds / 60:.0f} min"
-
-
-def batch_seconds(n_runs: int, run_s: float, workers: int) -> float:
-    """Seconds for ``n_runs`` runs of ``run_s`` each on ``workers`` parallel workers (whole rounds)."""
-    return math.ceil(n_runs / max(workers, 1)) * run_s
 
 
 def wall_seconds(run_s: Sequence[float], workers: int) -> float:
