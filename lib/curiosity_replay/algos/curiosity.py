@@ -31,6 +31,7 @@ score evaluates (:meth:`CuriosityEnsemble.score` takes a batch: one product per 
 from __future__ import annotations
 
 import copy
+import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -42,7 +43,7 @@ from torch import Tensor
 
 from curiosity_replay import statecheck as sc
 from curiosity_replay.algos.nn import FusedAdam, StackedMLP, resolve_device, to_device, torch_seed
-from curiosity_replay.validation import check_bool, check_int, check_real, check_sequence
+from curiosity_replay.validation import check_bool, check_choice, check_int, check_real, check_sequence
 
 #: Head names in the order of the weights tuple (w_f, w_inv, w_r) of SPEC §3.5.
 HEADS = ("forward", "inverse", "reward")
@@ -242,9 +243,11 @@ class CuriosityEnsemble:
         """Validate one transition or k of them; return contiguous float32 (k, ·) arrays.
 
         Raises:
-            ValueError: a field has the wrong shape (the message names it and the expected shape).
+            ValueError: a field has the wrong shape (the message names it and the expected shape), holds
+                something other than real numbers (None, a string), or holds a NaN or inf (or a value beyond
+                float32): a NaN score would reach the buffer's priorities, a NaN row would train the nets on it.
         """
-        o = np.asarray(obs, dtype=np.float32)
+        o = _real_array("obs", obs)
         if o.ndim not in (1, 2) or o.shape[-1] != self.obs_dim or (o.ndim == 2 and o.shape[0] == 0):
             raise ValueError(f"obs has shape {o.shape}; expected ({self.obs_dim},) or (k, {self.obs_dim}), k >= 1")
         single = o.ndim == 1
@@ -254,10 +257,15 @@ class CuriosityEnsemble:
                     "next_obs": lead + (self.obs_dim,)}
         out = []
         for name, value in (("obs", o), ("action", action), ("reward", reward), ("next_obs", next_obs)):
-            arr = np.asarray(value, dtype=np.float32)
+            arr = _real_array(name, value)
             if arr.shape != expected[name]:
                 raise ValueError(f"{name} has shape {arr.shape}; expected {expected[name]} to match obs {o.shape}")
             out.append(np.ascontiguousarray(arr.reshape((k, -1) if name != "reward" else (k,))))
+        # One float64 sum per field is non-finite iff an element is (finite float32 values cannot overflow it).
+        for name, arr in zip(("obs", "action", "reward", "next_obs"), out, strict=True):
+            if not math.isfinite(float(arr.sum(dtype=np.float64))):
+                raise ValueError(f"{name} holds NaN or inf (or values beyond float32); every value must be finite, so "
+                                 "nothing is scored or pushed")
         return tuple(out)
 
     # ----------------------------------------------------------------------------------------------
@@ -294,6 +302,9 @@ class CuriosityEnsemble:
         fifo = state["fifo"]
         sc.check_int("ensemble.fifo.size", fifo["size"], 0, self.fifo_capacity)
         sc.check_int("ensemble.fifo.write", fifo["write"], 0, self.fifo_capacity - 1)
+        if fifo["size"] < self.fifo_capacity and fifo["write"] != fifo["size"]:  # what push() keeps while filling
+            raise ValueError(f"state entries 'ensemble.fifo.write' ({fifo['write']}) and 'ensemble.fifo.size' "
+                             f"({fifo['size']}) disagree: until the FIFO is full the next write is at its size")
         for h in self.nets:
             steps = state["optimizers"][h]["steps"]
             if any(not torch.equal(s, steps[0]) for s in steps):
@@ -396,9 +407,21 @@ def push_feed(ensemble: CuriosityEnsemble, transition: tuple[np.ndarray, np.ndar
 
     Shape:
         transition: (obs (S,), action (A,), reward, next_obs (S,)), float32 arrays
+
+    Raises:
+        ValueError: a ``feed`` other than ``"evicted"`` / ``"new"`` (a typo would feed as ``"new"``), or a
+            ``front_capacity`` that is not an int >= 0 (a float or a negative one would set another delay), or
+            (``"evicted"`` with a front) a ``delay`` with a ``maxlen`` or more than ``front_capacity`` rows.
     """
+    check_choice("curiosity_feed", feed, CURIOSITY_FEEDS, hint="SPEC §2 b")
+    check_int("front_capacity", front_capacity, 0, hint="rows of the main buffer's FIFO front; 0 if it has none")
     pushed = transition
     if feed == "evicted" and front_capacity:
+        # A bounded deque drops what the front evicts before it is read (every push would be the new row); a
+        # longer one (another front's) delays by more than the front.
+        if delay.maxlen is not None or len(delay) > front_capacity:
+            raise ValueError(f"delay must be an unbounded deque of at most front_capacity={front_capacity} rows; got "
+                             f"one of {len(delay)} rows with maxlen={delay.maxlen}; pass deque() and keep it")
         delay.append(transition)
         if len(delay) > front_capacity:
             pushed = delay.popleft()  # what the main front FIFO just evicted
@@ -416,6 +439,16 @@ def active_heads(weights: Sequence[float], train_zero_weight_heads: bool,
         weights: (3,) as (w_f, w_inv, w_r), each >= 0; names: (3,) in the same order
     """
     return tuple(h for h, w in zip(names, weights, strict=True) if w > 0 or train_zero_weight_heads)
+
+
+def _real_array(name: str, value: Any) -> np.ndarray:
+    """``value`` as a float32 array, converted as ``np.asarray(value, dtype=np.float32)`` does; ValueError for
+    anything but real numbers (None would become NaN, a string would be parsed, a complex number lose its
+    imaginary part)."""
+    kind = value.dtype.kind if isinstance(value, (np.ndarray, np.generic)) else np.asarray(value).dtype.kind
+    if kind not in "biuf":
+        raise ValueError(f"{name} must hold real numbers; got {value!r}")
+    return np.asarray(value, dtype=np.float32)
 
 
 def _validate(

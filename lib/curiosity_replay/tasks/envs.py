@@ -447,7 +447,7 @@ class NonStationaryEnv(gym.Wrapper):
         Raises:
             RuntimeError: if no episode is running: ``reset()`` was never called, or the last step
                 returned ``terminated`` or ``truncated`` (SPEC §4.3: always reset after truncation).
-            ValueError: an action whose shape is not the action space's; nothing is stepped.
+            ValueError: an action whose shape is not the action space's, or with a NaN or inf; nothing is stepped.
         """
         if self._needs_reset:
             raise RuntimeError(
@@ -457,6 +457,9 @@ class NonStationaryEnv(gym.Wrapper):
         if np.shape(action) != self._action_shape:
             raise ValueError(f"{self.name}: action must have the action space's shape {self._action_shape}; got "
                              f"shape {np.shape(action)} (one action per step, no batch dimension)")
+        if not np.isfinite(np.asarray(action, np.float64)).all():  # the simulators would carry it on silently
+            raise ValueError(f"{self.name}: action must be finite; got {action!r} (a NaN or inf would corrupt the "
+                             "simulated state or be dropped with a printed warning; check the policy's output)")
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._elapsed_steps += 1
         if terminated or truncated:

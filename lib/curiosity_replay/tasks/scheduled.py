@@ -125,12 +125,14 @@ class ExplicitSchedule:
                 f"change_points must be strictly increasing env steps starting at 0, with one value each; got "
                 f"change_points={change_points!r}, values={values!r} (e.g. change_points=(0, 3000), values=(1.0, 1.8))"
             )
+        canonical = []  # as the env takes them (float; Meta-World int), so value() answers what the env runs
         for i, v in enumerate(vals):
             try:
-                check_task_value(env, v)
+                canonical.append(check_task_value(env, v))
             except ValueError as err:
                 raise ValueError(f"values[{i}] (in force from env step {cps[i]}): {err}; pass one valid task value "
                                  "per change point") from None
+        vals = tuple(canonical)
         self.total_steps = int(TOTAL_STEPS[env]) if total_steps is None else check_int(
             "total_steps", total_steps, 1, hint="the stream's length T in env steps")
         if self.total_steps <= cps[-1]:

@@ -349,11 +349,14 @@ def scale_time(t: int, time_scale: float) -> int:
 
 def nearest_task(values: Any, test_values: Sequence[float]) -> np.ndarray:
     """Index of the nearest test value for each value; an exact tie goes to the lower index (SPEC §2 dd).
+    A NaN or inf value is a ValueError (argmin would answer task 0 for it).
 
     Shape:
         values: any shape; returns int64 of the same shape.
     """
     v = np.asarray(values, dtype=np.float64)
+    if not np.isfinite(v).all():
+        raise ValueError(f"nearest_task: values must be finite task values; got {values!r}")
     tv = np.asarray(test_values, dtype=np.float64)
     # argmin returns the first minimum, i.e. the lower index on an exact tie.
     return np.argmin(np.abs(v[..., None] - tv), axis=-1).astype(np.int64)
