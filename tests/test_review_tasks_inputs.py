@@ -183,3 +183,16 @@ def test_load_state_dict_refuses_a_fifo_whose_write_position_disagrees_with_its_
     other = _ensemble()
     other.load_state_dict(full.state_dict())
     assert (len(other), other._write) == (16, 4)
+
+
+def test_a_drifting_id_refuses_another_env_or_setting():
+    # Gymnasium merges the caller's kwargs over the registered ones: env="hopper" built a Hopper under the
+    # Pendulum id, whose spec then named Hopper.
+    pid = SCHEDULED_IDS[("pendulum", "prolonged")]
+    for kwargs, named in ((dict(env="hopper"), "env='pendulum'; got env='hopper'"),
+                          (dict(setting="sine"), "setting='prolonged'; got setting='sine'")):
+        with pytest.raises(ValueError, match=f"{pid} is {named}"):
+            gym.make(pid, **kwargs)
+    env = gym.make(pid, env="pendulum", setting="prolonged", seed=0)  # the id's own pair may be repeated
+    assert (env.unwrapped.spec.id, env.get_wrapper_attr("setting")) == (pid, "prolonged")
+    env.close()

@@ -787,11 +787,11 @@ def register_envs() -> None:
             continue
         gym.register(
             id=gym_id,
-            entry_point=f"{SCHEDULED_MODULE}:ScheduledEnv",
+            entry_point=f"{SCHEDULED_MODULE}:make_registered",
             max_episode_steps=None,
             order_enforce=False,
             disable_env_checker=True,
-            kwargs={"env": env, "setting": setting},
+            kwargs={"id_env": env, "id_setting": setting},
         )
 
 

@@ -33,7 +33,7 @@ from curiosity_replay.tasks.envs import (
 from curiosity_replay.tasks.schedules import TEST_VALUES, TOTAL_STEPS, make_schedule, nearest_task
 from curiosity_replay.validation import check_choice, check_int, check_sequence
 
-__all__ = ["NEAREST_TEST_VALUE", "ExplicitSchedule", "ScheduledEnv", "explicit_task_ids"]
+__all__ = ["NEAREST_TEST_VALUE", "ExplicitSchedule", "ScheduledEnv", "explicit_task_ids", "make_registered"]
 
 #: ``task_ids`` rule of :class:`ExplicitSchedule`: the nearest of the env's test values (SPEC §2 dd).
 NEAREST_TEST_VALUE = "nearest"
@@ -335,3 +335,21 @@ def _scheduled_schedule(env: str, setting: str, profile: str | None, time_scale:
                          time_scale=1.0 if time_scale is None else time_scale)
 
 
+def make_registered(id_env: str, id_setting: str, **kwargs: Any) -> ScheduledEnv:
+    """The entry point of each id of :data:`~curiosity_replay.tasks.envs.SCHEDULED_IDS`: a
+    :class:`ScheduledEnv` of the id's (env, setting), ``kwargs`` its other arguments.
+
+    Gymnasium merges the caller's kwargs over the registered ones, so with ``env`` and ``setting``
+    registered as plain kwargs ``gymnasium.make("curiosity_replay/Pendulum-prolonged-v0", env="hopper")``
+    built Hopper under the Pendulum id; the id's pair is registered under names of its own instead.
+
+    Raises:
+        ValueError: ``env`` or ``setting`` given, and not the id's.
+    """
+    for name, fixed in (("env", id_env), ("setting", id_setting)):
+        if kwargs.get(name, fixed) != fixed:
+            raise ValueError(f"{SCHEDULED_IDS[(id_env, id_setting)]} is {name}={fixed!r}; got {name}="
+                             f"{kwargs[name]!r}: make the id of that drifting task (SCHEDULED_IDS) or ScheduledEnv("
+                             f"env=..., setting=...)")
+        kwargs.pop(name, None)
+    return ScheduledEnv(id_env, id_setting, **kwargs)
