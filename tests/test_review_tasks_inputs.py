@@ -196,3 +196,25 @@ def test_a_drifting_id_refuses_another_env_or_setting():
     env = gym.make(pid, env="pendulum", setting="prolonged", seed=0)  # the id's own pair may be repeated
     assert (env.unwrapped.spec.id, env.get_wrapper_attr("setting")) == (pid, "prolonged")
     env.close()
+
+
+def _metaworld_task1_obs(make_seed: int, reset_seed: int) -> np.ndarray:
+    """The first observation of task 1 of a two-task Meta-World stream made with ``make_seed`` and reset with
+    ``reset_seed``: task 1's env is built only when the stream reaches it (at the reset after step 3)."""
+    env = gym.make(SCHEDULED_IDS[("metaworld", "prolonged")], change_points=(0, 3), values=(0, 1), total_steps=10,
+                   seed=make_seed)
+    env.reset(seed=reset_seed)
+    for _ in range(4):
+        env.step(np.zeros(env.action_space.shape, np.float32))
+    obs, info = env.reset()
+    assert info["task_id"] == 1
+    env.close()
+    return obs
+
+
+def test_a_seeded_reset_of_metaworld_seeds_the_task_envs_built_after_it():
+    pytest.importorskip("metaworld")
+    # Task 1's env was built from the construction seed, so reset(seed=5) gave a stream that depended on
+    # the seed given to make as well.
+    np.testing.assert_array_equal(_metaworld_task1_obs(0, 5), _metaworld_task1_obs(5, 5))
+    assert not np.array_equal(_metaworld_task1_obs(0, 5), _metaworld_task1_obs(0, 0))

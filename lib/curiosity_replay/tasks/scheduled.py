@@ -284,7 +284,8 @@ class ScheduledEnv(gym.Wrapper):
         return obs, info
 
     def _reseed_metaworld(self, seed: int) -> None:
-        """Meta-World ignores reset(seed) (SPEC §3.12): reseed every task env built so far as construction would.
+        """Meta-World ignores reset(seed) (SPEC §3.12): reseed every task env built so far as construction would,
+        and build the later ones from ``seed`` as well.
 
         ``gymnasium.make("Meta-World/MT1", seed=s)`` seeds the Sawyer env (``unwrapped.seed(s)``), whose
         ``np_random`` also drives the task-variation draw; the variation list itself stays the one of the
@@ -292,6 +293,7 @@ class ScheduledEnv(gym.Wrapper):
         """
         inner = self.env
         assert isinstance(inner, NonStationaryMetaWorld)
+        inner._mw_seed = seed  # the task envs built later too, or the stream would depend on what came before
         for index, task_env in inner._task_envs.items():
             task_env.unwrapped.seed(metaworld_task_seed(seed, index))  # type: ignore[attr-defined]
         inner.action_space.seed(seed)
